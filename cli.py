@@ -1,0 +1,107 @@
+"""The `leglab` command: list, run NAME, train TASK, eval TASK, bench.
+
+Bad input exits with code 2 and one line on stderr naming the bad value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from types import ModuleType
+from typing import Sequence
+
+from leglab.errors import UsageError
+from leglab.registry import BENCHES, RUNS, TASKS, Entry
+
+VERBS = ("list", "run", "train", "eval", "bench")
+
+
+def _fail(message: str) -> int:
+    print(f"leglab: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _module(kind: str, name: str, table: dict[str, Entry]) -> ModuleType:
+    if name not in table:
+        raise UsageError(f"unknown {kind} {name!r}; allowed: {', '.join(table)}")
+    try:
+        return importlib.import_module(table[name].module)
+    except ModuleNotFoundError as e:
+        if e.name and table[name].module.startswith(e.name):
+            raise UsageError(f"{kind} {name!r} is not available in this build ({table[name].module} missing)") from None
+        raise
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--config", metavar="FILE.yaml", help="YAML file layered over the defaults")
+    parser.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="sets",
+                        help="override one config field (dotted keys for nested fields); repeatable")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit code 2
+        self.exit(2, f"leglab: error: {message}\n")
+
+
+def _list() -> int:
+    for title, table in (("diagrams (leglab run NAME)", RUNS), ("tasks (leglab train|eval TASK)", TASKS),
+                         ("benchmarks (leglab bench [NAME ...])", BENCHES)):
+        print(title)
+        for name, entry in table.items():
+            print(f"  {name:20s} {entry.summary}")
+    return 0
+
+
+def _bench(argv: Sequence[str]) -> int:
+    from leglab.bench import format_results
+
+    parser = _Parser(prog="leglab bench", description="Measure speed; prints medians and ratios.")
+    parser.add_argument("names", nargs="*", help=f"benchmarks to run (default all): {', '.join(BENCHES)}")
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    args = parser.parse_args(argv)
+    names = args.names or list(BENCHES)
+    modules = [(n, _module("benchmark", n, BENCHES)) for n in names]
+    for name, module in modules:
+        print(f"== {name}: {BENCHES[name].summary}", flush=True)
+        print(format_results(module.bench(quick=args.quick)), flush=True)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        if not argv or argv[0] in ("-h", "--help"):
+            print(f"usage: leglab {{{','.join(VERBS)}}} ...\n  leglab list   shows what exists")
+            return 0 if argv else 2
+        verb, rest = argv[0], argv[1:]
+        if verb not in VERBS:
+            raise UsageError(f"unknown command {verb!r}; allowed: {', '.join(VERBS)}")
+        if verb == "list":
+            return _list()
+        if verb == "bench":
+            return _bench(rest)
+        table = RUNS if verb == "run" else TASKS
+        kind = "diagram" if verb == "run" else "task"
+        if not rest or rest[0].startswith("-"):
+            raise UsageError(f"leglab {verb} needs a {kind} name; allowed: {', '.join(table)}")
+        name, rest = rest[0], rest[1:]
+        module = _module(kind, name, table)
+        parser = _Parser(prog=f"leglab {verb} {name}", description=table[name].summary)
+        add_config_arguments(parser)
+        if verb == "run":
+            module.add_run_arguments(parser)
+            return int(module.run(parser.parse_args(rest)) or 0)
+        if verb == "train":
+            module.add_train_arguments(parser)
+            return int(module.train(parser.parse_args(rest)) or 0)
+        module.add_eval_arguments(parser)
+        return int(module.evaluate(parser.parse_args(rest)) or 0)
+    except UsageError as e:
+        return _fail(str(e))
+    except KeyboardInterrupt:
+        return _fail("interrupted")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,37 @@
+"""Names the CLI knows, mapped to the modules that implement them (imported lazily).
+
+A run module exposes   ``add_run_arguments(parser)`` and ``run(args) -> int | None``.
+A task module exposes  ``add_train_arguments(parser)``, ``train(args)``,
+                       ``add_eval_arguments(parser)`` and ``evaluate(args)``.
+A bench module exposes ``bench(quick: bool) -> list[leglab.bench.BenchResult]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Entry:
+    summary: str
+    module: str
+
+
+RUNS: dict[str, Entry] = {
+    "cartpole": Entry("Drake cart-pole balanced by a trained policy (seed 004 validation task)", "leglab.examples.cart_pole"),
+    "humanoid-walk": Entry("G1 humanoid walking under IS-MPC + inverse-dynamics QP, with pushes and slope", "leglab.examples.humanoid_walk"),
+    "biped3": Entry("three-link planar biped under virtual-constraint PD control or a trained agent", "leglab.examples.biped3"),
+}
+
+TASKS: dict[str, Entry] = {
+    "cartpole": Entry("leglab/CartPole-v0: balance, pole < 12 deg, cart < 0.4 m", "leglab.training.tasks.cartpole"),
+    "humanoid-footstep": Entry("leglab/HumanoidFootstep-v0: PPO displaces IS-MPC footsteps", "leglab.training.tasks.humanoid_footstep"),
+    "biped3": Entry("leglab/Biped3Link-v0: DDPG/TD3 torques for the three-link biped", "leglab.training.tasks.biped3"),
+}
+
+BENCHES: dict[str, Entry] = {
+    "adapter": Entry("gym adapter vs pydrake.gym.DrakeGymEnv, reset cost, vector scaling", "leglab.training.bench_adapter"),
+    "walking": Entry("IS-MPC solve, inverse-dynamics QP, closed-loop real-time factor", "leglab.diagrams.bench_walking"),
+    "footstep": Entry("humanoid footstep agent env steps/s, single and vectorized", "leglab.training.tasks.bench_footstep"),
+    "biped3": Entry("three-link biped simulation rate", "leglab.examples.bench_biped3"),
+}

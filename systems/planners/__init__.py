@@ -1,0 +1,1 @@
+"""leglab.systems.planners."""
