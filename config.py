@@ -22,6 +22,25 @@ from leglab.errors import UsageError
 T = TypeVar("T")
 
 
+def resolve_annotations(cls: type) -> None:
+    """Replaces string annotations (``from __future__ import annotations``) of a dataclass, and of
+    the dataclasses nested in it, by real types: Drake's YAML loader reads ``field.type`` as is."""
+    if not dataclasses.is_dataclass(cls) or getattr(cls, "__leglab_resolved__", None) is cls:
+        return
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        f.type = hints[f.name]
+        for inner in _walk_types(f.type):
+            resolve_annotations(inner)
+    cls.__leglab_resolved__ = cls
+
+
+def _walk_types(tp: Any):
+    yield tp
+    for arg in typing.get_args(tp):
+        yield from _walk_types(arg)
+
+
 def field_names(cls: type) -> list[str]:
     return [f.name for f in dataclasses.fields(cls)]
 
@@ -61,14 +80,15 @@ def parse_sets(cls: type, sets: Sequence[str]) -> dict:
 
 def load_config(cls: type[T], file: str | None = None, sets: Sequence[str] = (), *, defaults: T | None = None) -> T:
     """Loads a config dataclass from defaults, an optional YAML file, and --set overrides."""
+    resolve_annotations(cls)
     config = defaults if defaults is not None else cls()
     if file is not None:
         if not os.path.isfile(file):
             raise UsageError(f"--config {file!r}: no such file")
         config = _load_yaml(cls, filename=file, defaults=config, where=file)
-    if sets:
-        tree = parse_sets(cls, sets)
-        config = _load_yaml(cls, data=yaml.safe_dump(tree), defaults=config, where="--set")
+    for item in sets:  # one at a time, so that an error names its key
+        tree = parse_sets(cls, [item])
+        config = _load_yaml(cls, data=yaml.safe_dump(tree), defaults=config, where=f"--set {item}")
     return config
 
 
@@ -77,13 +97,15 @@ def _load_yaml(cls: type[T], *, defaults: T, where: str, filename: str | None = 
         if filename is not None:
             return yaml_load_typed(schema=cls, filename=filename, defaults=defaults)
         return yaml_load_typed(schema=cls, data=data, defaults=defaults)
-    except RuntimeError as e:
+    except (RuntimeError, ValueError, TypeError, AssertionError) as e:
         # Drake's message names the key and the expected type; keep its first line only.
-        message = str(e).strip().splitlines()[0]
+        lines = str(e).strip().splitlines()
+        message = lines[0] if lines else type(e).__name__
         raise UsageError(f"{where}: {message}") from None
 
 
 def dump_config(config: Any, path: str) -> None:
     """Writes the resolved config (for the run directory)."""
+    resolve_annotations(type(config))
     with open(path, "w") as f:
         f.write(yaml_dump_typed(config))
