@@ -8,3 +8,8 @@ Subpackages:
 """
 
 __version__ = "0.1.0"
+
+try:  # registers the leglab/... gymnasium ids (string entry points only; cheap)
+    from leglab.training import envs as _envs  # noqa: F401
+except ImportError:  # gymnasium not installed
+    pass

@@ -23,7 +23,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-MAX_FACES = 1200
+MAX_FACES = 3000
 """Triangle budget per visual mesh after decimation."""
 
 LEG_JOINT_SUFFIXES = ("hip_pitch_joint", "hip_roll_joint", "hip_yaw_joint", "knee_joint",
@@ -103,6 +103,15 @@ def _strip_mesh_collisions(root: ET.Element) -> None:
                 link.remove(col)
 
 
+def _add_contact_properties(root: ET.Element) -> None:
+    """Gives the sole spheres explicit Drake friction (mu = 1); the ground sets its own."""
+    root.set("xmlns:drake", "http://drake.mit.edu")
+    for col in root.iter("collision"):
+        props = ET.SubElement(col, "drake:proximity_properties")
+        ET.SubElement(props, "drake:mu_dynamic", {"value": "1.0"})
+        ET.SubElement(props, "drake:mu_static", {"value": "1.0"})
+
+
 def _add_transmissions(root: ET.Element) -> None:
     for joint in root.findall("joint"):
         if joint.get("type") not in ("revolute", "continuous", "prismatic"):
@@ -138,6 +147,7 @@ def prepare(out_dir: str) -> None:
     root = tree.getroot()
     _convert_meshes(root, os.path.join(src, "meshes"), os.path.join(out_dir, "meshes"))
     _strip_mesh_collisions(root)
+    _add_contact_properties(root)
     _clean(root)
     legs = copy.deepcopy(root)
     _weld_non_leg_joints(legs)

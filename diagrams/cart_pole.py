@@ -1,0 +1,294 @@
+"""Drake's cart-pole as the seed-004 balance task: velocity-commanded cart, pole upright.
+
+Model: ``package://drake/examples/multibody/cart_pole/cart_pole.sdf`` (ships in the drake wheel):
+a 10 kg cart on the prismatic joint ``CartSlider`` (x along W_x) and a 1 kg point mass at the end
+of a 0.5 m massless pole on the revolute joint ``PolePin`` (axis -W_y; theta = 0 hangs down,
+theta = pi is upright).
+
+Frames: W world, C cart, P pole body (origin at the point mass).
+
+Diagram (``make_cart_pole``), exported ports:
+  input  ``action``       1  normalized cart-speed command in [-1, 1]
+                             (x ``max_cart_speed`` -> desired cart velocity [m/s], tracked by a
+                             velocity servo f = velocity_gain (v_desired - xdot) [N] on the cart)
+  output ``observation``  4  [x (m), phi (rad), xdot (m/s), phidot (rad/s)], phi = theta - pi
+                             wrapped to (-pi, pi]: the pole angle from upright
+  output ``reward``       1  seed-004 reward (see ``CartPoleReward``)
+  output ``state``        4  plant state [x, theta, xdot, thetadot]
+With ``config.pushes``: a ``PolePushSource`` applies horizontal pushes at the pole's point mass.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ExternallyAppliedSpatialForce, MultibodyPlant
+from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Adder, Gain, MatrixGain
+
+from leglab.errors import check_range
+
+CART_POLE_URL = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
+POLE_LENGTH_M = 0.5  # pin to point mass (cart_pole.sdf)
+
+
+@dataclass
+class CartPoleConfig:
+    """Cart-pole balance task (seed 004, section 3.4)."""
+
+    plant_time_step_sec: float = 0.002
+    """Discrete MultibodyPlant step [s]."""
+    max_cart_speed: float = 5.0
+    """Cart speed for action = +-1 [m/s] (seed: maximum cart velocity 5 m/s)."""
+    velocity_gain: float = 300.0
+    """Velocity-servo gain of the cart actuator [N/(m/s)] (explicit; 10 kg cart)."""
+    max_pole_angle_deg: float = 12.0
+    """The pole has fallen beyond this angle from upright [deg] (seed: 12 deg)."""
+    max_cart_position: float = 0.4
+    """The cart has left its track beyond |x| > this [m] (seed: 0.4 m)."""
+    com_weight: float = 10.0
+    """Multiplier of the pole-COM horizontal offset from the pin [1/m] (seed: 10)."""
+    x_weight: float = 1.0
+    """Multiplier of the cart's distance from the origin [1/m] (seed final run: 1)."""
+    alive_bonus: float = 1.0
+    """Constant reward per step while balanced (ours: keeps per-step reward positive)."""
+    fail_penalty: float = -10.0
+    """Reward of the step on which the pole falls or the cart leaves the track (seed P_fail)."""
+    initial_state_range: float = 0.05
+    """Initial x [m], phi [rad], xdot [m/s], phidot [rad/s] uniform in +-this (reset)."""
+    pushes: bool = False
+    """Apply horizontal pushes at the pole's point mass (seed 004, section 4.2.2)."""
+    push_force_N: float = 25.0
+    """Push force uniform in [-push_force_N, push_force_N] [N]."""
+    push_period_sec: float = 1.0
+    """One push every push_period_sec, first at t = push_period_sec [s]."""
+    push_duration_sec: float = 0.01
+    """Each push lasts this long [s] (seed: one time step; here one 10 ms control period)."""
+    max_pushes: int = 60
+    """Push slots sampled at reset (pushes after the last slot are zero)."""
+
+    def validate(self) -> None:
+        check_range("plant_time_step_sec", self.plant_time_step_sec, 1e-5, 0.05)
+        check_range("max_cart_speed", self.max_cart_speed, 1e-3, None)
+        check_range("velocity_gain", self.velocity_gain, 0.0, None)
+        check_range("max_pole_angle_deg", self.max_pole_angle_deg, 0.1, 90.0)
+        check_range("max_cart_position", self.max_cart_position, 1e-3, None)
+        check_range("initial_state_range", self.initial_state_range, 0.0, 1.0)
+        check_range("push_force_N", self.push_force_N, 0.0, None)
+        check_range("push_period_sec", self.push_period_sec, 1e-3, None)
+        check_range("push_duration_sec", self.push_duration_sec, 0.0, None)
+        check_range("max_pushes", self.max_pushes, 0, 100000)
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to (-pi, pi] [rad]."""
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+class CartPoleObservation(LeafSystem):
+    """Plant state -> balance observation.
+
+    Ports:
+      input  ``state``        4  [x (m), theta (rad), xdot (m/s), thetadot (rad/s)]
+      output ``observation``  4  [x (m), phi (rad), xdot (m/s), phidot (rad/s)], phi = wrap(theta - pi)
+    """
+
+    def __init__(self):
+        super().__init__()
+        self._state_port = self.DeclareVectorInputPort("state", 4)
+        self.DeclareVectorOutputPort("observation", 4, self.CalcObservation)
+
+    def get_state_input_port(self):
+        return self._state_port
+
+    def CalcObservation(self, context, output):
+        x, theta, xdot, thetadot = self._state_port.Eval(context)
+        output.SetFromVector([x, wrap_angle(theta - math.pi), xdot, thetadot])
+
+
+class CartPoleReward(LeafSystem):
+    """Seed-004 cart-pole reward (section 3.3/3.4.2).
+
+    r = alive_bonus - com_weight * |p_PinPcm_x| - x_weight * |x| while balanced, where
+    |p_PinPcm_x| = L |sin(phi)| is the horizontal offset of the pole's centre of mass from the pin;
+    r = fail_penalty when |phi| > max_pole_angle or |x| > max_cart_position.
+
+    Ports:
+      input  ``observation``  4  see ``CartPoleObservation``
+      output ``reward``       1  [-]
+    """
+
+    def __init__(self, config: CartPoleConfig):
+        super().__init__()
+        self._com_weight = config.com_weight
+        self._x_weight = config.x_weight
+        self._alive = config.alive_bonus
+        self._fail = config.fail_penalty
+        self._max_phi = math.radians(config.max_pole_angle_deg)
+        self._max_x = config.max_cart_position
+        self._obs_port = self.DeclareVectorInputPort("observation", 4)
+        self.DeclareVectorOutputPort("reward", 1, self.CalcReward)
+
+    def get_observation_input_port(self):
+        return self._obs_port
+
+    def CalcReward(self, context, output):
+        x, phi, _, _ = self._obs_port.Eval(context)
+        if abs(phi) > self._max_phi or abs(x) > self._max_x:
+            output.SetAtIndex(0, self._fail)
+            return
+        com_offset = POLE_LENGTH_M * abs(math.sin(phi))
+        output.SetAtIndex(0, self._alive - self._com_weight * com_offset - self._x_weight * abs(x))
+
+
+class PolePushSource(LeafSystem):
+    """Scheduled horizontal pushes at a body point (minimal internal push source).
+
+    Push k (k = 1, 2, ...) starts at t = k * period and lasts ``duration``; its force along W_x is
+    the numeric parameter ``magnitudes[k - 1]`` [N] (set by the reset hook from a seeded
+    generator, so Calc has no randomness).
+
+    Ports:
+      output ``spatial_forces``  abstract  list[ExternallyAppliedSpatialForce] (F_Bq_W at p_BoBq_B = 0)
+    """
+
+    def __init__(self, body_index, *, period_sec: float, duration_sec: float, max_pushes: int):
+        super().__init__()
+        self._body_index = body_index
+        self._period = period_sec
+        self._duration = duration_sec
+        self._n = max_pushes
+        self._param_index = self.DeclareNumericParameter(BasicVector(np.zeros(max(max_pushes, 1))))
+        self.DeclareAbstractOutputPort(
+            "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self.CalcForces)
+
+    def set_magnitudes(self, context, magnitudes) -> None:
+        """Sets the push forces [N] in this system's context."""
+        values = np.zeros(max(self._n, 1))
+        m = np.asarray(magnitudes, dtype=float)[: self._n]
+        values[: len(m)] = m
+        context.get_mutable_numeric_parameter(self._param_index).SetFromVector(values)
+
+    def magnitudes(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._param_index).CopyToVector()[: self._n]
+
+    def force_at(self, context) -> float:
+        t = context.get_time()
+        k = int(round(t / self._period))
+        if k < 1 or k > self._n or not (-1e-9 <= t - k * self._period < self._duration - 1e-9):
+            return 0.0
+        return float(context.get_numeric_parameter(self._param_index).GetAtIndex(k - 1))
+
+    def CalcForces(self, context, output):
+        force = ExternallyAppliedSpatialForce()
+        force.body_index = self._body_index
+        force.p_BoBq_B = np.zeros(3)
+        force.F_Bq_W = SpatialForce(np.zeros(3), np.array([self.force_at(context), 0.0, 0.0]))
+        output.set_value([force])
+
+
+@dataclass
+class CartPoleHandles:
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: object
+    observation: CartPoleObservation
+    reward: CartPoleReward
+    push: PolePushSource | None
+    meshcat: object = None
+    visualizer: object = None
+    action_port: str = "action"
+    observation_port: str = "observation"
+    reward_port: str = "reward"
+    state_port: str = "state"
+
+
+def make_cart_pole(config: CartPoleConfig, *, meshcat=None) -> CartPoleHandles:
+    """Builds the cart-pole balance diagram (ports in the module docstring)."""
+    config.validate()
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.plant_time_step_sec)
+    (model,) = Parser(plant).AddModelsFromUrl(CART_POLE_URL)
+    plant.Finalize()
+
+    # Action scaling and cart velocity servo, all in C++ primitives (the plant's implicit PD costs
+    # 5x per step here): f = k (v_max a - xdot) = (k v_max) a + [0, 0, -k, 0] state  [N].
+    k = config.velocity_gain
+    scale = builder.AddNamedSystem("action_scale", Gain(k * config.max_cart_speed, 1))
+    damping = builder.AddNamedSystem("velocity_feedback", MatrixGain(np.array([[0.0, 0.0, -k, 0.0]])))
+    servo = builder.AddNamedSystem("velocity_servo", Adder(2, 1))
+    builder.Connect(scale.get_output_port(), servo.get_input_port(0))
+    builder.Connect(plant.get_state_output_port(model), damping.get_input_port())
+    builder.Connect(damping.get_output_port(), servo.get_input_port(1))
+    builder.Connect(servo.get_output_port(), plant.get_actuation_input_port(model))
+    builder.ExportInput(scale.get_input_port(), "action")
+
+    observation = builder.AddNamedSystem("observation", CartPoleObservation())
+    builder.Connect(plant.get_state_output_port(model), observation.get_state_input_port())
+    reward = builder.AddNamedSystem("reward", CartPoleReward(config))
+    builder.Connect(observation.get_output_port(), reward.get_observation_input_port())
+    builder.ExportOutput(observation.get_output_port(), "observation")
+    builder.ExportOutput(reward.get_output_port(), "reward")
+    builder.ExportOutput(plant.get_state_output_port(model), "state")
+
+    push = None
+    if config.pushes:
+        push = builder.AddNamedSystem("push", PolePushSource(
+            plant.GetBodyByName("Pole").index(), period_sec=config.push_period_sec,
+            duration_sec=config.push_duration_sec, max_pushes=config.max_pushes))
+        builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
+
+    visualizer = None
+    if meshcat is not None:
+        from leglab.diagrams.recording import add_meshcat
+
+        meshcat, visualizer = add_meshcat(builder, scene_graph, meshcat)
+    diagram = builder.Build()
+    diagram.set_name("cart_pole")
+    return CartPoleHandles(diagram, plant, scene_graph, observation, reward, push, meshcat, visualizer)
+
+
+class CartPoleReset:
+    """Reset hook: uniform random initial state in +-initial_state_range, random pushes.
+
+    Called as ``reset(simulator, root_context, rng)`` by ``DrakeEnv.reset``.
+    """
+
+    def __init__(self, handles: CartPoleHandles, config: CartPoleConfig):
+        self._plant = handles.plant
+        self._push = handles.push
+        self._diagram = handles.diagram
+        self._range = config.initial_state_range
+        self._push_force = config.push_force_N
+        self._n_push = config.max_pushes
+
+    def __call__(self, simulator, context, rng: np.random.Generator) -> None:
+        r = self._range
+        x, phi, xdot, phidot = rng.uniform(-r, r, 4) if r > 0 else np.zeros(4)
+        plant_context = self._plant.GetMyMutableContextFromRoot(context)
+        self._plant.SetPositionsAndVelocities(plant_context, np.array([x, math.pi + phi, xdot, phidot]))
+        if self._push is not None:
+            push_context = self._push.GetMyMutableContextFromRoot(context)
+            self._push.set_magnitudes(push_context, rng.uniform(-self._push_force, self._push_force, self._n_push))
+
+
+class CartPoleTermination:
+    """Termination: ``"fall"`` when |phi| > max_pole_angle, ``"cart_limit"`` when |x| > max_cart_position."""
+
+    def __init__(self, handles: CartPoleHandles, config: CartPoleConfig):
+        self._obs = handles.diagram.GetOutputPort("observation")
+        self._max_phi = math.radians(config.max_pole_angle_deg)
+        self._max_x = config.max_cart_position
+
+    def __call__(self, diagram, context) -> str | None:
+        x, phi, _, _ = self._obs.Eval(context)
+        if abs(phi) > self._max_phi:
+            return "fall"
+        if abs(x) > self._max_x:
+            return "cart_limit"
+        return None

@@ -1,0 +1,373 @@
+"""The G1 walking diagram: footstep planner -> IS-MPC -> swing trajectories -> inverse-dynamics QP -> plant.
+
+    plant (G1, SAP, sloped ground) <- random forces + scheduled pushes
+      -> WalkingStateEstimator (CoM, measured ZMP, angular momentum, sole poses)
+      -> IsMpc (CoM/ZMP reference from the FootstepPlanner's plan, closed loop on the measured CoM)
+      -> SwingFootTrajectory (sole references)  -> WalkingReference (terrain offset, contact mode, torso yaw)
+      -> InverseDynamicsQp (torques)             -> plant
+      -> WalkingMonitor (termination reason)
+
+The controllers assume level ground at the height of the current support sole (measured), so a slope is
+a disturbance to them. Exported ports (names in ``HumanoidWalkingHandles``): the planner's
+``footstep_displacements`` input, and the outputs an agent or a run needs (see ``EXPORTED_OUTPUTS``).
+
+Frames: W world (z up); S sole frames (sole centre, foot yaw); Com centre of mass.
+
+Usage::
+
+    handles = make_humanoid_walking(HumanoidWalkingConfig())
+    simulator = Simulator(handles.diagram)
+    simulator.AdvanceTo(10.0)
+    reason = handles.termination_reason(simulator.get_context())
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Demultiplexer
+
+from leglab.errors import UsageError, check_range
+from leglab.models.g1 import (SOLE_CENTER_F, SOLE_HALF_LENGTH, SOLE_HALF_WIDTH, SOLE_POINTS_F, G1Handles,
+                              G1PlantConfig, make_g1_plant)
+from leglab.systems.controllers.inverse_dynamics_qp import (ContactFoot, InverseDynamicsQp,
+                                                            InverseDynamicsQpConfig, rotation_error)
+from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
+from leglab.systems.disturbances.concatenator import SpatialForceConcatenator
+from leglab.systems.disturbances.external_force_source import ExternalForceConfig, ExternalForceSource
+from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
+from leglab.systems.estimators.walking_monitor import REASON_NAMES, WalkingMonitor, WalkingMonitorConfig
+from leglab.systems.estimators.walking_state_estimator import WalkingStateEstimator
+from leglab.systems.planners.footstep_plan import LEFT, RIGHT
+from leglab.systems.planners.footstep_planner import FootstepPlanner, FootstepPlannerConfig
+from leglab.systems.planners.swing_foot_trajectory import SwingFootConfig, SwingFootTrajectory
+
+STANDING_SOLE_X = 0.009
+"""Sole-centre x of the standing pose, m."""
+STANDING_SOLE_Y = 0.1185
+"""Sole-centre |y| of the standing pose, m."""
+
+PUSH_BODIES = ["torso_link", "pelvis", "left_ankle_roll_link", "right_ankle_roll_link"]
+"""Bodies the random-force protocol pushes (seed 000: torso, body, feet)."""
+
+
+def _default_planner() -> FootstepPlannerConfig:
+    return FootstepPlannerConfig(
+        ss_duration=0.6, ds_duration=0.2, initial_ds_duration=2.0, final_ds_duration=1.0,
+        initial_left=[STANDING_SOLE_X, STANDING_SOLE_Y, 0.0], initial_right=[STANDING_SOLE_X, -STANDING_SOLE_Y, 0.0],
+        lateral_offset=STANDING_SOLE_Y, velocity_segments=[[16.0, 0.2, 0.0, 0.0]])
+
+
+def _default_mpc() -> IsMpcConfig:
+    return IsMpcConfig(h=0.66, dt=0.01, horizon=150, zmp_half_length=0.05, zmp_half_width=0.02)
+
+
+def _default_random_forces() -> ExternalForceConfig:
+    return ExternalForceConfig(body_names=list(PUSH_BODIES), start_time_sec=1.0)
+
+
+@dataclass
+class HumanoidWalkingConfig:
+    """Everything the walking diagram is built from (nested sub-configs; SI units)."""
+
+    g1: G1PlantConfig = field(default_factory=G1PlantConfig)
+    """Plant: variant, time step, contact, ground friction and slope."""
+    planner: FootstepPlannerConfig = field(default_factory=_default_planner)
+    """Footstep plan (velocity profile or explicit list) and gait timing."""
+    mpc: IsMpcConfig = field(default_factory=_default_mpc)
+    """IS-MPC gait generator."""
+    swing: SwingFootConfig = field(default_factory=lambda: SwingFootConfig(step_height=0.06))
+    """Swing-foot trajectory shape."""
+    id_qp: InverseDynamicsQpConfig = field(default_factory=InverseDynamicsQpConfig)
+    """Whole-body inverse-dynamics QP."""
+    monitor: WalkingMonitorConfig = field(default_factory=WalkingMonitorConfig)
+    """Termination checks."""
+    random_forces_enabled: bool = False
+    """Apply the seed-000 random-force protocol (``random_forces``)."""
+    random_forces: ExternalForceConfig = field(default_factory=_default_random_forces)
+    """Random forces (bodies, probability per period, magnitudes, seed)."""
+    pushes: list[Push] = field(default_factory=list)
+    """Scheduled pushes (start, body, force in W, duration)."""
+    terrain_follow: bool = True
+    """Swing targets and CoM height follow the measured support-sole height and tilt (the controllers'
+    only knowledge of the ground); False uses the plan's z = 0 and flat feet."""
+
+
+def validate(config: HumanoidWalkingConfig) -> None:
+    if abs(config.mpc.dt - config.planner.update_period) > 1e-12 and config.planner.update_period > config.mpc.dt:
+        raise UsageError(f"planner.update_period={config.planner.update_period} must be <= mpc.dt={config.mpc.dt}")
+    check_range("mpc.h", config.mpc.h, 0.45, 0.75)
+
+
+class WalkingReference(LeafSystem):
+    """Turns the MPC and swing-foot references into the inverse-dynamics QP's inputs.
+
+    Adds the measured support-sole height to the swing-foot and CoM height references and gives the
+    swing sole the support sole's roll/pitch (the ground as the robot feels it, assumed locally planar);
+    contact mode from the swing trajectory; torso yaw = mean of the two sole yaw references.
+
+    Ports:
+      inputs   com_position, com_velocity, com_acceleration (3 each, W; from IsMpc),
+               {left,right}_foot_{pose,velocity,acceleration} (6 each; SwingFootTrajectory layout),
+               {left,right}_foot_in_contact (1 each), support_foot (1: 0 left / 1 right),
+               feet_poses (8: measured [x, y, z, yaw] of left, right sole)
+      outputs  com_desired (9), left_foot_desired (18), right_foot_desired (18), contact_mode (2),
+               torso_desired (3) -- InverseDynamicsQp layouts.
+    """
+
+    def __init__(self, com_height: float, terrain_follow: bool = True, plant=None, foot_bodies=None):
+        super().__init__()
+        self._h = float(com_height)
+        self._follow = bool(terrain_follow)
+        self._plant = plant
+        self._ctx = plant.CreateDefaultContext() if plant is not None else None
+        self._feet = foot_bodies
+        self._p = {n: self.DeclareVectorInputPort(n, 3) for n in ("com_position", "com_velocity", "com_acceleration")}
+        self._f = {}
+        for side in ("left", "right"):
+            for kind in ("pose", "velocity", "acceleration"):
+                self._f[(side, kind)] = self.DeclareVectorInputPort(f"{side}_foot_{kind}", 6)
+            self._f[(side, "in_contact")] = self.DeclareVectorInputPort(f"{side}_foot_in_contact", 1)
+        self._support = self.DeclareVectorInputPort("support_foot", 1)
+        self._state = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
+        self._com_out = self.DeclareVectorOutputPort("com_desired", 9, self._calc_com)
+        self._foot_out = [self.DeclareVectorOutputPort(f"{s}_foot_desired", 18,
+                                                       lambda c, o, i=i: o.SetFromVector(self._foot(c, i)))
+                          for i, s in enumerate(("left", "right"))]
+        self._contact_out = self.DeclareVectorOutputPort(
+            "contact_mode", 2, lambda c, o: o.SetFromVector(
+                [self._f[("left", "in_contact")].Eval(c)[0], self._f[("right", "in_contact")].Eval(c)[0]]))
+        self._torso_out = self.DeclareVectorOutputPort("torso_desired", 3, self._calc_torso)
+
+    def _ground(self, context) -> tuple[float, RotationMatrix]:
+        """(height, tilt rotation) of the support sole as measured."""
+        if not self._follow:
+            return 0.0, RotationMatrix()
+        support = int(round(float(self._support.Eval(context)[0])))
+        self._plant.SetPositionsAndVelocities(self._ctx, self._state.Eval(context))
+        X = self._plant.EvalBodyPoseInWorld(self._ctx, self._feet[support])
+        z = float((X.rotation().matrix() @ SOLE_CENTER_F + X.translation())[2])
+        rpy = RollPitchYaw(X.rotation())
+        return z, RotationMatrix(RollPitchYaw(rpy.roll_angle(), rpy.pitch_angle(), 0.0))
+
+    def _calc_com(self, context, out) -> None:
+        z, _ = self._ground(context)
+        p = np.array(self._p["com_position"].Eval(context))
+        v = np.array(self._p["com_velocity"].Eval(context))
+        a = np.array(self._p["com_acceleration"].Eval(context))
+        p[2] = self._h + z
+        v[2] = 0.0
+        a[2] = 0.0
+        out.SetFromVector(np.concatenate([p, v, a]))
+
+    def _foot(self, context, i: int) -> np.ndarray:
+        side = ("left", "right")[i]
+        pose = np.array(self._f[(side, "pose")].Eval(context))
+        vel = np.asarray(self._f[(side, "velocity")].Eval(context))
+        acc = np.asarray(self._f[(side, "acceleration")].Eval(context))
+        z, R_tilt = self._ground(context)
+        pose[2] += z
+        R = R_tilt.multiply(RotationMatrix.MakeZRotation(pose[5]))
+        pose[3:6] = RollPitchYaw(R).vector()
+        return np.concatenate([pose[:3], pose[3:6], vel[3:6], vel[0:3], acc[3:6], acc[0:3]])
+
+    def _calc_torso(self, context, out) -> None:
+        yl = self._f[("left", "pose")].Eval(context)[5]
+        yr = self._f[("right", "pose")].Eval(context)[5]
+        mean = yl + 0.5 * float((yr - yl + np.pi) % (2 * np.pi) - np.pi)
+        out.SetFromVector([0.0, 0.0, mean])
+
+    def get_com_desired_output_port(self):
+        return self._com_out
+
+    def get_foot_desired_output_port(self, i: int):
+        return self._foot_out[i]
+
+    def get_contact_mode_output_port(self):
+        return self._contact_out
+
+    def get_torso_desired_output_port(self):
+        return self._torso_out
+
+
+class TorsoUp(LeafSystem):
+    """z axis of a body in W from the plant state (for the fall check). Ports: plant_state -> torso_up (3)."""
+
+    def __init__(self, plant, body):
+        super().__init__()
+        self._plant, self._body = plant, body
+        self._ctx = plant.CreateDefaultContext()
+        self._in = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
+        self.DeclareVectorOutputPort("torso_up", 3, self._calc)
+
+    def _calc(self, context, out) -> None:
+        self._plant.SetPositionsAndVelocities(self._ctx, self._in.Eval(context))
+        out.SetFromVector(self._plant.EvalBodyPoseInWorld(self._ctx, self._body).rotation().matrix()[:, 2])
+
+
+EXPORTED_OUTPUTS = {
+    # name: (system key, output port name)
+    "termination_reason": ("monitor", "termination_reason"),
+    "com": ("estimator", "com"),
+    "zmp": ("estimator", "zmp"),
+    "com_in_support": ("estimator", "com_in_support"),
+    "zmp_in_support": ("estimator", "zmp_in_support"),
+    "support_sole_pose": ("estimator", "support_sole_pose"),
+    "feet_poses": ("estimator", "feet_poses"),
+    "foot_normal_forces": ("estimator", "foot_normal_forces"),
+    "angular_momentum_com": ("estimator", "angular_momentum_com"),
+    "angular_momentum_support": ("estimator", "angular_momentum_support"),
+    "support_foot": ("planner", "support_foot"),
+    "phase": ("planner", "phase"),
+    "remaining_swing_time": ("planner", "remaining_swing_time"),
+    "step_index": ("planner", "step_index"),
+    "plan_finished": ("planner", "plan_finished"),
+    "upcoming_footsteps": ("planner", "upcoming_footsteps"),
+    "desired_com_position": ("mpc", "desired_com_position"),
+    "desired_com_velocity": ("mpc", "desired_com_velocity"),
+    "desired_zmp_position": ("mpc", "desired_zmp_position"),
+    "mpc_status": ("mpc", "solver_status"),
+    "mpc_solve_time": ("mpc", "solve_time"),
+    "id_status": ("id_qp", "status"),
+    "id_solve_time": ("id_qp", "solve_time"),
+    "id_contact_forces": ("id_qp", "contact_forces"),
+    "tau_command": ("id_qp", "tau_command"),
+    "plant_state": ("plant", "state"),
+}
+"""Diagram outputs exported by ``make_humanoid_walking`` (for runs, plots and the footstep agent)."""
+
+
+@dataclass
+class HumanoidWalkingHandles:
+    """Named pieces of the walking diagram."""
+
+    diagram: Diagram
+    config: HumanoidWalkingConfig
+    g1: G1Handles
+    plant: object
+    planner: FootstepPlanner
+    mpc: IsMpc
+    swing: SwingFootTrajectory
+    reference: WalkingReference
+    id_qp: InverseDynamicsQp
+    estimator: WalkingStateEstimator
+    monitor: WalkingMonitor
+    random_forces: ExternalForceSource | None = None
+    pushes: ScheduledPushSource | None = None
+    meshcat: object = None
+    visualizer: object = None
+    displacement_input: str = "footstep_displacements"
+    """Name of the exported planner displacement input (3K: dx, dy, dtheta of the next K footsteps, W)."""
+    outputs: tuple = tuple(EXPORTED_OUTPUTS)
+    """Names of the exported outputs."""
+
+    def output(self, name: str, root_context) -> np.ndarray:
+        """Value of an exported output in the diagram's root context."""
+        return np.array(self.diagram.GetOutputPort(name).Eval(root_context))
+
+    def termination_reason(self, root_context) -> int:
+        return int(self.output("termination_reason", root_context)[0])
+
+    def termination_name(self, root_context) -> str:
+        return REASON_NAMES[self.termination_reason(root_context)]
+
+
+def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshcat=None) -> HumanoidWalkingHandles:
+    """Builds the walking diagram (see the module docstring). Never mutates ``config``."""
+    config = config or HumanoidWalkingConfig()
+    validate(config)
+    builder = DiagramBuilder()
+    g1 = make_g1_plant(builder, config.g1)
+    plant = g1.plant
+    plant.set_name("plant")
+
+    # Disturbances.
+    forces = builder.AddNamedSystem("forces", SpatialForceConcatenator(2))
+    builder.Connect(forces.get_spatial_forces_output_port(), plant.get_applied_spatial_force_input_port())
+    random_forces = None
+    if config.random_forces_enabled:
+        random_forces = builder.AddNamedSystem("random_forces", ExternalForceSource(config.random_forces, plant))
+        builder.Connect(random_forces.get_spatial_forces_output_port(), forces.get_spatial_forces_input_port(0))
+    pushes = None
+    if config.pushes:
+        pushes = builder.AddNamedSystem("pushes", ScheduledPushSource(config.pushes, plant))
+        builder.Connect(pushes.get_spatial_forces_output_port(), forces.get_spatial_forces_input_port(1))
+
+    # Planner, MPC, swing trajectories.
+    planner = builder.AddNamedSystem("planner", FootstepPlanner(config.planner))
+    mpc = builder.AddNamedSystem("mpc", IsMpc(config.mpc))
+    swing = builder.AddNamedSystem("swing", SwingFootTrajectory(config.swing))
+    builder.Connect(planner.get_footstep_plan_output_port(), mpc.get_footstep_plan_input_port())
+    builder.Connect(planner.get_footstep_plan_output_port(), swing.get_footstep_plan_input_port())
+
+    # Estimator.
+    estimator = builder.AddNamedSystem("estimator", WalkingStateEstimator(plant, g1.foot_bodies, SOLE_CENTER_F))
+    builder.Connect(plant.get_state_output_port(), estimator.get_state_input_port())
+    builder.Connect(plant.get_contact_results_output_port(), estimator.get_contact_results_input_port())
+    builder.Connect(planner.get_support_foot_output_port(), estimator.get_support_foot_input_port())
+    demux = builder.AddNamedSystem("com_demux", Demultiplexer([3, 3]))
+    builder.Connect(estimator.get_com_output_port(), demux.get_input_port())
+    builder.Connect(demux.get_output_port(0), mpc.get_com_position_input_port())
+    builder.Connect(demux.get_output_port(1), mpc.get_com_velocity_input_port())
+    builder.Connect(estimator.get_zmp_output_port(), mpc.get_zmp_position_input_port())
+
+    # References for the QP.
+    reference = builder.AddNamedSystem("reference", WalkingReference(config.mpc.h, config.terrain_follow, plant,
+                                                                     g1.foot_bodies))
+    builder.Connect(mpc.get_desired_com_position_output_port(), reference.GetInputPort("com_position"))
+    builder.Connect(mpc.get_desired_com_velocity_output_port(), reference.GetInputPort("com_velocity"))
+    builder.Connect(mpc.get_desired_com_acceleration_output_port(), reference.GetInputPort("com_acceleration"))
+    for foot, side in ((LEFT, "left"), (RIGHT, "right")):
+        builder.Connect(swing.get_foot_pose_output_port(foot), reference.GetInputPort(f"{side}_foot_pose"))
+        builder.Connect(swing.get_foot_velocity_output_port(foot), reference.GetInputPort(f"{side}_foot_velocity"))
+        builder.Connect(swing.get_foot_acceleration_output_port(foot),
+                        reference.GetInputPort(f"{side}_foot_acceleration"))
+        builder.Connect(swing.get_foot_in_contact_output_port(foot), reference.GetInputPort(f"{side}_foot_in_contact"))
+    builder.Connect(planner.get_support_foot_output_port(), reference.GetInputPort("support_foot"))
+    builder.Connect(plant.get_state_output_port(), reference.GetInputPort("plant_state"))
+
+    # Inverse dynamics.
+    feet = [ContactFoot(b, SOLE_POINTS_F, SOLE_CENTER_F) for b in g1.foot_bodies]
+    id_qp = builder.AddNamedSystem("id_qp", InverseDynamicsQp(plant, feet, g1.torso, g1.q0, config.id_qp))
+    builder.Connect(plant.get_state_output_port(), id_qp.get_state_input_port())
+    builder.Connect(reference.get_com_desired_output_port(), id_qp.get_com_desired_input_port())
+    builder.Connect(reference.get_foot_desired_output_port(0), id_qp.get_foot_desired_input_port(0))
+    builder.Connect(reference.get_foot_desired_output_port(1), id_qp.get_foot_desired_input_port(1))
+    builder.Connect(reference.get_contact_mode_output_port(), id_qp.get_contact_mode_input_port())
+    builder.Connect(reference.get_torso_desired_output_port(), id_qp.get_torso_desired_input_port())
+    builder.Connect(id_qp.get_tau_output_port(), plant.get_actuation_input_port())
+
+    # Monitor.
+    monitor_config = dataclasses.replace(config.monitor, sole_half_length=SOLE_HALF_LENGTH,
+                                         sole_half_width=SOLE_HALF_WIDTH)
+    monitor = builder.AddNamedSystem("monitor", WalkingMonitor(monitor_config))
+    torso_up = builder.AddNamedSystem("torso_up", TorsoUp(plant, g1.torso))
+    builder.Connect(plant.get_state_output_port(), torso_up.get_input_port())
+    builder.Connect(estimator.get_com_output_port(), monitor.get_com_input_port())
+    builder.Connect(estimator.get_feet_poses_output_port(), monitor.get_feet_poses_input_port())
+    builder.Connect(torso_up.get_output_port(), monitor.get_torso_up_input_port())
+    builder.Connect(mpc.get_solver_status_output_port(), monitor.get_mpc_status_input_port())
+    builder.Connect(id_qp.get_status_output_port(), monitor.get_id_status_input_port())
+    builder.Connect(planner.get_plan_finished_output_port(), monitor.get_plan_finished_input_port())
+
+    # Exports.
+    systems = {"monitor": monitor, "estimator": estimator, "planner": planner, "mpc": mpc, "id_qp": id_qp,
+               "plant": plant}
+    builder.ExportInput(planner.get_footstep_displacements_input_port(), "footstep_displacements")
+    for name, (key, port) in EXPORTED_OUTPUTS.items():
+        builder.ExportOutput(systems[key].GetOutputPort(port), name)
+
+    visualizer = None
+    if meshcat is not None:
+        from leglab.diagrams.recording import add_meshcat
+
+        meshcat, visualizer = add_meshcat(builder, g1.scene_graph, meshcat)
+    diagram = builder.Build()
+    diagram.set_name("humanoid_walking")
+    return HumanoidWalkingHandles(diagram=diagram, config=config, g1=g1, plant=plant, planner=planner, mpc=mpc,
+                                  swing=swing, reference=reference, id_qp=id_qp, estimator=estimator, monitor=monitor,
+                                  random_forces=random_forces, pushes=pushes, meshcat=meshcat, visualizer=visualizer)

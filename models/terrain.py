@@ -1,0 +1,124 @@
+"""Ground for the plants: a (possibly sloped) plane with friction, unknown to the controllers.
+
+The ground is a Drake ``HalfSpace`` welded to the world (collision) plus a large thin box
+(visual). Its frame G has the pose
+
+    X_WG = RigidTransform(RollPitchYaw(slope_x_rad, slope_y_rad, 0), [0, 0, height_m])
+
+i.e. R_WG = R_z(0) R_y(slope_y_rad) R_x(slope_x_rad): the ground is first rotated about the world
+x axis by ``slope_x_rad``, then about the world y axis by ``slope_y_rad``; its surface is the
+plane z_G = 0 through [0, 0, height_m] with normal n = R_WG e_z. Signs (right-hand rule):
+a positive ``slope_x_rad`` makes the ground rise along +y; a positive ``slope_y_rad`` makes it
+fall along +x (downhill is the horizontal part of n). Model-based controllers keep assuming a
+level ground with world z up: the slope is a disturbance (seed 000 uses 3 deg and 1 deg).
+
+Frames: W world, G ground (z_G is the surface normal).
+
+Usage::
+
+    from leglab.models.terrain import TerrainConfig, add_terrain, add_ground, ground_height
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.002)
+    X_WG = add_ground(plant, slope_x_rad=np.deg2rad(1.0), slope_y_rad=np.deg2rad(3.0), friction=0.8)
+    # or, from a run config field `terrain: TerrainConfig`:
+    X_WG = add_terrain(plant, config.terrain)
+    z = ground_height(0.5, 0.0, slope_x_rad=..., slope_y_rad=...)   # for placing a robot
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Box, HalfSpace
+from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.multibody.plant import CoulombFriction
+
+from leglab.errors import UsageError, check_range
+
+#: slopes beyond this (rad) are rejected: the ground would be closer to a wall than a floor
+MAX_SLOPE_RAD = np.deg2rad(60.0)
+
+
+@dataclass
+class TerrainConfig:
+    """Ground plane."""
+
+    slope_x_rad: float = 0.0
+    """Rotation of the ground about the world x axis, in radians (> 0: rises along +y)."""
+    slope_y_rad: float = 0.0
+    """Rotation of the ground about the world y axis, in radians (> 0: falls along +x)."""
+    friction: float = 1.0
+    """Coulomb friction coefficient (static and dynamic), dimensionless, >= 0."""
+    height_m: float = 0.0
+    """Height of the surface at the world origin, in metres."""
+
+
+def ground_pose(*, slope_x_rad: float = 0.0, slope_y_rad: float = 0.0, height_m: float = 0.0) -> RigidTransform:
+    """X_WG of the ground frame (surface z_G = 0)."""
+    return RigidTransform(RollPitchYaw(slope_x_rad, slope_y_rad, 0.0), [0.0, 0.0, height_m])
+
+
+def ground_normal(*, slope_x_rad: float = 0.0, slope_y_rad: float = 0.0) -> np.ndarray:
+    """Unit surface normal n_W (pointing up, out of the ground)."""
+    return ground_pose(slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad).rotation().matrix()[:, 2].copy()
+
+
+def ground_height(
+    x: float, y: float, *, slope_x_rad: float = 0.0, slope_y_rad: float = 0.0, height_m: float = 0.0
+) -> float:
+    """World z (m) of the ground surface above the world point (x, y)."""
+    n = ground_normal(slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad)
+    return float(height_m - (n[0] * x + n[1] * y) / n[2])
+
+
+def add_ground(
+    plant,
+    *,
+    slope_x_rad: float = 0.0,
+    slope_y_rad: float = 0.0,
+    friction: float = 1.0,
+    height_m: float = 0.0,
+    name: str = "ground",
+    visual_size_m: float = 30.0,
+    visual_color=(0.55, 0.55, 0.5, 1.0),
+) -> RigidTransform:
+    """Registers the ground on the world body of `plant` (before Finalize); returns X_WG.
+
+    :param plant: a MultibodyPlant registered with a SceneGraph.
+    :param slope_x_rad: rotation about world x, radians (|.| <= 60 deg).
+    :param slope_y_rad: rotation about world y, radians (|.| <= 60 deg).
+    :param friction: Coulomb coefficient (static = dynamic), >= 0.
+    :param height_m: surface height at the world origin, m.
+    :param name: geometry name prefix (collision "{name}", visual "{name}_visual").
+    :param visual_size_m: side of the square visual slab, m (the collision plane is infinite).
+    """
+    limit = float(MAX_SLOPE_RAD)
+    check_range("slope_x_rad", slope_x_rad, -limit, limit)
+    check_range("slope_y_rad", slope_y_rad, -limit, limit)
+    check_range("friction", friction, 0.0)
+    if plant.is_finalized():
+        raise UsageError("add_ground: the plant is already finalized; add the ground before plant.Finalize()")
+    if not plant.geometry_source_is_registered():
+        raise UsageError("add_ground: the plant has no SceneGraph (use AddMultibodyPlantSceneGraph)")
+    X_WG = ground_pose(slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad, height_m=height_m)
+    world = plant.world_body()
+    plant.RegisterCollisionGeometry(world, X_WG, HalfSpace(), name, CoulombFriction(friction, friction))
+    thickness = 0.02
+    X_GV = RigidTransform([0.0, 0.0, -thickness / 2])
+    plant.RegisterVisualGeometry(
+        world, X_WG @ X_GV, Box(visual_size_m, visual_size_m, thickness), f"{name}_visual",
+        np.asarray(visual_color, dtype=float),
+    )
+    return X_WG
+
+
+def add_terrain(plant, config: TerrainConfig, *, name: str = "ground") -> RigidTransform:
+    """add_ground from a TerrainConfig; returns X_WG."""
+    return add_ground(
+        plant,
+        slope_x_rad=config.slope_x_rad,
+        slope_y_rad=config.slope_y_rad,
+        friction=config.friction,
+        height_m=config.height_m,
+        name=name,
+    )

@@ -1,0 +1,700 @@
+"""IS-MPC: intrinsically stable MPC for humanoid gait generation (Scianca, Dimitrov, De Luca, Oriolo,
+"MPC for Humanoid Gait Generation: Stability and Feasibility", IEEE T-RO 2020), as a Drake LeafSystem.
+
+Model: the linear inverted pendulum of `leglab.systems.controllers.lip` on x and y, with the ZMP as a state
+and the ZMP velocity as the input (dynamic extension), eta = sqrt(g / h), sampling ``dt``, horizon N.
+
+Decision variables (per axis): the ZMP at the ends of the input blocks. The ZMP velocity is piecewise constant
+over blocks (move blocking; ``move_blocks = []`` means one block per sample, i.e. the plain IS-MPC with N ZMP
+velocities per axis), so the ZMP is piecewise linear and ``zdot_j = (Z_j - Z_{j-1}) / (b_j dt)``. Using the ZMP
+knots rather than the velocities as variables is a change of variables of the same QP: it keeps every matrix
+sparse (banded cost, 2x2-block ZMP constraints) and leaves one dense row per axis (the stability constraint).
+
+QP (k = 1..N samples, j = 1..n_blocks)::
+
+    min  sum_j w_u b_j zdot_j^2 + sum_k w_z |z_k - r_k|^2       (r_k: centre of the moving ZMP box)
+    s.t. |R(theta_k)^T (z_k - r_k)| <= [a, b]                   (sole box rotated with the footstep; in
+                                                                 double support it moves linearly)
+         sum_i w_i zdot_i + tail = x_u(t_k) - z(t_k)             (stability constraint, x_u = c + cdot/eta,
+                                                                 w_i = e^{-eta i dt} (1 - e^{-eta dt}) / eta)
+
+Tails: "truncated" (zdot = 0 after the horizon), "periodic" (the horizon's zdot repeats: the horizon sum is
+divided by 1 - e^{-eta N dt}; the authors' choice), "anticipative" (after the horizon the ZMP moves like the
+plan's reference r, previewed for ``anticipative_tail_samples``).
+
+The `MathematicalProgram` is built once. Each tick only the linear cost, the constraint bounds and (only when
+the footstep orientation over the horizon changes) the ZMP-constraint coefficients are updated. Two solver
+paths (config ``solver``):
+  * "drake_osqp": Drake's `OsqpSolver` on the `MathematicalProgram` (OSQP is set up anew by every Solve;
+    warm-started from the previous solution through the initial guess).
+  * "osqp_persistent" (default): the program's matrices are extracted once (and checked against the program)
+    into a persistent `osqp.OSQP` instance, updated in place with ``update(q=, l=, u=[, Ax=])`` and warm-started
+    (primal and dual) from the previous solution kept in the Context.
+
+MPC state (config ``state_feedback``): "closed_loop" (default, as the authors' code: the measured / estimated
+CoM position and velocity are the initial state each tick; the initial ZMP is the previous command or the
+``zmp_position`` input, config ``zmp_feedback``) or "open_loop" (classic IS-MPC: the controller integrates its own
+LIP; the inputs are read only at initialization).
+
+Frames: W world (z up); all ports are in W. Footsteps: sole frames S (see `leglab.systems.planners.footstep_plan`).
+
+Ports:
+  input  com_position              3        p_WCom, m (x, y used; z ignored)
+  input  com_velocity              3        v_WCom, m/s
+  input  zmp_position              3        p_WZmp, m (optional: needed only with zmp_feedback="input"; unconnected
+                                            -> the CoM ground projection at initialization)
+  input  footstep_plan             abstract `FootstepPlan` (from `FootstepPlanner`)
+  output desired_com_position      3        m; z = h + footstep height (interpolated like the ZMP centre)
+  output desired_com_velocity      3        m/s
+  output desired_com_acceleration  3        m/s^2 (LIP: eta^2 (c - z); z component 0)
+  output desired_zmp_position      3        m (z = footstep height)
+  output desired_zmp_velocity      3        m/s (the MPC input held over the tick; z component 0)
+  output solver_status             1        `MpcStatus` as float: 0 solved, 1 inaccurate, 2 max iterations,
+                                            3 infeasible, 4 other failure
+  output solve_time                1        wall time of the last MPC tick (update + solve), s
+  output solver_iterations         1        OSQP iterations of the last solve
+  output predicted_zmp             2N       [x_1..x_N, y_1..y_N] predicted ZMP over the horizon, m
+
+Timing: a periodic discrete update every ``dt`` (and an initialization event at Simulator.Initialize(), and a
+forced update for tests) solves the QP from the inputs at t_k and stores the LIP state at t_k and the first
+input. Outputs evaluate the LIP exactly at ``t - t_k + reference_lookahead`` (default dt: at t_k they give the
+predicted state at t_{k+1}, like the authors' code); they depend on state and time only (no feedthrough).
+
+Usage::
+
+    mpc = builder.AddNamedSystem("is_mpc", IsMpc(IsMpcConfig(h=0.70)))
+    builder.Connect(planner.get_footstep_plan_output_port(), mpc.get_footstep_plan_input_port())
+    builder.Connect(estimator_com_position_port, mpc.get_com_position_input_port())
+    builder.Connect(estimator_com_velocity_port, mpc.get_com_velocity_input_port())
+    # mpc.get_desired_com_position_output_port() ... -> inverse-dynamics QP
+    # status: mpc.get_solver_status_output_port() (MpcStatus), never an exception
+
+Without a diagram (tests, benchmarks): `IsMpcProblem(config).solve(x0_x, x0_y, plan, t)`.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from pydrake.common.value import AbstractValue
+from pydrake.solvers import MathematicalProgram, OsqpSolver, SolutionResult, SolverOptions
+from pydrake.systems.framework import EventStatus, LeafSystem
+
+from leglab.errors import UsageError, check_choice, check_range
+from leglab.systems.controllers.lip import GRAVITY, lip_closed_form, lip_discrete_matrices, lip_eta, stability_weights
+from leglab.systems.planners.footstep_plan import FootstepPlan
+
+
+class MpcStatus(enum.IntEnum):
+    """Outcome of one MPC solve (the ``solver_status`` output port)."""
+
+    SOLVED = 0
+    INACCURATE = 1
+    MAX_ITERATIONS = 2
+    INFEASIBLE = 3
+    FAILURE = 4
+
+
+@dataclass
+class OsqpSettings:
+    """OSQP settings used by both solver paths."""
+
+    eps_abs: float = 1e-4
+    """Absolute tolerance (m scale: ZMP positions)."""
+    eps_rel: float = 1e-4
+    """Relative tolerance, dimensionless."""
+    max_iter: int = 1000
+    """Iteration limit."""
+    polishing: bool = False
+    """Solution polishing (an extra KKT solve)."""
+    adaptive_rho: bool = True
+    """Adapt the ADMM step size rho."""
+    rho: float = 0.1
+    """Initial ADMM step size."""
+    check_termination: int = 10
+    """Check termination every this many iterations."""
+
+
+@dataclass
+class IsMpcConfig:
+    """IS-MPC parameters (SI units)."""
+
+    h: float = 0.70
+    """CoM height above the ZMP plane, m."""
+    g: float = GRAVITY
+    """Gravity, m/s^2."""
+    dt: float = 0.01
+    """Sampling period (and update period of the system), s."""
+    horizon: int = 150
+    """Prediction horizon N, samples (N dt = 1.5 s)."""
+    zmp_half_length: float = 0.05
+    """Half length of the ZMP box along the sole x axis, m (G1 sole half length 0.085)."""
+    zmp_half_width: float = 0.025
+    """Half width of the ZMP box along the sole y axis, m (G1 sole half width 0.0275)."""
+    tail: str = "periodic"
+    """Stability-constraint tail: "truncated", "periodic" or "anticipative"."""
+    anticipative_tail_samples: int = 300
+    """Samples of the plan's ZMP reference previewed after the horizon by the anticipative tail."""
+    weight_zmp_velocity: float = 1.0
+    """Cost weight on the ZMP velocity squared, (m/s)^-2."""
+    weight_zmp_tracking: float = 100.0
+    """Cost weight on the ZMP distance to the box centre squared, m^-2."""
+    move_blocks: list[int] = field(default_factory=list)
+    """Input block lengths (samples, summing to horizon); [] = one block per sample (no blocking)."""
+    solver: str = "osqp_persistent"
+    """"osqp_persistent" (persistent osqp.OSQP, in-place updates) or "drake_osqp" (Drake's OsqpSolver)."""
+    osqp: OsqpSettings = field(default_factory=OsqpSettings)
+    """OSQP settings."""
+    warm_start_shift: bool = True
+    """Warm start with the previous solution shifted by one sample (no blocking only)."""
+    state_feedback: str = "closed_loop"
+    """"closed_loop" (measured CoM each tick, as the authors) or "open_loop" (own LIP integration)."""
+    zmp_feedback: str = "previous_command"
+    """Initial ZMP in closed loop: "previous_command" or "input" (the zmp_position port)."""
+    reference_lookahead: float = 0.01
+    """Outputs are the LIP state at (t - t_k + this), s."""
+
+
+def validate(config: IsMpcConfig) -> None:
+    check_range("is_mpc.h", config.h, 0.05, 5.0)
+    check_range("is_mpc.g", config.g, 0.1, 100.0)
+    check_range("is_mpc.dt", config.dt, 1e-4, 0.5)
+    check_range("is_mpc.horizon", config.horizon, 2, 2000)
+    check_range("is_mpc.zmp_half_length", config.zmp_half_length, 0.0, 1.0)
+    check_range("is_mpc.zmp_half_width", config.zmp_half_width, 0.0, 1.0)
+    check_choice("is_mpc.tail", config.tail, ("truncated", "periodic", "anticipative"))
+    check_range("is_mpc.anticipative_tail_samples", config.anticipative_tail_samples, 0, 100000)
+    check_range("is_mpc.weight_zmp_velocity", config.weight_zmp_velocity, 1e-9, None)
+    check_range("is_mpc.weight_zmp_tracking", config.weight_zmp_tracking, 0.0, None)
+    check_choice("is_mpc.solver", config.solver, ("osqp_persistent", "drake_osqp"))
+    check_choice("is_mpc.state_feedback", config.state_feedback, ("closed_loop", "open_loop"))
+    check_choice("is_mpc.zmp_feedback", config.zmp_feedback, ("previous_command", "input"))
+    check_range("is_mpc.osqp.max_iter", config.osqp.max_iter, 1, None)
+    if config.move_blocks:
+        if any(int(b) != b or b < 1 for b in config.move_blocks) or sum(config.move_blocks) != config.horizon:
+            raise UsageError(f"is_mpc.move_blocks={config.move_blocks!r}: expected positive integers summing to "
+                             f"horizon={config.horizon}")
+
+
+def geometric_blocks(horizon: int, first: int = 10, growth: float = 1.25, max_block: int = 10) -> list[int]:
+    """Move blocks that start at 1 sample for `first` blocks and then grow geometrically (capped)."""
+    blocks, b = [], 1.0
+    while sum(blocks) < horizon:
+        size = 1 if len(blocks) < first else int(min(max_block, round(b)))
+        if len(blocks) >= first:
+            b *= growth
+        blocks.append(min(size, horizon - sum(blocks)))
+    return blocks
+
+
+@dataclass
+class MpcSolution:
+    """Result of one `IsMpcProblem.solve`."""
+
+    status: MpcStatus
+    zmp_velocity: np.ndarray
+    """(2,) first ZMP velocity [x, y], m/s (0 when the solve failed)."""
+    predicted_zmp: np.ndarray
+    """(N, 2) predicted ZMP at samples 1..N, m."""
+    zmp_reference: np.ndarray
+    """(N, 4) centre [x, y, z, theta] of the ZMP box at samples 1..N."""
+    iterations: int
+    solve_time: float
+    """Wall time of the solver call alone, s."""
+    tick_time: float
+    """Wall time of update + solve, s."""
+    primal: np.ndarray
+    dual: np.ndarray
+
+
+def _osqp_status(text: str) -> MpcStatus:
+    text = text.lower()
+    if text == "solved":
+        return MpcStatus.SOLVED
+    if text == "solved inaccurate":
+        return MpcStatus.INACCURATE
+    if "maximum iterations" in text:
+        return MpcStatus.MAX_ITERATIONS
+    if "infeasible" in text:
+        return MpcStatus.INFEASIBLE
+    return MpcStatus.FAILURE
+
+
+def program_matrices(prog: MathematicalProgram) -> tuple[sp.csc_matrix, np.ndarray, sp.csc_matrix, np.ndarray,
+                                                           np.ndarray]:
+    """(P, q, A, l, u) of a QP `MathematicalProgram` with quadratic/linear costs and linear constraints,
+    in OSQP form (1/2 x'Px + q'x, l <= Ax <= u; P full symmetric). Rows follow the order: linear constraints,
+    linear equality constraints, bounding boxes (each in binding order)."""
+    n = prog.num_vars()
+    P = sp.csc_matrix((n, n))
+    q = np.zeros(n)
+    for b in prog.quadratic_costs():
+        idx = prog.FindDecisionVariableIndices(b.variables())
+        S = sp.csc_matrix((np.ones(len(idx)), (idx, np.arange(len(idx)))), shape=(n, len(idx)))
+        P = P + S @ sp.csc_matrix(b.evaluator().Q()) @ S.T
+        q[idx] += b.evaluator().b()
+    for b in prog.linear_costs():
+        idx = prog.FindDecisionVariableIndices(b.variables())
+        q[idx] += b.evaluator().a()
+    blocks, lows, ups = [], [], []
+    for bindings in (prog.linear_constraints(), prog.linear_equality_constraints(), prog.bounding_box_constraints()):
+        for b in bindings:
+            idx = prog.FindDecisionVariableIndices(b.variables())
+            e = b.evaluator()
+            Ab = sp.csc_matrix(e.GetDenseA()) if not hasattr(e, "get_sparse_A") else sp.csc_matrix(e.get_sparse_A())
+            S = sp.csc_matrix((np.ones(len(idx)), (np.arange(len(idx)), idx)), shape=(len(idx), n))
+            blocks.append(Ab @ S)
+            lows.append(e.lower_bound())
+            ups.append(e.upper_bound())
+    A = sp.vstack(blocks, format="csc") if blocks else sp.csc_matrix((0, n))
+    return sp.csc_matrix(P), q, A, np.concatenate(lows) if lows else np.zeros(0), np.concatenate(ups) if ups else \
+        np.zeros(0)
+
+
+class IsMpcProblem:
+    """The IS-MPC QP, built once; `solve` updates it for one tick and solves it (no Drake System involved)."""
+
+    def __init__(self, config: IsMpcConfig | None = None):
+        self.config = config = config or IsMpcConfig()
+        validate(config)
+        self.eta = lip_eta(config.h, config.g)
+        self.N = N = int(config.horizon)
+        dt = config.dt
+        blocks = np.array(config.move_blocks if config.move_blocks else [1] * N, dtype=int)
+        self.blocks = blocks
+        self.nb = nb = len(blocks)
+        self.blocked = nb != N
+        knots = np.concatenate([[0], np.cumsum(blocks)])  # sample index of knot j (knot 0 = current ZMP)
+        self.knots = knots
+        # interpolation z_k = W[k-1] Z + w0[k-1] z0 for samples k = 1..N
+        W = np.zeros((N, nb))
+        w0 = np.zeros(N)
+        for j in range(1, nb + 1):
+            for k in range(knots[j - 1] + 1, knots[j] + 1):
+                alpha = (k - knots[j - 1]) / blocks[j - 1]
+                W[k - 1, j - 1] = alpha
+                if j == 1:
+                    w0[k - 1] = 1.0 - alpha
+                else:
+                    W[k - 1, j - 2] = 1.0 - alpha
+        self.W, self.w0 = W, w0
+        # block velocities u = D Z + d0 z0
+        D = np.zeros((nb, nb))
+        d0 = np.zeros(nb)
+        for j in range(nb):
+            D[j, j] = 1.0 / (blocks[j] * dt)
+            if j == 0:
+                d0[j] = -1.0 / (blocks[j] * dt)
+            else:
+                D[j, j - 1] = -1.0 / (blocks[j] * dt)
+        self.D, self.d0 = D, d0
+        wu, wz = config.weight_zmp_velocity, config.weight_zmp_tracking
+        Bw = np.diag(blocks.astype(float))
+        H1 = 2.0 * (wu * D.T @ Bw @ D + wz * W.T @ W)  # per-axis Hessian (banded)
+        self.H1 = H1
+        self.q_z0 = 2.0 * (wu * D.T @ Bw @ d0 + wz * W.T @ w0)  # q = q_z0 z0 + q_r @ r
+        self.q_r = -2.0 * wz * W.T
+        # stability row: horizon sum = S^T (D Z + d0 z0)
+        w = stability_weights(self.eta, dt, N)
+        S = np.array([w[knots[j]:knots[j + 1]].sum() for j in range(nb)])
+        self.stab_row = S @ D
+        self.stab_z0 = float(S @ d0)
+        self.rho_tail = float(np.exp(-self.eta * N * dt))
+        nt = int(config.anticipative_tail_samples)
+        self.tail_w = stability_weights(self.eta, dt, N + nt)[N:] / dt  # weights of r_{i+1} - r_i, i = N..
+        # ZMP constraint pattern: rows 2(k-1) (sole x) and 2(k-1)+1 (sole y); columns Zx (0..nb-1), Zy (nb..)
+        rows, cols, wvals, trig = [], [], [], []
+        for k in range(N):
+            nz = np.nonzero(W[k])[0]
+            for j in nz:
+                for r, (tx, ty) in ((2 * k, (0, 1)), (2 * k + 1, (2, 0))):  # 0 cos, 1 sin, 2 -sin
+                    rows += [r, r]
+                    cols += [j, nb + j]
+                    wvals += [W[k, j], W[k, j]]
+                    trig += [tx, ty]
+        tags = np.arange(1, len(rows) + 1, dtype=float)
+        Atag = sp.csc_matrix((tags, (rows, cols)), shape=(2 * N, 2 * nb))
+        perm = Atag.data.astype(int) - 1  # csc data order -> entry index
+        self._A_pattern = Atag
+        self._A_w = np.array(wvals)[perm]
+        self._A_trig = np.array(trig)[perm]
+        self._A_row = np.array(rows)[perm] // 2  # sample index (0-based) of each entry
+        self._w0_2 = np.repeat(w0, 2)
+        self._theta = None
+        self._build_program()
+        self._osqp = None
+        if config.solver == "osqp_persistent":
+            self._setup_osqp()
+        else:
+            self._drake_solver = OsqpSolver()
+            self._drake_options = SolverOptions()
+            sid = OsqpSolver.id()
+            o = config.osqp
+            for k, v in (("eps_abs", o.eps_abs), ("eps_rel", o.eps_rel), ("rho", o.rho)):
+                self._drake_options.SetOption(sid, k, float(v))
+            for k, v in (("max_iter", o.max_iter), ("polishing", int(o.polishing)),
+                         ("adaptive_rho", int(o.adaptive_rho)), ("check_termination", o.check_termination),
+                         ("verbose", 0)):
+                self._drake_options.SetOption(sid, k, int(v))
+        self.num_vars = 2 * nb
+        self.num_constraints = 2 * N + 2
+
+    # ---- building -----------------------------------------------------------------------------------
+    def _zmp_A(self, theta: np.ndarray) -> sp.csc_matrix:
+        c, s = np.cos(theta), np.sin(theta)
+        table = np.stack([c, s, -s])  # (3, N)
+        data = self._A_w * table[self._A_trig, self._A_row]
+        A = self._A_pattern.copy()
+        A.data = data
+        return A
+
+    def _build_program(self) -> None:
+        nb, N = self.nb, self.N
+        prog = MathematicalProgram()
+        self.Zx = prog.NewContinuousVariables(nb, "zmp_x")
+        self.Zy = prog.NewContinuousVariables(nb, "zmp_y")
+        Z = np.concatenate([self.Zx, self.Zy])
+        H = sp.block_diag([self.H1, self.H1]).toarray()
+        self.hessian = H
+        prog.AddQuadraticCost(H, np.zeros(2 * nb), Z, is_convex=True)
+        self.linear_cost = prog.AddLinearCost(np.zeros(2 * nb), 0.0, Z)
+        A0 = self._zmp_A(np.zeros(N))
+        self.zmp_constraint = prog.AddLinearConstraint(A0, -np.ones(2 * N), np.ones(2 * N), Z)
+        self.zmp_constraint.evaluator().set_description("zmp_in_sole_box")
+        self._theta = np.zeros(N)
+        Aeq = np.zeros((2, 2 * nb))
+        Aeq[0, :nb] = self.stab_row
+        Aeq[1, nb:] = self.stab_row
+        self.stab_A = Aeq
+        self.stability_constraint = prog.AddLinearEqualityConstraint(Aeq, np.zeros(2), Z)
+        self.stability_constraint.evaluator().set_description("stability")
+        self.prog = prog
+
+    def _setup_osqp(self) -> None:
+        import osqp
+
+        P_prog, q_prog, A_prog, l_prog, u_prog = program_matrices(self.prog)
+        # the persistent instance keeps our own sparsity pattern (explicit zeros stay structural so that the
+        # coefficients can change in place); check that it is the program's QP
+        P = sp.triu(sp.csc_matrix(self.hessian), format="csc")
+        # full pattern with tags (never zero, so no entry is dropped): data index -> source value index
+        nz, nb = self._A_pattern.nnz, self.nb
+        zmp_tags = sp.csc_matrix((np.arange(1, nz + 1, dtype=float), self._A_pattern.indices,
+                                  self._A_pattern.indptr), shape=self._A_pattern.shape)
+        srow = np.repeat([0, 1], nb)
+        scol = np.concatenate([np.arange(nb), nb + np.arange(nb)])
+        self._stab_vals = self.stab_A[srow, scol]
+        stab_tags = sp.csc_matrix((nz + 1 + np.arange(2 * nb, dtype=float), (srow, scol)), shape=(2, 2 * nb))
+        T = sp.vstack([zmp_tags, stab_tags], format="csc")
+        self._A_src = T.data.astype(int) - 1
+        self._A_indices, self._A_indptr = T.indices.copy(), T.indptr.copy()
+        A = sp.csc_matrix((self._full_A_data(self._zmp_A(self._theta).data),
+                           self._A_indices, self._A_indptr), shape=T.shape)
+        o = self.config.osqp
+        self._osqp = osqp.OSQP()
+        if not (np.allclose(P_prog.toarray(), self.hessian) and np.allclose(A_prog.toarray(), A.toarray())):
+            raise RuntimeError("IsMpcProblem: extracted program matrices differ from the OSQP setup")
+        self._osqp.setup(P, q_prog, A, np.concatenate([-np.ones(2 * self.N), np.zeros(2)]),
+                         np.concatenate([np.ones(2 * self.N), np.zeros(2)]), verbose=False,
+                         eps_abs=o.eps_abs, eps_rel=o.eps_rel, max_iter=int(o.max_iter), polishing=bool(o.polishing),
+                         adaptive_rho=bool(o.adaptive_rho), rho=o.rho, check_termination=int(o.check_termination),
+                         warm_starting=True)
+
+    def _full_A_data(self, zmp_data: np.ndarray) -> np.ndarray:
+        return np.concatenate([zmp_data, self._stab_vals])[self._A_src]
+
+    # ---- one tick -----------------------------------------------------------------------------------
+    def tick_data(self, x0x: np.ndarray, x0y: np.ndarray, plan: FootstepPlan, t: float):
+        """(q, l, u, theta, ref): the QP data of the tick at time t (s) from LIP states x0 = [c, cdot, z]."""
+        cfg, N, dt = self.config, self.N, self.config.dt
+        n_ref = N + (cfg.anticipative_tail_samples if cfg.tail == "anticipative" else 0)
+        ref = plan.zmp_reference(t + dt * np.arange(1, n_ref + 1))
+        r = ref[:N]
+        z0x, z0y = x0x[2], x0y[2]
+        q = np.concatenate([self.q_z0 * z0x + self.q_r @ r[:, 0], self.q_z0 * z0y + self.q_r @ r[:, 1]])
+        theta = r[:, 3]
+        c, s = np.cos(theta), np.sin(theta)
+        # box centre in sole coordinates, minus the z0 part of z_k
+        cx = c * r[:, 0] + s * r[:, 1] - self.w0 * (c * z0x + s * z0y)
+        cy = -s * r[:, 0] + c * r[:, 1] - self.w0 * (-s * z0x + c * z0y)
+        center = np.stack([cx, cy], axis=1).ravel()
+        half = np.tile([cfg.zmp_half_length, cfg.zmp_half_width], N)
+        l_zmp, u_zmp = center - half, center + half
+        beq = np.empty(2)
+        for a, x0 in enumerate((x0x, x0y)):
+            xu = x0[0] + x0[1] / self.eta
+            rhs = xu - x0[2]
+            if cfg.tail == "periodic":
+                rhs *= 1.0 - self.rho_tail
+            elif cfg.tail == "anticipative":
+                rr = np.concatenate([r[-1:, a], ref[N:, a]])
+                rhs -= float(self.tail_w[: len(rr) - 1] @ np.diff(rr)) if len(rr) > 1 else 0.0
+            beq[a] = rhs - self.stab_z0 * x0[2]
+        return q, l_zmp, u_zmp, beq, theta, r
+
+    def solve(self, x0x: np.ndarray, x0y: np.ndarray, plan: FootstepPlan, t: float,
+              warm_primal: np.ndarray | None = None, warm_dual: np.ndarray | None = None) -> MpcSolution:
+        """Updates the QP for LIP states x0x, x0y = [c, cdot, z] (m, m/s, m) at time t (s) and solves it."""
+        t0 = time.perf_counter()
+        q, l_zmp, u_zmp, beq, theta, r = self.tick_data(np.asarray(x0x, float), np.asarray(x0y, float), plan, t)
+        theta_changed = not np.array_equal(theta, self._theta)
+        if theta_changed:
+            self._theta = theta.copy()
+        x = y = None
+        if self._osqp is not None:
+            kwargs = dict(q=q, l=np.concatenate([l_zmp, beq]), u=np.concatenate([u_zmp, beq]))
+            if theta_changed:
+                kwargs["Ax"] = self._full_A_data(self._zmp_A(theta).data)
+            self._osqp.update(**kwargs)
+            if warm_primal is not None and warm_dual is not None:
+                self._osqp.warm_start(x=warm_primal, y=warm_dual)
+            t1 = time.perf_counter()
+            res = self._osqp.solve()
+            t2 = time.perf_counter()
+            status = _osqp_status(res.info.status)
+            iters = int(res.info.iter)
+            if status <= MpcStatus.MAX_ITERATIONS and res.x is not None and np.all(np.isfinite(res.x)):
+                x, y = np.array(res.x), np.array(res.y)
+        else:
+            self.linear_cost.evaluator().UpdateCoefficients(q, 0.0)
+            if theta_changed:
+                self.zmp_constraint.evaluator().UpdateCoefficients(self._zmp_A(theta), l_zmp, u_zmp)
+            else:
+                self.zmp_constraint.evaluator().set_bounds(l_zmp, u_zmp)
+            self.stability_constraint.evaluator().UpdateCoefficients(self.stab_A, beq)
+            guess = warm_primal if warm_primal is not None else np.zeros(self.num_vars)
+            t1 = time.perf_counter()
+            result = self._drake_solver.Solve(self.prog, guess, self._drake_options)
+            t2 = time.perf_counter()
+            details = result.get_solver_details()
+            iters = int(details.iter)
+            sr = result.get_solution_result()
+            if sr == SolutionResult.kSolutionFound:
+                status = MpcStatus.INACCURATE if details.status_val == 2 else MpcStatus.SOLVED
+            elif sr == SolutionResult.kIterationLimit:
+                status = MpcStatus.MAX_ITERATIONS
+            elif sr in (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded,
+                        SolutionResult.kDualInfeasible, SolutionResult.kUnbounded):
+                status = MpcStatus.INFEASIBLE
+            else:
+                status = MpcStatus.FAILURE
+            xs = result.get_x_val()
+            if status <= MpcStatus.MAX_ITERATIONS and np.all(np.isfinite(xs)):
+                x = np.array(xs)
+                y = np.zeros(self.num_constraints)
+        nb = self.nb
+        if x is None:
+            zdot = np.zeros(2)
+            pred = np.tile([x0x[2], x0y[2]], (self.N, 1))
+            x = np.concatenate([np.full(nb, x0x[2]), np.full(nb, x0y[2])])
+            y = np.zeros(self.num_constraints)
+        else:
+            zdot = np.array([(x[0] - x0x[2]) / (self.blocks[0] * self.config.dt),
+                             (x[nb] - x0y[2]) / (self.blocks[0] * self.config.dt)])
+            pred = np.stack([self.W @ x[:nb] + self.w0 * x0x[2], self.W @ x[nb:] + self.w0 * x0y[2]], axis=1)
+        t3 = time.perf_counter()
+        return MpcSolution(status, zdot, pred, r, iters, t2 - t1, t3 - t0, x, y)
+
+    def shifted_warm_start(self, primal: np.ndarray, dual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The previous solution moved one sample ahead (last value repeated); unchanged when blocking."""
+        if self.blocked or not self.config.warm_start_shift:
+            return primal, dual
+        nb, N = self.nb, self.N
+        p = primal.copy()
+        p[: nb - 1], p[nb - 1] = primal[1:nb], primal[nb - 1]
+        p[nb: 2 * nb - 1], p[2 * nb - 1] = primal[nb + 1:], primal[2 * nb - 1]
+        d = dual.copy()
+        d[: 2 * N - 2] = dual[2: 2 * N]
+        return p, d
+
+
+# discrete-state layout of IsMpc
+_LIP, _U, _TK, _STATUS, _TIME, _ITERS, _INIT = slice(0, 6), slice(6, 8), 8, 9, 10, 11, 12
+_HEAD = 13
+
+
+class IsMpc(LeafSystem):
+    """IS-MPC gait generator (see the module docstring for the formulation, timing and options).
+
+    Ports:
+      input  com_position              3        p_WCom, m
+      input  com_velocity              3        v_WCom, m/s
+      input  zmp_position              3        p_WZmp, m (optional)
+      input  footstep_plan             abstract FootstepPlan
+      output desired_com_position      3        m, W
+      output desired_com_velocity      3        m/s, W
+      output desired_com_acceleration  3        m/s^2, W
+      output desired_zmp_position      3        m, W
+      output desired_zmp_velocity      3        m/s, W
+      output solver_status             1        MpcStatus (0 solved .. 4 failure)
+      output solve_time                1        s (wall time of the last tick)
+      output solver_iterations         1        -
+      output predicted_zmp             2N       m, W ([x_1..x_N, y_1..y_N])
+    """
+
+    def __init__(self, config: IsMpcConfig | None = None):
+        super().__init__()
+        self._config = config = config or IsMpcConfig()
+        self._problem = IsMpcProblem(config)
+        self.eta = self._problem.eta
+        self._Ad, self._Bd = lip_discrete_matrices(self.eta, config.dt)
+        N = config.horizon
+        n, m = self._problem.num_vars, self._problem.num_constraints
+        self._n, self._m = n, m
+        # state: [lip x (c, cdot, z) | lip y | zdot_x, zdot_y | t_k | status | tick time | iterations | initialized |
+        #         ground z | primal (n) | dual (m) | predicted zmp (2N)]
+        self._GZ = _HEAD
+        self._P0 = _HEAD + 1
+        self._D0 = self._P0 + n
+        self._Z0 = self._D0 + m
+        size = self._Z0 + 2 * N
+        x0 = np.zeros(size)
+        x0[_STATUS] = float(MpcStatus.FAILURE)
+        self._state = self.DeclareDiscreteState(x0)
+        self._com_p_port = self.DeclareVectorInputPort("com_position", 3)
+        self._com_v_port = self.DeclareVectorInputPort("com_velocity", 3)
+        self._zmp_port = self.DeclareVectorInputPort("zmp_position", 3)
+        self._plan_port = self.DeclareAbstractInputPort("footstep_plan", AbstractValue.Make(FootstepPlan()))
+        self.DeclarePeriodicDiscreteUpdateEvent(config.dt, config.dt, self._periodic_update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        self.DeclareForcedDiscreteUpdateEvent(self._periodic_update)
+        deps = {self.discrete_state_ticket(self._state), self.time_ticket()}
+        sdeps = {self.discrete_state_ticket(self._state)}
+        self._out = {}
+        for name, fn in (("desired_com_position", lambda s: s[0]), ("desired_com_velocity", lambda s: s[1]),
+                         ("desired_com_acceleration", lambda s: s[2]), ("desired_zmp_position", lambda s: s[3]),
+                         ("desired_zmp_velocity", lambda s: s[4])):
+            self._out[name] = self.DeclareVectorOutputPort(
+                name, 3, lambda c, out, fn=fn: out.SetFromVector(fn(self.reference(c))), prerequisites_of_calc=deps)
+        for name, idx in (("solver_status", _STATUS), ("solve_time", _TIME), ("solver_iterations", _ITERS)):
+            self._out[name] = self.DeclareVectorOutputPort(
+                name, 1, lambda c, out, idx=idx: out.SetAtIndex(0, self._x(c)[idx]), prerequisites_of_calc=sdeps)
+        self._out["predicted_zmp"] = self.DeclareVectorOutputPort(
+            "predicted_zmp", 2 * N, lambda c, out: out.SetFromVector(self._x(c)[self._Z0:]), prerequisites_of_calc=sdeps)
+
+    # ---- accessors ----------------------------------------------------------------------------------
+    @property
+    def config(self) -> IsMpcConfig:
+        return self._config
+
+    @property
+    def problem(self) -> IsMpcProblem:
+        return self._problem
+
+    def get_com_position_input_port(self):
+        return self._com_p_port
+
+    def get_com_velocity_input_port(self):
+        return self._com_v_port
+
+    def get_zmp_position_input_port(self):
+        return self._zmp_port
+
+    def get_footstep_plan_input_port(self):
+        return self._plan_port
+
+    def get_desired_com_position_output_port(self):
+        return self._out["desired_com_position"]
+
+    def get_desired_com_velocity_output_port(self):
+        return self._out["desired_com_velocity"]
+
+    def get_desired_com_acceleration_output_port(self):
+        return self._out["desired_com_acceleration"]
+
+    def get_desired_zmp_position_output_port(self):
+        return self._out["desired_zmp_position"]
+
+    def get_desired_zmp_velocity_output_port(self):
+        return self._out["desired_zmp_velocity"]
+
+    def get_solver_status_output_port(self):
+        return self._out["solver_status"]
+
+    def get_solve_time_output_port(self):
+        return self._out["solve_time"]
+
+    def get_solver_iterations_output_port(self):
+        return self._out["solver_iterations"]
+
+    def get_predicted_zmp_output_port(self):
+        return self._out["predicted_zmp"]
+
+    # ---- state helpers ------------------------------------------------------------------------------
+    def _x(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._state).get_value()
+
+    def lip_state(self, context) -> np.ndarray:
+        """(2, 3) LIP state [c, cdot, z] for x and y at the last tick t_k."""
+        return self._x(context)[_LIP].reshape(2, 3)
+
+    def reference(self, context) -> tuple[np.ndarray, ...]:
+        """(p, v, a, zmp, zmp velocity) of the CoM/ZMP reference at the context time (3-vectors, W)."""
+        x = self._x(context)
+        cfg = self._config
+        tau = max(0.0, context.get_time() - x[_TK] + cfg.reference_lookahead)
+        lip = x[_LIP].reshape(2, 3)
+        zd = x[_U]
+        sx = lip_closed_form(lip[0], zd[0], self.eta, tau)
+        sy = lip_closed_form(lip[1], zd[1], self.eta, tau)
+        gz = x[self._GZ]
+        p = np.array([sx[0], sy[0], cfg.h + gz])
+        v = np.array([sx[1], sy[1], 0.0])
+        a = np.array([self.eta**2 * (sx[0] - sx[2]), self.eta**2 * (sy[0] - sy[2]), 0.0])
+        zmp = np.array([sx[2], sy[2], gz])
+        return p, v, a, zmp, np.array([zd[0], zd[1], 0.0])
+
+    # ---- events -------------------------------------------------------------------------------------
+    def _initialize(self, context, discrete_state) -> EventStatus:
+        return self._tick(context, discrete_state, initializing=True)
+
+    def _periodic_update(self, context, discrete_state) -> EventStatus:
+        return self._tick(context, discrete_state, initializing=False)
+
+    def _tick(self, context, discrete_state, initializing: bool) -> EventStatus:
+        x = self._x(context).copy()
+        cfg = self._config
+        t = context.get_time()
+        first = initializing or x[_INIT] < 0.5
+        plan = self._plan_port.Eval(context)
+        if first or cfg.state_feedback == "closed_loop":
+            p = np.asarray(self._com_p_port.Eval(context))
+            v = np.asarray(self._com_v_port.Eval(context))
+            if first:
+                zmp = np.asarray(self._zmp_port.Eval(context))[:2] if self._zmp_port.HasValue(context) else p[:2]
+            elif cfg.zmp_feedback == "input":
+                zmp = np.asarray(self._zmp_port.Eval(context))[:2]
+            else:
+                zmp = self._propagate(x)[:, 2]
+            x0 = np.array([[p[0], v[0], zmp[0]], [p[1], v[1], zmp[1]]])
+        else:
+            x0 = self._propagate(x)
+        primal, dual = x[self._P0:self._D0], x[self._D0:self._Z0]
+        if first:
+            warm = (None, None)
+        else:
+            warm = self._problem.shifted_warm_start(primal, dual)
+        sol = self._problem.solve(x0[0], x0[1], plan, t, *warm)
+        x[_LIP] = x0.ravel()
+        x[_U] = sol.zmp_velocity
+        x[_TK] = t
+        x[_STATUS] = float(sol.status)
+        x[_TIME] = sol.tick_time
+        x[_ITERS] = sol.iterations
+        x[_INIT] = 1.0
+        x[self._GZ] = float(plan.zmp_reference([t])[0, 2])
+        x[self._P0:self._D0] = sol.primal
+        x[self._D0:self._Z0] = sol.dual
+        x[self._Z0:] = sol.predicted_zmp.T.ravel()
+        discrete_state.get_mutable_vector(self._state).SetFromVector(x)
+        return EventStatus.Succeeded()
+
+    def _propagate(self, x: np.ndarray) -> np.ndarray:
+        """LIP state (2, 3) one sample after the stored one under the stored input."""
+        lip = x[_LIP].reshape(2, 3)
+        zd = x[_U]
+        return np.stack([self._Ad @ lip[a] + self._Bd * zd[a] for a in range(2)])

@@ -1,0 +1,169 @@
+"""`FootstepPlan`: the small value object that flows from `FootstepPlanner` to IS-MPC and the swing-foot
+trajectory (carried by an abstract-valued port).
+
+Frames: W world (z up). A footstep is the world pose of a sole frame S (origin at the sole centre on the
+contact plane, x forward): ``[x, y, z, theta]`` (m, m, m, rad; theta = yaw about W z).
+
+Timeline (fixed timings, all in s, absolute simulation time)::
+
+    footsteps F_0, F_1, ..., F_{M-1}; F_0 = first swing foot's initial sole, F_1 = first support foot's sole
+    [t_start, t_1)                     initial double support: ZMP centre moves mid(F_0, F_1) -> F_1
+    step s = 1 .. M-2, t_s = t_1 + (s-1) (T_ss + T_ds):
+      [t_s, t_s + T_ss)                single support on F_s; the swing foot goes F_{s-1} -> F_{s+1}
+      [t_s + T_ss, t_s + T_ss + T_ds)  double support; ZMP centre moves F_s -> F_{s+1}
+    last step s = M-2: its double support lasts T_final and ends at mid(F_{M-2}, F_{M-1}); then finished.
+
+With M == 2 (no steps) the ZMP centre stays at mid(F_0, F_1) and the plan is finished after t_1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SINGLE_SUPPORT = 0
+"""`phase` value: single support."""
+DOUBLE_SUPPORT = 1
+"""`phase` value: double support (initial, between steps, final)."""
+LEFT = 0
+"""Foot index of the left foot (leglab's walking stack: 0 = left, 1 = right)."""
+RIGHT = 1
+"""Foot index of the right foot."""
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass
+class PhaseInfo:
+    """Where a plan stands at one time."""
+
+    step_index: int
+    """Index s of the current step (0 during the initial double support)."""
+    phase: int
+    """SINGLE_SUPPORT or DOUBLE_SUPPORT."""
+    time_in_phase: float
+    """Time since the phase started, s."""
+    remaining_swing_time: float
+    """Time left in the current single support, s (0 in double support)."""
+    support_foot: int
+    """LEFT or RIGHT: the foot on F_s (the foot carrying the ZMP at the start of the phase)."""
+    swing_foot: int
+    """The other foot (swinging in single support)."""
+    finished: bool
+    """True after the final double support."""
+
+
+@dataclass
+class FootstepPlan:
+    """Footsteps with fixed single/double support timing (see the module docstring for the timeline)."""
+
+    footsteps: np.ndarray = field(default_factory=lambda: np.array([[0.0, 0.12, 0.0, 0.0], [0.0, -0.12, 0.0, 0.0]]))
+    """(M, 4) sole poses [x, y, z, theta] in W (m, rad); M >= 2."""
+    feet: np.ndarray = field(default_factory=lambda: np.array([LEFT, RIGHT]))
+    """(M,) foot of each footstep, LEFT or RIGHT (alternating)."""
+    ss_duration: float = 0.7
+    """Single-support duration T_ss, s."""
+    ds_duration: float = 0.3
+    """Double-support duration T_ds between steps, s."""
+    initial_ds_duration: float = 2.0
+    """Initial double-support duration, s."""
+    final_ds_duration: float = 1.0
+    """Final double-support duration T_final, s."""
+    t_start: float = 0.0
+    """Absolute time at which the plan starts, s."""
+
+    # ---- timing -------------------------------------------------------------------------------------
+    @property
+    def num_footsteps(self) -> int:
+        return int(self.footsteps.shape[0])
+
+    @property
+    def step_duration(self) -> float:
+        return self.ss_duration + self.ds_duration
+
+    @property
+    def t_first_step(self) -> float:
+        """t_1: start of the first single support, s."""
+        return self.t_start + self.initial_ds_duration
+
+    def step_start_time(self, s: int) -> float:
+        """Start time of step s (its single support), s; step 0 starts at t_start."""
+        return self.t_start if s <= 0 else self.t_first_step + (s - 1) * self.step_duration
+
+    @property
+    def t_end(self) -> float:
+        """Time at which the plan is finished, s."""
+        M = self.num_footsteps
+        if M <= 2:
+            return self.t_first_step
+        return self.step_start_time(M - 2) + self.ss_duration + self.final_ds_duration
+
+    def step_index_at(self, t: float) -> int:
+        M = self.num_footsteps
+        if M <= 2 or t < self.t_first_step:
+            return 0
+        return int(min(M - 2, 1 + np.floor((t - self.t_first_step) / self.step_duration + 1e-12)))
+
+    def phase_at(self, t: float) -> PhaseInfo:
+        """Step index, phase, times and feet at time t (s)."""
+        M = self.num_footsteps
+        s = self.step_index_at(t)
+        if s == 0:
+            support = int(self.feet[1])
+            finished = M <= 2 and t >= self.t_first_step
+            return PhaseInfo(0, DOUBLE_SUPPORT, max(0.0, t - self.t_start), 0.0, support, 1 - support, finished)
+        ts = self.step_start_time(s)
+        support = int(self.feet[s])
+        tau = t - ts
+        if tau < self.ss_duration:
+            return PhaseInfo(s, SINGLE_SUPPORT, tau, self.ss_duration - tau, support, 1 - support, False)
+        return PhaseInfo(s, DOUBLE_SUPPORT, tau - self.ss_duration, 0.0, support, 1 - support, t >= self.t_end)
+
+    # ---- ZMP reference (centre of the moving constraint) --------------------------------------------
+    def _keyframes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Times (K,) and poses (K, 4) of the piecewise-linear ZMP-centre reference (theta unwrapped)."""
+        F = np.array(self.footsteps, dtype=float)
+        M = F.shape[0]
+        mid_first = _mid_pose(F[0], F[1])
+        if M <= 2:
+            return np.array([self.t_start]), mid_first[None, :]
+        times, poses = [self.t_start], [mid_first]
+        times.append(self.t_first_step), poses.append(F[1])
+        for s in range(1, M - 2):
+            ts = self.step_start_time(s)
+            times += [ts + self.ss_duration, ts + self.step_duration]
+            poses += [F[s], F[s + 1]]
+        ts = self.step_start_time(M - 2)
+        times += [ts + self.ss_duration, ts + self.ss_duration + self.final_ds_duration]
+        poses += [F[M - 2], _mid_pose(F[M - 2], F[M - 1])]
+        poses = np.array(poses)
+        # unwrap theta so that linear interpolation takes the short way round
+        poses[:, 3] = poses[0, 3] + np.concatenate([[0.0], np.cumsum(wrap_angle(np.diff(poses[:, 3])))])
+        return np.array(times), poses
+
+    def zmp_reference(self, times: np.ndarray) -> np.ndarray:
+        """(len(times), 4): centre [x, y, z, theta] of the ZMP constraint box at each time (s).
+
+        Constant at the sole F_s in single support, linear between soles in double support, held
+        before t_start and after t_end.
+        """
+        kt, kp = self._keyframes()
+        times = np.asarray(times, dtype=float)
+        if kt.size == 1:
+            return np.repeat(kp, times.size, axis=0)
+        return np.stack([np.interp(times, kt, kp[:, i]) for i in range(4)], axis=1)
+
+    def with_footsteps(self, footsteps: np.ndarray) -> "FootstepPlan":
+        """A copy with other footstep poses (same feet and timing)."""
+        return FootstepPlan(np.array(footsteps, dtype=float), self.feet.copy(), self.ss_duration, self.ds_duration,
+                            self.initial_ds_duration, self.final_ds_duration, self.t_start)
+
+
+def _mid_pose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    mid = 0.5 * (np.asarray(a, dtype=float) + np.asarray(b, dtype=float))
+    mid[3] = a[3] + 0.5 * wrap_angle(b[3] - a[3])
+    return mid

@@ -1,0 +1,29 @@
+"""Gymnasium ids of leglab's environments (lazy string entry points: importing this is cheap).
+
+    import gymnasium, leglab          # importing leglab registers the ids
+    env = gymnasium.make("leglab/CartPole-v0", pushes=True)
+
+Each entry point is a task module's ``make_env(**kwargs) -> DrakeEnv``; keyword arguments of
+``gymnasium.make`` are passed through. Episodes end inside the env (``info["reason"]``), so no
+``max_episode_steps`` is registered.
+"""
+
+from __future__ import annotations
+
+ENV_IDS = {
+    "leglab/CartPole-v0": "leglab.training.tasks.cartpole:make_env",
+    "leglab/HumanoidFootstep-v0": "leglab.training.tasks.humanoid_footstep:make_env",
+    "leglab/Biped3Link-v0": "leglab.training.tasks.biped3:make_env",
+}
+
+
+def register_envs() -> None:
+    """Registers every id in ENV_IDS with gymnasium (idempotent)."""
+    import gymnasium
+
+    for env_id, entry_point in ENV_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=entry_point, disable_env_checker=True)
+
+
+register_envs()

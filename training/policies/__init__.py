@@ -1,0 +1,1 @@
+"""leglab.training.policies: custom SB3 policies (hybrid Gaussian-Bernoulli)."""
