@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, ValueProducer
 from pydrake.systems.primitives import Demultiplexer
 
 from leglab.errors import UsageError, check_range
@@ -44,7 +45,8 @@ from leglab.systems.estimators.walking_monitor import REASON_NAMES, WalkingMonit
 from leglab.systems.estimators.walking_state_estimator import WalkingStateEstimator
 from leglab.systems.planners.footstep_plan import LEFT, RIGHT
 from leglab.systems.planners.footstep_planner import FootstepPlanner, FootstepPlannerConfig
-from leglab.systems.planners.swing_foot_trajectory import SwingFootConfig, SwingFootTrajectory
+from leglab.systems.planners.footstep_plan import FootstepPlan
+from leglab.systems.planners.swing_foot_trajectory import SwingFootConfig, SwingFootTrajectory, foot_references
 
 STANDING_SOLE_X = 0.009
 """Sole-centre x of the standing pose, m."""
@@ -106,42 +108,44 @@ def validate(config: HumanoidWalkingConfig) -> None:
 class WalkingReference(LeafSystem):
     """Turns the MPC and swing-foot references into the inverse-dynamics QP's inputs.
 
-    Adds the measured support-sole height to the swing-foot and CoM height references and gives the
-    swing sole the support sole's roll/pitch (the ground as the robot feels it, assumed locally planar);
-    contact mode from the swing trajectory; torso yaw = mean of the two sole yaw references.
+    Swing-sole references come from `swing_foot_trajectory.foot_references` (the SwingFootTrajectory law,
+    evaluated once per tick in a cache entry). With ``terrain_follow`` it adds the measured support-sole
+    height to the swing-sole and CoM-height references and gives the swing sole the support sole's roll and
+    pitch (the ground as the robot feels it, assumed locally planar). Contact mode from the swing law; torso
+    yaw = mean of the two sole yaw references.
 
     Ports:
-      inputs   com_position, com_velocity, com_acceleration (3 each, W; from IsMpc),
-               {left,right}_foot_{pose,velocity,acceleration} (6 each; SwingFootTrajectory layout),
-               {left,right}_foot_in_contact (1 each), support_foot (1: 0 left / 1 right),
-               feet_poses (8: measured [x, y, z, yaw] of left, right sole)
+      inputs   footstep_plan (abstract FootstepPlan), com_position, com_velocity, com_acceleration (3 each, W;
+               from IsMpc), support_foot (1: 0 left / 1 right), plant_state (nq+nv)
       outputs  com_desired (9), left_foot_desired (18), right_foot_desired (18), contact_mode (2),
-               torso_desired (3) -- InverseDynamicsQp layouts.
+               torso_desired (3) -- the InverseDynamicsQp layouts.
     """
 
-    def __init__(self, com_height: float, terrain_follow: bool = True, plant=None, foot_bodies=None):
+    def __init__(self, plant, foot_bodies, com_height: float, swing: SwingFootConfig, terrain_follow: bool = True):
         super().__init__()
         self._h = float(com_height)
+        self._swing = swing
         self._follow = bool(terrain_follow)
         self._plant = plant
-        self._ctx = plant.CreateDefaultContext() if plant is not None else None
+        self._ctx = plant.CreateDefaultContext()
         self._feet = foot_bodies
+        self._plan = self.DeclareAbstractInputPort("footstep_plan", AbstractValue.Make(FootstepPlan()))
         self._p = {n: self.DeclareVectorInputPort(n, 3) for n in ("com_position", "com_velocity", "com_acceleration")}
-        self._f = {}
-        for side in ("left", "right"):
-            for kind in ("pose", "velocity", "acceleration"):
-                self._f[(side, kind)] = self.DeclareVectorInputPort(f"{side}_foot_{kind}", 6)
-            self._f[(side, "in_contact")] = self.DeclareVectorInputPort(f"{side}_foot_in_contact", 1)
         self._support = self.DeclareVectorInputPort("support_foot", 1)
         self._state = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
-        self._com_out = self.DeclareVectorOutputPort("com_desired", 9, self._calc_com)
-        self._foot_out = [self.DeclareVectorOutputPort(f"{s}_foot_desired", 18,
-                                                       lambda c, o, i=i: o.SetFromVector(self._foot(c, i)))
-                          for i, s in enumerate(("left", "right"))]
-        self._contact_out = self.DeclareVectorOutputPort(
-            "contact_mode", 2, lambda c, o: o.SetFromVector(
-                [self._f[("left", "in_contact")].Eval(c)[0], self._f[("right", "in_contact")].Eval(c)[0]]))
-        self._torso_out = self.DeclareVectorOutputPort("torso_desired", 3, self._calc_torso)
+        self._cache = self.DeclareCacheEntry(
+            "references", ValueProducer(allocate=lambda: AbstractValue.Make(dict()), calc=self._calc),
+            prerequisites_of_calc={self.all_input_ports_ticket(), self.time_ticket()})
+        deps = {self._cache.ticket()}
+
+        def out(name, size, key):
+            return self.DeclareVectorOutputPort(name, size, lambda c, o: o.SetFromVector(self._cache.Eval(c)[key]),
+                                                prerequisites_of_calc=deps)
+
+        self._com_out = out("com_desired", 9, "com")
+        self._foot_out = [out("left_foot_desired", 18, LEFT), out("right_foot_desired", 18, RIGHT)]
+        self._contact_out = out("contact_mode", 2, "contact")
+        self._torso_out = out("torso_desired", 3, "torso")
 
     def _ground(self, context) -> tuple[float, RotationMatrix]:
         """(height, tilt rotation) of the support sole as measured."""
@@ -154,32 +158,27 @@ class WalkingReference(LeafSystem):
         rpy = RollPitchYaw(X.rotation())
         return z, RotationMatrix(RollPitchYaw(rpy.roll_angle(), rpy.pitch_angle(), 0.0))
 
-    def _calc_com(self, context, out) -> None:
-        z, _ = self._ground(context)
+    def _calc(self, context, value) -> None:
+        z, R_tilt = self._ground(context)
         p = np.array(self._p["com_position"].Eval(context))
         v = np.array(self._p["com_velocity"].Eval(context))
         a = np.array(self._p["com_acceleration"].Eval(context))
-        p[2] = self._h + z
-        v[2] = 0.0
-        a[2] = 0.0
-        out.SetFromVector(np.concatenate([p, v, a]))
-
-    def _foot(self, context, i: int) -> np.ndarray:
-        side = ("left", "right")[i]
-        pose = np.array(self._f[(side, "pose")].Eval(context))
-        vel = np.asarray(self._f[(side, "velocity")].Eval(context))
-        acc = np.asarray(self._f[(side, "acceleration")].Eval(context))
-        z, R_tilt = self._ground(context)
-        pose[2] += z
-        R = R_tilt.multiply(RotationMatrix.MakeZRotation(pose[5]))
-        pose[3:6] = RollPitchYaw(R).vector()
-        return np.concatenate([pose[:3], pose[3:6], vel[3:6], vel[0:3], acc[3:6], acc[0:3]])
-
-    def _calc_torso(self, context, out) -> None:
-        yl = self._f[("left", "pose")].Eval(context)[5]
-        yr = self._f[("right", "pose")].Eval(context)[5]
-        mean = yl + 0.5 * float((yr - yl + np.pi) % (2 * np.pi) - np.pi)
-        out.SetFromVector([0.0, 0.0, mean])
+        p[2], v[2], a[2] = self._h + z, 0.0, 0.0
+        refs = foot_references(self._plan.Eval(context), context.get_time(), self._swing)
+        result = {"com": np.concatenate([p, v, a])}
+        contact = np.zeros(2)
+        for foot in (LEFT, RIGHT):
+            pose, vel, acc, in_contact = refs[foot]
+            pose = np.array(pose)
+            pose[2] += z
+            if self._follow:
+                pose[3:6] = RollPitchYaw(R_tilt.multiply(RotationMatrix.MakeZRotation(pose[5]))).vector()
+            result[foot] = np.concatenate([pose[:3], pose[3:6], vel[3:6], vel[0:3], acc[3:6], acc[0:3]])
+            contact[foot] = 1.0 if in_contact else 0.0
+        result["contact"] = contact
+        yl, yr = refs[LEFT][0][5], refs[RIGHT][0][5]
+        result["torso"] = np.array([0.0, 0.0, yl + 0.5 * float((yr - yl + np.pi) % (2 * np.pi) - np.pi)])
+        value.set_value(result)
 
     def get_com_desired_output_port(self):
         return self._com_out
@@ -264,6 +263,29 @@ class HumanoidWalkingHandles:
     """Name of the exported planner displacement input (3K: dx, dy, dtheta of the next K footsteps, W)."""
     outputs: tuple = tuple(EXPORTED_OUTPUTS)
     """Names of the exported outputs."""
+    loggers: dict = field(default_factory=dict)
+    """VectorLogSinks by exported-output name (when built with log_period_sec)."""
+
+    def set_initial_state(self, root_context, seed: int | None = None) -> None:
+        """Standing pose placed flat on the (possibly sloped) ground; reseeds the random forces if given.
+
+        The robot's standing configuration (feet flat on z = 0) is rigidly rotated with the ground, so
+        the soles lie on the slope and the torso starts tilted with it (the torso task rights it).
+        """
+        from pydrake.math import RigidTransform
+        from leglab.models.terrain import ground_pose
+
+        plant = self.plant
+        pc = plant.GetMyMutableContextFromRoot(root_context)
+        plant.SetPositions(pc, self.g1.q0)
+        plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
+        g = self.config.g1
+        if g.slope_x_rad != 0.0 or g.slope_y_rad != 0.0:
+            X_WG = ground_pose(slope_x_rad=g.slope_x_rad, slope_y_rad=g.slope_y_rad)
+            X_WP = plant.EvalBodyPoseInWorld(pc, self.g1.pelvis)
+            plant.SetFreeBodyPose(pc, self.g1.pelvis, RigidTransform(X_WG.rotation()) @ X_WP)
+        if seed is not None and self.random_forces is not None:
+            self.random_forces.set_seed(self.random_forces.GetMyMutableContextFromRoot(root_context), int(seed))
 
     def output(self, name: str, root_context) -> np.ndarray:
         """Value of an exported output in the diagram's root context."""
@@ -276,8 +298,19 @@ class HumanoidWalkingHandles:
         return REASON_NAMES[self.termination_reason(root_context)]
 
 
-def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshcat=None) -> HumanoidWalkingHandles:
-    """Builds the walking diagram (see the module docstring). Never mutates ``config``."""
+LOGGED_OUTPUTS = ("com", "zmp", "desired_zmp_position", "desired_com_position", "mpc_solve_time", "id_solve_time",
+                  "foot_normal_forces", "feet_poses", "mpc_status", "id_status", "step_index")
+"""Exported outputs recorded when ``make_humanoid_walking(..., log_period_sec=...)`` is given."""
+
+
+def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshcat=None,
+                          log_period_sec: float | None = None) -> HumanoidWalkingHandles:
+    """Builds the walking diagram (see the module docstring). Never mutates ``config``.
+
+    :param meshcat: a Meshcat to visualize into (adds a MeshcatVisualizer; see diagrams/recording.py).
+    :param log_period_sec: if given, VectorLogSinks record ``LOGGED_OUTPUTS`` at this period (s);
+        ``handles.loggers[name]``.
+    """
     config = config or HumanoidWalkingConfig()
     validate(config)
     builder = DiagramBuilder()
@@ -316,17 +349,12 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     builder.Connect(estimator.get_zmp_output_port(), mpc.get_zmp_position_input_port())
 
     # References for the QP.
-    reference = builder.AddNamedSystem("reference", WalkingReference(config.mpc.h, config.terrain_follow, plant,
-                                                                     g1.foot_bodies))
+    reference = builder.AddNamedSystem("reference", WalkingReference(plant, g1.foot_bodies, config.mpc.h, config.swing,
+                                                                     config.terrain_follow))
+    builder.Connect(planner.get_footstep_plan_output_port(), reference.GetInputPort("footstep_plan"))
     builder.Connect(mpc.get_desired_com_position_output_port(), reference.GetInputPort("com_position"))
     builder.Connect(mpc.get_desired_com_velocity_output_port(), reference.GetInputPort("com_velocity"))
     builder.Connect(mpc.get_desired_com_acceleration_output_port(), reference.GetInputPort("com_acceleration"))
-    for foot, side in ((LEFT, "left"), (RIGHT, "right")):
-        builder.Connect(swing.get_foot_pose_output_port(foot), reference.GetInputPort(f"{side}_foot_pose"))
-        builder.Connect(swing.get_foot_velocity_output_port(foot), reference.GetInputPort(f"{side}_foot_velocity"))
-        builder.Connect(swing.get_foot_acceleration_output_port(foot),
-                        reference.GetInputPort(f"{side}_foot_acceleration"))
-        builder.Connect(swing.get_foot_in_contact_output_port(foot), reference.GetInputPort(f"{side}_foot_in_contact"))
     builder.Connect(planner.get_support_foot_output_port(), reference.GetInputPort("support_foot"))
     builder.Connect(plant.get_state_output_port(), reference.GetInputPort("plant_state"))
 
@@ -360,6 +388,14 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     builder.ExportInput(planner.get_footstep_displacements_input_port(), "footstep_displacements")
     for name, (key, port) in EXPORTED_OUTPUTS.items():
         builder.ExportOutput(systems[key].GetOutputPort(port), name)
+    loggers = {}
+    if log_period_sec is not None:
+        from pydrake.systems.primitives import LogVectorOutput
+
+        check_range("log_period_sec", log_period_sec, 1e-4, 10.0)
+        for name in LOGGED_OUTPUTS:
+            key, port = EXPORTED_OUTPUTS[name]
+            loggers[name] = LogVectorOutput(systems[key].GetOutputPort(port), builder, log_period_sec)
 
     visualizer = None
     if meshcat is not None:
@@ -370,4 +406,5 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     diagram.set_name("humanoid_walking")
     return HumanoidWalkingHandles(diagram=diagram, config=config, g1=g1, plant=plant, planner=planner, mpc=mpc,
                                   swing=swing, reference=reference, id_qp=id_qp, estimator=estimator, monitor=monitor,
-                                  random_forces=random_forces, pushes=pushes, meshcat=meshcat, visualizer=visualizer)
+                                  random_forces=random_forces, pushes=pushes, meshcat=meshcat, visualizer=visualizer,
+                                  loggers=loggers)

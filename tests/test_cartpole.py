@@ -102,10 +102,10 @@ def test_pushes_seeded_once_a_second():
     assert np.array_equal(m1, m2) and not np.array_equal(m1, m3)
     assert np.all(np.abs(m1) <= 25.0) and np.std(m1) > 5.0
     env.reset(seed=4)
-    ctx = push.GetMyMutableContextFromRoot(env.context)
+    ctx = push.GetMyContextFromRoot(env.context)
     forces = {}
     for t in (0.0, 0.5, 0.999, 1.0, 1.005, 1.0101, 2.0, 2.009):
-        ctx.SetTime(t)
+        env.context.SetTime(t)
         forces[t] = push.force_at(ctx)
         f = push.get_output_port().Eval(ctx)[0].F_Bq_W.translational()
         assert f[0] == forces[t] and f[1] == f[2] == 0.0

@@ -99,6 +99,22 @@ def test_external_force_horizontal_only():
     np.testing.assert_allclose(np.diag(u.T @ u) / len(u), 0.5, atol=0.06)
 
 
+def test_external_force_plane_and_axis_directions():
+    normal = np.array([0.0, 1.0, 0.0])  # a planar robot in the x-z plane
+    config = ExternalForceConfig(body_names=["pelvis"], probability_per_period=0.5, plane_normal_W=normal.tolist())
+    forces, bodies, _, _ = _run_source(config, 2000)
+    f = forces[bodies >= 0]
+    np.testing.assert_allclose(f @ normal, 0.0, atol=1e-12)
+    u = f / np.linalg.norm(f, axis=1)[:, None]
+    np.testing.assert_allclose(np.diag(u.T @ u)[[0, 2]] / len(u), 0.5, atol=0.06)
+    config = ExternalForceConfig(body_names=["pelvis"], probability_per_period=0.5, axis_W=[2.0, 0.0, 0.0])
+    forces, bodies, _, _ = _run_source(config, 2000)
+    f = forces[bodies >= 0]
+    np.testing.assert_array_equal(f[:, 1:], 0.0)
+    assert abs(np.mean(f[:, 0] > 0) - 0.5) < 0.06  # both signs
+    assert np.all(np.abs(f[:, 0]) >= 30.0) and np.all(np.abs(f[:, 0]) <= 87.0)
+
+
 def test_external_force_duration_is_respected():
     config = ExternalForceConfig(body_names=BODY_NAMES, probability_per_period=0.2, duration_sec=0.03, seed=5)
     forces, bodies, source, _ = _run_source(config, 3000)
@@ -217,6 +233,9 @@ def test_external_force_start_time():
         (dict(duration_sec=-0.01), "duration_sec=-0.01"),
         (dict(body_names=["torso", "tail"]), "'tail'"),
         (dict(body_names=[]), "body_names=[]"),
+        (dict(body_names="torso"), "body_names='torso'"),
+        (dict(horizontal_only=True, axis_W=[1.0, 0.0, 0.0]), "exclusive"),
+        (dict(plane_normal_W=[0.0, 0.0]), "plane_normal_W="),
         (dict(seed=-3), "seed=-3"),
     ],
 )

@@ -244,3 +244,33 @@ def test_bad_config():
         EnergyObserver(EnergyObserverConfig(gain=-1.0))
     with pytest.raises(UsageError, match="input_dim=4"):
         EnergyObserver(input_dim=4)
+
+
+def test_residual_gate_passes_action_only_on_detection():
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from leglab.systems.policies.residual_gate import ResidualGate, gate_action
+
+    lip = periodic_walk(push=(0.5, 0.65, np.array([40.0, 25.0])))
+    config = EnergyObserverConfig(com_height_m=H, gravity=G_ACC, threshold=0.005)
+    builder = DiagramBuilder()
+    source = builder.AddSystem(LipSource(lip))
+    observer = builder.AddSystem(EnergyObserver(config))
+    builder.Connect(source.GetOutputPort("p"), observer.get_com_position_input_port())
+    builder.Connect(source.GetOutputPort("v"), observer.get_com_velocity_input_port())
+    builder.Connect(source.GetOutputPort("zmp"), observer.get_zmp_input_port())
+    builder.Connect(source.GetOutputPort("support"), observer.get_support_foot_input_port())
+    agent = builder.AddSystem(ConstantVectorSource([0.05, -0.02, 0.1]))
+    gate = builder.AddSystem(ResidualGate(3))
+    builder.Connect(agent.get_output_port(), gate.get_action_input_port())
+    builder.Connect(observer.get_disturbance_detected_output_port(), gate.get_gate_input_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = gate.GetMyContextFromRoot(simulator.get_context())
+    simulator.AdvanceTo(0.3)
+    np.testing.assert_array_equal(gate.get_gated_action_output_port().Eval(context), 0.0)
+    simulator.AdvanceTo(0.6)
+    np.testing.assert_array_equal(gate.get_gated_action_output_port().Eval(context), [0.05, -0.02, 0.1])
+    np.testing.assert_array_equal(gate_action([1.0, 2.0], 0.0, neutral=[3.0, 3.0]), [3.0, 3.0])
+    with pytest.raises(UsageError, match="size=0"):
+        ResidualGate(0)

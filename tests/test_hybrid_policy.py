@@ -125,7 +125,6 @@ def test_bad_action_space():
         HybridActorCriticPolicy(obs, spaces.Discrete(3), lambda _: 1e-3)
 
 
-@pytest.mark.slow
 def test_ppo_updates_run_and_learn_to_stay_passive(tmp_path):
     env = HybridActionWrapper(PenaltyEnv())
     model = PPO(
@@ -152,7 +151,7 @@ def test_ppo_updates_run_and_learn_to_stay_passive(tmp_path):
     with th.no_grad():
         p_after = policy.act_probability(obs).mean().item()
     assert abs(p_before - 0.5) < 0.05
-    assert p_after < p_before - 0.1, (p_before, p_after)  # acting is penalized: p goes down
+    assert p_after < 0.25, (p_before, p_after)  # acting is penalized: p goes down (0.5 -> 0.03 measured)
     action, _ = model.predict(np.zeros(3, dtype=np.float32), deterministic=False)
     assert action.shape == (3,) and action[2] in (0.0, 1.0)
     # save / load keeps the class and act_logit_init

@@ -67,8 +67,8 @@ STATUS_SOLVER_FAILED = 2
 class InverseDynamicsQpConfig:
     """Weights, gains and limits of the whole-body QP."""
 
-    period_sec: float = 0.004
-    """Control period, s (the QP runs as a periodic discrete update)."""
+    period_sec: float = 0.01
+    """Control period, s (the QP runs as a periodic discrete update; 100 Hz as the seed's sampling time)."""
     friction: float = 0.6
     """Friction coefficient used in the pyramid (below the true ground value), dimensionless."""
     max_normal_force: float = 1000.0

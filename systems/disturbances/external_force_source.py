@@ -4,7 +4,8 @@ Protocol (seed 000, "Disturbances / Setup"): at every control period (default 0.
 probability ``probability_per_period`` (default 3 %), a force starts on a body drawn uniformly
 from the configured list; its magnitude is uniform in [``magnitude_min_N``, ``magnitude_max_N``]
 (default [30, 87] N) and its direction uniform on the unit sphere (or on the horizontal unit
-circle with ``horizontal_only``). It is held constant, in the world frame, for
+circle with ``horizontal_only``, on the circle of a plane with ``plane_normal_W`` for planar
+robots, or +-``axis_W`` with a random sign, e.g. a cart-pole's rail). It is held constant, in the world frame, for
 ``duration_sec`` (rounded to whole periods, at least one; default one period), applied at a
 fixed point of the body (its origin unless ``points_B`` says otherwise). While a force is active
 no new one starts; the period on which it ends may start the next one, so with the default
@@ -29,8 +30,9 @@ Usage::
     pushes = builder.AddNamedSystem("pushes", ExternalForceSource(config, plant))
     builder.Connect(pushes.get_spatial_forces_output_port(),
                     plant.get_applied_spatial_force_input_port())
-    ...
-    pushes.reset(pushes_context, np.random.default_rng(seed))   # in a gym reset hook
+    # leglab.training.drake_env.DrakeEnv reset_handler: a fresh seed from the env's generator
+    def reset_handler(simulator, root_context, rng):
+        pushes.reset(pushes.GetMyMutableContextFromRoot(root_context), rng)
 """
 
 from __future__ import annotations
@@ -74,6 +76,11 @@ class ExternalForceConfig:
     """How long each force is held, in seconds (rounded to whole periods, at least one)."""
     horizontal_only: bool = False
     """Directions uniform on the horizontal circle (z = 0) instead of the sphere."""
+    plane_normal_W: list[float] = field(default_factory=list)
+    """If set: directions uniform on the circle of the plane with this normal (world frame),
+    e.g. [0, 1, 0] for a planar robot moving in the x-z plane."""
+    axis_W: list[float] = field(default_factory=list)
+    """If set: directions +-axis (random sign; world frame), e.g. [1, 0, 0] for a cart-pole."""
     start_time_sec: float = 0.0
     """No force starts before this time, in seconds (lets a robot settle)."""
     seed: int = 0
@@ -95,6 +102,17 @@ def validate_external_force_config(config: ExternalForceConfig) -> None:
         raise UsageError(f"duration_sec={config.duration_sec!r} is not allowed; allowed: > 0")
     check_range("start_time_sec", config.start_time_sec, 0.0)
     check_seed(config.seed)
+    modes = [bool(config.horizontal_only), len(config.plane_normal_W) > 0, len(config.axis_W) > 0]
+    if sum(modes) > 1:
+        raise UsageError(
+            "horizontal_only, plane_normal_W and axis_W are exclusive; allowed: set at most one of them"
+        )
+    for name in ("plane_normal_W", "axis_W"):
+        vector = getattr(config, name)
+        if len(vector) and (len(vector) != 3 or not np.linalg.norm(np.asarray(vector, dtype=float)) > 0):
+            raise UsageError(f"{name}={vector!r} is not allowed; allowed: [] or a non-zero 3-vector")
+    if isinstance(config.body_names, str):
+        raise UsageError(f"body_names={config.body_names!r} is not allowed; allowed: a list of body names")
 
 
 class ExternalForceSource(LeafSystem):
@@ -130,7 +148,8 @@ class ExternalForceSource(LeafSystem):
         """
         super().__init__()
         validate_external_force_config(config)
-        self._config = dataclasses.replace(config, body_names=list(config.body_names))
+        self._config = _copy(config)
+        self._basis = _direction_basis(config)
         if body_indices is not None:
             self._bodies = [BodyIndex(int(b)) for b in body_indices]
         else:
@@ -187,7 +206,7 @@ class ExternalForceSource(LeafSystem):
         return self._steps
 
     def config(self) -> ExternalForceConfig:
-        return dataclasses.replace(self._config, body_names=list(self._config.body_names))
+        return _copy(self._config)
 
     # ---- seeding ---------------------------------------------------------------------------
     def set_seed(self, context, seed: int) -> None:
@@ -224,7 +243,7 @@ class ExternalForceSource(LeafSystem):
                 slot = int(rng.integers(len(self._bodies)))
                 magnitude = rng.uniform(config.magnitude_min_N, config.magnitude_max_N)
                 value[_SLOT] = slot
-                value[_F] = magnitude * _random_direction(rng, config.horizontal_only)
+                value[_F] = magnitude * _random_direction(rng, self._basis)
                 value[_LEFT] = self._steps
         new.SetFromVector(value)
 
@@ -249,11 +268,44 @@ class ExternalForceSource(LeafSystem):
         output.SetAtIndex(0, float(int(self._bodies[int(x[_SLOT])])) if x[_SLOT] >= 0 else -1.0)
 
 
-def _random_direction(rng: np.random.Generator, horizontal_only: bool) -> np.ndarray:
-    """A unit vector uniform on the sphere (normalized Gaussian) or on the horizontal circle."""
-    if horizontal_only:
+def _copy(config: ExternalForceConfig) -> ExternalForceConfig:
+    return dataclasses.replace(
+        config,
+        body_names=list(config.body_names),
+        plane_normal_W=list(config.plane_normal_W),
+        axis_W=list(config.axis_W),
+    )
+
+
+def _direction_basis(config: ExternalForceConfig) -> np.ndarray | None:
+    """None: sphere; one row: an axis (random sign); two rows: an orthonormal basis of a plane."""
+    if len(config.axis_W):
+        axis = np.asarray(config.axis_W, dtype=float)
+        return (axis / np.linalg.norm(axis))[None, :]
+    normal = None
+    if config.horizontal_only:
+        normal = np.array([0.0, 0.0, 1.0])
+    elif len(config.plane_normal_W):
+        normal = np.asarray(config.plane_normal_W, dtype=float)
+        normal = normal / np.linalg.norm(normal)
+    if normal is None:
+        return None
+    if abs(normal[2]) > 0.9:
+        e1 = np.cross([0.0, 1.0, 0.0], normal)
+    else:
+        e1 = np.cross(normal, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    return np.vstack([e1, e2])
+
+
+def _random_direction(rng: np.random.Generator, basis: np.ndarray | None) -> np.ndarray:
+    """A unit vector: uniform on the sphere (normalized Gaussian), on a plane's circle, or +-axis."""
+    if basis is not None and basis.shape[0] == 1:
+        return basis[0] * (1.0 if rng.random() < 0.5 else -1.0)
+    if basis is not None:
         angle = rng.uniform(0.0, 2.0 * np.pi)
-        return np.array([np.cos(angle), np.sin(angle), 0.0])
+        return np.cos(angle) * basis[0] + np.sin(angle) * basis[1]
     while True:
         v = rng.standard_normal(3)
         n = np.linalg.norm(v)

@@ -12,6 +12,8 @@ Usage::
     noise = builder.AddNamedSystem("state_noise", SensorNoise(sigma, period_sec=0.01, seed=3))
     builder.Connect(plant.get_state_output_port(), noise.get_signal_input_port())
     builder.Connect(noise.get_noisy_signal_output_port(), controller.get_state_input_port())
+    # in a DrakeEnv reset_handler(simulator, root_context, rng):
+    noise.reset(noise.GetMyMutableContextFromRoot(root_context), rng)
 """
 
 from __future__ import annotations

@@ -46,11 +46,13 @@ Usage::
     from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
     observer = builder.AddNamedSystem("energy_observer", EnergyObserver(
         EnergyObserverConfig(com_height_m=0.68, gain=20.0, threshold=0.01)))
+    # (port names of the other systems below are illustrative)
     builder.Connect(estimator.GetOutputPort("p_WCom"), observer.get_com_position_input_port())
     builder.Connect(estimator.GetOutputPort("v_WCom"), observer.get_com_velocity_input_port())
     builder.Connect(mpc.GetOutputPort("zmp"), observer.get_zmp_input_port())
     builder.Connect(planner.GetOutputPort("support_foot"), observer.get_support_foot_input_port())
-    gate input <- observer.get_disturbance_detected_output_port()
+    # then e.g. leglab.systems.policies.residual_gate.ResidualGate's "gate" input
+    #   <- observer.get_disturbance_detected_output_port()
 """
 
 from __future__ import annotations

@@ -68,7 +68,7 @@ def make_env(config: CartPoleEnvConfig | None = None, *, meshcat=None, render_mo
 def _default_train():
     from leglab.training.sb3_runner import TrainConfig
 
-    return TrainConfig(algo="sac", total_steps=30_000, out="runs/cartpole", eval_every=5_000,
+    return TrainConfig(algo="sac", total_steps=40_000, out="runs/cartpole", eval_every=5_000,
                        checkpoint_every=5_000, learning_rate=1e-3, gamma=0.99, net_arch=[64, 64])
 
 

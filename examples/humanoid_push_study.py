@@ -1,0 +1,171 @@
+"""Push-recovery and disturbance study of the G1 walking stack (IS-MPC + inverse-dynamics QP, no agent).
+
+    python -m leglab.examples.humanoid_push_study --pushes --seeds 20 --out out/push_study
+    python -m leglab.examples.humanoid_push_study --pushes              # push table only
+    python -m leglab.examples.humanoid_push_study --seeds 20 --scenario straight
+
+Push table: the largest 0.1 s torso push (body ``torso_link``, world-frame force, applied at the torso origin)
+that the robot recovers from, found by bisection per direction, applied at mid single support of step
+``--push-step`` of a short straight walk (``--push-steps`` steps at 0.2 m/s); recovered = the whole plan is
+walked without a termination. Directions: lateral (+y, towards the swing foot side depends on the step;
+both signs are tried), forward (+x) and backward (-x).
+
+Seed study: success rate over ``--seeds`` seeds of a scenario under (a) the seed-000 random-force
+protocol on flat ground, (b) the (3, 1) deg slope alone, (c) random forces on the slope; failures counted by
+cause (termination reason).
+
+Writes ``push_study.md`` and ``push_study.json`` into ``--out`` and prints the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from collections import Counter
+
+import numpy as np
+
+from leglab.errors import UsageError
+
+DIRECTIONS = {"lateral +y": (0.0, 1.0, 0.0), "lateral -y": (0.0, -1.0, 0.0), "forward +x": (1.0, 0.0, 0.0),
+              "backward -x": (-1.0, 0.0, 0.0)}
+
+
+def _push_config(base, steps: int):
+    planner = dataclasses.replace(base.planner, velocity_segments=[[steps * base.planner.ss_duration
+                                                                    + steps * base.planner.ds_duration + 1e-6,
+                                                                    0.2, 0.0, 0.0]])
+    return dataclasses.replace(base, planner=planner)
+
+
+def push_time(config, step: int) -> float:
+    """Mid single support of step ``step`` (s)."""
+    from leglab.systems.planners.footstep_planner import plan_footsteps
+
+    plan = plan_footsteps(config.planner)
+    return plan.step_start_time(step) + 0.5 * plan.ss_duration
+
+
+def recovers(config, direction, magnitude: float, t_push: float, duration: float = 0.1) -> tuple[bool, str]:
+    from leglab.examples.humanoid_walk import run_episode, with_disturbances
+    from leglab.systems.disturbances.scheduled_push import Push
+
+    push = Push(start_sec=t_push, body_name="torso_link", force_W=list(magnitude * np.asarray(direction)),
+                duration_sec=duration)
+    outcome = run_episode(with_disturbances(config, pushes=[push]))
+    return outcome.success, outcome.reason
+
+
+def bisect_push(config, direction, t_push: float, low: float = 0.0, high: float = 200.0, iterations: int = 6,
+                log=print) -> dict:
+    """Largest recovered magnitude in [low, high] N (assumes monotonic), with the failure reason at the bound."""
+    ok_high, reason_high = recovers(config, direction, high, t_push)
+    if ok_high:
+        return {"recovered_N": high, "failed_N": None, "failure": None}
+    reason = reason_high
+    failed = high
+    for _ in range(iterations):
+        mid = 0.5 * (low + failed)
+        ok, why = recovers(config, direction, mid, t_push)
+        log(f"    {mid:6.1f} N -> {'recovered' if ok else why}")
+        if ok:
+            low = mid
+        else:
+            failed, reason = mid, why
+    return {"recovered_N": low, "failed_N": failed, "failure": reason}
+
+
+def seed_study(config, seeds: int, *, forces: bool, slope_deg, log=print) -> dict:
+    from leglab.examples.humanoid_walk import run_episode, with_disturbances
+
+    causes = Counter()
+    steps = []
+    n = seeds if forces else 1  # without random forces the run is deterministic
+    for seed in range(n):
+        c = with_disturbances(config, random_forces=forces, slope_deg=slope_deg, seed=seed)
+        outcome = run_episode(c, seed=seed)
+        causes["success" if outcome.success else outcome.reason] += 1
+        steps.append(outcome.steps_completed)
+        log(f"    seed {seed}: {'success' if outcome.success else outcome.reason} "
+            f"({outcome.steps_completed}/{outcome.steps_planned} steps)")
+    return {"runs": n, "success": causes.get("success", 0), "causes": dict(causes),
+            "mean_steps": float(np.mean(steps)), "steps_planned": outcome.steps_planned}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m leglab.examples.humanoid_push_study", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--pushes", action="store_true", help="bisect the largest recovered 0.1 s torso push")
+    parser.add_argument("--push-steps", type=int, default=8, help="steps of the push walk (default 8)")
+    parser.add_argument("--push-step", type=int, default=3, help="step whose mid single support is pushed")
+    parser.add_argument("--max-force", type=float, default=200.0, help="bisection upper bound, N")
+    parser.add_argument("--iterations", type=int, default=6, help="bisection iterations (default 6)")
+    parser.add_argument("--seeds", type=int, default=0, help="seed-study runs per condition (0: skip)")
+    parser.add_argument("--scenario", default="straight", help="scenario of the seed study (default straight)")
+    parser.add_argument("--out", default=os.path.join("out", "push_study"), help="output folder")
+    args = parser.parse_args(argv)
+    if not args.pushes and args.seeds <= 0:
+        raise UsageError("nothing to do: give --pushes and/or --seeds N")
+    from leglab.examples.humanoid_walk import load_scenario
+
+    os.makedirs(args.out, exist_ok=True)
+    results: dict = {}
+    lines: list[str] = []
+    t0 = time.perf_counter()
+    if args.pushes:
+        config = _push_config(load_scenario("straight"), args.push_steps)
+        t_push = push_time(config, args.push_step)
+        print(f"push table: {args.push_steps}-step straight walk at 0.2 m/s, 0.1 s torso push at t = {t_push:.2f} s "
+              f"(mid single support of step {args.push_step})", flush=True)
+        table = {}
+        for name, direction in DIRECTIONS.items():
+            print(f"  {name}", flush=True)
+            table[name] = bisect_push(config, direction, t_push, high=args.max_force, iterations=args.iterations)
+            r = table[name]
+            print(f"  {name}: recovered {r['recovered_N']:.1f} N, fails at {r['failed_N']} N ({r['failure']})",
+                  flush=True)
+        results["push_table"] = {"t_push": t_push, "rows": table}
+        lines += ["## Largest recovered 0.1 s torso push (mid single support)", "",
+                  f"Straight walk at 0.2 m/s, push at t = {t_push:.2f} s (step {args.push_step}, "
+                  f"{args.iterations} bisection steps in [0, {args.max_force:g}] N).", "",
+                  "| direction | recovered (N) | fails at (N) | failure |", "|---|---|---|---|"]
+        for name, r in table.items():
+            failed = "-" if r["failed_N"] is None else f"{r['failed_N']:.1f}"
+            lines.append(f"| {name} | {r['recovered_N']:.1f} | {failed} | {r['failure'] or '-'} |")
+        lines.append("")
+    if args.seeds > 0:
+        config = load_scenario(args.scenario)
+        rows = {}
+        for label, forces, slope in (("random forces, flat", True, (0.0, 0.0)), ("slope (3, 1) deg", False, (3.0, 1.0)),
+                                     ("random forces + slope (3, 1) deg", True, (3.0, 1.0))):
+            print(f"seed study: {args.scenario}, {label}", flush=True)
+            rows[label] = seed_study(config, args.seeds, forces=forces, slope_deg=slope)
+            r = rows[label]
+            print(f"  {label}: {r['success']}/{r['runs']} succeeded; causes {r['causes']}", flush=True)
+        results["seed_study"] = {"scenario": args.scenario, "rows": rows}
+        lines += [f"## Success over seeds: {args.scenario}", "",
+                  "| condition | runs | success | failures by cause | mean steps done |", "|---|---|---|---|---|"]
+        for label, r in rows.items():
+            fails = ", ".join(f"{k}: {v}" for k, v in r["causes"].items() if k != "success") or "-"
+            lines.append(f"| {label} | {r['runs']} | {r['success']} | {fails} | "
+                         f"{r['mean_steps']:.1f}/{r['steps_planned']} |")
+        lines.append("")
+    results["wall_time_sec"] = time.perf_counter() - t0
+    with open(os.path.join(args.out, "push_study.json"), "w") as f:
+        json.dump(results, f, indent=2)
+    with open(os.path.join(args.out, "push_study.md"), "w") as f:
+        f.write("\n".join(lines))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main())
+    except UsageError as e:
+        print(f"humanoid_push_study: error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -1,0 +1,77 @@
+"""The G1 walking diagram: scenarios load, ports are exported, and the robot walks (slow end-to-end)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import numpy as np
+import pytest
+
+from leglab.diagrams.humanoid_walking import EXPORTED_OUTPUTS, HumanoidWalkingConfig, make_humanoid_walking
+from leglab.errors import UsageError
+from leglab.examples import humanoid_walk
+from leglab.systems.planners.footstep_planner import plan_footsteps
+
+
+@pytest.mark.parametrize("name", humanoid_walk.SCENARIOS)
+def test_scenarios_have_at_least_20_steps(name):
+    config = humanoid_walk.load_scenario(name)
+    plan = plan_footsteps(config.planner)
+    assert plan.num_footsteps - 2 >= 20
+
+
+def _args(**kw):
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--config")
+    parser.add_argument("--set", dest="sets", action="append", default=[])
+    humanoid_walk.add_run_arguments(parser)
+    argv = []
+    for k, v in kw.items():
+        argv += [f"--{k.replace('_', '-')}", str(v)]
+    return parser.parse_args(argv)
+
+
+def test_command_line_to_config():
+    config = humanoid_walk.config_from_args(_args(forces="random", slope="3,1", seed=7, speed=0.3, push="0,40,0"))
+    assert config.random_forces_enabled and config.random_forces.seed == 7
+    assert np.isclose(config.g1.slope_x_rad, np.deg2rad(3)) and np.isclose(config.g1.slope_y_rad, np.deg2rad(1))
+    assert config.planner.velocity_segments[0][1] == pytest.approx(0.3)
+    assert config.pushes[-1].force_W == [0.0, 40.0, 0.0] and config.pushes[-1].body_name == "torso_link"
+    for bad in (dict(slope="3"), dict(scenario="moon"), dict(speed=2.0)):
+        with pytest.raises(UsageError):
+            humanoid_walk.config_from_args(_args(**bad))
+
+
+def test_exported_ports_and_initial_state_on_slope():
+    from pydrake.systems.analysis import Simulator
+
+    config = HumanoidWalkingConfig()
+    config = dataclasses.replace(config, g1=dataclasses.replace(config.g1, slope_x_rad=np.deg2rad(3.0)))
+    h = make_humanoid_walking(config)
+    for name in EXPORTED_OUTPUTS:
+        assert h.diagram.HasOutputPort(name)
+    assert h.diagram.get_input_port(0).get_name() == h.displacement_input
+    simulator = Simulator(h.diagram)
+    h.set_initial_state(simulator.get_mutable_context())
+    feet = h.output("feet_poses", simulator.get_context()).reshape(2, 4)
+    # Soles on the slope: the left sole (y > 0) is higher by 2 y tan(3 deg).
+    assert feet[0, 2] - feet[1, 2] == pytest.approx(2 * feet[0, 1] * np.tan(np.deg2rad(3.0)), abs=1e-3)
+    simulator.AdvanceTo(0.5)
+    assert h.termination_name(simulator.get_context()) == "none"
+
+
+@pytest.mark.slow
+def test_walks_ten_steps_straight():
+    config = humanoid_walk.load_scenario("straight")
+    planner = dataclasses.replace(config.planner, velocity_segments=[[8.0, 0.2, 0.0, 0.0]])
+    config = dataclasses.replace(config, planner=planner)
+    outcome = humanoid_walk.run_episode(config, log_period_sec=0.05)
+    assert outcome.steps_planned == 11  # 10 steps + the closing step
+    assert outcome.reason == "plan_finished"
+    assert outcome.steps_completed == outcome.steps_planned
+    t, com = outcome.logs["com"]
+    final = outcome.footsteps[-2:, :2].mean(axis=0)
+    assert com[-1, 0] > 1.4  # 10 steps of 0.16 m
+    assert np.linalg.norm(com[-1, :2] - final) < 0.05
+    assert np.all(com[:, 2] > 0.6)
