@@ -109,7 +109,8 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
         builder.Connect(state_out, ctrl.get_observation_input_port())
     builder.Connect(ctrl.get_u_output_port(), walker.get_u_input_port())
     builder.ExportInput(walker.get_force_input_port(), "F_Hip_W")
-    for name in ("state", "hybrid_state", "p_WHip", "v_WHip", "p_WSw", "p_WSt", "step_count", "energy", "impact"):
+    for name in ("state", "hybrid_state", "p_WHip", "v_WHip", "p_WSw", "p_WSt", "step_count", "energy", "impact",
+                 "post_impact_state"):
         builder.ExportOutput(walker.GetOutputPort(name), name)
     builder.ExportOutput(ctrl.get_u_output_port(), "u")
     loggers = {}
@@ -168,7 +169,8 @@ class WalkResult:
     sim_time_sec: float
     wall_time_sec: float
     impacts: np.ndarray
-    """Per heel strike: time [s], KE before [J], KE after [J], lost fraction [-], step length [m], x_St after [m]."""
+    """Per heel strike (K, 12): time [s], KE before [J], KE after [J], lost fraction [-], step length [m],
+    x_St after [m], then the post-impact state (q+, q'+) [rad, rad/s]."""
     logs: dict = field(default_factory=dict)
     """name -> (times (N,), values (N, n)) sampled every log period."""
 
@@ -211,6 +213,7 @@ def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, pu
     wc = walker.GetMyContextFromRoot(context)
     hybrid_port = walker.get_hybrid_state_output_port()
     impact_port = walker.GetOutputPort("impact")
+    post_port = walker.GetOutputPort("post_impact_state")
     l1 = config.walker.biped.l1
     impacts: list[list[float]] = []
     status = {"reason": "", "last_step": 0, "last_t": 0.0, "stop_at": n_steps}
@@ -221,7 +224,7 @@ def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, pu
         t = root_context.get_time()
         if steps > status["last_step"]:
             rec = impact_port.Eval(wc)
-            impacts.append([rec[0], rec[1], rec[2], rec[3], rec[4], x[6]])
+            impacts.append([rec[0], rec[1], rec[2], rec[3], rec[4], x[6], *post_port.Eval(wc)])
             status["last_step"], status["last_t"] = steps, t
         why = fall_reason(x, l1)
         if why:
@@ -273,4 +276,4 @@ def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, pu
         log = logger.FindLog(context)
         logs[name] = (log.sample_times().copy(), log.data().T.copy())
     return WalkResult(steps=status["last_step"], reason=status["reason"], sim_time_sec=context.get_time(),
-                      wall_time_sec=wall, impacts=np.array(impacts).reshape(-1, 6), logs=logs)
+                      wall_time_sec=wall, impacts=np.array(impacts).reshape(-1, 12), logs=logs)

@@ -11,8 +11,8 @@ Diagram (``make_cart_pole``), exported ports:
   input  ``action``       1  normalized cart-speed command in [-1, 1]
                              (x ``max_cart_speed`` -> desired cart velocity [m/s], tracked by a
                              velocity servo f = velocity_gain (v_desired - xdot) [N] on the cart)
-  output ``observation``  4  [x (m), phi (rad), xdot (m/s), phidot (rad/s)], phi = theta - pi
-                             wrapped to (-pi, pi]: the pole angle from upright
+  output ``observation``  4  [x (m), phi (rad), xdot (m/s), phidot (rad/s)], phi = theta - pi:
+                             the pole angle from upright (not wrapped: episodes end at 12 deg)
   output ``reward``       1  seed-004 reward (see ``CartPoleReward``)
   output ``state``        4  plant state [x, theta, xdot, thetadot]
 With ``config.pushes``: a ``PolePushSource`` applies horizontal pushes at the pole's point mass.
@@ -29,7 +29,7 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Adder, Gain, MatrixGain
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, MatrixGain
 
 from leglab.errors import check_range
 
@@ -85,32 +85,6 @@ class CartPoleConfig:
         check_range("max_pushes", self.max_pushes, 0, 100000)
 
 
-def wrap_angle(a: float) -> float:
-    """Angle wrapped to (-pi, pi] [rad]."""
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
-
-
-class CartPoleObservation(LeafSystem):
-    """Plant state -> balance observation.
-
-    Ports:
-      input  ``state``        4  [x (m), theta (rad), xdot (m/s), thetadot (rad/s)]
-      output ``observation``  4  [x (m), phi (rad), xdot (m/s), phidot (rad/s)], phi = wrap(theta - pi)
-    """
-
-    def __init__(self):
-        super().__init__()
-        self._state_port = self.DeclareVectorInputPort("state", 4)
-        self.DeclareVectorOutputPort("observation", 4, self.CalcObservation)
-
-    def get_state_input_port(self):
-        return self._state_port
-
-    def CalcObservation(self, context, output):
-        x, theta, xdot, thetadot = self._state_port.Eval(context)
-        output.SetFromVector([x, wrap_angle(theta - math.pi), xdot, thetadot])
-
-
 class CartPoleReward(LeafSystem):
     """Seed-004 cart-pole reward (section 3.3/3.4.2).
 
@@ -119,7 +93,7 @@ class CartPoleReward(LeafSystem):
     r = fail_penalty when |phi| > max_pole_angle or |x| > max_cart_position.
 
     Ports:
-      input  ``observation``  4  see ``CartPoleObservation``
+      input  ``observation``  4  [x (m), phi (rad), xdot (m/s), phidot (rad/s)], phi from upright
       output ``reward``       1  [-]
     """
 
@@ -197,7 +171,7 @@ class CartPoleHandles:
     diagram: Diagram
     plant: MultibodyPlant
     scene_graph: object
-    observation: CartPoleObservation
+    observation: Adder
     reward: CartPoleReward
     push: PolePushSource | None
     meshcat: object = None
@@ -228,8 +202,11 @@ def make_cart_pole(config: CartPoleConfig, *, meshcat=None) -> CartPoleHandles:
     builder.Connect(servo.get_output_port(), plant.get_actuation_input_port(model))
     builder.ExportInput(scale.get_input_port(), "action")
 
-    observation = builder.AddNamedSystem("observation", CartPoleObservation())
-    builder.Connect(plant.get_state_output_port(model), observation.get_state_input_port())
+    # Observation in C++ primitives (evaluated every agent step): state - [0, pi, 0, 0].
+    observation = builder.AddNamedSystem("observation", Adder(2, 4))
+    offset = builder.AddNamedSystem("upright_offset", ConstantVectorSource(np.array([0.0, -math.pi, 0.0, 0.0])))
+    builder.Connect(plant.get_state_output_port(model), observation.get_input_port(0))
+    builder.Connect(offset.get_output_port(), observation.get_input_port(1))
     reward = builder.AddNamedSystem("reward", CartPoleReward(config))
     builder.Connect(observation.get_output_port(), reward.get_observation_input_port())
     builder.ExportOutput(observation.get_output_port(), "observation")

@@ -65,7 +65,8 @@ def _default_planner() -> FootstepPlannerConfig:
 
 
 def _default_mpc() -> IsMpcConfig:
-    return IsMpcConfig(h=0.66, dt=0.01, horizon=150, zmp_half_length=0.05, zmp_half_width=0.02)
+    return IsMpcConfig(h=0.66, dt=0.01, horizon=150, zmp_half_length=0.05, zmp_half_width=0.025,
+                       reference_lookahead=0.0)
 
 
 def _default_random_forces() -> ExternalForceConfig:
@@ -267,12 +268,10 @@ class HumanoidWalkingHandles:
     """VectorLogSinks by exported-output name (when built with log_period_sec)."""
 
     def set_initial_state(self, root_context, seed: int | None = None) -> None:
-        """Standing pose placed flat on the (possibly sloped) ground; reseeds the random forces if given.
-
-        The robot's standing configuration (feet flat on z = 0) is rigidly rotated with the ground, so
-        the soles lie on the slope and the torso starts tilted with it (the torso task rights it).
+        """Standing pose with the soles flat on the (possibly sloped) ground, the pelvis upright and the CoM
+        above the soles' midpoint (an IK from the flat standing pose); reseeds the random forces if given.
         """
-        from pydrake.math import RigidTransform
+        from leglab.models.g1 import standing_positions_on_ground
         from leglab.models.terrain import ground_pose
 
         plant = self.plant
@@ -282,8 +281,7 @@ class HumanoidWalkingHandles:
         g = self.config.g1
         if g.slope_x_rad != 0.0 or g.slope_y_rad != 0.0:
             X_WG = ground_pose(slope_x_rad=g.slope_x_rad, slope_y_rad=g.slope_y_rad)
-            X_WP = plant.EvalBodyPoseInWorld(pc, self.g1.pelvis)
-            plant.SetFreeBodyPose(pc, self.g1.pelvis, RigidTransform(X_WG.rotation()) @ X_WP)
+            plant.SetPositions(pc, standing_positions_on_ground(plant, X_WG, self.g1.q0))
         if seed is not None and self.random_forces is not None:
             self.random_forces.set_seed(self.random_forces.GetMyMutableContextFromRoot(root_context), int(seed))
 

@@ -204,3 +204,48 @@ def effort_limits(plant: MultibodyPlant) -> np.ndarray:
 
 def replace(config: G1PlantConfig, **changes) -> G1PlantConfig:
     return dataclasses.replace(config, **changes)
+
+
+def standing_positions_on_ground(plant: MultibodyPlant, X_WG: RigidTransform, q_start: np.ndarray,
+                                 iterations: int = 30) -> np.ndarray:
+    """Standing q with both soles flat on the ground plane X_WG, the pelvis upright and the CoM above the
+    soles' midpoint (damped least-squares IK from ``q_start``, the flat-ground standing pose).
+
+    The sole targets are the flat-ground sole poses rotated with the ground about the world origin.
+    """
+    from pydrake.math import RotationMatrix
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositions(ctx, q_start)
+    W = plant.world_frame()
+    feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
+    pelvis = plant.GetBodyByName("pelvis")
+    X_FS = RigidTransform(SOLE_CENTER_F)
+    R_G = RigidTransform(X_WG.rotation())
+    targets = [RigidTransform(X_WG.translation()) @ R_G @ (plant.EvalBodyPoseInWorld(ctx, f) @ X_FS) for f in feet]
+    com_target = 0.5 * (targets[0].translation() + targets[1].translation())
+    q = np.array(q_start, float)
+    for _ in range(iterations):
+        plant.SetPositions(ctx, q)
+        rows, errs = [], []
+        for f, X_t in zip(feet, targets):
+            X = plant.EvalBodyPoseInWorld(ctx, f) @ X_FS
+            rows.append(plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, f.body_frame(), SOLE_CENTER_F,
+                                                          W, W))
+            aa = X_t.rotation().multiply(X.rotation().inverse()).ToAngleAxis()
+            errs.append(np.concatenate([aa.axis() * aa.angle(), X_t.translation() - X.translation()]))
+        Jp = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, pelvis.body_frame(), np.zeros(3), W, W)[:3]
+        aa = RotationMatrix().multiply(plant.EvalBodyPoseInWorld(ctx, pelvis).rotation().inverse()).ToAngleAxis()
+        rows.append(Jp)
+        errs.append(aa.axis() * aa.angle())
+        Jc = plant.CalcJacobianCenterOfMassTranslationalVelocity(ctx, JacobianWrtVariable.kV, W, W)[:2]
+        rows.append(Jc)
+        errs.append(com_target[:2] - plant.CalcCenterOfMassPositionInWorld(ctx)[:2])
+        J, e = np.vstack(rows), np.concatenate(errs)
+        if np.max(np.abs(e)) < 1e-7:
+            break
+        dv = J.T @ np.linalg.solve(J @ J.T + 1e-8 * np.eye(len(e)), e)
+        q = q + plant.MapVelocityToQDot(ctx, dv)
+        q[:4] /= np.linalg.norm(q[:4])
+    return q

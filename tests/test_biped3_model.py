@@ -177,3 +177,21 @@ def test_heel_strike_witness_locates_impact():
     # the post-impact (relabelled) state is the impact map of that pre-impact state
     r = impact_map(x_minus[:3], x_minus[3:], P)
     assert r.ke_loss_fraction == pytest.approx(frac, abs=1e-3)
+
+
+def test_foot_entering_the_guard_from_below_ground_strikes():
+    # After a scuff the swing foot is below the ground; it must strike once it is min_step ahead.
+    from pydrake.systems.analysis import Simulator
+
+    from leglab.systems.biped3.walker import Biped3Walker, Biped3WalkerConfig
+
+    walker = Biped3Walker(Biped3WalkerConfig(min_step_length_m=0.05))
+    sim = Simulator(walker)
+    context = sim.get_mutable_context()
+    context.SetAccuracy(1e-7)
+    sim.get_mutable_integrator().set_target_accuracy(1e-7)
+    walker.set_state(context, [0.1, 0.05, 0.0], [0.5, -3.0, 0.0])  # foot 2.5 cm ahead, 2 mm below ground
+    assert swing_foot_position([0.1, 0.05, 0.0], P)[1] < 0
+    sim.AdvanceTo(0.1)
+    assert walker.GetOutputPort("step_count").Eval(context)[0] == 1
+    assert walker.GetOutputPort("impact").Eval(context)[4] == pytest.approx(0.05, abs=1e-4)

@@ -121,7 +121,7 @@ def test_pushes_disturb_the_pole():
         for _ in range(102):
             obs, *_ = env.step(np.zeros(1, dtype=np.float32))
         env.obs = obs
-    assert quiet.obs[3] == 0.0 and abs(pushed.obs[3]) > 0.1
+    assert abs(quiet.obs[3]) < 1e-9 and abs(pushed.obs[3]) > 0.1
 
 
 def test_shipped_policy_balances():

@@ -8,7 +8,7 @@ import pytest
 from pydrake.solvers import ClarabelSolver
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
 from leglab.errors import UsageError
 from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig, IsMpcProblem, MpcStatus, geometric_blocks
@@ -138,51 +138,60 @@ class IdealLip(LeafSystem):
 
 @pytest.mark.parametrize("state_feedback", ["closed_loop", "open_loop"])
 def test_is_mpc_system_walks_an_ideal_lip_20_steps(state_feedback):
+    """closed_loop: IS-MPC drives a continuous ideal LIP (the plant) fed back each tick. open_loop: the MPC
+    integrates its own LIP (an unstable plant without feedback would diverge), whose state is the output."""
     planner_cfg = FootstepPlannerConfig(velocity_segments=[[12.0, 0.15, 0.0, 0.15], [10.0, 0.1, 0.0, -0.15]])
     mpc_cfg = IsMpcConfig(state_feedback=state_feedback)
     builder = DiagramBuilder()
     planner = builder.AddNamedSystem("planner", FootstepPlanner(planner_cfg))
     mpc = builder.AddNamedSystem("mpc", IsMpc(mpc_cfg))
-    lip = builder.AddNamedSystem("lip", IdealLip(mpc.eta, mpc_cfg.h, np.zeros(6)))
     builder.Connect(planner.get_footstep_plan_output_port(), mpc.get_footstep_plan_input_port())
-    builder.Connect(lip.GetOutputPort("com_position"), mpc.get_com_position_input_port())
-    builder.Connect(lip.GetOutputPort("com_velocity"), mpc.get_com_velocity_input_port())
-    builder.Connect(lip.GetOutputPort("zmp"), mpc.get_zmp_position_input_port())
-    builder.Connect(mpc.get_desired_zmp_velocity_output_port(), lip.get_input_port())
-    zmp_log = builder.AddSystem(VectorLogSink(3, publish_period=0.01))
-    com_log = builder.AddSystem(VectorLogSink(3, publish_period=0.01))
-    status_log = builder.AddSystem(VectorLogSink(1, publish_period=0.01))
-    desired_log = builder.AddSystem(VectorLogSink(3, publish_period=0.01))
-    builder.Connect(lip.GetOutputPort("zmp"), zmp_log.get_input_port())
-    builder.Connect(lip.GetOutputPort("com_position"), com_log.get_input_port())
-    builder.Connect(mpc.get_solver_status_output_port(), status_log.get_input_port())
-    builder.Connect(mpc.get_desired_com_position_output_port(), desired_log.get_input_port())
+    if state_feedback == "closed_loop":
+        lip = builder.AddNamedSystem("lip", IdealLip(mpc.eta, mpc_cfg.h, np.zeros(6)))
+        builder.Connect(lip.GetOutputPort("com_position"), mpc.get_com_position_input_port())
+        builder.Connect(lip.GetOutputPort("com_velocity"), mpc.get_com_velocity_input_port())
+        builder.Connect(lip.GetOutputPort("zmp"), mpc.get_zmp_position_input_port())
+        builder.Connect(mpc.get_desired_zmp_velocity_output_port(), lip.get_input_port())
+        com_port, zmp_port = lip.GetOutputPort("com_position"), lip.GetOutputPort("zmp")
+    else:
+        rest = builder.AddSystem(ConstantVectorSource(np.array([0.0, 0.0, mpc_cfg.h])))
+        still = builder.AddSystem(ConstantVectorSource(np.zeros(3)))
+        builder.Connect(rest.get_output_port(), mpc.get_com_position_input_port())
+        builder.Connect(still.get_output_port(), mpc.get_com_velocity_input_port())
+        com_port, zmp_port = mpc.get_desired_com_position_output_port(), mpc.get_desired_zmp_position_output_port()
+    logs = {}
+    for name, port in (("zmp", zmp_port), ("com", com_port), ("status", mpc.get_solver_status_output_port()),
+                       ("desired", mpc.get_desired_com_position_output_port())):
+        logs[name] = builder.AddSystem(VectorLogSink(port.size(), publish_period=0.01))
+        builder.Connect(port, logs[name].get_input_port())
     diagram = builder.Build()
     sim = Simulator(diagram)
     plan = planner.nominal_plan
     assert plan.num_footsteps - 3 >= 20
     sim.AdvanceTo(plan.t_end + 1.0)
     ctx = sim.get_context()
-    zmp = zmp_log.FindLog(ctx).data().T
-    com = com_log.FindLog(ctx).data().T
-    times = zmp_log.FindLog(ctx).sample_times()
-    status = status_log.FindLog(ctx).data()[0]
+    zmp = logs["zmp"].FindLog(ctx).data().T
+    com = logs["com"].FindLog(ctx).data().T
+    times = logs["zmp"].FindLog(ctx).sample_times()
+    status = logs["status"].FindLog(ctx).data()[0]
     assert np.all(status == MpcStatus.SOLVED)
     assert np.max(np.linalg.norm(com[:, :2] - zmp[:, :2], axis=1)) < 0.12  # bounded CoM-ZMP error
-    # the ZMP of the LIP stays in the moving box of the plan (up to the solver tolerance)
-    ref = plan.zmp_reference(times)
+    # the ZMP stays in the moving box of the plan (up to the solver tolerance; open loop: 1 sample ahead)
+    lead = 0.0 if state_feedback == "closed_loop" else mpc_cfg.reference_lookahead
+    ref = plan.zmp_reference(times + lead)
     d = zmp[:, :2] - ref[:, :2]
     c, s = np.cos(ref[:, 3]), np.sin(ref[:, 3])
     assert np.all(np.abs(c * d[:, 0] + s * d[:, 1]) <= mpc_cfg.zmp_half_length + 5e-3)
     assert np.all(np.abs(-s * d[:, 0] + c * d[:, 1]) <= mpc_cfg.zmp_half_width + 5e-3)
-    # it walks the plan: the CoM ends between the last two footsteps and at rest
+    # it walks the plan: the CoM ends between the last two footsteps
     final_mid = 0.5 * (plan.footsteps[-1, :2] + plan.footsteps[-2, :2])
     assert np.linalg.norm(com[-1, :2] - final_mid) < 0.03
     assert np.linalg.norm(final_mid) > 2.0
-    # desired CoM output tracks the LIP (closed loop) one sample ahead
-    desired = desired_log.FindLog(ctx).data().T
-    assert np.max(np.abs(desired[:-1, :2] - com[1:, :2])) < 0.01
-    assert desired[0, 2] == pytest.approx(mpc_cfg.h)
+    assert logs["desired"].FindLog(ctx).data()[2, 0] == pytest.approx(mpc_cfg.h)
+    if state_feedback == "closed_loop":
+        # the desired CoM output is the LIP one sample ahead
+        desired = logs["desired"].FindLog(ctx).data().T
+        assert np.max(np.abs(desired[:-1, :2] - com[1:, :2])) < 0.01
 
 
 def test_infeasible_plan_is_reported_not_raised():

@@ -82,3 +82,16 @@ def test_rectangle_gap():
     assert rectangle_gap(a, b) == pytest.approx(0.04)
     c = sole_corners(np.array([0.0, 0.05, 0.0, np.pi / 2]), 0.1, 0.03)
     assert rectangle_gap(a, c) < 0
+
+
+def test_mpc_failure_may_be_required_to_persist():
+    m = WalkingMonitor(WalkingMonitorConfig(period_sec=0.01, mpc_failure_duration=0.03))
+    ctx = _context(m, mpc=3.0)
+    assert _tick(m, ctx, 2) == NONE
+    m.get_mpc_status_input_port().FixValue(ctx, [0.0])  # recovered: the count restarts
+    assert _tick(m, ctx, 1) == NONE
+    m.get_mpc_status_input_port().FixValue(ctx, [3.0])
+    assert _tick(m, ctx, 3) == NONE
+    assert _tick(m, ctx, 1) == MPC_FAILURE
+    m2 = WalkingMonitor()
+    assert _tick(m2, _context(m2, mpc=2.0)) == NONE  # max iterations is not a failure

@@ -19,12 +19,14 @@ from leglab.bench import BenchResult, time_calls
 BALANCE_GAINS = np.array([1.0, -20.0, 1.0, -3.0]) / 5.0
 
 
-def _drake_gym_env(factory: bool = False):
+def _drake_gym_env(factory: bool = False, monitor: bool = False):
     import gymnasium as gym
     from pydrake.gym import DrakeGymEnv
     from pydrake.systems.analysis import Simulator
 
-    from leglab.diagrams.cart_pole import CartPoleConfig, CartPoleReset, make_cart_pole
+    from pydrake.systems.framework import EventStatus
+
+    from leglab.diagrams.cart_pole import CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole
 
     config = CartPoleConfig()
     rng = np.random.default_rng(0)
@@ -32,6 +34,14 @@ def _drake_gym_env(factory: bool = False):
     def build():
         handles = make_cart_pole(config)
         sim = Simulator(handles.diagram)
+        if monitor:  # DrakeGymEnv ends episodes only through a monitor (called every plant step)
+            check = CartPoleTermination(handles, config)
+            diagram = handles.diagram
+
+            def on_step(context):
+                reason = check(diagram, context)
+                return EventStatus.ReachedTermination(diagram, reason) if reason else EventStatus.Succeeded()
+            sim.set_monitor(on_step)
         return sim, CartPoleReset(handles, config)
 
     sim, hook = build()
@@ -54,20 +64,24 @@ def _drake_gym_env(factory: bool = False):
                        action_port_id="action", observation_port_id="observation", reset_handler=reset_handler)
 
 
-def _steps_per_sec(env, steps: int, repeats: int) -> tuple[float, float]:
-    """Median and 5th-percentile steps/s over `repeats` blocks of `steps` balanced steps."""
-    rates = []
+def _steps_per_sec(envs: list, steps: int, repeats: int) -> list[tuple[float, float]]:
+    """(median, 5th percentile) steps/s of each env over `repeats` blocks of `steps` balanced steps.
+
+    Blocks of the envs are interleaved so that load from other processes hits all of them alike.
+    """
+    rates = [[] for _ in envs]
     for r in range(repeats + 1):
-        obs, _ = env.reset(seed=r)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            a = np.clip(BALANCE_GAINS @ obs, -1.0, 1.0).reshape(1)
-            obs, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                obs, _ = env.reset()
-        if r:  # first block is warm-up
-            rates.append(steps / (time.perf_counter() - t0))
-    return float(np.median(rates)), float(np.percentile(rates, 5))
+        for i, env in enumerate(envs):
+            obs, _ = env.reset(seed=r)
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                a = np.clip(BALANCE_GAINS @ obs, -1.0, 1.0).reshape(1)
+                obs, _, term, trunc, _ = env.step(a)
+                if term or trunc:
+                    obs, _ = env.reset()
+            if r:  # first round is warm-up
+                rates[i].append(steps / (time.perf_counter() - t0))
+    return [(float(np.median(x)), float(np.percentile(x, 5))) for x in rates]
 
 
 def _vec_rate(n_envs: int, steps: int) -> float:
@@ -95,14 +109,22 @@ def bench(quick: bool) -> list[BenchResult]:
 
     steps, repeats = (300, 5) if quick else (1000, 15)
     ours = make_env()
+    ours_free = make_env()
+    ours_free._termination = None  # same adapter, no termination check: pure adapter overhead
     theirs = _drake_gym_env()
-    ours_rate, ours_p5 = _steps_per_sec(ours, steps, repeats)
-    theirs_rate, theirs_p5 = _steps_per_sec(theirs, steps, repeats)
+    theirs_mon = _drake_gym_env(monitor=True)
+    (ours_rate, ours_p5), (free_rate, free_p5), (theirs_rate, theirs_p5), (mon_rate, mon_p5) = _steps_per_sec(
+        [ours, ours_free, theirs, theirs_mon], steps, repeats)
     results = [
-        BenchResult("adapter: DrakeGymEnv steps/s (cart-pole)", theirs_rate, "/s", p95=theirs_p5,
+        BenchResult("adapter: DrakeGymEnv, no termination, steps/s", theirs_rate, "/s", p95=theirs_p5,
                     note="p95 column: 5th percentile; 10 ms agent step, 2 ms plant"),
-        BenchResult("adapter: DrakeEnv steps/s (cart-pole)", ours_rate, "/s", p95=ours_p5,
-                    ratio=ours_rate / theirs_rate, baseline="DrakeGymEnv", note="p95 column: 5th percentile"),
+        BenchResult("adapter: DrakeGymEnv + monitor, steps/s", mon_rate, "/s", p95=mon_p5,
+                    note="the task's fall/cart-limit check as a monitor (its only way to end episodes)"),
+        BenchResult("adapter: DrakeEnv (with termination), steps/s", ours_rate, "/s", p95=ours_p5,
+                    ratio=ours_rate / mon_rate, baseline="DrakeGymEnv + monitor",
+                    note="p95 column: 5th percentile"),
+        BenchResult("adapter: DrakeEnv, no termination, steps/s", free_rate, "/s", p95=free_p5,
+                    ratio=free_rate / theirs_rate, baseline="DrakeGymEnv, no termination"),
     ]
 
     n_reset = 200 if quick else 1000

@@ -36,7 +36,9 @@ What it does and where it departs from ``pydrake.gym.DrakeGymEnv``:
 * Observations are float32 (``observation_space`` defaults to an unbounded Box); actions default
   to ``Box(-1, 1)`` and are clipped to the action space: scale them inside the diagram.
 * Drake objects never cross processes: vector envs must build the env in each worker (register a
-  string entry point, see ``leglab.training.envs``).
+  string entry point, see ``leglab.training.envs``; ``gymnasium.make("leglab:leglab/<Id>")`` in a
+  fresh worker). Tested under ``gymnasium.vector.AsyncVectorEnv`` (forkserver) and SB3
+  ``SubprocVecEnv``.
 * Recording: pass ``visualizer`` (a ``MeshcatVisualizer`` in the diagram, see
   ``leglab.diagrams.recording``), then ``env.start_recording()`` before an episode and
   ``env.save_recording(path)`` after it; ``render_mode="human"`` force-publishes each step.
@@ -152,6 +154,7 @@ class DrakeEnv(gym.Env):
 
         self.simulator = Simulator(diagram)
         self.simulator.set_target_realtime_rate(0.0)
+        self._has_monitor = monitor is not None
         if monitor is not None:
             self.simulator.set_monitor(monitor)
         self.context = self.simulator.get_mutable_context()
@@ -184,7 +187,7 @@ class DrakeEnv(gym.Env):
         if self._needs_reset:
             raise RuntimeError("DrakeEnv.step() called before reset() (or after the episode ended)")
         context = self.context
-        u = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), self._act_low, self._act_high)
+        u = np.array(action, dtype=np.float64, copy=True).ravel().clip(self._act_low, self._act_high)
         self.action_port.FixValue(context, u)
         terminated = truncated = False
         reason = ""
@@ -199,8 +202,8 @@ class DrakeEnv(gym.Env):
                 self._needs_reset = True
                 info = self._safe_info("sim_failure")
                 info["message"] = str(e).strip().splitlines()[0] if str(e).strip() else repr(e)
-                return self._last_obs.copy(), 0.0, False, True, info
-            if status.reason() == _TERMINATION:
+                return self._last_obs.copy(), 0.0, False, True, info  # the last good observation
+            if self._has_monitor and status.reason() == _TERMINATION:
                 terminated, reason = True, status.message() or "monitor"
                 break
             if self._termination is not None:
@@ -256,9 +259,10 @@ class DrakeEnv(gym.Env):
         return self.control_period_sec * self.action_repeat
 
     def _observe(self) -> np.ndarray:
-        obs = np.asarray(self.observation_port.Eval(self.context), dtype=self._obs_dtype)
+        # Eval returns a fresh array; astype copies it again into the space's dtype.
+        obs = self.observation_port.Eval(self.context).astype(self._obs_dtype)
         self._last_obs = obs
-        return obs.copy()
+        return obs
 
     def _info(self, reason: str) -> dict:
         info = {"time": self.context.get_time(), "reason": reason}

@@ -3,6 +3,10 @@
     import gymnasium, leglab          # importing leglab registers the ids
     env = gymnasium.make("leglab/CartPole-v0", pushes=True)
 
+In a fresh process that has not imported leglab (e.g. a spawn/forkserver worker running a
+cloudpickled lambda), write ``gymnasium.make("leglab:leglab/CartPole-v0")``: gymnasium imports
+``leglab`` first, which registers the ids. ``leglab.training.sb3_runner.EnvFactory`` does that.
+
 Each entry point is a task module's ``make_env(**kwargs) -> DrakeEnv``; keyword arguments of
 ``gymnasium.make`` are passed through. Episodes end inside the env (``info["reason"]``), so no
 ``max_episode_steps`` is registered.

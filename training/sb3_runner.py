@@ -97,8 +97,8 @@ class TrainConfig:
     """Rollout length per env (PPO); a PPO batch is n_steps * envs."""
     n_epochs: int = 10
     """Epochs per PPO update."""
-    ent_coef: str = "auto"
-    """SAC entropy coefficient ("auto" or a number as text); PPO: a number as text."""
+    ent_coef: float | None = None
+    """Entropy coefficient; None: SAC tunes it ("auto"), PPO uses 0."""
     action_noise: float = 0.1
     """Gaussian exploration noise std (TD3, DDPG), in normalized action units."""
     normalize_observations: bool = False
@@ -123,11 +123,8 @@ class TrainConfig:
         check_range("torch_threads", self.torch_threads, 1, 64)
         if not self.net_arch or any(int(n) < 1 for n in self.net_arch):
             raise UsageError(f"net_arch={self.net_arch!r}: needs one or more positive layer sizes")
-        if self.ent_coef != "auto":
-            try:
-                float(self.ent_coef)
-            except ValueError:
-                raise UsageError(f"ent_coef={self.ent_coef!r}: allowed 'auto' or a number") from None
+        if self.ent_coef is not None:
+            check_range("ent_coef", self.ent_coef, 0.0, None)
 
 
 @dataclass
@@ -210,7 +207,7 @@ def make_model(config: TrainConfig, venv, tensorboard_log: str | None):
                                   tensorboard_log=tensorboard_log, verbose=0, device="cpu")
     arch = [int(n) for n in config.net_arch]
     if config.algo == "ppo":
-        ent = 0.0 if config.ent_coef == "auto" else float(config.ent_coef)
+        ent = 0.0 if config.ent_coef is None else float(config.ent_coef)
         return cls("MlpPolicy", venv, n_steps=config.n_steps, batch_size=config.batch_size,
                    n_epochs=config.n_epochs, ent_coef=ent, policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch)),
                    **common)
@@ -218,7 +215,7 @@ def make_model(config: TrainConfig, venv, tensorboard_log: str | None):
                batch_size=config.batch_size, train_freq=config.train_freq, gradient_steps=config.gradient_steps,
                policy_kwargs=dict(net_arch=arch))
     if config.algo == "sac":
-        ent = config.ent_coef if config.ent_coef == "auto" else float(config.ent_coef)
+        ent = "auto" if config.ent_coef is None else float(config.ent_coef)
         return cls("MlpPolicy", venv, ent_coef=ent, **off, **common)
     n_act = int(np.prod(venv.action_space.shape))
     noise = NormalActionNoise(np.zeros(n_act), config.action_noise * np.ones(n_act))
@@ -514,8 +511,8 @@ def _config_yaml(config: TrainConfig, task_config: Any) -> str:
 def add_train_arguments(parser, *, default_out: str = "runs/default") -> None:
     """Generic flags; each overrides the matching TrainConfig field when given."""
     parser.add_argument("--algo", choices=ALGOS, help="RL algorithm")
-    parser.add_argument("--steps", type=_positive_int, help="total environment steps (TrainConfig.total_steps)")
-    parser.add_argument("--envs", type=_positive_int, help="parallel environments (SubprocVecEnv when > 1)")
+    parser.add_argument("--steps", type=positive_int, help="total environment steps (TrainConfig.total_steps)")
+    parser.add_argument("--envs", type=positive_int, help="parallel environments (SubprocVecEnv when > 1)")
     parser.add_argument("--seed", type=int, help="root seed (env i gets seed + i)")
     parser.add_argument("--out", metavar="DIR", help=f"run directory (default from config, e.g. {default_out})")
     parser.add_argument("--eval-every", type=int, dest="eval_every", help="env steps between evaluations (0: none)")
@@ -524,7 +521,7 @@ def add_train_arguments(parser, *, default_out: str = "runs/default") -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
     import argparse
 
     try:

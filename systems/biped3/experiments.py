@@ -232,10 +232,7 @@ def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", 
         s = _summary(r, config) if r.steps >= 5 else None
         spreads = []
         if r.steps > 20:
-            t, hx = r.logs["hybrid_state"]
-            idx = np.searchsorted(t, r.impacts[-20:, 0] + 1e-6)
-            idx = np.minimum(idx, len(t) - 1)
-            spreads = [limit_cycle_spread(hx[:, :6], idx, j) for j in range(3)]
+            spreads = [limit_cycle_spread(r.impacts[-20:, 6:12], j) for j in range(3)]
         long_rows.append((ctrl, r, s, spreads))
         if r.steps > 20:
             gait_figure(r, config, f"{ctrl}: {long_steps}-step run ({r.reason})",

@@ -98,13 +98,13 @@ def dominant_period(t, y) -> float:
     return 1.0 / freqs[k]
 
 
-def limit_cycle_spread(x, impact_index, joint: int) -> float:
-    """Max distance between the post-impact states (q_j, q_j') of successive steps [rad, rad/s].
+def limit_cycle_spread(post_impact_states, joint: int) -> float:
+    """Max distance of the post-impact points (q_j, q_j') from the last one [rad, rad/s].
 
-    Small values mean the (q_j, q_j') loops lie on top of each other (a limit cycle).
+    ``post_impact_states`` (K, 6) are the states right after each heel strike (a Poincare section):
+    values near zero mean the (q_j, q_j') loops lie on top of each other (a limit cycle).
     """
-    x = np.asarray(x, float)
-    pts = x[np.asarray(impact_index, dtype=int)][:, [joint, joint + 3]]
+    pts = np.asarray(post_impact_states, float)[:, [joint, joint + 3]]
     if len(pts) < 2:
         return float("nan")
     return float(np.max(np.linalg.norm(pts - pts[-1], axis=1)))
@@ -141,7 +141,8 @@ class GaitSummary:
 def summarize(t, x, x_hip, u, impacts, total_mass: float, g: float = 9.81, *, settle_steps: int | None = None) -> GaitSummary:
     """Summary from logs (t, x (N,6), x_hip (N,), u (N,2)) and impacts (K, 6: time, KE-, KE+, frac, length, x_St)."""
     t, x, x_hip, u = (np.asarray(a, float) for a in (t, x, x_hip, u))
-    impacts = np.asarray(impacts, float).reshape(-1, 6)
+    impacts = np.asarray(impacts, float)
+    impacts = impacts.reshape(-1, impacts.shape[-1] if impacts.ndim == 2 else 6)[:, :6]
     k = len(impacts)
     lengths = impacts[:, 4] if k else np.zeros(0)
     settle = steps_to_steady_state(lengths) if k else None

@@ -9,7 +9,9 @@ Drake's ``CompassGait`` / ``RimlessWheel`` (``DoGetWitnessFunctions`` returning 
 Scuffing: with straight legs the swing foot touches the ground near mid-stance (the legs are
 parallel). As in Grizzle's work, a crossing while the swing foot is less than
 ``min_step_length_m`` ahead of the stance foot is ignored (the event handler leaves the state
-unchanged), so only a heel strike in front of the stance foot switches the legs.
+unchanged), so only a heel strike in front of the stance foot switches the legs. The impact guard
+is the set {z_Sw <= 0, x_Sw - x_St >= min_step_length_m}; a second witness on the step length
+catches a swing foot that enters it from below the ground (after a scuff) instead of from above.
 
 Frames: W world (x forward, z up), St stance foot, Hip, Sw swing foot.
 
@@ -27,6 +29,7 @@ Ports:
     step_count (1)  [-]     number of heel strikes so far (impact event counter)
     energy     (3)  [J]     kinetic, potential, total
     impact     (5)  last impact: time [s], KE before [J], KE after [J], lost fraction [-], step length [m]
+    post_impact_state (6)  [rad, rad/s]  (q+, q'+) right after the last heel strike
 """
 
 from __future__ import annotations
@@ -44,7 +47,8 @@ from leglab.models.biped3 import (Biped3Params, forward_dynamics, impact_map, ki
 
 # Discrete ("hybrid") state layout.
 X_ST, STEPS, T_IMPACT, KE_MINUS, KE_PLUS, STEP_LENGTH = range(6)
-N_HYBRID = 6
+POST_IMPACT = slice(6, 12)  # (q+, q'+) of the last heel strike
+N_HYBRID = 12
 
 
 @dataclass
@@ -55,10 +59,10 @@ class Biped3WalkerConfig:
     """Masses [kg], lengths [m], gravity [m/s^2]."""
     min_step_length_m: float = 0.05
     """A swing-foot ground crossing counts as a heel strike only this far ahead of the stance foot [m]."""
-    initial_q: list[float] = field(default_factory=lambda: [-0.270, 0.270, 0.214])
-    """Default q1, q2, q3 [rad]: right after a heel strike, (-a, a, alpha) of the tuned PD gait."""
-    initial_dq: list[float] = field(default_factory=lambda: [1.23, 0.0, 0.0])
-    """Default q1', q2', q3' [rad/s] (tuned with the PD parameters, see tuning.py)."""
+    initial_q: list[float] = field(default_factory=lambda: [-0.2572, 0.2572, 0.2492])
+    """Default q1, q2, q3 [rad]: the post-impact fixed point (Poincare section) of the default PD gait."""
+    initial_dq: list[float] = field(default_factory=lambda: [0.9149, -0.6658, 3.5824])
+    """Default q1', q2', q3' [rad/s] at that fixed point (found by walking 60 steps with the PD)."""
 
 
 def validate_walker_config(c: Biped3WalkerConfig) -> None:
@@ -95,8 +99,12 @@ class Biped3Walker(LeafSystem):
         self._steps_port = self.DeclareVectorOutputPort("step_count", 1, self._calc_steps, prerequisites_of_calc=deps)
         self._energy_port = self.DeclareVectorOutputPort("energy", 3, self._calc_energy, prerequisites_of_calc=deps)
         self._impact_port = self.DeclareVectorOutputPort("impact", 5, self._calc_impact, prerequisites_of_calc=deps)
+        self._post_port = self.DeclareVectorOutputPort("post_impact_state", 6, self._calc_post, prerequisites_of_calc=deps)
         self._heel_strike = self.MakeWitnessFunction(
             "heel_strike", WitnessFunctionDirection.kPositiveThenNonPositive, self._swing_foot_height,
+            UnrestrictedUpdateEvent(self._on_heel_strike))
+        self._foot_ahead = self.MakeWitnessFunction(
+            "swing_foot_ahead", WitnessFunctionDirection.kPositiveThenNonPositive, self._step_shortfall,
             UnrestrictedUpdateEvent(self._on_heel_strike))
 
     # --- accessors ------------------------------------------------------------------------------
@@ -140,19 +148,24 @@ class Biped3Walker(LeafSystem):
         derivatives.get_mutable_vector().SetFromVector(np.array([x[3], x[4], x[5], ddq[0], ddq[1], ddq[2]]))
 
     def DoGetWitnessFunctions(self, context):  # noqa: N802 (Drake override)
-        return [self._heel_strike]
+        return [self._heel_strike, self._foot_ahead]
 
     def _swing_foot_height(self, context) -> float:
         x = context.get_continuous_state_vector()
         return self.params.l1 * math.cos(x[0]) - self.params.l2 * math.cos(x[1])
+
+    def _step_shortfall(self, context) -> float:
+        x = context.get_continuous_state_vector()
+        return self._min_step - (self.params.l1 * math.sin(x[0]) - self.params.l2 * math.sin(x[1]))
 
     def _on_heel_strike(self, context, event, state):
         x = context.get_continuous_state_vector().CopyToVector()
         q, dq = x[:3], x[3:]
         p = self.params
         step = p.l1 * math.sin(q[0]) - p.l2 * math.sin(q[1])
-        if step < self._min_step:
-            return  # scuffing near mid-stance: ignored (the state is unchanged)
+        height = p.l1 * math.cos(q[0]) - p.l2 * math.cos(q[1])
+        if step < self._min_step - 1e-9 or height > 1e-6:
+            return  # scuffing near mid-stance, or foot ahead but in the air: ignored (state unchanged)
         result = impact_map(q, dq, p)
         state.get_mutable_continuous_state().SetFromVector(np.concatenate([result.q_plus, result.dq_plus]))
         hybrid = context.get_discrete_state(self._hybrid_index).CopyToVector()
@@ -161,6 +174,7 @@ class Biped3Walker(LeafSystem):
         hybrid[T_IMPACT] = context.get_time()
         hybrid[KE_MINUS], hybrid[KE_PLUS] = result.ke_minus, result.ke_plus
         hybrid[STEP_LENGTH] = result.step_length
+        hybrid[POST_IMPACT] = np.concatenate([result.q_plus, result.dq_plus])
         state.get_mutable_discrete_state(self._hybrid_index).SetFromVector(hybrid)
 
     # --- outputs --------------------------------------------------------------------------------
@@ -200,6 +214,9 @@ class Biped3Walker(LeafSystem):
         x = self._x(context)
         ke, pe = kinetic_energy(x[:3], x[3:], self.params), potential_energy(x[:3], self.params)
         output.SetFromVector([ke, pe, ke + pe])
+
+    def _calc_post(self, context, output: BasicVector):
+        output.SetFromVector(self._h(context)[POST_IMPACT])
 
     def _calc_impact(self, context, output: BasicVector):
         h = self._h(context)

@@ -297,7 +297,8 @@ class IsMpcProblem:
         H1 = 2.0 * (wu * D.T @ Bw @ D + wz * W.T @ W)  # per-axis Hessian (banded)
         self.H1 = H1
         self.q_z0 = 2.0 * (wu * D.T @ Bw @ d0 + wz * W.T @ w0)  # q = q_z0 z0 + q_r @ r
-        self.q_r = -2.0 * wz * W.T
+        self.q_r = sp.csr_matrix(-2.0 * wz * W.T)
+        self._W_sparse = sp.csr_matrix(W)
         # stability row: horizon sum = S^T (D Z + d0 z0)
         w = stability_weights(self.eta, dt, N)
         S = np.array([w[knots[j]:knots[j + 1]].sum() for j in range(nb)])
@@ -323,7 +324,7 @@ class IsMpcProblem:
         self._A_w = np.array(wvals)[perm]
         self._A_trig = np.array(trig)[perm]
         self._A_row = np.array(rows)[perm] // 2  # sample index (0-based) of each entry
-        self._w0_2 = np.repeat(w0, 2)
+        self._half = np.tile([config.zmp_half_length, config.zmp_half_width], N)
         self._theta = None
         self._build_program()
         self._osqp = None
@@ -344,12 +345,16 @@ class IsMpcProblem:
         self.num_constraints = 2 * N + 2
 
     # ---- building -----------------------------------------------------------------------------------
-    def _zmp_A(self, theta: np.ndarray) -> sp.csc_matrix:
+    def _zmp_A_data(self, theta: np.ndarray) -> np.ndarray:
+        """Values (in the csc data order of the pattern) of the ZMP-constraint matrix for box angles theta."""
         c, s = np.cos(theta), np.sin(theta)
-        table = np.stack([c, s, -s])  # (3, N)
-        data = self._A_w * table[self._A_trig, self._A_row]
+        table = np.empty((3, theta.size))
+        table[0], table[1], table[2] = c, s, -s
+        return self._A_w * table[self._A_trig, self._A_row]
+
+    def _zmp_A(self, theta: np.ndarray) -> sp.csc_matrix:
         A = self._A_pattern.copy()
-        A.data = data
+        A.data = self._zmp_A_data(theta)
         return A
 
     def _build_program(self) -> None:
@@ -358,7 +363,7 @@ class IsMpcProblem:
         self.Zx = prog.NewContinuousVariables(nb, "zmp_x")
         self.Zy = prog.NewContinuousVariables(nb, "zmp_y")
         Z = np.concatenate([self.Zx, self.Zy])
-        H = sp.block_diag([self.H1, self.H1]).toarray()
+        H = np.kron(np.eye(2), self.H1)
         self.hessian = H
         prog.AddQuadraticCost(H, np.zeros(2 * nb), Z, is_convex=True)
         self.linear_cost = prog.AddLinearCost(np.zeros(2 * nb), 0.0, Z)
@@ -392,7 +397,7 @@ class IsMpcProblem:
         T = sp.vstack([zmp_tags, stab_tags], format="csc")
         self._A_src = T.data.astype(int) - 1
         self._A_indices, self._A_indptr = T.indices.copy(), T.indptr.copy()
-        A = sp.csc_matrix((self._full_A_data(self._zmp_A(self._theta).data),
+        A = sp.csc_matrix((self._full_A_data(self._zmp_A_data(self._theta)),
                            self._A_indices, self._A_indptr), shape=T.shape)
         o = self.config.osqp
         self._osqp = osqp.OSQP()
@@ -421,9 +426,9 @@ class IsMpcProblem:
         # box centre in sole coordinates, minus the z0 part of z_k
         cx = c * r[:, 0] + s * r[:, 1] - self.w0 * (c * z0x + s * z0y)
         cy = -s * r[:, 0] + c * r[:, 1] - self.w0 * (-s * z0x + c * z0y)
-        center = np.stack([cx, cy], axis=1).ravel()
-        half = np.tile([cfg.zmp_half_length, cfg.zmp_half_width], N)
-        l_zmp, u_zmp = center - half, center + half
+        center = np.empty(2 * N)
+        center[0::2], center[1::2] = cx, cy
+        l_zmp, u_zmp = center - self._half, center + self._half
         beq = np.empty(2)
         for a, x0 in enumerate((x0x, x0y)):
             xu = x0[0] + x0[1] / self.eta
@@ -448,12 +453,12 @@ class IsMpcProblem:
         if self._osqp is not None:
             kwargs = dict(q=q, l=np.concatenate([l_zmp, beq]), u=np.concatenate([u_zmp, beq]))
             if theta_changed:
-                kwargs["Ax"] = self._full_A_data(self._zmp_A(theta).data)
+                kwargs["Ax"] = self._full_A_data(self._zmp_A_data(theta))
             self._osqp.update(**kwargs)
             if warm_primal is not None and warm_dual is not None:
                 self._osqp.warm_start(x=warm_primal, y=warm_dual)
             t1 = time.perf_counter()
-            res = self._osqp.solve()
+            res = self._osqp.solve(raise_error=False)
             t2 = time.perf_counter()
             status = _osqp_status(res.info.status)
             iters = int(res.info.iter)
@@ -495,7 +500,12 @@ class IsMpcProblem:
         else:
             zdot = np.array([(x[0] - x0x[2]) / (self.blocks[0] * self.config.dt),
                              (x[nb] - x0y[2]) / (self.blocks[0] * self.config.dt)])
-            pred = np.stack([self.W @ x[:nb] + self.w0 * x0x[2], self.W @ x[nb:] + self.w0 * x0y[2]], axis=1)
+            pred = np.empty((self.N, 2))
+            if self.blocked:
+                pred[:, 0] = self._W_sparse @ x[:nb] + self.w0 * x0x[2]
+                pred[:, 1] = self._W_sparse @ x[nb:] + self.w0 * x0y[2]
+            else:
+                pred[:, 0], pred[:, 1] = x[:nb], x[nb:]
         t3 = time.perf_counter()
         return MpcSolution(status, zdot, pred, r, iters, t2 - t1, t3 - t0, x, y)
 

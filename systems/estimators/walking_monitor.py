@@ -9,7 +9,8 @@ Reasons (``termination_reason`` output; names in ``REASON_NAMES``):
                      than ``max_torso_tilt`` from the vertical.
   FEET_COLLISION  2  the two sole rectangles (projected on the ground, grown by ``feet_margin``) overlap
                      while both soles are lower than ``feet_collision_height`` above the lower one.
-  MPC_FAILURE     3  the MPC status input is >= ``mpc_failure_status`` (IS-MPC reports its own codes).
+  MPC_FAILURE     3  the MPC status input is >= ``mpc_failure_status`` (IS-MPC: infeasible or failed) for
+                     longer than ``mpc_failure_duration`` (default 0: the first failed solve).
   ID_INFEASIBLE   4  the inverse-dynamics status is STATUS_SOLVER_FAILED, or STATUS_COM_UNACHIEVED for
                      longer than ``id_unachieved_duration``.
   PLAN_FINISHED   5  the footstep plan is finished (plan_finished input > 0.5) and the robot stands.
@@ -64,8 +65,11 @@ class WalkingMonitorConfig:
     """Clearance below which the two sole rectangles count as colliding, m."""
     feet_collision_height: float = 0.04
     """Only soles closer than this in height can collide, m."""
-    mpc_failure_status: float = 2.0
-    """MPC status codes >= this are failures."""
+    mpc_failure_status: float = 3.0
+    """MPC status codes >= this are failures (IsMpc: 3 infeasible, 4 other failure; 1 inaccurate and
+    2 max iterations are not)."""
+    mpc_failure_duration: float = 0.0
+    """How long the MPC status may stay >= mpc_failure_status before it counts as a failure, s (0: at once)."""
     id_unachieved_duration: float = 0.2
     """How long STATUS_COM_UNACHIEVED may persist before it counts as infeasible, s."""
     stop_when_plan_finished: bool = True
@@ -115,8 +119,8 @@ class WalkingMonitor(LeafSystem):
         self._mpc_port = self.DeclareVectorInputPort("mpc_status", 1)
         self._id_port = self.DeclareVectorInputPort("id_status", 1)
         self._finished_port = self.DeclareVectorInputPort("plan_finished", 1)
-        # state: [reason, time the ID has been reporting STATUS_COM_UNACHIEVED (s)]
-        self._state = self.DeclareDiscreteState(2)
+        # state: [reason, time the ID has reported STATUS_COM_UNACHIEVED (s), time the MPC has failed (s)]
+        self._state = self.DeclareDiscreteState(3)
         self.DeclarePeriodicDiscreteUpdateEvent(config.period_sec, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)
         self._reason_port = self.DeclareVectorOutputPort(
@@ -152,8 +156,8 @@ class WalkingMonitor(LeafSystem):
         """The latched reason code in this system's context."""
         return int(context.get_discrete_state(self._state).get_value()[0])
 
-    def check(self, context, unachieved_time: float) -> tuple[int, float]:
-        """(reason, updated unachieved time) from the current inputs, without latching."""
+    def check(self, context, unachieved_time: float, mpc_failed_time: float = 0.0) -> tuple[int, float, float]:
+        """(reason, updated ID-unachieved time, updated MPC-failed time) from the inputs, without latching."""
         c = self._config
         com = self._com_port.Eval(context)
         feet = np.asarray(self._feet_port.Eval(context)).reshape(2, 4)
@@ -161,29 +165,32 @@ class WalkingMonitor(LeafSystem):
         low = float(min(feet[:, 2]))
         tilt = float(np.arccos(np.clip(up[2] / (np.linalg.norm(up) + 1e-12), -1.0, 1.0)))
         if not np.all(np.isfinite(com)) or com[2] - low < c.min_com_height or tilt > c.max_torso_tilt:
-            return FALL, unachieved_time
+            return FALL, unachieved_time, mpc_failed_time
         if abs(feet[0, 2] - feet[1, 2]) < c.feet_collision_height:
             corners = [sole_corners(f, c.sole_half_length, c.sole_half_width, c.sole_center_offset) for f in feet]
             if rectangle_gap(*corners) < c.feet_margin:
-                return FEET_COLLISION, unachieved_time
-        if self._mpc_port.HasValue(context) and self._mpc_port.Eval(context)[0] >= c.mpc_failure_status:
-            return MPC_FAILURE, unachieved_time
+                return FEET_COLLISION, unachieved_time, mpc_failed_time
+        if self._mpc_port.HasValue(context):
+            failed = self._mpc_port.Eval(context)[0] >= c.mpc_failure_status
+            mpc_failed_time = mpc_failed_time + c.period_sec if failed else 0.0
+            if failed and mpc_failed_time > c.mpc_failure_duration:
+                return MPC_FAILURE, unachieved_time, mpc_failed_time
         if self._id_port.HasValue(context):
             status = int(round(float(self._id_port.Eval(context)[0])))
             if status == STATUS_SOLVER_FAILED:
-                return ID_INFEASIBLE, unachieved_time
+                return ID_INFEASIBLE, unachieved_time, mpc_failed_time
             unachieved_time = unachieved_time + c.period_sec if status == STATUS_COM_UNACHIEVED else 0.0
             if unachieved_time > c.id_unachieved_duration:
-                return ID_INFEASIBLE, unachieved_time
+                return ID_INFEASIBLE, unachieved_time, mpc_failed_time
         if (c.stop_when_plan_finished and self._finished_port.HasValue(context)
                 and self._finished_port.Eval(context)[0] > 0.5):
-            return PLAN_FINISHED, unachieved_time
-        return NONE, unachieved_time
+            return PLAN_FINISHED, unachieved_time, mpc_failed_time
+        return NONE, unachieved_time, mpc_failed_time
 
     def _update(self, context, discrete_state) -> EventStatus:
         x = context.get_discrete_state(self._state).get_value().copy()
         if int(x[0]) == NONE:
-            reason, x[1] = self.check(context, float(x[1]))
+            reason, x[1], x[2] = self.check(context, float(x[1]), float(x[2]))
             x[0] = reason
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)
         return EventStatus.Succeeded()

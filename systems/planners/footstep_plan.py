@@ -125,7 +125,16 @@ class FootstepPlan:
 
     # ---- ZMP reference (centre of the moving constraint) --------------------------------------------
     def _keyframes(self) -> tuple[np.ndarray, np.ndarray]:
-        """Times (K,) and poses (K, 4) of the piecewise-linear ZMP-centre reference (theta unwrapped)."""
+        """Times (K,) and poses (K, 4) of the piecewise-linear ZMP-centre reference (theta unwrapped).
+
+        Cached on first use: treat a plan as immutable (use `with_footsteps` for a changed copy).
+        """
+        cache = self.__dict__.get("_keyframe_cache")
+        if cache is None:
+            cache = self.__dict__["_keyframe_cache"] = self._compute_keyframes()
+        return cache
+
+    def _compute_keyframes(self) -> tuple[np.ndarray, np.ndarray]:
         F = np.array(self.footsteps, dtype=float)
         M = F.shape[0]
         mid_first = _mid_pose(F[0], F[1])
@@ -155,7 +164,10 @@ class FootstepPlan:
         times = np.asarray(times, dtype=float)
         if kt.size == 1:
             return np.repeat(kp, times.size, axis=0)
-        return np.stack([np.interp(times, kt, kp[:, i]) for i in range(4)], axis=1)
+        out = np.empty((times.size, 4))
+        for i in range(4):
+            out[:, i] = np.interp(times, kt, kp[:, i])
+        return out
 
     def with_footsteps(self, footsteps: np.ndarray) -> "FootstepPlan":
         """A copy with other footstep poses (same feet and timing)."""

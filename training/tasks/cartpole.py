@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 from leglab.diagrams.cart_pole import (CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole)
 from leglab.training.drake_env import DrakeEnv
+from leglab.training.sb3_runner import TrainConfig, positive_int  # light: SB3/torch are imported lazily
 
 ENV_ID = "leglab/CartPole-v0"
 POLICY_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "policies", "cartpole")
@@ -65,9 +66,7 @@ def make_env(config: CartPoleEnvConfig | None = None, *, meshcat=None, render_mo
 
 
 # --- CLI task: leglab train|eval cartpole -----------------------------------------------------
-def _default_train():
-    from leglab.training.sb3_runner import TrainConfig
-
+def _default_train() -> TrainConfig:
     return TrainConfig(algo="sac", total_steps=40_000, out="runs/cartpole", eval_every=5_000,
                        checkpoint_every=5_000, learning_rate=1e-3, gamma=0.99, net_arch=[64, 64])
 
@@ -76,17 +75,10 @@ def _default_train():
 class CartPoleTaskConfig:
     """What ``--config`` / ``--set`` address for ``leglab train|eval cartpole``."""
 
-    train: "TrainConfig" = field(default_factory=_default_train)
+    train: TrainConfig = field(default_factory=_default_train)
     """Training run (see leglab.training.sb3_runner.TrainConfig)."""
     env: CartPoleEnvConfig = field(default_factory=CartPoleEnvConfig)
     """Environment and reward."""
-
-
-def _resolve_hints() -> None:
-    # yaml_load_typed needs the real TrainConfig class behind the string annotation.
-    from leglab.training.sb3_runner import TrainConfig
-
-    globals()["TrainConfig"] = TrainConfig
 
 
 def add_train_arguments(parser) -> None:
@@ -98,7 +90,6 @@ def add_train_arguments(parser) -> None:
 def train(args) -> int:
     from leglab.training import sb3_runner
 
-    _resolve_hints()
     config = sb3_runner.load_task_config(CartPoleTaskConfig, args)
     config.env.model.validate()
     final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
@@ -110,7 +101,7 @@ def train(args) -> int:
 def add_eval_arguments(parser) -> None:
     parser.add_argument("--policy", metavar="PATH", default=DEFAULT_POLICY,
                         help="SB3 zip (default: the shipped training/policies/cartpole/policy.zip)")
-    parser.add_argument("--episodes", type=_positive_int, default=20, help="episodes of 10 s (default 20)")
+    parser.add_argument("--episodes", type=positive_int, default=20, help="episodes of 10 s (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
     parser.add_argument("--pushes", action="store_true",
                         help="robustness: +-25 N pushes on the pole once a second (seed 004)")
@@ -118,16 +109,9 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
 
 
-def _positive_int(text: str) -> int:
-    from leglab.training.sb3_runner import _positive_int as parse
-
-    return parse(text)
-
-
 def eval_env_config(args) -> CartPoleEnvConfig:
     from leglab.config import load_config
 
-    _resolve_hints()
     config = load_config(CartPoleTaskConfig, getattr(args, "config", None), getattr(args, "sets", ())).env
     if getattr(args, "pushes", False):
         config = dataclasses.replace(config, model=dataclasses.replace(config.model, pushes=True))

@@ -17,7 +17,6 @@ train:
   gradient_steps: 1
   n_steps: 1024
   n_epochs: 10
-  ent_coef: auto
   action_noise: 0.1
   normalize_observations: false
   out: /tmp/cp_sac1

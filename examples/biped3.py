@@ -1,0 +1,78 @@
+"""``leglab run biped3``: the three-link biped walks N steps with the PD controller or a trained agent.
+
+    leglab run biped3                                   # 20 steps, virtual-constraint PD
+    leglab run biped3 --steps 100 --policy training/policies/biped3/policy.zip
+    leglab run biped3 --record out/biped3.html --plots out/biped3_plots
+    leglab run biped3 --push 40 --push-step 10          # 40 N forward push at step 10 for 0.2 s
+    leglab run biped3 --set pd.alpha=0.3 --set walker.biped.m3=15
+
+Prints the gait metrics (mean velocity, step length/frequency, cost of transport, torques, steps to
+steady state, impact energy loss) and how the walk ended.
+"""
+
+from __future__ import annotations
+
+import os
+
+
+def add_run_arguments(parser) -> None:
+    parser.add_argument("--steps", type=int, default=20, help="heel strikes to walk (default 20)")
+    parser.add_argument("--policy", metavar="PATH", help="SB3 TD3/DDPG zip: walk with the agent instead of the PD")
+    parser.add_argument("--record", metavar="FILE.html", help="write a self-contained Meshcat replay")
+    parser.add_argument("--plots", metavar="DIR", help="write gait figures (PNG) into DIR")
+    parser.add_argument("--push", type=float, default=0.0, metavar="N", help="hip push force [N] (negative: pull)")
+    parser.add_argument("--push-step", type=int, default=10, help="heel strike at which the push starts")
+    parser.add_argument("--push-duration", type=float, default=0.2, help="push duration [s]")
+
+
+def run(args) -> int:
+    from leglab.config import load_config
+    from leglab.diagrams.biped3 import Biped3Config, Push, make_biped3, simulate_walk
+    from leglab.errors import UsageError, check_range
+    from leglab.systems.biped3.gait_metrics import summarize
+
+    config = load_config(Biped3Config, args.config, args.sets)
+    check_range("--steps", args.steps, 1, 100_000)
+    check_range("--push-duration", args.push_duration, 0.0, 10.0)
+    actor = None
+    if args.policy:
+        from leglab.systems.biped3.policy import MlpActor
+
+        actor = MlpActor.load(args.policy)
+    meshcat = None
+    if args.record:
+        if not args.record.endswith(".html"):
+            raise UsageError(f"--record {args.record!r}: expected a .html file name")
+        from leglab.diagrams.recording import make_meshcat
+
+        meshcat = make_meshcat()
+    handles = make_biped3(config, controller="agent" if actor else "pd", actor=actor, meshcat=meshcat)
+    push = Push(args.push, args.push_step, args.push_duration) if args.push else None
+    result = simulate_walk(handles, args.steps, push=push, meshcat_record=meshcat is not None)
+    who = f"agent {args.policy}" if actor else "virtual-constraint PD"
+    print(f"biped3 ({who}): {result.steps} steps, {result.reason}, {result.sim_time_sec:.2f} s simulated "
+          f"in {result.wall_time_sec:.2f} s wall ({result.sim_time_sec / max(result.wall_time_sec, 1e-9):.1f}x real time)")
+    if result.steps >= 3:
+        t, hx = result.logs["hybrid_state"]
+        _, hip = result.logs["p_WHip"]
+        _, u = result.logs["u"]
+        p = config.walker.biped
+        s = summarize(t, hx[:, :6], hip[:, 0], u, result.impacts, p.m1 + p.m2 + p.m3, p.g)
+        print(f"  mean velocity {s.mean_velocity:.3f} m/s  step length {s.step_length:.3f} m  "
+              f"step frequency {s.step_frequency:.2f} steps/s")
+        print(f"  cost of transport {s.cost_of_transport:.3f} (mechanical)  effort/distance {s.effort_per_distance:.3f} s/m")
+        print(f"  torques: mean |u| {s.mean_abs_torque:.2f} N m, max |u| {s.max_abs_torque:.1f} N m")
+        print(f"  steps to steady state {s.steps_to_steady_state}  kinetic energy lost per impact "
+              f"{100 * s.impact_loss_fraction:.1f} %")
+    if args.plots:
+        from leglab.systems.biped3.experiments import gait_figure
+
+        os.makedirs(args.plots, exist_ok=True)
+        path = gait_figure(result, config, f"biped3 {who}: {result.steps} steps ({result.reason})",
+                           os.path.join(args.plots, "gait.png"))
+        print(f"  wrote {path}")
+    if meshcat is not None:
+        from leglab.diagrams.recording import save_recording
+
+        print(f"  recorded {save_recording(meshcat, handles.visualizer, args.record)}")
+    return 0
