@@ -1,5 +1,6 @@
-"""`leglab bench walking`: IS-MPC solve time per solver variant (then, when their modules exist, the
-inverse-dynamics QP and the closed-loop walking real-time factor).
+"""`leglab bench walking`: IS-MPC solve time per solver variant, then (when ``leglab.diagrams.humanoid_walking``
+exists) the inverse-dynamics QP solve time and the closed-loop walking real-time factor (`_bench_is_mpc`,
+`_bench_closed_loop_and_qp`).
 
 IS-MPC scenario (identical for every variant): N = 150 (1.5 s), dt = 0.01 s, a turning footstep plan
 (vx 0.15 m/s, omega +-0.15 rad/s, so the ZMP-constraint coefficients change as well as the bounds), the MPC in
@@ -7,7 +8,12 @@ closed loop on an exact discrete LIP (what the MPC commands is what happens). Ea
   * solve: the solver call alone (OSQP's solve, or Drake's ``OsqpSolver.Solve`` which includes OSQP's setup);
   * tick: the whole MPC step (reference from the plan, cost/bound/coefficient updates, warm start, solve,
     extraction of the first input and the predicted ZMP).
-Ratios compare each variant's median tick with the Drake-OsqpSolver-from-scratch variant (>1 = faster).
+Wall-time p95 on a shared machine is dominated by preemption (other processes' time slices, ~4 ms); the note
+also gives the tick's thread CPU time (median/p95), which excludes it.
+Ratios compare each variant's median tick with the Drake-OsqpSolver-from-scratch variant on leglab's
+formulation (ZMP knots as variables; >1 = faster). Two more lines time the direct 600-variable formulation
+(ZMP positions and velocities as variables, dynamics as equalities) through Drake's OsqpSolver, with a linear
+or a dense quadratic cost update per tick (`SparseUzMpc`).
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ def is_mpc_variants() -> dict[str, tuple[IsMpcConfig, bool]]:
     blocks = geometric_blocks(base.horizon)
     return {
         BASELINE: (dataclasses.replace(base, solver="drake_osqp"), True),
+        "is_mpc drake_osqp cold": (dataclasses.replace(base, solver="drake_osqp"), False),
         "is_mpc drake_osqp blocked": (dataclasses.replace(base, solver="drake_osqp", move_blocks=blocks), True),
         "is_mpc osqp_persistent cold": (base, False),
         "is_mpc osqp_persistent": (base, True),
@@ -40,22 +47,139 @@ def is_mpc_variants() -> dict[str, tuple[IsMpcConfig, bool]]:
     }
 
 
+class SparseUzMpc:
+    """Reference formulation for the benchmark only: the same IS-MPC QP written the direct way, with the ZMP
+    positions z_1..z_N AND velocities u_0..u_{N-1} of both axes as variables (4N = 600 at N = 150), the
+    dynamics z_{k+1} = z_k + dt u_k as equality constraints, solved by Drake's OsqpSolver. With
+    ``dense_cost_update`` the whole quadratic cost (600 x 600 Q and b) is replaced every tick, as a first
+    implementation typically does; otherwise only a linear cost is updated."""
+
+    def __init__(self, config: IsMpcConfig, dense_cost_update: bool):
+        from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
+
+        import scipy.sparse as sp
+
+        self.config, self.dense = config, dense_cost_update
+        self.problem = IsMpcProblem(dataclasses.replace(config, solver="drake_osqp"))  # for tick data only
+        N, dt = config.horizon, config.dt
+        self.N = N
+        prog = MathematicalProgram()
+        z = prog.NewContinuousVariables(2 * N, "z")  # [zx_1..zx_N, zy_1..zy_N]
+        u = prog.NewContinuousVariables(2 * N, "u")
+        self.vars = np.concatenate([z, u])
+        n = 4 * N
+        self.Q = np.diag(np.concatenate([np.full(2 * N, 2 * config.weight_zmp_tracking),
+                                         np.full(2 * N, 2 * config.weight_zmp_velocity)]))
+        self.quad = prog.AddQuadraticCost(self.Q, np.zeros(n), self.vars, is_convex=True)
+        self.lin = None if dense_cost_update else prog.AddLinearCost(np.zeros(n), 0.0, self.vars)
+        # dynamics: z_k - z_{k-1} - dt u_{k-1} = 0 (z_0 = current ZMP on the right-hand side)
+        rows, cols, vals = [], [], []
+        for a in range(2):
+            for k in range(N):
+                r = a * N + k
+                rows += [r, r]
+                cols += [a * N + k, 2 * N + a * N + k]
+                vals += [1.0, -dt]
+                if k > 0:
+                    rows.append(r), cols.append(a * N + k - 1), vals.append(-1.0)
+        Adyn = sp.csc_matrix((vals, (rows, cols)), shape=(2 * N, n))
+        self.dyn = prog.AddLinearEqualityConstraint(Adyn, np.zeros(2 * N), self.vars)
+        self.Adyn = Adyn
+        self.zmp = prog.AddLinearConstraint(sp.csc_matrix((2 * N, n)) + self._zmp_A(np.zeros(N)), -np.ones(2 * N),
+                                            np.ones(2 * N), self.vars)
+        from leglab.systems.controllers.lip import stability_weights
+
+        w = stability_weights(self.problem.eta, dt, N)
+        Aeq = np.zeros((2, n))
+        Aeq[0, 2 * N:3 * N], Aeq[1, 3 * N:] = w, w
+        self.Astab = Aeq
+        self.stab = prog.AddLinearEqualityConstraint(Aeq, np.zeros(2), self.vars)
+        self.prog, self.solver, self.options = prog, OsqpSolver(), SolverOptions()
+        o = config.osqp
+        for k, v in (("eps_abs", o.eps_abs), ("eps_rel", o.eps_rel)):
+            self.options.SetOption(OsqpSolver.id(), k, float(v))
+        self.options.SetOption(OsqpSolver.id(), "polishing", 0)
+        self.guess = np.zeros(n)
+
+    def _zmp_A(self, theta):
+        import scipy.sparse as sp
+
+        N = self.N
+        c, s = np.cos(theta), np.sin(theta)
+        k = np.arange(N)
+        rows = np.concatenate([2 * k, 2 * k, 2 * k + 1, 2 * k + 1])
+        cols = np.concatenate([k, N + k, k, N + k])
+        vals = np.concatenate([c, s, -s, c])
+        return sp.csc_matrix((vals, (rows, cols)), shape=(2 * N, 4 * N))
+
+    def solve(self, xx, xy, plan, t):
+        cfg, N = self.config, self.N
+        q, l_zmp, u_zmp, beq, theta, r = self.problem.tick_data(xx, xy, plan, t)
+        # box bounds without the z0 offset (the direct formulation has z_k as variables)
+        c, s = np.cos(theta), np.sin(theta)
+        cx, cy = c * r[:, 0] + s * r[:, 1], -s * r[:, 0] + c * r[:, 1]
+        centre = np.empty(2 * N)
+        centre[0::2], centre[1::2] = cx, cy
+        half = np.tile([cfg.zmp_half_length, cfg.zmp_half_width], N)
+        b = np.concatenate([-2 * cfg.weight_zmp_tracking * r[:, 0], -2 * cfg.weight_zmp_tracking * r[:, 1],
+                            np.zeros(2 * N)])
+        if self.dense:
+            self.quad.evaluator().UpdateCoefficients(self.Q, b, 0.0, True)
+        else:
+            self.lin.evaluator().UpdateCoefficients(b, 0.0)
+        self.zmp.evaluator().UpdateCoefficients(self._zmp_A(theta), centre - half, centre + half)
+        rhs = np.zeros(2 * N)
+        rhs[0], rhs[N] = xx[2], xy[2]
+        self.dyn.evaluator().UpdateCoefficients(self.Adyn, rhs)
+        xu = np.array([xx[0] + xx[1] / self.problem.eta - xx[2], xy[0] + xy[1] / self.problem.eta - xy[2]])
+        if cfg.tail == "periodic":
+            xu *= 1.0 - self.problem.rho_tail
+        self.stab.evaluator().UpdateCoefficients(self.Astab, xu)
+        t1 = time.perf_counter()
+        result = self.solver.Solve(self.prog, self.guess, self.options)
+        t2 = time.perf_counter()
+        x = result.get_x_val()
+        self.guess = x
+        status = MpcStatus.SOLVED if result.is_success() else MpcStatus.FAILURE
+        return status, int(result.get_solver_details().iter), x[2 * N], x[3 * N], t2 - t1
+
+
+def run_sparse_uz(config: IsMpcConfig, dense_cost_update: bool, ticks: int) -> dict[str, np.ndarray]:
+    """As `run_is_mpc`, for the direct 600-variable formulation `SparseUzMpc`."""
+    plan = _plan()
+    mpc = SparseUzMpc(config, dense_cost_update)
+    Ad, Bd = lip_discrete_matrices(mpc.problem.eta, config.dt)
+    xx, xy = np.zeros(3), np.zeros(3)
+    out = {k: np.empty(ticks) for k in ("solve", "tick", "tick_cpu", "iterations", "status")}
+    for k in range(ticks):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        status, iters, ux, uy, solve = mpc.solve(xx, xy, plan, k * config.dt)
+        out["tick"][k], out["solve"][k] = time.perf_counter() - t0, solve
+        out["tick_cpu"][k] = time.thread_time() - c0
+        out["iterations"][k], out["status"][k] = iters, int(status)
+        xx, xy = Ad @ xx + Bd * ux, Ad @ xy + Bd * uy
+    return out
+
+
+def _plan():
+    return plan_footsteps(FootstepPlannerConfig(velocity_segments=[[8.0, 0.15, 0.0, 0.15], [8.0, 0.15, 0.0, -0.15]]))
+
+
 def run_is_mpc(config: IsMpcConfig, warm: bool, ticks: int) -> dict[str, np.ndarray]:
     """Solve/tick times (s), iterations and statuses of `ticks` MPC steps on the benchmark scenario."""
-    plan = plan_footsteps(FootstepPlannerConfig(velocity_segments=[[8.0, 0.15, 0.0, 0.15],
-                                                                   [8.0, 0.15, 0.0, -0.15]]))
+    plan = _plan()
     problem = IsMpcProblem(config)
     Ad, Bd = lip_discrete_matrices(problem.eta, config.dt)
     xx, xy = np.zeros(3), np.zeros(3)
     w = (None, None)
-    out = {k: np.empty(ticks) for k in ("solve", "tick", "iterations", "status")}
+    out = {k: np.empty(ticks) for k in ("solve", "tick", "tick_cpu", "iterations", "status")}
     for k in range(ticks):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         sol = problem.solve(xx, xy, plan, k * config.dt, *w)
         if warm:
             w = problem.shifted_warm_start(sol.primal, sol.dual)
-        t1 = time.perf_counter()
-        out["solve"][k], out["tick"][k] = sol.solve_time, t1 - t0
+        t1, c1 = time.perf_counter(), time.thread_time()
+        out["solve"][k], out["tick"][k], out["tick_cpu"][k] = sol.solve_time, t1 - t0, c1 - c0
         out["iterations"][k], out["status"][k] = sol.iterations, int(sol.status)
         xx, xy = Ad @ xx + Bd * sol.zmp_velocity[0], Ad @ xy + Bd * sol.zmp_velocity[1]
     return out
@@ -64,14 +188,20 @@ def run_is_mpc(config: IsMpcConfig, warm: bool, ticks: int) -> dict[str, np.ndar
 def _bench_is_mpc(quick: bool) -> list[BenchResult]:
     ticks = 300 if quick else 1500
     results: list[BenchResult] = []
-    runs = {name: run_is_mpc(cfg, warm, ticks) for name, (cfg, warm) in is_mpc_variants().items()}
+    variants = is_mpc_variants()
+    runs = {name: run_is_mpc(cfg, warm, ticks) for name, (cfg, warm) in variants.items()}
+    nvars = {name: 2 * (len(cfg.move_blocks) if cfg.move_blocks else cfg.horizon) + 2
+             for name, (cfg, _) in variants.items()}
+    for dense in (True, False):
+        name = "is_mpc drake_osqp z+u 600 vars" + (" dense cost update" if dense else "")
+        runs[name] = run_sparse_uz(IsMpcConfig(), dense, ticks)
+        nvars[name] = 4 * IsMpcConfig().horizon
     base_tick = float(np.median(runs[BASELINE]["tick"]))
     for name, r in runs.items():
-        cfg, warm = is_mpc_variants()[name]
         solved = float(np.mean(r["status"] == MpcStatus.SOLVED))
-        nvars = 2 * (len(cfg.move_blocks) if cfg.move_blocks else cfg.horizon)
-        note = (f"{nvars} vars, {int(np.median(r['iterations']))} iters median, solved {100 * solved:.0f}%, "
-                f"{ticks} ticks")
+        note = (f"{nvars[name]} vars, {int(np.median(r['iterations']))} iters median, solved {100 * solved:.0f}%, "
+                f"{ticks} ticks; thread CPU time median/p95 {1e3 * np.median(r['tick_cpu']):.3g}/"
+                f"{1e3 * np.percentile(r['tick_cpu'], 95):.3g} ms")
         med_tick = float(np.median(r["tick"]))
         results.append(BenchResult(f"{name} tick", 1e3 * med_tick, "ms", p95=1e3 * float(np.percentile(r["tick"], 95)),
                                    ratio=base_tick / med_tick, baseline=f"{BASELINE} tick", note=note))
@@ -80,29 +210,49 @@ def _bench_is_mpc(quick: bool) -> list[BenchResult]:
     return results
 
 
-def _bench_inverse_dynamics_qp(quick: bool) -> list[BenchResult]:
-    """Placeholder for the inverse-dynamics QP median (walking-diagram engineer)."""
-    try:
-        import leglab.systems.controllers.inverse_dynamics_qp as module
-    except ImportError:
-        return []
-    fn = getattr(module, "bench_inverse_dynamics_qp", None)
-    return list(fn(quick)) if callable(fn) else []
+def _bench_closed_loop_and_qp(quick: bool) -> list[BenchResult]:
+    """G1 walking diagram (``leglab.diagrams.humanoid_walking``, default config: straight walk): closed-loop
+    real-time factor, and the inverse-dynamics QP and IS-MPC solve times as logged from their ``*_solve_time``
+    outputs every 10 ms during the same run. Returns one explanatory line when the diagram is not available.
 
-
-def _bench_closed_loop(quick: bool) -> list[BenchResult]:
-    """Placeholder for the closed-loop walking real-time factor (walking-diagram engineer)."""
+    Written against the walking diagram's public API (``make_humanoid_walking(config, log_period_sec=...)``,
+    ``handles.loggers``); the walking-diagram engineer may replace it with their own measurement."""
     try:
-        import leglab.diagrams.humanoid_walking as module
-    except ImportError:
-        return []
-    fn = getattr(module, "bench_closed_loop", None)
-    return list(fn(quick)) if callable(fn) else []
+        from pydrake.systems.analysis import Simulator
+
+        from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
+    except ImportError as e:
+        return [BenchResult("walking closed loop", float("nan"), "", note=f"skipped: {e}")]
+    sim_time = 3.0 if quick else 8.0
+    try:
+        handles = make_humanoid_walking(HumanoidWalkingConfig(), log_period_sec=0.01)
+        simulator = Simulator(handles.diagram)
+        simulator.Initialize()
+        t0 = time.perf_counter()
+        simulator.AdvanceTo(sim_time)
+        wall = time.perf_counter() - t0
+        context = simulator.get_context()
+        logs = {name: handles.loggers[name].FindLog(context).data() for name in ("id_solve_time", "mpc_solve_time",
+                                                                                   "step_index")}
+        reason = handles.diagram.GetOutputPort("termination_reason").Eval(context)[0]
+    except (AttributeError, KeyError, TypeError, RuntimeError) as e:
+        return [BenchResult("walking closed loop", float("nan"), "", note=f"skipped: {type(e).__name__}: {e}")]
+    steps = int(np.max(logs["step_index"])) if logs["step_index"].size else 0
+    note = f"G1 default straight walk, {sim_time:g} s simulated, step index {steps}, termination_reason {reason:g}"
+    out = [BenchResult("walking closed-loop real-time factor", sim_time / wall, "x", note=note + "; 10 ms logging on")]
+    for name, label in (("id_solve_time", "inverse-dynamics QP solve"),
+                        ("mpc_solve_time", "is_mpc tick in the diagram")):
+        v = logs[name].ravel()
+        v = v[v > 0]
+        if v.size:
+            out.append(BenchResult(label, 1e3 * float(np.median(v)), "ms", p95=1e3 * float(np.percentile(v, 95)),
+                                   note=f"{v.size} samples of the {name} output (every 10 ms)"))
+    return out
 
 
 def bench(quick: bool) -> list[BenchResult]:
-    """All walking benchmarks (IS-MPC variants, then the QP and closed loop when available)."""
-    return _bench_is_mpc(quick) + _bench_inverse_dynamics_qp(quick) + _bench_closed_loop(quick)
+    """All walking benchmarks (IS-MPC variants, then the QP and closed loop when the walking diagram exists)."""
+    return _bench_is_mpc(quick) + _bench_closed_loop_and_qp(quick)
 
 
 if __name__ == "__main__":

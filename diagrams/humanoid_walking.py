@@ -1,15 +1,19 @@
 """The G1 walking diagram: footstep planner -> IS-MPC -> swing trajectories -> inverse-dynamics QP -> plant.
 
-    plant (G1, SAP, sloped ground) <- random forces + scheduled pushes
+    plant (G1 legs-only, SAP, 2 ms; ground from models/terrain.py) <- random forces + scheduled pushes
       -> WalkingStateEstimator (CoM, measured ZMP, angular momentum, sole poses)
-      -> IsMpc (CoM/ZMP reference from the FootstepPlanner's plan, closed loop on the measured CoM)
-      -> SwingFootTrajectory (sole references)  -> WalkingReference (terrain offset, contact mode, torso yaw)
-      -> InverseDynamicsQp (torques)             -> plant
+      -> IsMpc (100 Hz; CoM/ZMP reference for the FootstepPlanner's plan, closed loop on the measured CoM)
+      -> WalkingReference (swing-sole law of SwingFootTrajectory, ground plane of the support sole, contact
+                           mode, torso yaw)
+      -> InverseDynamicsQp (100 Hz; torques) -> plant
       -> WalkingMonitor (termination reason)
 
-The controllers assume level ground at the height of the current support sole (measured), so a slope is
-a disturbance to them. Exported ports (names in ``HumanoidWalkingHandles``): the planner's
-``footstep_displacements`` input, and the outputs an agent or a run needs (see ``EXPORTED_OUTPUTS``).
+The controllers know nothing of the ground but the support sole they stand on (its height and tilt), so a
+slope is a disturbance to them. Exported ports: the planner's ``footstep_displacements`` input (3K: dx, dy,
+dtheta of the next K footsteps, W) and the outputs in ``EXPORTED_OUTPUTS`` (CoM, measured ZMP, support foot,
+remaining swing time, MPC references, angular momentum, next footsteps displaced and nominal, statuses, ...).
+A SwingFootTrajectory system is also in the diagram (its ports are available to loggers) but the QP's sole
+references are computed by WalkingReference with the same law, once per tick.
 
 Frames: W world (z up); S sole frames (sole centre, foot yaw); Com centre of mass.
 
@@ -27,25 +31,23 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.common.value import AbstractValue
+from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, ValueProducer
 from pydrake.systems.primitives import Demultiplexer
 
 from leglab.errors import UsageError, check_range
 from leglab.models.g1 import (SOLE_CENTER_F, SOLE_HALF_LENGTH, SOLE_HALF_WIDTH, SOLE_POINTS_F, G1Handles,
                               G1PlantConfig, make_g1_plant)
-from leglab.systems.controllers.inverse_dynamics_qp import (ContactFoot, InverseDynamicsQp,
-                                                            InverseDynamicsQpConfig, rotation_error)
+from leglab.systems.controllers.inverse_dynamics_qp import ContactFoot, InverseDynamicsQp, InverseDynamicsQpConfig
 from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
 from leglab.systems.disturbances.concatenator import SpatialForceConcatenator
 from leglab.systems.disturbances.external_force_source import ExternalForceConfig, ExternalForceSource
 from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
 from leglab.systems.estimators.walking_monitor import REASON_NAMES, WalkingMonitor, WalkingMonitorConfig
 from leglab.systems.estimators.walking_state_estimator import WalkingStateEstimator
-from leglab.systems.planners.footstep_plan import LEFT, RIGHT
+from leglab.systems.planners.footstep_plan import LEFT, RIGHT, FootstepPlan
 from leglab.systems.planners.footstep_planner import FootstepPlanner, FootstepPlannerConfig
-from leglab.systems.planners.footstep_plan import FootstepPlan
 from leglab.systems.planners.swing_foot_trajectory import SwingFootConfig, SwingFootTrajectory, foot_references
 
 STANDING_SOLE_X = 0.009
@@ -110,10 +112,11 @@ class WalkingReference(LeafSystem):
     """Turns the MPC and swing-foot references into the inverse-dynamics QP's inputs.
 
     Swing-sole references come from `swing_foot_trajectory.foot_references` (the SwingFootTrajectory law,
-    evaluated once per tick in a cache entry). With ``terrain_follow`` it adds the measured support-sole
-    height to the swing-sole and CoM-height references and gives the swing sole the support sole's roll and
-    pitch (the ground as the robot feels it, assumed locally planar). Contact mode from the swing law; torso
-    yaw = mean of the two sole yaw references.
+    evaluated once per tick in a cache entry). With ``terrain_follow`` the ground is taken to be the plane of
+    the support sole (the only ground knowledge the controllers have: the robot's own foot): swing-sole
+    targets are lifted onto that plane (height, and its slope in the sole velocity/acceleration) and get the
+    support sole's roll and pitch; the CoM height reference is h above the support sole. Contact mode from
+    the swing law; torso yaw = mean of the two sole yaw references.
 
     Ports:
       inputs   footstep_plan (abstract FootstepPlan), com_position, com_velocity, com_acceleration (3 each, W;
@@ -148,19 +151,22 @@ class WalkingReference(LeafSystem):
         self._contact_out = out("contact_mode", 2, "contact")
         self._torso_out = out("torso_desired", 3, "torso")
 
-    def _ground(self, context) -> tuple[float, RotationMatrix]:
-        """(height, tilt rotation) of the support sole as measured."""
+    def _ground(self, context) -> tuple[np.ndarray, np.ndarray, RotationMatrix]:
+        """(support sole centre p_WSo, ground normal n_W, tilt rotation) as measured from the support sole."""
         if not self._follow:
-            return 0.0, RotationMatrix()
+            return np.zeros(3), np.array([0.0, 0.0, 1.0]), RotationMatrix()
         support = int(round(float(self._support.Eval(context)[0])))
         self._plant.SetPositionsAndVelocities(self._ctx, self._state.Eval(context))
         X = self._plant.EvalBodyPoseInWorld(self._ctx, self._feet[support])
-        z = float((X.rotation().matrix() @ SOLE_CENTER_F + X.translation())[2])
+        R = X.rotation().matrix()
+        p = R @ SOLE_CENTER_F + X.translation()
         rpy = RollPitchYaw(X.rotation())
-        return z, RotationMatrix(RollPitchYaw(rpy.roll_angle(), rpy.pitch_angle(), 0.0))
+        return p, R[:, 2].copy(), RotationMatrix(RollPitchYaw(rpy.roll_angle(), rpy.pitch_angle(), 0.0))
 
     def _calc(self, context, value) -> None:
-        z, R_tilt = self._ground(context)
+        p_s, n, R_tilt = self._ground(context)
+        z = float(p_s[2])
+        slope = -n[:2] / n[2]  # dz/dx, dz/dy of the ground plane through the support sole
         p = np.array(self._p["com_position"].Eval(context))
         v = np.array(self._p["com_velocity"].Eval(context))
         a = np.array(self._p["com_acceleration"].Eval(context))
@@ -170,8 +176,10 @@ class WalkingReference(LeafSystem):
         contact = np.zeros(2)
         for foot in (LEFT, RIGHT):
             pose, vel, acc, in_contact = refs[foot]
-            pose = np.array(pose)
-            pose[2] += z
+            pose, vel, acc = np.array(pose), np.array(vel), np.array(acc)
+            pose[2] += z + slope @ (pose[:2] - p_s[:2])  # on the plane of the support sole
+            vel[5] += slope @ vel[3:5]
+            acc[5] += slope @ acc[3:5]
             if self._follow:
                 pose[3:6] = RollPitchYaw(R_tilt.multiply(RotationMatrix.MakeZRotation(pose[5]))).vector()
             result[foot] = np.concatenate([pose[:3], pose[3:6], vel[3:6], vel[0:3], acc[3:6], acc[0:3]])
@@ -209,6 +217,29 @@ class TorsoUp(LeafSystem):
         out.SetFromVector(self._plant.EvalBodyPoseInWorld(self._ctx, self._body).rotation().matrix()[:, 2])
 
 
+class NominalUpcomingFootsteps(LeafSystem):
+    """The next K footsteps of the nominal (undisplaced) plan, aligned with the planner's
+    ``upcoming_footsteps`` (same first index: the first footstep not landed yet at the context time).
+
+    Ports: output nominal_upcoming_footsteps 4K [x, y, z, theta] per footstep (m, rad, W; last one repeated).
+    """
+
+    def __init__(self, plan, num_footsteps: int):
+        super().__init__()
+        self._plan = plan
+        self._K = int(num_footsteps)
+        self.DeclareVectorOutputPort("nominal_upcoming_footsteps", 4 * self._K, self._calc,
+                                     prerequisites_of_calc={self.time_ticket()})
+
+    def _calc(self, context, out) -> None:
+        from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT
+
+        info = self._plan.phase_at(context.get_time())
+        base = info.step_index + 1 + (1 if info.phase == DOUBLE_SUPPORT else 0)
+        idx = np.minimum(np.arange(base, base + self._K), self._plan.num_footsteps - 1)
+        out.SetFromVector(np.asarray(self._plan.footsteps)[idx].ravel())
+
+
 EXPORTED_OUTPUTS = {
     # name: (system key, output port name)
     "termination_reason": ("monitor", "termination_reason"),
@@ -227,6 +258,8 @@ EXPORTED_OUTPUTS = {
     "step_index": ("planner", "step_index"),
     "plan_finished": ("planner", "plan_finished"),
     "upcoming_footsteps": ("planner", "upcoming_footsteps"),
+    "nominal_upcoming_footsteps": ("nominal", "nominal_upcoming_footsteps"),
+    "torso_up": ("torso_up", "torso_up"),
     "desired_com_position": ("mpc", "desired_com_position"),
     "desired_com_velocity": ("mpc", "desired_com_velocity"),
     "desired_zmp_position": ("mpc", "desired_zmp_position"),
@@ -381,8 +414,10 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     builder.Connect(planner.get_plan_finished_output_port(), monitor.get_plan_finished_input_port())
 
     # Exports.
+    nominal = builder.AddNamedSystem("nominal_footsteps", NominalUpcomingFootsteps(planner.nominal_plan,
+                                                                                   config.planner.num_displaced))
     systems = {"monitor": monitor, "estimator": estimator, "planner": planner, "mpc": mpc, "id_qp": id_qp,
-               "plant": plant}
+               "plant": plant, "nominal": nominal, "torso_up": torso_up}
     builder.ExportInput(planner.get_footstep_displacements_input_port(), "footstep_displacements")
     for name, (key, port) in EXPORTED_OUTPUTS.items():
         builder.ExportOutput(systems[key].GetOutputPort(port), name)

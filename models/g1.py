@@ -14,7 +14,6 @@ The floating joint has q = [qw, qx, qy, qz, x, y, z] and v = [w_WP_W, v_WP_W] (b
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from dataclasses import dataclass, field
 
@@ -24,7 +23,6 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
-    DiscreteContactApproximation,
     MultibodyPlant,
     MultibodyPlantConfig,
 )
@@ -71,11 +69,12 @@ class G1PlantConfig:
     ground_friction: float = 1.0
     """Coulomb friction of the ground (static = dynamic), dimensionless."""
     slope_x_rad: float = 0.0
-    """Ground inclination about the world x axis, rad (unknown to the controllers)."""
+    """Ground rotation about the world x axis, rad (> 0 rises along +y; see models/terrain.py); unknown to
+    the controllers."""
     slope_y_rad: float = 0.0
-    """Ground inclination about the world y axis, rad (unknown to the controllers)."""
+    """Ground rotation about the world y axis, rad (> 0 falls along +x); unknown to the controllers."""
     joint_damping: float = 0.0
-    """Extra viscous damping on every actuated joint, N*m*s/rad (0 keeps the URDF value)."""
+    """Viscous damping set on every actuated joint, N*m*s/rad (0 keeps the URDF value, none)."""
     pd_kp: float = 0.0
     """Stiffness of the plant's implicit joint PD (SAP only), N*m/rad; 0 = torque control only. When > 0
     the plant's ``desired_state`` input must be connected (positions then velocities of the actuated joints)."""
@@ -113,29 +112,10 @@ def validate(config: G1PlantConfig) -> None:
         raise UsageError("g1.pd_kp/pd_kd need g1.discrete_contact_approximation='sap'")
 
 
-def _add_local_ground(plant: MultibodyPlant, config: G1PlantConfig) -> None:
-    from pydrake.geometry import HalfSpace, ProximityProperties, AddContactMaterial
-    from pydrake.multibody.plant import CoulombFriction
-    from pydrake.math import RollPitchYaw
-
-    X_WG = RigidTransform(RollPitchYaw(config.slope_x_rad, config.slope_y_rad, 0.0), np.zeros(3))
-    friction = CoulombFriction(config.ground_friction, config.ground_friction)
-    props = ProximityProperties()
-    AddContactMaterial(friction=friction, properties=props)
-    plant.RegisterCollisionGeometry(plant.world_body(), X_WG, HalfSpace(), "ground_collision", props)
-
-
 def _add_ground(plant: MultibodyPlant, config: G1PlantConfig) -> None:
-    try:
-        from leglab.models.terrain import add_ground  # written by the disturbances engineer
-    except ImportError:
-        _add_local_ground(plant, config)
-        return
-    try:
-        add_ground(plant, slope_x_rad=config.slope_x_rad, slope_y_rad=config.slope_y_rad,
-                   friction=config.ground_friction)
-    except TypeError:
-        add_ground(plant, slope_x_rad=config.slope_x_rad, slope_y_rad=config.slope_y_rad)
+    from leglab.models.terrain import add_ground
+
+    add_ground(plant, slope_x_rad=config.slope_x_rad, slope_y_rad=config.slope_y_rad, friction=config.ground_friction)
 
 
 def add_g1(plant: MultibodyPlant, variant: str = "legs") -> ModelInstanceIndex:
@@ -200,10 +180,6 @@ def actuated_position_indices(plant: MultibodyPlant) -> np.ndarray:
 def effort_limits(plant: MultibodyPlant) -> np.ndarray:
     """Actuator effort limits (N*m), in actuator order."""
     return np.array([plant.get_joint_actuator(i).effort_limit() for i in plant.GetJointActuatorIndices()])
-
-
-def replace(config: G1PlantConfig, **changes) -> G1PlantConfig:
-    return dataclasses.replace(config, **changes)
 
 
 def standing_positions_on_ground(plant: MultibodyPlant, X_WG: RigidTransform, q_start: np.ndarray,

@@ -75,3 +75,27 @@ def test_walks_ten_steps_straight():
     assert com[-1, 0] > 1.4  # 10 steps of 0.16 m
     assert np.linalg.norm(com[-1, :2] - final) < 0.05
     assert np.all(com[:, 2] > 0.6)
+
+
+def test_nominal_and_displaced_upcoming_footsteps_agree_without_displacement():
+    from pydrake.systems.analysis import Simulator
+
+    h = make_humanoid_walking(HumanoidWalkingConfig())
+    simulator = Simulator(h.diagram)
+    h.set_initial_state(simulator.get_mutable_context())
+    K = h.config.planner.num_displaced
+    for t in (0.0, 2.3):
+        simulator.AdvanceTo(t)
+        ctx = simulator.get_context()
+        up = h.output("upcoming_footsteps", ctx)
+        assert up.shape == (4 * K,)
+        assert np.allclose(up, h.output("nominal_upcoming_footsteps", ctx))
+    # In the first single support (t = 2.3 s) the next footstep is the first swing target F_2.
+    assert np.allclose(up[:4], h.planner.nominal_plan.footsteps[2])
+    # Displacing the next footstep moves only the displaced output.
+    context = simulator.get_mutable_context()
+    disp = np.zeros(3 * K)
+    disp[:2] = [0.03, -0.02]
+    h.diagram.get_input_port(0).FixValue(context, disp)
+    moved = h.output("upcoming_footsteps", context)
+    assert np.allclose(moved[:2] - h.output("nominal_upcoming_footsteps", context)[:2], [0.03, -0.02])

@@ -194,10 +194,12 @@ def test_is_mpc_system_walks_an_ideal_lip_20_steps(state_feedback):
         assert np.max(np.abs(desired[:-1, :2] - com[1:, :2])) < 0.01
 
 
-def test_infeasible_plan_is_reported_not_raised():
+@pytest.mark.parametrize("on_infeasible", ["soften", "hold_zmp"])
+def test_infeasible_plan_is_reported_not_raised(on_infeasible):
     steps = [[2.0, -0.12, 0.0], [2.0, 0.12, 0.0]]  # first step 2 m away
     plan = plan_footsteps(FootstepPlannerConfig(mode="explicit", explicit_footsteps=steps, initial_ds_duration=0.3))
-    mpc = IsMpc(IsMpcConfig())
+    cfg = IsMpcConfig(on_infeasible=on_infeasible)
+    mpc = IsMpc(cfg)
     context = mpc.CreateDefaultContext()
     mpc.get_footstep_plan_input_port().FixValue(context, plan)
     mpc.get_com_position_input_port().FixValue(context, [0.0, 0.0, 0.7])
@@ -209,6 +211,17 @@ def test_infeasible_plan_is_reported_not_raised():
     assert status == MpcStatus.INFEASIBLE
     assert np.all(np.isfinite(mpc.get_desired_com_position_output_port().Eval(context)))
     assert mpc.get_solve_time_output_port().Eval(context)[0] > 0
+    zdot = mpc.get_desired_zmp_velocity_output_port().Eval(context)
+    pred = mpc.get_predicted_zmp_output_port().Eval(context).reshape(2, -1).T
+    if on_infeasible == "hold_zmp":
+        np.testing.assert_array_equal(zdot, 0.0)
+    else:
+        # best effort: the relaxed plan still keeps the ZMP in the boxes and heads for the far footstep
+        ref = plan.zmp_reference(cfg.dt * np.arange(1, cfg.horizon + 1))
+        d = pred - ref[:, :2]
+        assert np.all(np.abs(d[:, 0]) <= cfg.zmp_half_length + TOL)
+        assert np.all(np.abs(d[:, 1]) <= cfg.zmp_half_width + TOL)
+        assert pred[-1, 0] > 1.9
 
 
 def test_config_validation():
@@ -216,3 +229,28 @@ def test_config_validation():
         IsMpcProblem(IsMpcConfig(move_blocks=[10, 10]))
     with pytest.raises(UsageError, match="tail"):
         IsMpcProblem(IsMpcConfig(tail="forever"))
+
+
+@pytest.mark.parametrize("solver", ["osqp_persistent", "drake_osqp"])
+def test_reset_repeats_exactly(solver):
+    """The warm start lives in the Context and the solver forgets its history at initialization."""
+    builder = DiagramBuilder()
+    planner = builder.AddNamedSystem("planner", FootstepPlanner(FootstepPlannerConfig(
+        velocity_segments=[[3.0, 0.15, 0.0, 0.2]])))
+    mpc = builder.AddNamedSystem("mpc", IsMpc(IsMpcConfig(solver=solver)))
+    lip = builder.AddNamedSystem("lip", IdealLip(mpc.eta, 0.7, np.zeros(6)))
+    builder.Connect(planner.get_footstep_plan_output_port(), mpc.get_footstep_plan_input_port())
+    builder.Connect(lip.GetOutputPort("com_position"), mpc.get_com_position_input_port())
+    builder.Connect(lip.GetOutputPort("com_velocity"), mpc.get_com_velocity_input_port())
+    builder.Connect(mpc.get_desired_zmp_velocity_output_port(), lip.get_input_port())
+    diagram = builder.Build()
+    runs = []
+    for _ in range(2):
+        sim = Simulator(diagram)  # a fresh integrator (its step-size history is not part of the Context)
+        sim.AdvanceTo(3.3)
+        ctx = mpc.GetMyContextFromRoot(sim.get_context())
+        assert mpc.get_solver_status_output_port().Eval(ctx)[0] == MpcStatus.SOLVED
+        runs.append((mpc.get_desired_com_position_output_port().Eval(ctx).copy(),
+                     mpc.get_predicted_zmp_output_port().Eval(ctx).copy()))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])

@@ -90,8 +90,8 @@ class FootstepRewardConfig:
     """Width of Ker_f2, m^2."""
     w_L: float = 0.5
     """Weight of r_L = Ker_L(|e_L|) (used only with the learned angular momentum option), -."""
-    sigma_L: float = 0.5
-    """Width of Ker_L, kg m^2/s."""
+    sigma_L: float = 2.0
+    """Width of Ker_L, kg m^2/s (L about the support sole reaches ~8 kg m^2/s in nominal walking)."""
 
     def validate(self) -> None:
         check_range("reward.penalty", self.penalty, None, 0.0)

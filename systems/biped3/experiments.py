@@ -100,7 +100,7 @@ def velocity_range(config, controller, actor, *, targets, max_evals):
     from leglab.systems.biped3.tuning import tune_pd, tuned_config
 
     for target in targets:
-        res = tune_pd(config, target, max_evals=max_evals)
+        res = tune_pd(config, target, max_evals=max_evals, n_steps=30)
         c = tuned_config(config, res)
         r = walks(c, "pd", None, 30)
         s = _summary(r, c, settle_steps=10) if r.steps >= 12 else None
@@ -143,6 +143,8 @@ def gait_figure(result, config, title: str, path: str) -> str:
         dt = np.diff(imp[:, 0])
         ax[2, 2].plot(np.arange(2, len(imp) + 1), np.diff(imp[:, 5]) / dt, ".-")
     ax[2, 2].set_xlabel("step"); ax[2, 2].set_ylabel("[m/s]"); ax[2, 2].set_title("mean velocity per step")
+    for a in ax.flat:
+        a.ticklabel_format(useOffset=False, axis="y")
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=90)

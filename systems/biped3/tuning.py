@@ -111,3 +111,27 @@ def tune_pd(base_config=None, target_velocity: float = 0.8, *, method: str = "cm
 def tuned_config(base_config, result: TuneResult):
     """The base config with the tuned parameters applied (never mutates base_config)."""
     return _configs([result.params[n] for n in PARAM_NAMES], base_config)
+
+
+def main(argv=None) -> int:
+    """``python -m leglab.systems.biped3.tuning --target 0.8 --evals 80``: prints the tuned values."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Tune the biped3 virtual-constraint PD (seed eq. 13)")
+    parser.add_argument("--target", type=float, default=0.8, help="target mean hip velocity [m/s]")
+    parser.add_argument("--evals", type=int, default=80, help="walk evaluations (CMA-ES budget)")
+    parser.add_argument("--method", choices=("cma", "nelder-mead"), default="cma")
+    parser.add_argument("--steps", type=int, default=20, help="steps per evaluation walk")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    r = tune_pd(target_velocity=args.target, method=args.method, max_evals=args.evals, n_steps=args.steps,
+                seed=args.seed)
+    print(f"cost {r.cost:.4f} after {r.evaluations} walks: velocity {r.mean_velocity:.3f} m/s, "
+          f"step length {r.step_length:.3f} m, CoT {r.cost_of_transport:.3f}")
+    for name, value in r.params.items():
+        print(f"  {name} = {value:.4g}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

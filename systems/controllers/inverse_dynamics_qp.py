@@ -54,7 +54,7 @@ import scipy.sparse as sp
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from leglab.errors import check_range
 
@@ -296,8 +296,9 @@ class InverseDynamicsQp(LeafSystem):
                            adaptive_rho=True, adaptive_rho_interval=25, check_termination=10)
         self._P_template = P0
         self._A_template = A0
-        # CSC ordering check: scipy sorts by column then row, which is how (cols, rows) came out.
-        assert P0.nnz == len(pr) and A0.nnz == len(rows)
+        # The in-place updates send values in (column, row) order: the CSC order of these patterns.
+        if P0.nnz != len(pr) or A0.nnz != len(rows):
+            raise RuntimeError("InverseDynamicsQp: sparsity pattern lost explicit entries")
 
     # ----- the tick
     def _inputs(self, context):

@@ -15,11 +15,17 @@ QP (k = 1..N samples, j = 1..n_blocks)::
     min  sum_j w_u b_j zdot_j^2 + sum_k w_z |z_k - r_k|^2       (r_k: centre of the moving ZMP box)
     s.t. |R(theta_k)^T (z_k - r_k)| <= [a, b]                   (sole box rotated with the footstep; in
                                                                  double support it moves linearly)
-         sum_i w_i zdot_i + tail = x_u(t_k) - z(t_k)             (stability constraint, x_u = c + cdot/eta,
+         sum_i w_i zdot_i + tail + s = x_u(t_k) - z(t_k)         (stability constraint, x_u = c + cdot/eta,
                                                                  w_i = e^{-eta i dt} (1 - e^{-eta dt}) / eta)
+         s = 0                                                  (slack, per axis: hard constraint)
+
+If that QP is infeasible (e.g. a push or a footstep out of reach), the status says so; with
+``on_infeasible = "soften"`` (default) the QP is solved once more with s free and a cost
+``stability_slack_weight s^2``, and that best-effort plan (ZMP still in the boxes) is used; with "hold_zmp" the
+ZMP velocity is zero. A failure is never an exception.
 
 Tails: "truncated" (zdot = 0 after the horizon), "periodic" (the horizon's zdot repeats: the horizon sum is
-divided by 1 - e^{-eta N dt}; the authors' choice), "anticipative" (after the horizon the ZMP moves like the
+divided by 1 - e^{-eta N dt}; the default, as in the authors' public code), "anticipative" (after the horizon the ZMP moves like the
 plan's reference r, previewed for ``anticipative_tail_samples``).
 
 The `MathematicalProgram` is built once. Each tick only the linear cost, the constraint bounds and (only when
@@ -70,6 +76,10 @@ Usage::
     # status: mpc.get_solver_status_output_port() (MpcStatus), never an exception
 
 Without a diagram (tests, benchmarks): `IsMpcProblem(config).solve(x0_x, x0_y, plan, t)`.
+
+Repeatability: the warm start (previous primal/dual solution) lives in the Context and the OSQP instance is
+rebuilt at every initialization event, so a Simulator re-initialized from the same Context repeats exactly.
+The OSQP instance itself belongs to the system: do not advance several Contexts of one IsMpc concurrently.
 """
 
 from __future__ import annotations
@@ -151,6 +161,12 @@ class IsMpcConfig:
     """OSQP settings."""
     warm_start_shift: bool = True
     """Warm start with the previous solution shifted by one sample (no blocking only)."""
+    on_infeasible: str = "soften"
+    """When the QP is infeasible: "soften" (solve again with the stability constraint relaxed by a slack of
+    weight stability_slack_weight and use that plan; the status still says infeasible) or "hold_zmp"
+    (command zero ZMP velocity)."""
+    stability_slack_weight: float = 1e6
+    """Cost weight on the stability-constraint slack squared when softened, m^-2."""
     state_feedback: str = "closed_loop"
     """"closed_loop" (measured CoM each tick, as the authors) or "open_loop" (own LIP integration)."""
     zmp_feedback: str = "previous_command"
@@ -172,6 +188,8 @@ def validate(config: IsMpcConfig) -> None:
     check_range("is_mpc.weight_zmp_tracking", config.weight_zmp_tracking, 0.0, None)
     check_choice("is_mpc.solver", config.solver, ("osqp_persistent", "drake_osqp"))
     check_choice("is_mpc.state_feedback", config.state_feedback, ("closed_loop", "open_loop"))
+    check_choice("is_mpc.on_infeasible", config.on_infeasible, ("soften", "hold_zmp"))
+    check_range("is_mpc.stability_slack_weight", config.stability_slack_weight, 1e-6, None)
     check_choice("is_mpc.zmp_feedback", config.zmp_feedback, ("previous_command", "input"))
     check_range("is_mpc.osqp.max_iter", config.osqp.max_iter, 1, None)
     if config.move_blocks:
@@ -318,7 +336,9 @@ class IsMpcProblem:
                     wvals += [W[k, j], W[k, j]]
                     trig += [tx, ty]
         tags = np.arange(1, len(rows) + 1, dtype=float)
-        Atag = sp.csc_matrix((tags, (rows, cols)), shape=(2 * N, 2 * nb))
+        nv = 2 * nb + 2  # [Zx, Zy, slack_x, slack_y]
+        self.num_vars = nv
+        Atag = sp.csc_matrix((tags, (rows, cols)), shape=(2 * N, nv))
         perm = Atag.data.astype(int) - 1  # csc data order -> entry index
         self._A_pattern = Atag
         self._A_w = np.array(wvals)[perm]
@@ -341,8 +361,7 @@ class IsMpcProblem:
                          ("adaptive_rho", int(o.adaptive_rho)), ("check_termination", o.check_termination),
                          ("verbose", 0)):
                 self._drake_options.SetOption(sid, k, int(v))
-        self.num_vars = 2 * nb
-        self.num_constraints = 2 * N + 2
+        self.num_constraints = 2 * N + 4  # zmp (2N), stability (2), slack bounds (2)
 
     # ---- building -----------------------------------------------------------------------------------
     def _zmp_A_data(self, theta: np.ndarray) -> np.ndarray:
@@ -362,21 +381,28 @@ class IsMpcProblem:
         prog = MathematicalProgram()
         self.Zx = prog.NewContinuousVariables(nb, "zmp_x")
         self.Zy = prog.NewContinuousVariables(nb, "zmp_y")
-        Z = np.concatenate([self.Zx, self.Zy])
-        H = np.kron(np.eye(2), self.H1)
+        self.slack = prog.NewContinuousVariables(2, "stability_slack")
+        Z = np.concatenate([self.Zx, self.Zy, self.slack])
+        nv = self.num_vars
+        H = np.zeros((nv, nv))
+        H[:nb, :nb] = H[nb:2 * nb, nb:2 * nb] = self.H1
+        H[2 * nb, 2 * nb] = H[2 * nb + 1, 2 * nb + 1] = 2.0 * self.config.stability_slack_weight
         self.hessian = H
-        prog.AddQuadraticCost(H, np.zeros(2 * nb), Z, is_convex=True)
-        self.linear_cost = prog.AddLinearCost(np.zeros(2 * nb), 0.0, Z)
+        prog.AddQuadraticCost(H, np.zeros(nv), Z, is_convex=True)
+        self.linear_cost = prog.AddLinearCost(np.zeros(nv), 0.0, Z)
         A0 = self._zmp_A(np.zeros(N))
         self.zmp_constraint = prog.AddLinearConstraint(A0, -np.ones(2 * N), np.ones(2 * N), Z)
         self.zmp_constraint.evaluator().set_description("zmp_in_sole_box")
         self._theta = np.zeros(N)
-        Aeq = np.zeros((2, 2 * nb))
+        Aeq = np.zeros((2, nv))
         Aeq[0, :nb] = self.stab_row
-        Aeq[1, nb:] = self.stab_row
+        Aeq[1, nb:2 * nb] = self.stab_row
+        Aeq[0, 2 * nb] = Aeq[1, 2 * nb + 1] = 1.0
         self.stab_A = Aeq
         self.stability_constraint = prog.AddLinearEqualityConstraint(Aeq, np.zeros(2), Z)
         self.stability_constraint.evaluator().set_description("stability")
+        # the slack is fixed at 0 (hard stability constraint) unless a solve is softened
+        self.slack_bounds = prog.AddBoundingBoxConstraint(0.0, 0.0, self.slack)
         self.prog = prog
 
     def _setup_osqp(self) -> None:
@@ -390,10 +416,11 @@ class IsMpcProblem:
         nz, nb = self._A_pattern.nnz, self.nb
         zmp_tags = sp.csc_matrix((np.arange(1, nz + 1, dtype=float), self._A_pattern.indices,
                                   self._A_pattern.indptr), shape=self._A_pattern.shape)
-        srow = np.repeat([0, 1], nb)
-        scol = np.concatenate([np.arange(nb), nb + np.arange(nb)])
-        self._stab_vals = self.stab_A[srow, scol]
-        stab_tags = sp.csc_matrix((nz + 1 + np.arange(2 * nb, dtype=float), (srow, scol)), shape=(2, 2 * nb))
+        nv = self.num_vars
+        srow = np.concatenate([np.repeat([0, 1], nb), [0, 1], [2, 3]])
+        scol = np.concatenate([np.arange(nb), nb + np.arange(nb), [2 * nb, 2 * nb + 1], [2 * nb, 2 * nb + 1]])
+        self._stab_vals = np.concatenate([self.stab_A[srow[:-2], scol[:-2]], [1.0, 1.0]])
+        stab_tags = sp.csc_matrix((nz + 1 + np.arange(srow.size, dtype=float), (srow, scol)), shape=(4, nv))
         T = sp.vstack([zmp_tags, stab_tags], format="csc")
         self._A_src = T.data.astype(int) - 1
         self._A_indices, self._A_indptr = T.indices.copy(), T.indptr.copy()
@@ -403,11 +430,13 @@ class IsMpcProblem:
         self._osqp = osqp.OSQP()
         if not (np.allclose(P_prog.toarray(), self.hessian) and np.allclose(A_prog.toarray(), A.toarray())):
             raise RuntimeError("IsMpcProblem: extracted program matrices differ from the OSQP setup")
-        self._osqp.setup(P, q_prog, A, np.concatenate([-np.ones(2 * self.N), np.zeros(2)]),
-                         np.concatenate([np.ones(2 * self.N), np.zeros(2)]), verbose=False,
-                         eps_abs=o.eps_abs, eps_rel=o.eps_rel, max_iter=int(o.max_iter), polishing=bool(o.polishing),
-                         adaptive_rho=bool(o.adaptive_rho), rho=o.rho, check_termination=int(o.check_termination),
-                         warm_starting=True)
+        self._osqp_setup_args = (P, q_prog, A, np.concatenate([-np.ones(2 * self.N), np.zeros(4)]),
+                                 np.concatenate([np.ones(2 * self.N), np.zeros(4)]))
+        self._osqp_settings = dict(verbose=False, eps_abs=o.eps_abs, eps_rel=o.eps_rel, max_iter=int(o.max_iter),
+                                   polishing=bool(o.polishing), adaptive_rho=bool(o.adaptive_rho), rho=o.rho,
+                                   check_termination=int(o.check_termination), warm_starting=True)
+        self._osqp_theta0 = self._theta.copy()
+        self._osqp.setup(*self._setup_copies(), **self._osqp_settings)
 
     def _full_A_data(self, zmp_data: np.ndarray) -> np.ndarray:
         return np.concatenate([zmp_data, self._stab_vals])[self._A_src]
@@ -420,7 +449,7 @@ class IsMpcProblem:
         ref = plan.zmp_reference(t + dt * np.arange(1, n_ref + 1))
         r = ref[:N]
         z0x, z0y = x0x[2], x0y[2]
-        q = np.concatenate([self.q_z0 * z0x + self.q_r @ r[:, 0], self.q_z0 * z0y + self.q_r @ r[:, 1]])
+        q = np.concatenate([self.q_z0 * z0x + self.q_r @ r[:, 0], self.q_z0 * z0y + self.q_r @ r[:, 1], [0.0, 0.0]])
         theta = r[:, 3]
         c, s = np.cos(theta), np.sin(theta)
         # box centre in sole coordinates, minus the z0 part of z_k
@@ -449,21 +478,16 @@ class IsMpcProblem:
         theta_changed = not np.array_equal(theta, self._theta)
         if theta_changed:
             self._theta = theta.copy()
-        x = y = None
         if self._osqp is not None:
-            kwargs = dict(q=q, l=np.concatenate([l_zmp, beq]), u=np.concatenate([u_zmp, beq]))
+            kwargs = dict(q=q, l=np.concatenate([l_zmp, beq, [0.0, 0.0]]), u=np.concatenate([u_zmp, beq, [0.0, 0.0]]))
             if theta_changed:
                 kwargs["Ax"] = self._full_A_data(self._zmp_A_data(theta))
+            self._last_l, self._last_u = kwargs["l"], kwargs["u"]
             self._osqp.update(**kwargs)
             if warm_primal is not None and warm_dual is not None:
                 self._osqp.warm_start(x=warm_primal, y=warm_dual)
-            t1 = time.perf_counter()
-            res = self._osqp.solve(raise_error=False)
-            t2 = time.perf_counter()
-            status = _osqp_status(res.info.status)
-            iters = int(res.info.iter)
-            if status <= MpcStatus.MAX_ITERATIONS and res.x is not None and np.all(np.isfinite(res.x)):
-                x, y = np.array(res.x), np.array(res.y)
+            else:
+                self._osqp.warm_start(x=np.zeros(self.num_vars), y=np.zeros(self.num_constraints))
         else:
             self.linear_cost.evaluator().UpdateCoefficients(q, 0.0)
             if theta_changed:
@@ -471,43 +495,88 @@ class IsMpcProblem:
             else:
                 self.zmp_constraint.evaluator().set_bounds(l_zmp, u_zmp)
             self.stability_constraint.evaluator().UpdateCoefficients(self.stab_A, beq)
-            guess = warm_primal if warm_primal is not None else np.zeros(self.num_vars)
-            t1 = time.perf_counter()
-            result = self._drake_solver.Solve(self.prog, guess, self._drake_options)
+        t1 = time.perf_counter()
+        status, iters, x, y = self._solve_once(warm_primal)
+        t2 = time.perf_counter()
+        if status >= MpcStatus.INFEASIBLE and self.config.on_infeasible == "soften":
+            # best effort: the same QP with the stability constraint relaxed by the (heavily weighted) slack
+            self._set_slack_free(True)
+            _, more, x, y = self._solve_once(None)
+            self._set_slack_free(False)
+            iters += more
             t2 = time.perf_counter()
-            details = result.get_solver_details()
-            iters = int(details.iter)
-            sr = result.get_solution_result()
-            if sr == SolutionResult.kSolutionFound:
-                status = MpcStatus.INACCURATE if details.status_val == 2 else MpcStatus.SOLVED
-            elif sr == SolutionResult.kIterationLimit:
-                status = MpcStatus.MAX_ITERATIONS
-            elif sr in (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded,
-                        SolutionResult.kDualInfeasible, SolutionResult.kUnbounded):
-                status = MpcStatus.INFEASIBLE
-            else:
-                status = MpcStatus.FAILURE
-            xs = result.get_x_val()
-            if status <= MpcStatus.MAX_ITERATIONS and np.all(np.isfinite(xs)):
-                x = np.array(xs)
-                y = np.zeros(self.num_constraints)
-        nb = self.nb
+        nb, dt = self.nb, self.config.dt
         if x is None:
             zdot = np.zeros(2)
             pred = np.tile([x0x[2], x0y[2]], (self.N, 1))
-            x = np.concatenate([np.full(nb, x0x[2]), np.full(nb, x0y[2])])
+            x = np.concatenate([np.full(nb, x0x[2]), np.full(nb, x0y[2]), [0.0, 0.0]])
             y = np.zeros(self.num_constraints)
         else:
-            zdot = np.array([(x[0] - x0x[2]) / (self.blocks[0] * self.config.dt),
-                             (x[nb] - x0y[2]) / (self.blocks[0] * self.config.dt)])
+            zdot = np.array([(x[0] - x0x[2]) / (self.blocks[0] * dt), (x[nb] - x0y[2]) / (self.blocks[0] * dt)])
             pred = np.empty((self.N, 2))
             if self.blocked:
                 pred[:, 0] = self._W_sparse @ x[:nb] + self.w0 * x0x[2]
-                pred[:, 1] = self._W_sparse @ x[nb:] + self.w0 * x0y[2]
+                pred[:, 1] = self._W_sparse @ x[nb:2 * nb] + self.w0 * x0y[2]
             else:
-                pred[:, 0], pred[:, 1] = x[:nb], x[nb:]
+                pred[:, 0], pred[:, 1] = x[:nb], x[nb:2 * nb]
         t3 = time.perf_counter()
         return MpcSolution(status, zdot, pred, r, iters, t2 - t1, t3 - t0, x, y)
+
+    def _setup_copies(self):
+        # the osqp package keeps the matrices it is given and writes later updates into them: pass copies
+        return tuple(a.copy() for a in self._osqp_setup_args)
+
+    def reset_solver(self) -> None:
+        """Forgets solver-internal history (OSQP's adapted rho and its stored iterate), so that a sequence of
+        solves started after a reset repeats exactly (the IsMpc system calls it at initialization)."""
+        if self._osqp is not None:
+            import osqp
+
+            self._osqp = osqp.OSQP()
+            self._osqp.setup(*self._setup_copies(), **self._osqp_settings)
+            self._theta = self._osqp_theta0.copy()
+
+    def _set_slack_free(self, free: bool) -> None:
+        big = np.full(2, np.inf if free else 0.0)
+        if self._osqp is not None:
+            n = 2 * self.N + 2
+            m = self.num_constraints
+            # l/u of the whole constraint vector: keep the current zmp and stability rows
+            lo, up = self._osqp_bounds()
+            lo[n:m], up[n:m] = -big, big
+            self._osqp.update(l=lo, u=up)
+        else:
+            self.slack_bounds.evaluator().set_bounds(-big, big)
+
+    def _osqp_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._last_l.copy(), self._last_u.copy()
+
+    def _solve_once(self, warm_primal):
+        """(status, iterations, primal or None, dual or None) of one solve of the current QP."""
+        if self._osqp is not None:
+            res = self._osqp.solve(raise_error=False)
+            status = _osqp_status(res.info.status)
+            iters = int(res.info.iter)
+            if status <= MpcStatus.MAX_ITERATIONS and res.x is not None and np.all(np.isfinite(res.x)):
+                return status, iters, np.array(res.x), np.array(res.y)
+            return status, iters, None, None
+        guess = warm_primal if warm_primal is not None else np.zeros(self.num_vars)
+        result = self._drake_solver.Solve(self.prog, guess, self._drake_options)
+        details = result.get_solver_details()
+        sr = result.get_solution_result()
+        if sr == SolutionResult.kSolutionFound:
+            status = MpcStatus.INACCURATE if details.status_val == 2 else MpcStatus.SOLVED
+        elif sr == SolutionResult.kIterationLimit:
+            status = MpcStatus.MAX_ITERATIONS
+        elif sr in (SolutionResult.kInfeasibleConstraints, SolutionResult.kInfeasibleOrUnbounded,
+                    SolutionResult.kDualInfeasible, SolutionResult.kUnbounded):
+            status = MpcStatus.INFEASIBLE
+        else:
+            status = MpcStatus.FAILURE
+        xs = result.get_x_val()
+        if status <= MpcStatus.MAX_ITERATIONS and np.all(np.isfinite(xs)):
+            return status, int(details.iter), np.array(xs), np.zeros(self.num_constraints)
+        return status, int(details.iter), None, None
 
     def shifted_warm_start(self, primal: np.ndarray, dual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The previous solution moved one sample ahead (last value repeated); unchanged when blocking."""
@@ -516,7 +585,7 @@ class IsMpcProblem:
         nb, N = self.nb, self.N
         p = primal.copy()
         p[: nb - 1], p[nb - 1] = primal[1:nb], primal[nb - 1]
-        p[nb: 2 * nb - 1], p[2 * nb - 1] = primal[nb + 1:], primal[2 * nb - 1]
+        p[nb: 2 * nb - 1], p[2 * nb - 1] = primal[nb + 1:2 * nb], primal[2 * nb - 1]
         d = dual.copy()
         d[: 2 * N - 2] = dual[2: 2 * N]
         return p, d
@@ -584,7 +653,8 @@ class IsMpc(LeafSystem):
             self._out[name] = self.DeclareVectorOutputPort(
                 name, 1, lambda c, out, idx=idx: out.SetAtIndex(0, self._x(c)[idx]), prerequisites_of_calc=sdeps)
         self._out["predicted_zmp"] = self.DeclareVectorOutputPort(
-            "predicted_zmp", 2 * N, lambda c, out: out.SetFromVector(self._x(c)[self._Z0:]), prerequisites_of_calc=sdeps)
+            "predicted_zmp", 2 * N, lambda c, out: out.SetFromVector(self._x(c)[self._Z0:]),
+            prerequisites_of_calc=sdeps)
 
     # ---- accessors ----------------------------------------------------------------------------------
     @property
@@ -685,6 +755,7 @@ class IsMpc(LeafSystem):
             x0 = self._propagate(x)
         primal, dual = x[self._P0:self._D0], x[self._D0:self._Z0]
         if first:
+            self._problem.reset_solver()
             warm = (None, None)
         else:
             warm = self._problem.shifted_warm_start(primal, dual)

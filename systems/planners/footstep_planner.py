@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.systems.framework import EventStatus, LeafSystem
 
 from leglab.errors import UsageError, check_choice, check_range
 from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT, LEFT, RIGHT, FootstepPlan, wrap_angle

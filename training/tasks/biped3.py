@@ -313,6 +313,10 @@ class Biped3TaskConfig:
     """Training run (see leglab.training.sb3_runner.TrainConfig)."""
     env: Biped3EnvConfig = field(default_factory=_default_train_env)
     """Environment and reward."""
+    bc_init_episodes: int = 0
+    """Warm start: behaviour-clone the actor on this many noisy PD episodes before TD3/DDPG (0 = off)."""
+    bc_epochs: int = 60
+    """Epochs of the behaviour-cloning regression (Adam, MSE on the tanh actions)."""
 
 
 def _resolve_hints() -> None:
@@ -336,7 +340,11 @@ def train(args) -> int:
     config = sb3_runner.load_task_config(Biped3TaskConfig, args)
     config.env.validate()
     t0 = time.time()
-    final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
+    resume = args.resume
+    if config.bc_init_episodes > 0 and not resume:
+        _write_bc_checkpoint(config)
+        resume = True  # TD3/DDPG continue from the warm-started checkpoint (timestep 0)
+    final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=resume,
                              task_config=config, success_reasons=("success", "time_limit"))
     print(f"saved {final} ({time.time() - t0:.0f} s wall)")
     return 0
@@ -363,3 +371,69 @@ def evaluate(args) -> int:
                       quick=args.quick, seed=args.seed)
     print(f"wrote {path}")
     return 0
+
+
+def pd_demonstrations(config: Biped3EnvConfig, episodes: int, *, action_noise: float = 0.15, seed: int = 0):
+    """(observations, PD actions in [-1, 1]) from env episodes driven by the PD plus Gaussian noise.
+
+    The executed action is noisy (so the states cover the neighbourhood of the PD gait); the label
+    is the clean PD action at that state.
+    """
+    env = make_env(config)
+    pd = config.model.pd
+    rng = np.random.default_rng(seed)
+    obs_list, act_list = [], []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        while True:
+            a = np.clip(np.array(virtual_constraint_torques(obs, pd)) / pd.torque_limit, -1, 1)
+            obs_list.append(obs.copy())
+            act_list.append(a)
+            obs, _, terminated, truncated, _ = env.step(np.clip(a + action_noise * rng.standard_normal(2), -1, 1))
+            if terminated or truncated:
+                break
+    env.close()
+    return np.asarray(obs_list, np.float32), np.asarray(act_list, np.float32)
+
+
+def behaviour_clone(model, obs, act, *, epochs: int = 60, lr: float = 1e-3, batch_size: int = 256, seed: int = 0) -> float:
+    """Fits ``model.actor`` (and its target) to (obs, act) by MSE; returns the final loss."""
+    import torch
+
+    torch.manual_seed(seed)
+    actor = model.actor
+    opt = torch.optim.Adam(actor.parameters(), lr=lr)
+    o, a = torch.as_tensor(obs), torch.as_tensor(act)
+    loss = torch.tensor(0.0)
+    for _ in range(epochs):
+        perm = torch.randperm(len(o))
+        for i in range(0, len(o), batch_size):
+            idx = perm[i:i + batch_size]
+            loss = torch.mean((actor(o[idx]) - a[idx]) ** 2)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+    model.actor_target.load_state_dict(actor.state_dict())
+    return float(loss.detach())
+
+
+def _write_bc_checkpoint(config: "Biped3TaskConfig") -> None:
+    import time
+
+    import torch
+
+    from leglab.training import sb3_runner
+
+    t0 = time.time()
+    torch.set_num_threads(config.train.torch_threads)
+    venv = sb3_runner.make_vec_env(ENV_ID, 1, config.train.seed, {"config": config.env})
+    model = sb3_runner.make_model(config.train, venv, None)
+    obs, act = pd_demonstrations(config.env, config.bc_init_episodes, seed=config.train.seed)
+    loss = behaviour_clone(model, obs, act, epochs=config.bc_epochs, seed=config.train.seed)
+    print(f"behaviour cloning: {len(obs)} PD samples, {config.bc_epochs} epochs, MSE {loss:.4f} "
+          f"({time.time() - t0:.0f} s)", flush=True)
+    os.makedirs(config.train.out, exist_ok=True)
+    sb3_runner.save_checkpoint(model, config.train.out, config.train, time.time() - t0,
+                               extra={"bc_init_episodes": config.bc_init_episodes, "bc_samples": len(obs),
+                                      "bc_mse": loss})
+    venv.close()

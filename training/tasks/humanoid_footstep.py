@@ -112,8 +112,9 @@ class HumanoidFootstepEnvConfig:
     """Probability per control period that a force starts, -."""
     slope: str = "curriculum"
     """"curriculum" (seed 000), "fixed" (fixed_slope_deg) or "none"."""
-    fixed_slope_deg: list[float] = field(default_factory=lambda: [1.0, 3.0])
-    """[about x, about y] slope in deg for slope = "fixed" (seed 000 Sim 3: 3 deg along x, 1 deg along y)."""
+    fixed_slope_deg: list[float] = field(default_factory=lambda: [0.5, 1.5])
+    """[about x, about y] slope in deg for slope = "fixed" (seed 000 Sim 3 uses 1 and 3 deg; with the slope as a
+    gravity field pure IS-MPC here fails at once beyond about 1 deg, see the README)."""
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     """Slope curriculum."""
     reward: FootstepRewardConfig = field(default_factory=FootstepRewardConfig)
@@ -376,7 +377,6 @@ class _PlanEnv:
         v_ref = R @ self.wval("desired_com_velocity", context)
         com_S = self.wval("com_in_support", context)
         a = np.asarray(self._action_port.Eval(context), float)
-        nominal_next = self.h.observation.nominal_next(context.get_time())
         e_L = None
         if c.learned_angular_momentum:
             e_L = np.asarray(self.env.observation_port.Eval(context))[25:27]
@@ -387,7 +387,6 @@ class _PlanEnv:
                          finished_now=finished, v_com_S=com_S[3:5], v_ref_S=v_ref[:2],
                          delta_f=self.out("next_delta", context)[:2], delta_f_ref=self.out("next_offset", context)[:2],
                          e_L=e_L)
-        del nominal_next
         self._landed, self._finished = landed, finished
         self.last_terms = reward_terms(x, c.reward)
         return self.last_terms["total"]
@@ -521,7 +520,7 @@ def _default_train():
 
     return TrainConfig(algo="ppo", total_steps=20_000, envs=max(1, min(16, os.cpu_count() or 1)),
                        out="runs/humanoid_footstep", eval_every=0, checkpoint_every=2_000, learning_rate=3e-4,
-                       gamma=0.99, net_arch=[64, 64], n_steps=256, batch_size=64, n_epochs=10, ent_coef="0.0",
+                       gamma=0.99, net_arch=[64, 64], n_steps=256, batch_size=64, n_epochs=10, ent_coef=0.0,
                        normalize_observations=True)
 
 
@@ -546,8 +545,9 @@ def _resolve_hints() -> None:
 
 
 def _positive_int(text: str) -> int:
-    from leglab.training.sb3_runner import _positive_int as parse
+    from leglab.training import sb3_runner
 
+    parse = getattr(sb3_runner, "positive_int", None) or getattr(sb3_runner, "_positive_int")
     return parse(text)
 
 
@@ -616,9 +616,24 @@ def make_ppo(config: HumanoidFootstepTaskConfig, venv, tensorboard_log: str | No
         policy = HybridActorCriticPolicy
         kwargs["act_logit_init"] = config.act_logit_init
     return PPO(policy, venv, n_steps=t.n_steps, batch_size=t.batch_size, n_epochs=t.n_epochs,
-               ent_coef=0.0 if t.ent_coef == "auto" else float(t.ent_coef), learning_rate=t.learning_rate,
+               ent_coef=0.0 if t.ent_coef in (None, "auto") else float(t.ent_coef), learning_rate=t.learning_rate,
                gamma=t.gamma, seed=t.seed, tensorboard_log=tensorboard_log, verbose=0, device="cpu",
                policy_kwargs=kwargs)
+
+
+def load_policy(path: str):
+    """A PPO zip (Gaussian or hybrid policy). Missing or unreadable file -> UsageError.
+
+    (``sb3_runner.load_model`` tells algorithms apart by the policy class module, which for PPO is
+    stable_baselines3.common.policies, so it is not used here.)"""
+    from stable_baselines3 import PPO
+
+    if not os.path.isfile(path):
+        raise UsageError(f"policy {path!r}: no such file")
+    try:
+        return PPO.load(path, device="cpu")
+    except Exception as e:  # a corrupt or non-PPO zip
+        raise UsageError(f"policy {path!r}: not a PPO model zip ({type(e).__name__})") from None
 
 
 def _curriculum_callback():
@@ -762,6 +777,8 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
             tr["force"].append(f)
         if term or trunc:
             break
+    if trace and forces is not None:
+        tr["force_times"] = force_instants(forces, forces.GetMyContextFromRoot(de.context), float(info["time"]))
     planner = pe.h.walking.planner
     F = planner.displaced_footsteps(planner.GetMyContextFromRoot(de.context))
     F0 = pe.h.nominal_plan.footsteps
@@ -773,6 +790,22 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
         tr["footsteps"], tr["nominal"] = F.copy(), F0.copy()
     return EpisodeStats(reason, reason == "plan_finished", dist, float(np.mean(verr)) if verr else 0.0, landed,
                         tr if trace else {})
+
+
+def force_instants(source, context, t_end: float) -> list[float]:
+    """Start times (s) of the random forces of an ExternalForceSource up to t_end, replayed from its seed
+    (its documented per-period draw; exact for one-period forces, the seed-000 default)."""
+    from leglab.systems.disturbances import external_force_source as efs
+    from leglab.systems.disturbances._common import step_rng
+
+    c = source.config
+    seed = source.get_seed(context)
+    times = []
+    for k in range(int(t_end / c.period_sec) + 1):
+        t = k * c.period_sec
+        if t >= c.start_time_sec - 1e-9 and step_rng(seed, efs._SALT, k).random() < c.probability_per_period:
+            times.append(t)
+    return times
 
 
 CONDITIONS = {"forces": dict(random_forces=True, slope="none"), "slope": dict(random_forces=False, slope="fixed"),
@@ -824,7 +857,7 @@ def evaluate(args) -> int:
     base = saved if saved is not None else load_config(HumanoidFootstepTaskConfig, getattr(args, "config", None),
                                                        getattr(args, "sets", ())).env
     base = _apply_env_flags(base, args)
-    model = sb3_runner.load_model(args.policy)
+    model = load_policy(args.policy)
     act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)), "vecnormalize.pkl"),
                                deterministic=not args.stochastic)
     print(f"{ENV_ID} {args.policy}: approach {base.approach}{' learned xi' if base.learn_xi else ''}, "
@@ -905,9 +938,8 @@ def write_plots(traces: dict, folder: str) -> list[str]:
             axes[0].plot(t, tr["residual"], label="agent")
             if by.get("IS-MPC", {}).get("t"):
                 axes[0].plot(by["IS-MPC"]["t"], by["IS-MPC"]["residual"], alpha=0.6, label="IS-MPC")
-            for ti, f in zip(t, tr["force"]):
-                if f > 0:
-                    axes[0].axvline(ti, color="r", alpha=0.3, lw=0.8)
+            for ti in tr.get("force_times", []):
+                axes[0].axvline(ti, color="r", alpha=0.3, lw=0.8)
             axes[0].set_ylabel("energy residual [m^2/s]"), axes[0].legend()
             axes[1].plot(t, tr["xi"]), axes[1].set_ylabel("xi")
             eL = [e for e in tr["e_L"] if e]

@@ -1,0 +1,122 @@
+"""leglab/HumanoidFootstep-v0 on the real G1 walking diagram: seeded resets, slope as a gravity field,
+the energy residual (quiet in nominal walking, large under a push), and a PPO smoke run that saves and
+resumes a checkpoint (slow)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+import numpy as np
+import pytest
+
+from leglab.training.tasks.humanoid_footstep import (HumanoidFootstepEnvConfig, gravity_field_forces, make_env,
+                                                     wilson_interval)
+
+
+def test_wilson_interval():
+    lo, hi = wilson_interval(45, 50)
+    assert 0.78 < lo < 0.79 and 0.95 < hi < 0.96  # textbook values for 45/50
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == pytest.approx(1.0)
+
+
+@pytest.fixture(scope="module")
+def spot_env():
+    return make_env(plans=["spot"], random_forces=False, slope="none")
+
+
+def test_seeded_reset_repeats_and_spaces(spot_env):
+    env = spot_env
+    assert env.observation_space.shape == (25,) and env.action_space.shape == (3,)
+    o1, _ = env.reset(seed=7)
+    a = np.array([0.3, -0.2, 0.1], np.float32)
+    s1 = [env.step(a)[0] for _ in range(3)]
+    o2, _ = env.reset(seed=7)
+    s2 = [env.step(a)[0] for _ in range(3)]
+    np.testing.assert_array_equal(o1, o2)
+    # not bit-exact: IS-MPC and the inverse-dynamics QP keep warm-started OSQP solvers in the system objects
+    np.testing.assert_allclose(np.array(s1), np.array(s2), atol=1e-4)
+    # the action moved the next footstep (observation entries 17:19 vs the nominal 21:23)
+    assert np.linalg.norm(s1[-1][17:19] - s1[-1][21:23]) > 0.01
+
+
+def test_gravity_field_is_the_tilted_gravity(spot_env):
+    """Sum of the field forces = M (R_WG^T g - g); zero slope gives no forces."""
+    from pydrake.math import RollPitchYaw
+
+    plant = spot_env.current.h.walking.plant
+    assert gravity_field_forces(plant, 0.0, 0.0) == []
+    forces = gravity_field_forces(plant, 0.02, -0.05)
+    total = sum(np.asarray(f.F_Bq_W.translational()) for f in forces)
+    M = sum(plant.get_body(f.body_index).default_mass() for f in forces)
+    g = np.asarray(plant.gravity_field().gravity_vector())
+    R = RollPitchYaw(0.02, -0.05, 0.0).ToRotationMatrix().matrix()
+    np.testing.assert_allclose(total, M * (R.T @ g - g), atol=1e-9)
+
+
+@pytest.mark.slow
+def test_energy_residual_quiet_then_large_under_a_push():
+    """|r| in 2.5 s of nominal walking vs during a 40 N, 0.1 s forward push on the torso (then 0.3 s),
+    sampled every control period."""
+    from pydrake.multibody.math import SpatialForce
+    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+
+    env = make_env(plans=["spot"], random_forces=False, slope="none", action_repeat=1)
+    env.reset(seed=0)
+    pe = env.current
+    zero = np.zeros(3, np.float32)
+    quiet = []
+    for _ in range(250):
+        _, _, term, trunc, info = env.step(zero)
+        assert not (term or trunc)
+        quiet.append(abs(info["residual"]))
+    plant = pe.h.walking.plant
+    push = ExternallyAppliedSpatialForce()
+    push.body_index = plant.GetBodyByName("torso_link").index()
+    push.p_BoBq_B = np.zeros(3)
+    push.F_Bq_W = SpatialForce(np.zeros(3), np.array([40.0, 0.0, 0.0]))
+    forces = pe.h.walking.diagram.GetSubsystemByName("forces")
+    ctx = forces.GetMyMutableContextFromRoot(pe.env.context)
+    forces.get_spatial_forces_input_port(1).FixValue(ctx, [push])
+    pushed = []
+    for k in range(40):
+        if k == 10:
+            forces.get_spatial_forces_input_port(1).FixValue(ctx, [])
+        _, _, term, trunc, info = env.step(zero)
+        pushed.append(abs(info["residual"]))
+        if term or trunc:
+            break
+    # the residual tracks the external power v.f / (m eta^2) through a 1/G = 0.05 s filter
+    assert max(quiet) < 0.35 * max(pushed), (max(quiet), max(pushed))
+    assert max(quiet) < env.config.energy_threshold < max(pushed)
+
+
+def test_hybrid_and_gated_variants_build_and_gate(spot_env):
+    env = make_env(plans=["spot"], random_forces=False, slope="none", policy_type="hybrid", learn_xi=True,
+                   residual_gate=True, frame_stack=2)
+    assert env.action_space.shape == (5,) and env.observation_space.shape == (50,)
+    assert env.action_space.low[-1] == 0.0
+    obs, _ = env.reset(seed=1)
+    obs, *_ = env.step(np.array([1.0, 1.0, 0.0, 0.0, 1.0], np.float32))
+    # no disturbance detected at rest: the residual gate blocks the displacement
+    np.testing.assert_allclose(obs[25 + 17:25 + 19], obs[25 + 21:25 + 23], atol=1e-9)
+
+
+@pytest.mark.slow
+def test_training_smoke_saves_and_resumes(tmp_path):
+    from leglab.training.tasks import humanoid_footstep as task
+
+    out = str(tmp_path / "run")
+    base = dict(config=None, sets=["train.n_steps=32", "train.batch_size=32", "train.checkpoint_every=32",
+                                   "env.plans=[spot]"],
+                algo=None, envs=1, seed=0, out=out, eval_every=None, checkpoint_every=None, no_progress=True,
+                approach=3, learn_xi=False, policy_type=None, residual_gate=False, learned_L=False, frame_stack=None)
+    task.train(argparse.Namespace(**base, steps=64, resume=False))
+    meta = json.load(open(os.path.join(out, "checkpoint.json")))
+    assert meta["timesteps"] == 64 and os.path.isfile(os.path.join(out, "vecnormalize.pkl"))
+    task.train(argparse.Namespace(**base, steps=128, resume=True))
+    meta = json.load(open(os.path.join(out, "checkpoint.json")))
+    assert meta["timesteps"] == 128
+    model = task.load_policy(os.path.join(out, "final.zip"))
+    assert model.num_timesteps == 128
