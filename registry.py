@@ -20,6 +20,7 @@ class Entry:
 RUNS: dict[str, Entry] = {
     "cartpole": Entry("Drake cart-pole balanced by a trained policy (seed 004 validation task)", "leglab.examples.cart_pole"),
     "humanoid-walk": Entry("G1 humanoid walking under IS-MPC + inverse-dynamics QP, with pushes and slope", "leglab.examples.humanoid_walk"),
+    "humanoid-push-study": Entry("G1 walking: largest recovered push (bisection) and success over seeds/slope", "leglab.examples.humanoid_push_study"),
     "biped3": Entry("three-link planar biped under virtual-constraint PD control or a trained agent", "leglab.examples.biped3"),
 }
 

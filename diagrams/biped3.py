@@ -125,7 +125,6 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
     visualizer = None
     if meshcat is not None:
         from pydrake.geometry import SceneGraph
-        from pydrake.multibody.plant import MultibodyPlant  # noqa: F401 (type)
         from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
         from leglab.diagrams.recording import add_meshcat

@@ -1,6 +1,7 @@
 """Push-recovery and disturbance study of the G1 walking stack (IS-MPC + inverse-dynamics QP, no agent).
 
     python -m leglab.examples.humanoid_push_study --pushes --seeds 20 --out out/push_study
+    leglab run humanoid-push-study --pushes --seeds 20          # same, once registered in registry.RUNS
     python -m leglab.examples.humanoid_push_study --pushes              # push table only
     python -m leglab.examples.humanoid_push_study --seeds 20 --scenario straight
 
@@ -96,9 +97,7 @@ def seed_study(config, seeds: int, *, forces: bool, slope_deg, log=print) -> dic
             "mean_steps": float(np.mean(steps)), "steps_planned": outcome.steps_planned}
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m leglab.examples.humanoid_push_study", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_run_arguments(parser) -> None:
     parser.add_argument("--pushes", action="store_true", help="bisect the largest recovered 0.1 s torso push")
     parser.add_argument("--push-steps", type=int, default=8, help="steps of the push walk (default 8)")
     parser.add_argument("--push-step", type=int, default=3, help="step whose mid single support is pushed")
@@ -107,9 +106,14 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, default=0, help="seed-study runs per condition (0: skip)")
     parser.add_argument("--scenario", default="straight", help="scenario of the seed study (default straight)")
     parser.add_argument("--out", default=os.path.join("out", "push_study"), help="output folder")
-    args = parser.parse_args(argv)
+
+
+def run(args) -> int:
     if not args.pushes and args.seeds <= 0:
         raise UsageError("nothing to do: give --pushes and/or --seeds N")
+    if args.push_steps < args.push_step + 2 or args.push_step < 1:
+        raise UsageError(f"--push-step {args.push_step} needs 1 <= push-step <= push-steps - 2 "
+                         f"(push-steps={args.push_steps})")
     from leglab.examples.humanoid_walk import load_scenario
 
     os.makedirs(args.out, exist_ok=True)
@@ -161,6 +165,13 @@ def main(argv=None) -> int:
         f.write("\n".join(lines))
     print("\n".join(lines))
     return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m leglab.examples.humanoid_push_study", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_run_arguments(parser)
+    return run(parser.parse_args(argv))
 
 
 if __name__ == "__main__":

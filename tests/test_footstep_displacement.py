@@ -21,6 +21,8 @@ def _plan():
 
 def _system(**kw):
     plan = _plan()
+    kw.setdefault("max_rate_xy", 1e3)  # instantaneous unless a test says otherwise
+    kw.setdefault("max_rate_theta", 1e3)
     sys = FootstepDisplacement(FootstepDisplacementConfig(**kw), plan, K)
     ctx = sys.CreateDefaultContext()
     feet = np.zeros(8)
@@ -31,7 +33,9 @@ def _system(**kw):
     return plan, sys, ctx
 
 
-def _offsets(sys, ctx):
+def _offsets(sys, ctx, dt=0.02):
+    """The sent offsets after dt of updates (from the context time)."""
+    Simulator(sys, ctx).AdvanceTo(ctx.get_time() + dt)
     return sys.get_footstep_displacements_output_port().Eval(ctx).reshape(K, 3)
 
 
@@ -62,7 +66,7 @@ def test_touchdown_commits_and_shifts(approach):
     sim = Simulator(sys, ctx)
     base0 = sys.base_index(ctx)
     t_touch = plan.step_start_time(1) + plan.ss_duration  # F_2 lands
-    sim.AdvanceTo(t_touch + 0.015)
+    sim.AdvanceTo(t_touch + 0.005)
     assert sys.base_index(ctx) == base0 + 1 == first_unlanded(plan, ctx.get_time())
     sys.get_action_input_port().FixValue(ctx, [0.0, 0.0, 0.0])
     O = _offsets(sys, ctx)
@@ -73,6 +77,7 @@ def test_touchdown_commits_and_shifts(approach):
 def test_next_footstep_total_offset_is_saturated():
     plan, sys, ctx = _system(approach=2, max_dx=0.5, max_dy=0.5)
     sys.get_action_input_port().FixValue(ctx, [1.0, 1.0, 1.0])
+    _offsets(sys, ctx)
     nxt = sys.get_next_offset_output_port().Eval(ctx)
     assert np.hypot(nxt[0], nxt[1]) <= 0.2 + 1e-12
     assert abs(nxt[2]) <= 0.3 + 1e-12
@@ -105,3 +110,18 @@ def test_zero_action_leaves_the_plan_nominal():
     plan, sys, ctx = _system(approach=3)
     sys.get_action_input_port().FixValue(ctx, [0.0, 0.0, 0.0])
     np.testing.assert_allclose(_offsets(sys, ctx), 0.0)
+
+
+def test_rate_limit_and_freeze_before_touchdown():
+    plan, sys, ctx = _system(approach=1, max_rate_xy=0.3, freeze_before_touchdown_sec=0.15)
+    sys.get_action_input_port().FixValue(ctx, [0.5, 0.0, 0.0])  # target dx = 0.1 m
+    O = _offsets(sys, ctx, dt=0.1)  # 10 updates at 0.3 m/s: 3 mm each
+    assert O[0, 0] == pytest.approx(0.03, abs=1e-9)
+    assert _offsets(sys, ctx, dt=0.3)[0, 0] == pytest.approx(0.1)
+    # in the last 0.15 s of the swing the target does not move
+    t_touch = plan.step_start_time(1) + plan.ss_duration
+    Simulator(sys, ctx).AdvanceTo(t_touch - 0.1)
+    before = sys.get_next_offset_output_port().Eval(ctx).copy()
+    sys.get_action_input_port().FixValue(ctx, [-0.5, 0.0, 0.0])
+    Simulator(sys, ctx).AdvanceTo(t_touch - 0.005)
+    np.testing.assert_allclose(sys.get_next_offset_output_port().Eval(ctx), before)

@@ -109,7 +109,8 @@ def velocity_range(config, controller, actor, *, targets, max_evals):
 
 
 # --- figures ----------------------------------------------------------------------------------
-def gait_figure(result, config, title: str, path: str) -> str:
+def gait_figure(result, config, title: str, path: str, *, window_sec: float | None = None) -> str:
+    """3x3 panels like the seed's figures; time-series panels show the last ``window_sec`` only."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -119,13 +120,14 @@ def gait_figure(result, config, title: str, path: str) -> str:
     _, vhip = result.logs["v_WHip"]
     _, u = result.logs["u"]
     imp = result.impacts
+    ts = slice(None) if window_sec is None else slice(int(np.searchsorted(t, t[-1] - window_sec)), None)
     fig, ax = plt.subplots(3, 3, figsize=(14, 10))
     for j in range(3):
         ax[0, j].plot(hx[:, j], hx[:, j + 3], lw=0.6)
         ax[0, j].set_xlabel(f"q{j + 1} [rad]")
         ax[0, j].set_ylabel(f"q{j + 1}' [rad/s]")
         ax[0, j].set_title(f"limit cycle q{j + 1}")
-    ax[1, 0].plot(t, vhip[:, 0], lw=0.6, label="hip x'")
+    ax[1, 0].plot(t[ts], vhip[ts, 0], lw=0.6, label="hip x'")
     if len(imp) > 1:
         s = summarize(t, hx[:, :6], result.logs["p_WHip"][1][:, 0], u, imp, 1.0)
         ax[1, 0].axhline(s.mean_velocity, color="k", ls="--", label=f"mean {s.mean_velocity:.2f} m/s")
@@ -134,10 +136,10 @@ def gait_figure(result, config, title: str, path: str) -> str:
     ax[1, 1].set_xlabel("step"); ax[1, 1].set_ylabel("[m]"); ax[1, 1].set_title("step length")
     ax[1, 2].plot(np.arange(2, len(imp) + 1), step_frequencies(imp[:, 0]), ".-")
     ax[1, 2].set_xlabel("step"); ax[1, 2].set_ylabel("[steps/s]"); ax[1, 2].set_title("step frequency")
-    ax[2, 0].plot(t, u[:, 0], lw=0.6, label="u1"); ax[2, 0].plot(t, u[:, 1], lw=0.6, label="u2")
+    ax[2, 0].plot(t[ts], u[ts, 0], lw=0.6, label="u1"); ax[2, 0].plot(t[ts], u[ts, 1], lw=0.6, label="u2")
     ax[2, 0].set_xlabel("t [s]"); ax[2, 0].set_ylabel("[N m]"); ax[2, 0].legend(); ax[2, 0].set_title("torques")
     for j in range(3):
-        ax[2, 1].plot(t, hx[:, j], lw=0.6, label=f"q{j + 1}")
+        ax[2, 1].plot(t[ts], hx[ts, j], lw=0.6, label=f"q{j + 1}")
     ax[2, 1].set_xlabel("t [s]"); ax[2, 1].set_ylabel("[rad]"); ax[2, 1].legend(); ax[2, 1].set_title("angles")
     if len(imp) > 1:
         dt = np.diff(imp[:, 0])
@@ -237,8 +239,8 @@ def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", 
             spreads = [limit_cycle_spread(r.impacts[-20:, 6:12], j) for j in range(3)]
         long_rows.append((ctrl, r, s, spreads))
         if r.steps > 20:
-            gait_figure(r, config, f"{ctrl}: {long_steps}-step run ({r.reason})",
-                        os.path.join(out_dir, f"{ctrl}_long_run.png"))
+            gait_figure(r, config, f"{ctrl}: {long_steps}-step run ({r.reason}); time series: last 5 s",
+                        os.path.join(out_dir, f"{ctrl}_long_run.png"), window_sec=5.0)
 
         log(f"[{ctrl}] velocity targets")
         targets = (0.6, 1.0) if quick else (0.4, 0.6, 0.8, 1.0, 1.2)

@@ -10,17 +10,22 @@ over the next K footsteps (index i = 1..K; i = 1 is the next footstep not landed
                  (xi fixed, default 0.9; or learned: ``learn_xi`` adds a 4th action component
                   a_3 in [-1, 1] -> xi in [xi_min, xi_max])
 
-    FS'_{t+i} = FS_{t+i} + D_i + w_i Delta_t                                    (output, before saturation)
+    target_i = sat(D_i + w_i Delta_t),   FS'_{t+i} = FS_{t+i} + S_i
 
 D (K x 3, discrete state) holds the displacement already committed by earlier footsteps: the action is
-the *live* displacement (the planner re-plans with it at every tick), and at every touchdown the offsets
-in force are made permanent: the one of the footstep just landed is frozen by the FootstepPlanner
-(``commit = "touchdown"``), the others shift one slot down into D. A tail vector (the offset of the first
+the *live* displacement. The offsets sent to the planner, S (K x 3, discrete state, updated every
+``update_period``), follow the target at a bounded rate (``max_rate_xy``, ``max_rate_theta``), and the swing
+target stops moving ``freeze_before_touchdown_sec`` before its touchdown: the swing-foot reference is a
+function of the plan, so a jump of the target is a jump of the reference, which the inverse-dynamics QP
+cannot follow (measured: 2 cm random target jumps every 0.1 s end the walk at the first step). At every
+touchdown the offsets in force are made permanent: the one of the footstep just landed is frozen by the
+FootstepPlanner (``commit = "touchdown"``), the others shift one slot down into D. A tail vector (the offset of the first
 footstep beyond the window, which for geometric weights scales by xi per index) keeps approach 2 a
 whole-plan shift and approach 3 a geometric one beyond the K-footstep window (exact for a fixed xi).
 With approach 1, D stays zero.
 
-Saturations (all on the offsets actually sent, so the planner never sees a violating plan):
+Saturations (on the target; the rate limit moves S towards a saturated target, so S satisfies them too
+whenever its path does, and the collision limits, convex in the stance frame, always hold):
   * |xy offset of the next footstep| <= ``max_next_offset`` (0.2 m, seed 000), |theta| <= ``max_next_dtheta``;
     later footsteps: |xy| <= ``max_later_offset``, |theta| <= ``max_next_dtheta``;
   * no feet collision: the next footstep, expressed in the frame of the sole it will be placed beside
@@ -38,7 +43,8 @@ Ports:
     feet_poses             8     [x, y, z, yaw] of the left then right sole in W (m, rad), measured; sampled
                                  every update_period into the state (the offsets use the last sample).
   outputs
-    footstep_displacements 3K    [dx, dy, dtheta] for the next K footsteps, m, m, rad, W (FootstepPlanner input).
+    footstep_displacements 3K    S: [dx, dy, dtheta] for the next K footsteps, m, m, rad, W (FootstepPlanner
+                                 input; state, so one update_period behind the action).
     xi                     1     scaling factor in use, -.
     next_offset            3     total offset of the next footstep from its nominal (saturated), m, m, rad, W.
     next_delta             3     part of next_offset commanded by the current action (next_offset - D_1), W.
@@ -95,8 +101,15 @@ class FootstepDisplacementConfig:
     """Largest |x| of the next footstep in the frame of the sole it lands beside, m."""
     max_relative_yaw: float = 0.6
     """Largest |yaw| of the next footstep relative to that sole, rad."""
+    max_rate_xy: float = 0.3
+    """Largest rate of change of a sent xy offset, m/s (a jump of the swing target is a jump of the swing-foot
+    reference: the inverse dynamics then fails)."""
+    max_rate_theta: float = 1.0
+    """Largest rate of change of a sent yaw offset, rad/s."""
+    freeze_before_touchdown_sec: float = 0.15
+    """The swing target stops moving this long before its touchdown, s."""
     update_period: float = 0.01
-    """Period of the touchdown check (= the planner's update_period), s."""
+    """Period of the offset update and touchdown check (= the planner's update_period), s."""
 
     def validate(self) -> None:
         check_choice("displacement.approach", self.approach, (1, 2, 3))
@@ -111,6 +124,9 @@ class FootstepDisplacementConfig:
         check_range("displacement.max_lateral_separation", self.max_lateral_separation,
                     self.min_lateral_separation, 2.0)
         check_range("displacement.update_period", self.update_period, 1e-4, 1.0)
+        check_range("displacement.max_rate_xy", self.max_rate_xy, 1e-6)
+        check_range("displacement.max_rate_theta", self.max_rate_theta, 1e-6)
+        check_range("displacement.freeze_before_touchdown_sec", self.freeze_before_touchdown_sec, 0.0, 10.0)
 
     @property
     def action_size(self) -> int:
@@ -168,7 +184,7 @@ def saturate_next(offset: np.ndarray, nominal: np.ndarray, stance_pose: np.ndarr
 
 
 class FootstepDisplacement(LeafSystem):
-    """Scales, spreads and saturates the agent's action into footstep offsets (see the module docstring)."""
+    """Scales, spreads, saturates and rate-limits the agent's action into footstep offsets (module docstring)."""
 
     def __init__(self, config: FootstepDisplacementConfig | None, nominal_plan: FootstepPlan, num_displaced: int = 6):
         super().__init__()
@@ -180,27 +196,32 @@ class FootstepDisplacement(LeafSystem):
         self._plan = nominal_plan.with_footsteps(nominal_plan.footsteps)
         self._F = np.array(self._plan.footsteps, dtype=float)
         self._M = self._F.shape[0]
-        # state: D (K x 3), tail (3), sampled feet poses (8: left, right), [base index]
-        x0 = np.zeros(3 * K + 12)
+        # state: D committed (K x 3), S sent (K x 3), tail (3), sampled feet poses (8: left, right), [base index]
+        self._iD, self._iS = slice(0, 3 * K), slice(3 * K, 6 * K)
+        self._iT, self._iF = slice(6 * K, 6 * K + 3), slice(6 * K + 3, 6 * K + 11)
+        x0 = np.zeros(6 * K + 12)
+        feet0 = np.zeros(8)
         for i in range(2):  # the plan's initial soles until the first sample
-            x0[3 * K + 3 + 4 * int(self._plan.feet[i]): 3 * K + 7 + 4 * int(self._plan.feet[i])] = self._F[i]
+            f = int(self._plan.feet[i])
+            feet0[4 * f: 4 * f + 4] = self._F[i]
+        x0[self._iF] = feet0
         x0[-1] = first_unlanded(self._plan, self._plan.t_start)
         self._state = self.DeclareDiscreteState(x0)
         self._action_port = self.DeclareVectorInputPort("action", c.action_size)
         self._feet_port = self.DeclareVectorInputPort("feet_poses", 8)
         self.DeclarePeriodicDiscreteUpdateEvent(c.update_period, 0.0, self._update)
-        # feet_poses is sampled into the state by the update (not direct feedthrough): the walking diagram
-        # conservatively reports its displacement input as feedthrough to its feet_poses output.
-        deps = {self.discrete_state_ticket(self._state), self._action_port.ticket()}
+        # Outputs are state (no direct feedthrough): the sent offsets follow the action at a bounded rate,
+        # and the walking diagram conservatively reports its displacement input as feedthrough to feet_poses.
+        deps = {self.discrete_state_ticket(self._state)}
         self._out_port = self.DeclareVectorOutputPort(
-            "footstep_displacements", 3 * K, lambda ctx, o: o.SetFromVector(self._offsets(ctx)[0].ravel()),
+            "footstep_displacements", 3 * K, lambda ctx, o: o.SetFromVector(self._x(ctx)[self._iS]),
             prerequisites_of_calc=deps)
         self._xi_port = self.DeclareVectorOutputPort(
             "xi", 1, lambda ctx, o: o.SetAtIndex(0, self.xi(ctx)), prerequisites_of_calc={self._action_port.ticket()})
         self._next_port = self.DeclareVectorOutputPort(
-            "next_offset", 3, lambda ctx, o: o.SetFromVector(self._offsets(ctx)[0][0]), prerequisites_of_calc=deps)
+            "next_offset", 3, lambda ctx, o: o.SetFromVector(self._x(ctx)[self._iS][:3]), prerequisites_of_calc=deps)
         self._delta_port = self.DeclareVectorOutputPort(
-            "next_delta", 3, lambda ctx, o: o.SetFromVector(self._offsets(ctx)[0][0] - self._D(ctx)[0]),
+            "next_delta", 3, lambda ctx, o: o.SetFromVector(self._x(ctx)[self._iS][:3] - self._x(ctx)[self._iD][:3]),
             prerequisites_of_calc=deps)
 
     # ---- accessors ------------------------------------------------------------------------------
@@ -252,48 +273,50 @@ class FootstepDisplacement(LeafSystem):
     def _x(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state).get_value()
 
-    def _D(self, context) -> np.ndarray:
-        return self._x(context)[: 3 * self._K].reshape(self._K, 3)
-
     def base_index(self, context) -> int:
         return int(round(self._x(context)[-1]))
 
-    def _offsets(self, context) -> tuple[np.ndarray, float]:
-        """((K, 3) saturated offsets for F_base .. F_base+K-1, xi)."""
+    def target_offsets(self, D: np.ndarray, base: int, feet: np.ndarray, delta: np.ndarray, xi: float) -> np.ndarray:
+        """(K, 3) saturated offsets D + w Delta for F_base .. F_base+K-1 (zero beyond the plan)."""
         c, K = self._c, self._K
-        xi = self.xi(context)
-        O = self._D(context) + weights(c.approach, xi, K)[:, None] * self.delta(context)[None, :]
+        O = D + weights(c.approach, xi, K)[:, None] * delta[None, :]
         for i in range(1, K):
             O[i, :2] = _clip_norm(O[i, :2], c.max_later_offset)
             O[i, 2] = float(np.clip(O[i, 2], -c.max_next_dtheta, c.max_next_dtheta))
-        base = self.base_index(context)
         if base < self._M:
-            stance_index = base - 1
-            stance_foot = int(self._plan.feet[stance_index])
-            feet = self._x(context)[3 * self._K + 3: 3 * self._K + 11].reshape(2, 4)
+            stance_foot = int(self._plan.feet[base - 1])
             swing_is_left = int(self._plan.feet[base]) == LEFT
-            O[0] = saturate_next(O[0], self._F[base], feet[stance_foot], swing_is_left, c)
-        valid = np.arange(base, base + K) < self._M
-        O[~valid] = 0.0
-        return O, xi
+            O[0] = saturate_next(O[0], self._F[base], feet.reshape(2, 4)[stance_foot], swing_is_left, c)
+        O[np.arange(base, base + K) >= self._M] = 0.0
+        return O
 
     def _update(self, context, discrete_state) -> None:
+        c, K = self._c, self._K
         x = self._x(context).copy()
-        K = self._K
+        D, S = x[self._iD].reshape(K, 3), x[self._iS].reshape(K, 3)
+        tail = x[self._iT]
         old = int(round(x[-1]))
-        new = first_unlanded(self._plan, context.get_time())
+        t = context.get_time()
+        new = first_unlanded(self._plan, t)
+        xi = self.xi(context)
+        delta = self.delta(context)
         if new > old:
-            O, xi = self._offsets(context)
-            tail = x[3 * K: 3 * K + 3]
-            delta = self.delta(context)
-            w_tail = 0.0 if self._c.approach == 1 else xi ** K
+            # touchdown: the planner freezes S[0] (the offset it was sent); the rest shifts down and is kept
+            w_tail = 0.0 if c.approach == 1 else xi ** K
             for _ in range(new - old):
                 entering = tail + w_tail * delta
-                O = np.vstack([O[1:], entering[None, :]])
-                tail = (0.0 if self._c.approach == 1 else xi) * entering
+                S = np.vstack([S[1:], entering[None, :]])
+                tail = (0.0 if c.approach == 1 else xi) * entering
                 w_tail = 0.0  # a jump of several footsteps commits the action once
-            x[: 3 * K] = O.ravel()
-            x[3 * K: 3 * K + 3] = tail
-            x[-1] = new
-        x[3 * K + 3: 3 * K + 11] = np.asarray(self._feet_port.Eval(context), dtype=float)
+            D = S.copy()
+        target = self.target_offsets(D, new, x[self._iF], delta, xi)
+        step = np.array([c.max_rate_xy, c.max_rate_xy, c.max_rate_theta]) * c.update_period
+        S_new = S + np.clip(target - S, -step, step)
+        info = self._plan.phase_at(t)
+        if info.phase != DOUBLE_SUPPORT and info.remaining_swing_time < c.freeze_before_touchdown_sec:
+            S_new[0] = S[0]  # the swing target is frozen just before touchdown
+        S_new[np.arange(new, new + K) >= self._M] = 0.0
+        x[self._iD], x[self._iS], x[self._iT] = D.ravel(), S_new.ravel(), tail
+        x[self._iF] = np.asarray(self._feet_port.Eval(context), dtype=float)
+        x[-1] = new
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)

@@ -798,7 +798,7 @@ def force_instants(source, context, t_end: float) -> list[float]:
     from leglab.systems.disturbances import external_force_source as efs
     from leglab.systems.disturbances._common import step_rng
 
-    c = source.config
+    c = source.config() if callable(source.config) else source.config
     seed = source.get_seed(context)
     times = []
     for k in range(int(t_end / c.period_sec) + 1):
@@ -944,7 +944,8 @@ def write_plots(traces: dict, folder: str) -> list[str]:
             axes[1].plot(t, tr["xi"]), axes[1].set_ylabel("xi")
             eL = [e for e in tr["e_L"] if e]
             if eL:
-                axes[2].plot(t[:len(eL)], np.array(eL)), axes[2].set_ylabel("e_L [kg m^2/s]")
+                axes[2].plot(t[:len(eL)], np.array(eL), label=["e_L x", "e_L y"])
+                axes[2].set_ylabel("e_L [kg m^2/s]"), axes[2].legend()
             else:
                 axes[2].text(0.5, 0.5, "no angular-momentum reference", ha="center", transform=axes[2].transAxes)
             if tr.get("p_act"):
