@@ -15,7 +15,8 @@ keep the centre of pressure inside each sole. J_com and Jdot_com v are rows 3:6 
 and of the bias term divided by the mass (valid for Drake's world-frame floating-base velocity).
 
 The problem is built once as a persistent ``osqp`` solver with a fixed sparsity pattern; contact-mode
-changes only change bounds and weights; each tick updates the matrices and warm-starts. Solver failure
+changes only change bounds and weights; each tick updates the matrices in place and warm-starts (chosen over
+MathematicalProgram + Drake's OsqpSolver, which sets OSQP up anew on every Solve). Solver failure
 is reported on ``status`` and never raised; on failure the last good torque is held (or, before any
 success, a joint PD to the standing posture).
 

@@ -532,8 +532,9 @@ class HumanoidFootstepTaskConfig:
     """Training run (leglab.training.sb3_runner.TrainConfig; PPO, MLP 2x64 tanh)."""
     env: HumanoidFootstepEnvConfig = field(default_factory=HumanoidFootstepEnvConfig)
     """Environment, reward, curriculum."""
-    log_std_init: float = -1.0
-    """Initial log std of the Gaussian policy (small displacements at the start), -."""
+    log_std_init: float = -2.0
+    """Initial log std of the Gaussian policy, normalized action units (-2: std 0.135, i.e. 2.7 cm of footstep
+    noise; -1 (std 0.37) was measured to fail most training episodes once the slope curriculum started), -."""
     act_logit_init: float = -1.0
     """Hybrid policy: initial logit of the act probability, -."""
 
@@ -647,7 +648,8 @@ def _curriculum_callback():
                 if "curriculum_level" in info and "success" in info:
                     self.logger.record_mean("curriculum/level", float(info["curriculum_level"]))
                     self.logger.record_mean("curriculum/success", float(info["success"]))
-                    self.logger.record_mean(f"ends/{info.get('reason', '')}", 1.0)
+                    for r in FAILURE_REASONS + ("plan_finished", "time_limit"):
+                        self.logger.record_mean(f"ends/{r}", float(info.get("reason", "") == r))
                 for k, v in info.get("reward_terms", {}).items():
                     self.logger.record_mean(f"reward/{k}", float(v))
                 if "residual" in info:
