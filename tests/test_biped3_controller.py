@@ -84,3 +84,13 @@ def test_pd_walks_1000_steps():
     imp = result.impacts
     assert np.max(np.abs(imp[-1, 6:] - imp[-500, 6:])) < 1e-3
     assert 0.6 < (imp[-1, 5] - imp[-101, 5]) / (imp[-1, 0] - imp[-101, 0]) < 1.0
+
+
+def test_cli_run_biped3(capsys, tmp_path):
+    from leglab.cli import main
+
+    assert main(["run", "biped3", "--steps", "3", "--plots", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "3 steps, steps" in out and "mean velocity" in out
+    assert (tmp_path / "gait.png").stat().st_size > 10_000
+    assert main(["run", "biped3", "--steps", "3", "--set", "pd.step_angle=5"]) == 2
