@@ -85,3 +85,18 @@ def test_tuning_objective():
     assert summary is not None and abs(summary.mean_velocity - 0.8) < 0.1
     bad, none = evaluate_params([0.6, 0.45, 20.0, 20.0, 1.0, 0.5], c, 0.8, n_steps=12)
     assert none is None and bad > 10 > good
+
+
+def test_bisect_survival_brackets_the_threshold():
+    from leglab.systems.biped3.experiments import bisect_survival
+
+    ok, bad = bisect_survival(lambda x: x <= 37.3, 0.0, 100.0, 10)
+    assert ok <= 37.3 < bad and bad - ok < 0.1
+    assert bisect_survival(lambda x: True, 0.0, 5.0, 3) == (5.0, float("inf"))
+
+
+def test_impact_loss_figure(tmp_path):
+    from leglab.systems.biped3.experiments import impact_loss_figure
+
+    path = impact_loss_figure(Biped3Config(), str(tmp_path / "loss.png"))
+    assert os.path.getsize(path) > 5_000

@@ -279,6 +279,7 @@ def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", 
 
     lines += ["## Steady-state velocity and step length for different targets", "",
               "PD: re-tuned per target velocity with seed eq. 13 (CMA-ES, w1 = w2 = 1), then 30 steps; steady state = steps 10-30. "
+              "A target the search cannot reach keeps the best walk it found, so several targets can share one gait. "
               "Agent: the single trained gait (one reward, one agent).", "",
               "| controller | target [m/s] | outcome | velocity [m/s] | step length [m] | step frequency [steps/s] | CoT | tuned (alpha, a, k1P, k2P, k2D) |",
               "|---|---|---|---|---|---|---|---|"]

@@ -111,7 +111,11 @@ class HumanoidFootstepEnvConfig:
     force_probability: float = 0.03
     """Probability per control period that a force starts, -."""
     slope: str = "curriculum"
-    """"curriculum" (seed 000), "fixed" (fixed_slope_deg) or "none"."""
+    """"curriculum" (seed 000), "range" (per episode: magnitudes uniform in slope_range_deg about x and y,
+    random signs), "fixed" (fixed_slope_deg) or "none"."""
+    slope_range_deg: list[float] = field(default_factory=lambda: [0.2, 0.6])
+    """[low, high] slope magnitude in deg for slope = "range" (evaluation; training reached curriculum level ~7,
+    i.e. up to 0.48 deg)."""
     fixed_slope_deg: list[float] = field(default_factory=lambda: [0.5, 1.5])
     """[about x, about y] slope in deg for slope = "fixed" (seed 000 Sim 3 uses 1 and 3 deg; with the slope as a
     gravity field pure IS-MPC here fails at once beyond about 1 deg, see the README)."""
@@ -140,7 +144,9 @@ class HumanoidFootstepEnvConfig:
         if self.learn_xi and self.approach != 3:
             raise UsageError(f"env.learn_xi needs approach 3 (got {self.approach})")
         check_choice("env.policy_type", self.policy_type, ("gaussian", "hybrid"))
-        check_choice("env.slope", self.slope, ("curriculum", "fixed", "none"))
+        check_choice("env.slope", self.slope, ("curriculum", "range", "fixed", "none"))
+        if len(self.slope_range_deg) != 2 or not 0 <= self.slope_range_deg[0] <= self.slope_range_deg[1] <= 17:
+            raise UsageError(f"env.slope_range_deg={self.slope_range_deg!r}: expected [low, high] in deg, 0 <= low <= high <= 17")
         check_range("env.frame_stack", self.frame_stack, 1, 16)
         check_range("env.action_repeat", self.action_repeat, 1, 1000)
         check_range("env.num_displaced", self.num_displaced, 1, 20)
@@ -354,6 +360,10 @@ class _PlanEnv:
         c = self.config
         if c.slope == "curriculum":
             self._slope = self.owner.curriculum.sample_slope(rng)
+        elif c.slope == "range":
+            mags = np.deg2rad(rng.uniform(c.slope_range_deg[0], c.slope_range_deg[1], size=2))
+            signs = rng.choice([-1.0, 1.0], size=2)
+            self._slope = (float(mags[0] * signs[0]), float(mags[1] * signs[1]))
         elif c.slope == "fixed":
             self._slope = (math.radians(c.fixed_slope_deg[0]), math.radians(c.fixed_slope_deg[1]))
         else:
@@ -722,6 +732,7 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--conditions", default="forces,slope,both", help="comma list of forces, slope, both")
     parser.add_argument("--plots", metavar="DIR", help="write the seed-000 plots here")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
+    parser.add_argument("--slope-range", metavar="LO,HI", help="slope magnitude range in deg (env.slope_range_deg)")
     _add_env_flags(parser)
 
 
@@ -810,8 +821,8 @@ def force_instants(source, context, t_end: float) -> list[float]:
     return times
 
 
-CONDITIONS = {"forces": dict(random_forces=True, slope="none"), "slope": dict(random_forces=False, slope="fixed"),
-              "both": dict(random_forces=True, slope="fixed")}
+CONDITIONS = {"forces": dict(random_forces=True, slope="none"), "slope": dict(random_forces=False, slope="range"),
+              "both": dict(random_forces=True, slope="range")}
 
 
 def _summary(name: str, stats: list[EpisodeStats]) -> str:
@@ -859,12 +870,19 @@ def evaluate(args) -> int:
     base = saved if saved is not None else load_config(HumanoidFootstepTaskConfig, getattr(args, "config", None),
                                                        getattr(args, "sets", ())).env
     base = _apply_env_flags(base, args)
+    if getattr(args, "slope_range", None):
+        try:
+            lo, hi = (float(v) for v in args.slope_range.split(","))
+        except ValueError:
+            raise UsageError(f"--slope-range {args.slope_range!r}: expected LO,HI in deg") from None
+        base = dataclasses.replace(base, slope_range_deg=[lo, hi])
+        base.validate()
     model = load_policy(args.policy)
     act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)), "vecnormalize.pkl"),
                                deterministic=not args.stochastic)
     print(f"{ENV_ID} {args.policy}: approach {base.approach}{' learned xi' if base.learn_xi else ''}, "
           f"policy {base.policy_type}, plan {args.plan}, {args.episodes} episodes per condition, "
-          f"slope {base.fixed_slope_deg} deg where on")
+          f"slope magnitudes uniform in {base.slope_range_deg} deg about x and y (random signs) where on")
     traces = {}
     for cond in conditions:
         cfg = dataclasses.replace(base, plans=[args.plan], **CONDITIONS[cond])
