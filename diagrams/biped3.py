@@ -124,25 +124,34 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
         loggers["u"] = LogVectorOutput(ctrl.get_u_output_port(), builder, period)
     visualizer = None
     if meshcat is not None:
-        from pydrake.geometry import SceneGraph
-        from pydrake.systems.rendering import MultibodyPositionToGeometryPose
-
-        from leglab.diagrams.recording import add_meshcat
-        from leglab.systems.biped3.visual_pose import Biped3VisualPose, make_biped3_visual_plant
-
-        scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
-        vis_plant, index = make_biped3_visual_plant(config.walker.biped, scene_graph)
-        pose = builder.AddNamedSystem("visual_pose", Biped3VisualPose(config.walker.biped, index))
-        to_pose = builder.AddNamedSystem("to_geometry_pose", MultibodyPositionToGeometryPose(vis_plant))
-        builder.Connect(walker.get_hybrid_state_output_port(), pose.get_hybrid_state_input_port())
-        builder.Connect(pose.get_positions_output_port(), to_pose.get_input_port())
-        builder.Connect(to_pose.get_output_port(), scene_graph.get_source_pose_port(vis_plant.get_source_id()))
-        meshcat, visualizer = add_meshcat(builder, scene_graph, meshcat)
-        meshcat.Set2dRenderMode(xmin=-1.0, xmax=3.0, ymin=-0.2, ymax=1.3)
+        meshcat, visualizer = add_biped3_visualizer(builder, walker, config.walker.biped, meshcat)
     diagram = builder.Build()
     diagram.set_name("biped3")
     return Biped3Handles(diagram=diagram, walker=walker, controller=ctrl, noise=noise, loggers=loggers,
                          meshcat=meshcat, visualizer=visualizer, config=config)
+
+
+def add_biped3_visualizer(builder, walker, biped, meshcat):
+    """Draws the walker in Meshcat (2D view): a visual-only plant posed from the hybrid state.
+
+    Returns (meshcat, visualizer) from ``leglab.diagrams.recording.add_meshcat``.
+    """
+    from pydrake.geometry import SceneGraph
+    from pydrake.systems.rendering import MultibodyPositionToGeometryPose
+
+    from leglab.diagrams.recording import add_meshcat
+    from leglab.systems.biped3.visual_pose import Biped3VisualPose, make_biped3_visual_plant
+
+    scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+    vis_plant, index = make_biped3_visual_plant(biped, scene_graph)
+    pose = builder.AddNamedSystem("visual_pose", Biped3VisualPose(biped, index))
+    to_pose = builder.AddNamedSystem("to_geometry_pose", MultibodyPositionToGeometryPose(vis_plant))
+    builder.Connect(walker.get_hybrid_state_output_port(), pose.get_hybrid_state_input_port())
+    builder.Connect(pose.get_positions_output_port(), to_pose.get_input_port())
+    builder.Connect(to_pose.get_output_port(), scene_graph.get_source_pose_port(vis_plant.get_source_id()))
+    meshcat, visualizer = add_meshcat(builder, scene_graph, meshcat)
+    meshcat.Set2dRenderMode(xmin=-1.0, xmax=3.0, ymin=-0.2, ymax=1.3)
+    return meshcat, visualizer
 
 
 @dataclass

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from leglab.diagrams.biped3 import Biped3Config, fall_reason, make_biped3, simulate_walk
+from leglab.diagrams.biped3 import (Biped3Config, add_biped3_visualizer, fall_reason, make_biped3,
+                                    simulate_walk)
 from leglab.errors import UsageError, check_range
 from leglab.systems.biped3.pd_controller import virtual_constraint_torques
 
@@ -256,21 +257,7 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
     builder.ExportOutput(gain.get_output_port(), "u")
     visualizer = None
     if meshcat is not None:
-        from pydrake.geometry import SceneGraph
-        from pydrake.systems.rendering import MultibodyPositionToGeometryPose
-
-        from leglab.diagrams.recording import add_meshcat
-        from leglab.systems.biped3.visual_pose import Biped3VisualPose, make_biped3_visual_plant
-
-        scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
-        vis_plant, index = make_biped3_visual_plant(model.walker.biped, scene_graph)
-        pose = builder.AddNamedSystem("visual_pose", Biped3VisualPose(model.walker.biped, index))
-        to_pose = builder.AddNamedSystem("to_geometry_pose", MultibodyPositionToGeometryPose(vis_plant))
-        builder.Connect(walker.get_hybrid_state_output_port(), pose.get_hybrid_state_input_port())
-        builder.Connect(pose.get_positions_output_port(), to_pose.get_input_port())
-        builder.Connect(to_pose.get_output_port(), scene_graph.get_source_pose_port(vis_plant.get_source_id()))
-        meshcat, visualizer = add_meshcat(builder, scene_graph, meshcat)
-        meshcat.Set2dRenderMode(xmin=-1.0, xmax=3.0, ymin=-0.2, ymax=1.3)
+        meshcat, visualizer = add_biped3_visualizer(builder, walker, model.walker.biped, meshcat)
     diagram = builder.Build()
     handles = Biped3Handles(diagram=diagram, walker=walker, controller=gain, noise=None, loggers={},
                             meshcat=meshcat, visualizer=visualizer, config=model)
