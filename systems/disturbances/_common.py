@@ -80,3 +80,14 @@ def _body_names(plant, model_instance=None) -> list[str]:
         if model_instance is None or body.model_instance() == model_instance:
             names.append(body.name())
     return names
+
+
+class SeedParameter:
+    """Mixin for a LeafSystem whose seed is the numeric parameter ``self._seed_index``."""
+
+    def set_seed(self, context, seed: int) -> None:
+        """Sets the seed parameter of this system's context (the held sample is kept)."""
+        context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(check_seed(seed)))
+
+    def get_seed(self, context) -> int:
+        return int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))

@@ -49,7 +49,8 @@ from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from leglab.errors import UsageError, check_range
-from leglab.systems.disturbances._common import check_seed, period_index, resolve_bodies, seed_from, step_rng
+from leglab.systems.disturbances._common import (SeedParameter, check_seed, period_index, resolve_bodies,
+                                                seed_from, step_rng)
 
 _SALT = 0x5EED0F0C  # separates this stream from other seeded systems with the same seed
 
@@ -115,7 +116,7 @@ def validate_external_force_config(config: ExternalForceConfig) -> None:
         raise UsageError(f"body_names={config.body_names!r} is not allowed; allowed: a list of body names")
 
 
-class ExternalForceSource(LeafSystem):
+class ExternalForceSource(SeedParameter, LeafSystem):
     """Random pushes: a seeded, periodic, event-updated source of ExternallyAppliedSpatialForce.
 
     Ports:
@@ -209,13 +210,6 @@ class ExternalForceSource(LeafSystem):
         return _copy(self._config)
 
     # ---- seeding ---------------------------------------------------------------------------
-    def set_seed(self, context, seed: int) -> None:
-        """Sets the seed parameter of this system's context (no force is cleared)."""
-        context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(check_seed(seed)))
-
-    def get_seed(self, context) -> int:
-        return int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))
-
     def reset(self, context, rng_or_seed: "int | np.random.Generator") -> None:
         """Gym reset hook: reseeds (an int, or a seed drawn from a Generator) and clears any force."""
         self.set_seed(context, seed_from(rng_or_seed))

@@ -24,12 +24,12 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from leglab.errors import UsageError
-from leglab.systems.disturbances._common import check_seed, period_index, seed_from, step_rng
+from leglab.systems.disturbances._common import SeedParameter, check_seed, period_index, seed_from, step_rng
 
 _SALT = 0x5E5015E
 
 
-class SensorNoise(LeafSystem):
+class SensorNoise(SeedParameter, LeafSystem):
     """Adds seeded, held Gaussian noise with per-coordinate standard deviation.
 
     Ports:
@@ -78,12 +78,6 @@ class SensorNoise(LeafSystem):
 
     def sigma(self) -> np.ndarray:
         return self._sigma.copy()
-
-    def set_seed(self, context, seed: int) -> None:
-        context.get_mutable_numeric_parameter(self._seed_index).SetAtIndex(0, float(check_seed(seed)))
-
-    def get_seed(self, context) -> int:
-        return int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))
 
     def reset(self, context, rng_or_seed: "int | np.random.Generator") -> None:
         """Gym reset hook: reseeds and zeros the held sample."""
