@@ -3,7 +3,7 @@
     plant (G1 legs-only, SAP, 2 ms; ground from models/terrain.py) <- random forces + scheduled pushes
       -> WalkingStateEstimator (CoM, measured ZMP, angular momentum, sole poses)
       -> IsMpc (100 Hz; CoM/ZMP reference for the FootstepPlanner's plan, closed loop on the measured CoM)
-      -> WalkingReference (swing-sole law of SwingFootTrajectory, ground plane of the support sole, contact
+      -> SwingFootTrajectory -> WalkingReference (swing soles lifted onto the plane of the support sole, contact
                            mode, torso yaw)
       -> InverseDynamicsQp (100 Hz; torques) -> plant
       -> WalkingMonitor (termination reason)
@@ -12,8 +12,6 @@ The controllers know nothing of the ground but the support sole they stand on (i
 slope is a disturbance to them. Exported ports: the planner's ``footstep_displacements`` input (3K: dx, dy,
 dtheta of the next K footsteps, W) and the outputs in ``EXPORTED_OUTPUTS`` (CoM, measured ZMP, support foot,
 remaining swing time, MPC references, angular momentum, next footsteps displaced and nominal, statuses, ...).
-A SwingFootTrajectory system is also in the diagram (its ports are available to loggers) but the QP's sole
-references are computed by WalkingReference with the same law, once per tick.
 
 Frames: W world (z up); S sole frames (sole centre, foot yaw); Com centre of mass.
 
@@ -46,9 +44,9 @@ from leglab.systems.disturbances.external_force_source import ExternalForceConfi
 from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
 from leglab.systems.estimators.walking_monitor import REASON_NAMES, WalkingMonitor, WalkingMonitorConfig
 from leglab.systems.estimators.walking_state_estimator import WalkingStateEstimator
-from leglab.systems.planners.footstep_plan import LEFT, RIGHT, FootstepPlan
+from leglab.systems.planners.footstep_plan import LEFT, RIGHT
 from leglab.systems.planners.footstep_planner import FootstepPlanner, FootstepPlannerConfig
-from leglab.systems.planners.swing_foot_trajectory import SwingFootConfig, SwingFootTrajectory, foot_references
+from leglab.systems.planners.swing_foot_trajectory import SwingFootConfig, SwingFootTrajectory
 
 STANDING_SOLE_X = 0.009
 """Sole-centre x of the standing pose, m."""
@@ -111,29 +109,30 @@ def validate(config: HumanoidWalkingConfig) -> None:
 class WalkingReference(LeafSystem):
     """Turns the MPC and swing-foot references into the inverse-dynamics QP's inputs.
 
-    Swing-sole references come from `swing_foot_trajectory.foot_references` (the SwingFootTrajectory law,
-    evaluated once per tick in a cache entry). With ``terrain_follow`` the ground is taken to be the plane of
+    Swing-sole references come from the SwingFootTrajectory system's outputs. With ``terrain_follow`` the ground is taken to be the plane of
     the support sole (the only ground knowledge the controllers have: the robot's own foot): swing-sole
     targets are lifted onto that plane (height, and its slope in the sole velocity/acceleration) and get the
     support sole's roll and pitch; the CoM height reference is h above the support sole. Contact mode from
     the swing law; torso yaw = mean of the two sole yaw references.
 
     Ports:
-      inputs   footstep_plan (abstract FootstepPlan), com_position, com_velocity, com_acceleration (3 each, W;
-               from IsMpc), support_foot (1: 0 left / 1 right), plant_state (nq+nv)
+      inputs   com_position, com_velocity, com_acceleration (3 each, W; from IsMpc), support_foot (1: 0 left /
+               1 right), plant_state (nq+nv), {left,right}_foot_{pose,velocity,acceleration} (6 each, W;
+               from SwingFootTrajectory), {left,right}_foot_in_contact (1)
       outputs  com_desired (9), left_foot_desired (18), right_foot_desired (18), contact_mode (2),
                torso_desired (3) -- the InverseDynamicsQp layouts.
     """
 
-    def __init__(self, plant, foot_bodies, com_height: float, swing: SwingFootConfig, terrain_follow: bool = True):
+    def __init__(self, plant, foot_bodies, com_height: float, terrain_follow: bool = True):
         super().__init__()
         self._h = float(com_height)
-        self._swing = swing
         self._follow = bool(terrain_follow)
         self._plant = plant
         self._ctx = plant.CreateDefaultContext()
         self._feet = foot_bodies
-        self._plan = self.DeclareAbstractInputPort("footstep_plan", AbstractValue.Make(FootstepPlan()))
+        self._foot_in = {(foot, kind): self.DeclareVectorInputPort(f"{side}_foot_{kind}", 1 if kind == "in_contact" else 6)
+                         for foot, side in ((LEFT, "left"), (RIGHT, "right"))
+                         for kind in ("pose", "velocity", "acceleration", "in_contact")}
         self._p = {n: self.DeclareVectorInputPort(n, 3) for n in ("com_position", "com_velocity", "com_acceleration")}
         self._support = self.DeclareVectorInputPort("support_foot", 1)
         self._state = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
@@ -171,12 +170,14 @@ class WalkingReference(LeafSystem):
         v = np.array(self._p["com_velocity"].Eval(context))
         a = np.array(self._p["com_acceleration"].Eval(context))
         p[2], v[2], a[2] = self._h + z, 0.0, 0.0
-        refs = foot_references(self._plan.Eval(context), context.get_time(), self._swing)
         result = {"com": np.concatenate([p, v, a])}
         contact = np.zeros(2)
+        yaw = {}
         for foot in (LEFT, RIGHT):
-            pose, vel, acc, in_contact = refs[foot]
-            pose, vel, acc = np.array(pose), np.array(vel), np.array(acc)
+            pose, vel, acc = (np.array(self._foot_in[(foot, kind)].Eval(context))
+                              for kind in ("pose", "velocity", "acceleration"))
+            in_contact = self._foot_in[(foot, "in_contact")].Eval(context)[0] > 0.5
+            yaw[foot] = pose[5]
             pose[2] += z + slope @ (pose[:2] - p_s[:2])  # on the plane of the support sole
             vel[5] += slope @ vel[3:5]
             acc[5] += slope @ acc[3:5]
@@ -185,7 +186,7 @@ class WalkingReference(LeafSystem):
             result[foot] = np.concatenate([pose[:3], pose[3:6], vel[3:6], vel[0:3], acc[3:6], acc[0:3]])
             contact[foot] = 1.0 if in_contact else 0.0
         result["contact"] = contact
-        yl, yr = refs[LEFT][0][5], refs[RIGHT][0][5]
+        yl, yr = yaw[LEFT], yaw[RIGHT]
         result["torso"] = np.array([0.0, 0.0, yl + 0.5 * float((yr - yl + np.pi) % (2 * np.pi) - np.pi)])
         value.set_value(result)
 
@@ -380,9 +381,14 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     builder.Connect(estimator.get_zmp_output_port(), mpc.get_zmp_position_input_port())
 
     # References for the QP.
-    reference = builder.AddNamedSystem("reference", WalkingReference(plant, g1.foot_bodies, config.mpc.h, config.swing,
+    reference = builder.AddNamedSystem("reference", WalkingReference(plant, g1.foot_bodies, config.mpc.h,
                                                                      config.terrain_follow))
-    builder.Connect(planner.get_footstep_plan_output_port(), reference.GetInputPort("footstep_plan"))
+    for foot, side in ((LEFT, "left"), (RIGHT, "right")):
+        builder.Connect(swing.get_foot_pose_output_port(foot), reference.GetInputPort(f"{side}_foot_pose"))
+        builder.Connect(swing.get_foot_velocity_output_port(foot), reference.GetInputPort(f"{side}_foot_velocity"))
+        builder.Connect(swing.get_foot_acceleration_output_port(foot),
+                        reference.GetInputPort(f"{side}_foot_acceleration"))
+        builder.Connect(swing.get_foot_in_contact_output_port(foot), reference.GetInputPort(f"{side}_foot_in_contact"))
     builder.Connect(mpc.get_desired_com_position_output_port(), reference.GetInputPort("com_position"))
     builder.Connect(mpc.get_desired_com_velocity_output_port(), reference.GetInputPort("com_velocity"))
     builder.Connect(mpc.get_desired_com_acceleration_output_port(), reference.GetInputPort("com_acceleration"))

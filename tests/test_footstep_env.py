@@ -120,3 +120,16 @@ def test_training_smoke_saves_and_resumes(tmp_path):
     assert meta["timesteps"] == 128
     model = task.load_policy(os.path.join(out, "final.zip"))
     assert model.num_timesteps == 128
+
+
+def test_slope_range_draws_per_episode_and_fixes_the_field():
+    env = make_env(plans=["spot"], random_forces=False, slope="range", slope_range_deg=[0.2, 0.6])
+    slopes = []
+    for seed in range(3):
+        _, info = env.reset(seed=seed)
+        slopes.append((info["slope_x_deg"], info["slope_y_deg"]))
+        assert all(0.2 <= abs(s) <= 0.6 for s in slopes[-1])
+        forces = env.current.h.walking.diagram.GetSubsystemByName("forces")
+        fixed = forces.get_spatial_forces_input_port(1).Eval(forces.GetMyContextFromRoot(env.drake_env.context))
+        assert len(fixed) > 10  # one field force per body with mass
+    assert len(set(slopes)) == 3

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from leglab.errors import check_choice, check_range
 from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT, LEFT, RIGHT, FootstepPlan, wrap_angle
@@ -139,7 +139,12 @@ class SwingFootTrajectory(LeafSystem):
         self._config = config or SwingFootConfig()
         validate(self._config)
         self._plan_port = self.DeclareAbstractInputPort("footstep_plan", AbstractValue.Make(FootstepPlan()))
-        deps = {self._plan_port.ticket(), self.time_ticket()}
+        # The law is evaluated once per (plan, time) in a cache entry that every output reads.
+        self._cache = self.DeclareCacheEntry(
+            "references", ValueProducer(allocate=lambda: AbstractValue.Make(dict()),
+                                        calc=lambda c, value: value.set_value(self._calc_refs(c))),
+            prerequisites_of_calc={self._plan_port.ticket(), self.time_ticket()})
+        deps = {self._cache.ticket()}
         self._ports: dict[tuple[int, str], object] = {}
         for foot, side, letter in ((LEFT, "left", "L"), (RIGHT, "right", "R")):
             for i, kind in enumerate(("pose", "velocity", "acceleration")):
@@ -179,8 +184,11 @@ class SwingFootTrajectory(LeafSystem):
     def get_foot_transform_output_port(self, foot: int):
         return self._ports[(foot, "X")]
 
-    def _refs(self, context):
+    def _calc_refs(self, context) -> dict:
         return foot_references(self._plan_port.Eval(context), context.get_time(), self._config)
+
+    def _refs(self, context) -> dict:
+        return self._cache.Eval(context)
 
     def _transform(self, context, foot: int) -> RigidTransform:
         pose = self._refs(context)[foot][0]

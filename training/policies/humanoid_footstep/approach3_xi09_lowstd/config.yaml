@@ -1,7 +1,7 @@
-# seed: 0  git_sha: 85c7d29d5a0f1e0a5c8cfbfcf19c6d0a37ff7869
+# seed: 0  git_sha: 5b8f25cb29c61a78879fd04f79598c16ebbae225
 train:
   algo: ppo
-  total_steps: 8192
+  total_steps: 16384
   envs: 2
   seed: 0
   eval_every: 0
@@ -38,6 +38,7 @@ env:
   random_forces: true
   force_probability: 0.03
   slope: curriculum
+  slope_range_deg: [0.2, 0.6]
   fixed_slope_deg: [0.5, 1.5]
   curriculum:
     enabled: true
