@@ -99,3 +99,22 @@ def test_nominal_and_displaced_upcoming_footsteps_agree_without_displacement():
     h.diagram.get_input_port(0).FixValue(context, disp)
     moved = h.output("upcoming_footsteps", context)
     assert np.allclose(moved[:2] - h.output("nominal_upcoming_footsteps", context)[:2], [0.03, -0.02])
+
+
+def test_reset_repeats_exactly_on_one_simulator():
+    """A reused Simulator (as in the gym adapter) repeats a seeded episode bit for bit: solvers restart."""
+    from pydrake.systems.analysis import Simulator
+
+    config = humanoid_walk.with_disturbances(HumanoidWalkingConfig(), random_forces=True, seed=0)
+    h = make_humanoid_walking(config)
+    simulator = Simulator(h.diagram)
+    context = simulator.get_mutable_context()
+    default = h.diagram.CreateDefaultContext()
+    finals = []
+    for _ in range(2):
+        context.SetTimeStateAndParametersFrom(default)
+        h.set_initial_state(context, seed=3)
+        simulator.Initialize()
+        simulator.AdvanceTo(0.6)
+        finals.append(h.plant.GetPositionsAndVelocities(h.plant.GetMyContextFromRoot(context)).copy())
+    np.testing.assert_array_equal(finals[0], finals[1])

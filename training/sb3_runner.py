@@ -233,12 +233,25 @@ def load_model(path: str, env=None):
             data = json.loads(z.read("data").decode())
     except (zipfile.BadZipFile, KeyError, ValueError):
         raise UsageError(f"policy {path!r}: not an SB3 model zip") from None
+    algo = _saved_algo(data)
+    if algo is None:
+        module = data.get("policy_class", {}).get("__module__", "")
+        raise UsageError(f"policy {path!r}: not an SB3 SAC/PPO/TD3/DDPG model (policy module {module!r})")
+    return _algo_class(algo).load(path, env=env, device="cpu")
+
+
+def _saved_algo(data: dict) -> str | None:
+    """The algorithm of a saved model, from its policy class and hyperparameters (SB3's zip "data")."""
     module = data.get("policy_class", {}).get("__module__", "")
-    for algo in ALGOS:
-        # The policy class module names the algorithm (e.g. stable_baselines3.sac.policies).
-        if module == f"stable_baselines3.{algo}.policies":
-            return _algo_class(algo).load(path, env=env, device="cpu")
-    raise UsageError(f"policy {path!r}: not an SB3 SAC/PPO/TD3/DDPG model (policy module {module!r})")
+    if module == "stable_baselines3.sac.policies":
+        return "sac"
+    if module == "stable_baselines3.td3.policies":
+        # DDPG is TD3 with policy_delay 1 and no target-policy smoothing (SB3's DDPG.__init__).
+        ddpg = data.get("policy_delay") == 1 and data.get("target_noise_clip") == 0.0
+        return "ddpg" if ddpg else "td3"
+    if module == "stable_baselines3.common.policies" or (module.startswith("leglab.") and "n_epochs" in data):
+        return "ppo"  # ActorCriticPolicy, or a leglab subclass of it (e.g. the hybrid policy)
+    return None
 
 
 def policy_fn(model, vecnormalize_path: str | None = None, *, deterministic: bool = True) -> Callable:

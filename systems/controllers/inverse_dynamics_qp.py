@@ -55,7 +55,7 @@ import scipy.sparse as sp
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import EventStatus, LeafSystem
 
 from leglab.errors import check_range
 
@@ -180,6 +180,7 @@ class InverseDynamicsQp(LeafSystem):
         self._state_index = self.DeclareDiscreteState(n_state)
         self.DeclarePeriodicDiscreteUpdateEvent(config.period_sec, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         self._s_tau = slice(0, self._nu)
         self._s_status = self._nu
         self._s_time = self._nu + 1
@@ -300,6 +301,13 @@ class InverseDynamicsQp(LeafSystem):
         # The in-place updates send values in (column, row) order: the CSC order of these patterns.
         if P0.nnz != len(pr) or A0.nnz != len(rows):
             raise RuntimeError("InverseDynamicsQp: sparsity pattern lost explicit entries")
+
+    def _initialize(self, context, discrete_state) -> EventStatus:
+        """Simulator.Initialize (e.g. a gym reset): a fresh solver, so that no warm start or adapted rho
+        carries over from the previous episode and a seeded episode repeats exactly."""
+        self._setup_solver()
+        discrete_state.get_mutable_vector(0).SetFromVector(context.get_discrete_state(0).value())
+        return EventStatus.Succeeded()
 
     # ----- the tick
     def _inputs(self, context):
