@@ -7,9 +7,10 @@ import os
 import pytest
 
 from leglab.errors import UsageError
+from leglab.training.policies import SHIPPED_DIR
 from leglab.training.sb3_runner import load_model
 
-POLICIES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "training", "policies")
+POLICIES = SHIPPED_DIR
 
 
 @pytest.mark.parametrize("relative, algo", [

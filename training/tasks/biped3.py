@@ -35,13 +35,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from leglab.training.policies import shipped_policy_dir
 from leglab.diagrams.biped3 import (Biped3Config, add_biped3_visualizer, fall_reason, make_biped3,
                                     simulate_walk)
 from leglab.errors import UsageError, check_range
 from leglab.systems.biped3.pd_controller import virtual_constraint_torques
 
 ENV_ID = "leglab/Biped3Link-v0"
-POLICY_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "policies", "biped3")
+POLICY_DIR = shipped_policy_dir("biped3")
 DEFAULT_POLICY = os.path.join(POLICY_DIR, "policy.zip")
 
 

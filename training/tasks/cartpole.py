@@ -16,12 +16,13 @@ import dataclasses
 import os
 from dataclasses import dataclass, field
 
+from leglab.training.policies import shipped_policy_dir
 from leglab.diagrams.cart_pole import (CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole)
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.sb3_runner import TrainConfig, positive_int  # light: SB3/torch are imported lazily
 
 ENV_ID = "leglab/CartPole-v0"
-POLICY_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "policies", "cartpole")
+POLICY_DIR = shipped_policy_dir("cartpole")
 DEFAULT_POLICY = os.path.join(POLICY_DIR, "policy.zip")
 
 

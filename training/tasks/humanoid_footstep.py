@@ -58,12 +58,13 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 
+from leglab.training.policies import shipped_policy_dir
 from leglab.errors import UsageError, check_choice, check_range
 from leglab.training.footstep_reward import (CurriculumConfig, FootstepRewardConfig, RewardInputs, SlopeCurriculum,
                                              reward_terms)
 
 ENV_ID = "leglab/HumanoidFootstep-v0"
-POLICY_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "policies", "humanoid_footstep")
+POLICY_DIR = shipped_policy_dir("humanoid_footstep")
 
 PLANS: dict[str, list[list[float]]] = {
     "spot": [[6.4, 0.0, 0.0, 0.0]],
