@@ -51,6 +51,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import sys
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -855,6 +856,7 @@ def load_policy_env_config(policy_path: str) -> HumanoidFootstepEnvConfig | None
 
 def evaluate(args) -> int:
     import torch
+    from tqdm import tqdm
 
     from leglab.training import sb3_runner
 
@@ -890,10 +892,10 @@ def evaluate(args) -> int:
         env = HumanoidFootstepEnv(cfg)
         res = {}
         for who, policy in (("IS-MPC", None), ("agent", act)):
-            stats = [run_episode(env, policy, args.seed + i, args.plan, trace=(i == 0 and bool(args.plots)),
-                                 act_probability=_act_probability(model, args.policy) if who == "agent" else None)
-                     for i in range(args.episodes)]
-            res[who] = stats
+            p_act = _act_probability(model, args.policy) if who == "agent" else None
+            episodes = tqdm(range(args.episodes), desc=f"{cond} {who}", unit="episode", file=sys.stderr)
+            res[who] = [run_episode(env, policy, args.seed + i, args.plan, trace=(i == 0 and bool(args.plots)),
+                                    act_probability=p_act) for i in episodes]
         print(f"{cond}:")
         for who, stats in res.items():
             print(_summary(who, stats))
