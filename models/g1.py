@@ -30,6 +30,7 @@ from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
 from leglab.errors import UsageError, check_choice, check_range
+from leglab.models.terrain import add_ground
 
 G1_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "g1")
 URDF = {"legs": os.path.join(G1_DIR, "g1_legs.urdf"), "full": os.path.join(G1_DIR, "g1_29dof.urdf")}
@@ -112,12 +113,6 @@ def validate(config: G1PlantConfig) -> None:
         raise UsageError("g1.pd_kp/pd_kd need g1.discrete_contact_approximation='sap'")
 
 
-def _add_ground(plant: MultibodyPlant, config: G1PlantConfig) -> None:
-    from leglab.models.terrain import add_ground
-
-    add_ground(plant, slope_x_rad=config.slope_x_rad, slope_y_rad=config.slope_y_rad, friction=config.ground_friction)
-
-
 def add_g1(plant: MultibodyPlant, variant: str = "legs") -> ModelInstanceIndex:
     """Adds the prepared G1 URDF to an unfinalized plant."""
     check_choice("g1.variant", variant, URDF)
@@ -133,7 +128,7 @@ def make_g1_plant(builder: DiagramBuilder, config: G1PlantConfig | None = None) 
                                         discrete_contact_approximation=config.discrete_contact_approximation)
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     model = add_g1(plant, config.variant)
-    _add_ground(plant, config)
+    add_ground(plant, slope_x_rad=config.slope_x_rad, slope_y_rad=config.slope_y_rad, friction=config.ground_friction)
     if config.joint_damping > 0:
         for i in range(plant.num_actuators()):
             joint = plant.get_joint_actuator(JointActuatorIndex(i)).joint()
