@@ -301,20 +301,28 @@ class HumanoidWalkingHandles:
     loggers: dict = field(default_factory=dict)
     """VectorLogSinks by exported-output name (when built with log_period_sec)."""
 
+    def set_ground_slope(self, root_context, slope_x_rad: float, slope_y_rad: float) -> None:
+        """Tilts the ground in ``root_context`` (rad, ``models/terrain.py`` convention); call
+        ``set_initial_state`` after it to stand on the new ground."""
+        from leglab.models.terrain import set_ground_pose
+
+        set_ground_pose(self.plant, self.plant.GetMyMutableContextFromRoot(root_context), slope_x_rad=slope_x_rad,
+                        slope_y_rad=slope_y_rad)
+
     def set_initial_state(self, root_context, seed: int | None = None) -> None:
-        """Standing pose with the soles flat on the (possibly sloped) ground, the pelvis upright and the CoM
-        above the soles' midpoint (an IK from the flat standing pose); reseeds the random forces if given.
+        """Standing pose with the soles flat on the ground of ``root_context`` (possibly sloped), the pelvis
+        upright and the CoM above the soles' midpoint (an IK from the flat standing pose); reseeds the random
+        forces if given.
         """
         from leglab.models.g1 import standing_positions_on_ground
-        from leglab.models.terrain import ground_pose
+        from leglab.models.terrain import ground_pose_in_context
 
         plant = self.plant
         pc = plant.GetMyMutableContextFromRoot(root_context)
         plant.SetPositions(pc, self.g1.q0)
         plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
-        g = self.config.g1
-        if g.slope_x_rad != 0.0 or g.slope_y_rad != 0.0:
-            X_WG = ground_pose(slope_x_rad=g.slope_x_rad, slope_y_rad=g.slope_y_rad)
+        X_WG = ground_pose_in_context(plant, pc)
+        if not X_WG.IsExactlyIdentity():
             plant.SetPositions(pc, standing_positions_on_ground(plant, X_WG, self.g1.q0))
         if seed is not None and self.random_forces is not None:
             self.random_forces.set_seed(self.random_forces.GetMyMutableContextFromRoot(root_context), int(seed))

@@ -1,7 +1,9 @@
 """Ground for the plants: a (possibly sloped) plane with friction, unknown to the controllers.
 
-The ground is a Drake ``HalfSpace`` welded to the world (collision) plus a large thin box
-(visual). Its frame G has the pose
+The ground is a Drake ``HalfSpace`` (collision) plus a large thin box (visual) on a massless body
+``{name}`` welded to a ``FixedOffsetFrame`` ``{name}_frame`` of the world. The frame's pose is a
+Context parameter, so one built diagram can be re-tilted per episode (``set_ground_pose``; contact and
+visuals follow) without rebuilding. Its frame G has the pose
 
     X_WG = RigidTransform(RollPitchYaw(slope_x_rad, slope_y_rad, 0), [0, 0, height_m])
 
@@ -22,18 +24,32 @@ Usage::
     # or, from a run config field `terrain: TerrainConfig`:
     X_WG = add_terrain(plant, config.terrain)
     z = ground_height(0.5, 0.0, slope_x_rad=..., slope_y_rad=...)   # for placing a robot
+    set_ground_pose(plant, plant_context, slope_x_rad=0.05)          # re-tilt one context
+    X_WG = ground_pose_in_context(plant, plant_context)
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.geometry import Box, HalfSpace
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import CoulombFriction
+from pydrake.multibody.tree import FixedOffsetFrame, SpatialInertia, default_model_instance
 
 from leglab.errors import UsageError, check_range
+
+class _NoDeformableHalfSpaceWarning(logging.Filter):
+    """Drops SceneGraph's warning that a HalfSpace on a moving body cannot touch deformable bodies (printed
+    at every context creation; leglab has no deformables and rigid contact is unaffected)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "half spaces are not currently supported for deformable contact" not in record.getMessage()
+
+
+logging.getLogger("drake").addFilter(_NoDeformableHalfSpaceWarning())
 
 #: slopes beyond this (rad) are rejected: the ground would be closer to a wall than a floor
 MAX_SLOPE_RAD = np.deg2rad(60.0)
@@ -101,15 +117,44 @@ def add_ground(
     if not plant.geometry_source_is_registered():
         raise UsageError("add_ground: the plant has no SceneGraph (use AddMultibodyPlantSceneGraph)")
     X_WG = ground_pose(slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad, height_m=height_m)
-    world = plant.world_body()
-    plant.RegisterCollisionGeometry(world, X_WG, HalfSpace(), name, CoulombFriction(friction, friction))
+    frame = plant.AddFrame(FixedOffsetFrame(f"{name}_frame", plant.world_frame(), X_WG))
+    body = plant.AddRigidBody(name, default_model_instance(), SpatialInertia.Zero())
+    plant.WeldFrames(frame, body.body_frame())
+    plant.RegisterCollisionGeometry(body, RigidTransform(), HalfSpace(), name, CoulombFriction(friction, friction))
     thickness = 0.02
     X_GV = RigidTransform([0.0, 0.0, -thickness / 2])
     plant.RegisterVisualGeometry(
-        world, X_WG @ X_GV, Box(visual_size_m, visual_size_m, thickness), f"{name}_visual",
+        body, X_GV, Box(visual_size_m, visual_size_m, thickness), f"{name}_visual",
         np.asarray(visual_color, dtype=float),
     )
     return X_WG
+
+
+def set_ground_pose(
+    plant, plant_context, *, slope_x_rad: float = 0.0, slope_y_rad: float = 0.0, height_m: float = 0.0,
+    name: str = "ground",
+) -> RigidTransform:
+    """Tilts the ground of ``add_ground(plant, name=name)`` in ``plant_context`` only; returns the new X_WG.
+
+    The slopes are as in ``add_ground`` (radians, |.| <= 60 deg); other contexts keep their pose.
+    """
+    limit = float(MAX_SLOPE_RAD)
+    check_range("slope_x_rad", slope_x_rad, -limit, limit)
+    check_range("slope_y_rad", slope_y_rad, -limit, limit)
+    X_WG = ground_pose(slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad, height_m=height_m)
+    _ground_frame(plant, name).SetPoseInParentFrame(plant_context, X_WG)
+    return X_WG
+
+
+def ground_pose_in_context(plant, plant_context, *, name: str = "ground") -> RigidTransform:
+    """X_WG of the ground ``name`` in ``plant_context``."""
+    return _ground_frame(plant, name).GetPoseInParentFrame(plant_context)
+
+
+def _ground_frame(plant, name: str):
+    if not plant.HasFrameNamed(f"{name}_frame"):
+        raise UsageError(f"no ground {name!r} in this plant (add_ground(plant, name={name!r}) registers one)")
+    return plant.GetFrameByName(f"{name}_frame")
 
 
 def add_terrain(plant, config: TerrainConfig, *, name: str = "ground") -> RigidTransform:

@@ -1,4 +1,4 @@
-"""leglab/HumanoidFootstep-v0 on the real G1 walking diagram: seeded resets, slope as a gravity field,
+"""leglab/HumanoidFootstep-v0 on the real G1 walking diagram: seeded resets, the slope as a re-tilted ground,
 the energy residual (quiet in nominal walking, large under a push), and a PPO smoke run that saves and
 resumes a checkpoint (slow)."""
 
@@ -11,7 +11,7 @@ import os
 import numpy as np
 import pytest
 
-from leglab.training.tasks.humanoid_footstep import (HumanoidFootstepEnvConfig, gravity_field_forces, make_env,
+from leglab.training.tasks.humanoid_footstep import (HumanoidFootstepEnvConfig, make_env,
                                                      wilson_interval)
 
 
@@ -39,20 +39,6 @@ def test_seeded_reset_repeats_and_spaces(spot_env):
     np.testing.assert_allclose(np.array(s1), np.array(s2), atol=1e-4)
     # the action moved the next footstep (observation entries 17:19 vs the nominal 21:23)
     assert np.linalg.norm(s1[-1][17:19] - s1[-1][21:23]) > 0.01
-
-
-def test_gravity_field_is_the_tilted_gravity(spot_env):
-    """Sum of the field forces = M (R_WG^T g - g); zero slope gives no forces."""
-    from pydrake.math import RollPitchYaw
-
-    plant = spot_env.current.h.walking.plant
-    assert gravity_field_forces(plant, 0.0, 0.0) == []
-    forces = gravity_field_forces(plant, 0.02, -0.05)
-    total = sum(np.asarray(f.F_Bq_W.translational()) for f in forces)
-    M = sum(plant.get_body(f.body_index).default_mass() for f in forces)
-    g = np.asarray(plant.gravity_field().gravity_vector())
-    R = RollPitchYaw(0.02, -0.05, 0.0).ToRotationMatrix().matrix()
-    np.testing.assert_allclose(total, M * (R.T @ g - g), atol=1e-9)
 
 
 @pytest.mark.slow
@@ -122,14 +108,26 @@ def test_training_smoke_saves_and_resumes(tmp_path):
     assert model.num_timesteps == 128
 
 
-def test_slope_range_draws_per_episode_and_fixes_the_field():
-    env = make_env(plans=["spot"], random_forces=False, slope="range", slope_range_deg=[0.2, 0.6])
+def test_slope_range_tilts_the_ground_per_episode_and_stands_on_it():
+    """Each reset draws a slope, tilts the ground of the one reused Simulator to it and stands both soles
+    flat on the tilted plane (normal along the ground normal, centre on the surface)."""
+    from leglab.models.g1 import FOOT_BODIES, SOLE_CENTER_F
+    from leglab.models.terrain import ground_pose, ground_pose_in_context
+
+    env = make_env(plans=["spot"], random_forces=False, slope="range", slope_range_deg=[2.0, 4.0])
+    plant = env.current.h.walking.plant
     slopes = []
     for seed in range(3):
         _, info = env.reset(seed=seed)
-        slopes.append((info["slope_x_deg"], info["slope_y_deg"]))
-        assert all(0.2 <= abs(s) <= 0.6 for s in slopes[-1])
-        forces = env.current.h.walking.diagram.GetSubsystemByName("forces")
-        fixed = forces.get_spatial_forces_input_port(1).Eval(forces.GetMyContextFromRoot(env.drake_env.context))
-        assert len(fixed) > 10  # one field force per body with mass
+        sx, sy = np.deg2rad(info["slope_x_deg"]), np.deg2rad(info["slope_y_deg"])
+        slopes.append((sx, sy))
+        assert all(2.0 <= abs(np.rad2deg(v)) <= 4.0 for v in slopes[-1])
+        pc = plant.GetMyContextFromRoot(env.drake_env.context)
+        X_WG = ground_pose_in_context(plant, pc)
+        assert X_WG.IsNearlyEqualTo(ground_pose(slope_x_rad=sx, slope_y_rad=sy), 1e-12)
+        n = X_WG.rotation().matrix()[:, 2]
+        for name in FOOT_BODIES:
+            X_WF = plant.EvalBodyPoseInWorld(pc, plant.GetBodyByName(name))
+            np.testing.assert_allclose(X_WF.rotation().matrix()[:, 2], n, atol=1e-6)
+            assert abs(n @ (X_WF @ SOLE_CENTER_F)) < 1e-5  # on the plane through the origin
     assert len(set(slopes)) == 3

@@ -15,6 +15,8 @@ from leglab.errors import UsageError
 from leglab.models.terrain import (
     TerrainConfig,
     add_ground,
+    set_ground_pose,
+    ground_pose_in_context,
     add_terrain,
     ground_height,
     ground_normal,
@@ -40,12 +42,18 @@ def test_pose_normal_and_height_agree():
     assert ground_height(5, -4) == 0.0
 
 
-def _drop(shape, *, slope_x_rad=0.0, slope_y_rad=0.0, friction=1.0, body_friction=1.0, duration=0.6):
-    """Places `shape` (a Sphere or a cube Box) resting on the sloped ground; returns (p0, p(T), n)."""
+def _drop(shape, *, slope_x_rad=0.0, slope_y_rad=0.0, friction=1.0, body_friction=1.0, duration=0.6,
+          retilt=False):
+    """Places `shape` (a Sphere or a cube Box) resting on the sloped ground; returns (p0, p(T), n).
+
+    retilt: build a level ground and tilt it in the simulator's context only (set_ground_pose)."""
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, 0.001)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
-    X_WG = add_ground(plant, slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad, friction=friction)
+    if retilt:
+        add_ground(plant, friction=friction)
+    else:
+        X_WG = add_ground(plant, slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad, friction=friction)
     if isinstance(shape, Sphere):
         inertia = SpatialInertia.SolidSphereWithMass(1.0, shape.radius())
         half = shape.radius()
@@ -58,6 +66,10 @@ def _drop(shape, *, slope_x_rad=0.0, slope_y_rad=0.0, friction=1.0, body_frictio
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    if retilt:
+        X_WG = set_ground_pose(plant, context, slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad)
+        assert ground_pose_in_context(plant, context).IsExactlyEqualTo(X_WG)
+        assert ground_pose_in_context(plant, plant.CreateDefaultContext()).IsExactlyIdentity()
     n = X_WG.rotation().matrix()[:, 2]
     # resting on the surface (aligned with it), slightly penetrating so contact starts at once
     p0 = np.array([0.0, 0.0, 0.0]) + (half - 1e-4) * n
@@ -95,10 +107,11 @@ def test_frictional_slope_holds_a_box():
     assert np.linalg.norm(p - p0) < 2e-3
 
 
-def test_sphere_rolls_downhill_at_five_sevenths_g_sin_theta():
+@pytest.mark.parametrize("retilt", [False, True])
+def test_sphere_rolls_downhill_at_five_sevenths_g_sin_theta(retilt):
     theta = np.deg2rad(8.0)
     T = 0.6
-    p0, p, n = _drop(Sphere(0.05), slope_x_rad=theta, friction=1.0, duration=T)
+    p0, p, n = _drop(Sphere(0.05), slope_x_rad=theta, friction=1.0, duration=T, retilt=retilt)
     d = p - p0
     # +slope_x: the ground rises along +y, so downhill is -y
     downhill = np.array([n[0], n[1], 0.0]) / np.linalg.norm(n[:2])
@@ -113,7 +126,7 @@ def test_add_terrain_and_validation():
     plant, _ = AddMultibodyPlantSceneGraph(builder, 0.001)
     X_WG = add_terrain(plant, TerrainConfig(slope_x_rad=0.05, slope_y_rad=0.02, friction=0.7, height_m=0.1))
     assert X_WG.IsNearlyEqualTo(ground_pose(slope_x_rad=0.05, slope_y_rad=0.02, height_m=0.1), 1e-15)
-    assert len(plant.GetCollisionGeometriesForBody(plant.world_body())) == 1
+    assert len(plant.GetCollisionGeometriesForBody(plant.GetBodyByName("ground"))) == 1
     with pytest.raises(UsageError, match="friction=-0.5"):
         add_ground(plant, friction=-0.5)
     with pytest.raises(UsageError, match="slope_x_rad=2.0"):
@@ -121,4 +134,9 @@ def test_add_terrain_and_validation():
     plant.Finalize()
     with pytest.raises(UsageError, match="finalized"):
         add_ground(plant)
+    context = plant.CreateDefaultContext()
+    with pytest.raises(UsageError, match="slope_y_rad=-1.5"):
+        set_ground_pose(plant, context, slope_y_rad=-1.5)
+    with pytest.raises(UsageError, match="no ground 'floor'"):
+        set_ground_pose(plant, context, name="floor")
     assert RotationMatrix(X_WG.rotation()).IsValid()

@@ -18,20 +18,11 @@ sideways). A FootstepPlanner's plan is fixed when it is built, so the env keeps 
 (built on first use, then reused: a reset never rebuilds a diagram). The validation route
 (``validation``, examples/validation_route.yaml) is for evaluation only.
 
-Slope: the random-force protocol and the curriculum's random slope act together. Ground geometry is
-fixed at build time (a ``HalfSpace`` welded to the world; SceneGraph poses are not Context parameters),
-and in Drake 1.58 the gravity vector is a property of the plant (``UniformGravityFieldElement::
-set_gravity_vector``, no Context argument: setting it would change gravity for every context of the
-plant, the controllers' scratch contexts included). So the slope is rendered exactly, in the ground
-frame G, as a uniform extra gravity field: the simulation's world is the ground frame (ground z = 0),
-gravity there is g_G = R_WG^T g_W (R_WG = RollPitchYaw(slope_x, slope_y, 0), the terrain.py convention)
-and the difference Delta g = g_G - g_W acts on every body as the constant force m_B Delta g at its
-centre of mass (an ``ExternallyAppliedSpatialForce`` list fixed, in ``reset``, on the walking diagram's
-unused ``forces.spatial_forces_1`` input). Gravity being uniform, this is exact for any configuration:
-contact, friction and dynamics are those of the robot on a plane inclined by the slope. What differs
-from ``models/terrain.py``'s tilted ground is only what the controllers take as "up": here the ground
-normal (they do not know the true vertical), there the true vertical (they do not know the ground).
-Both keep the slope unknown to IS-MPC.
+Slope: the random-force protocol and the curriculum's random slope act together. The slope is the
+ground itself, tilted per episode in the reset (``models/terrain.py`` ``set_ground_pose``: the ground's
+frame pose is a Context parameter, so the one Simulator per plan is reused): gravity stays vertical and the
+robot walks on an inclined plane, exactly as ``leglab run humanoid-walk`` on a sloped terrain. IS-MPC does
+not know the slope; its only knowledge of the ground is the support sole it stands on.
 
 Options: ``approach`` 1/2/3 and ``learn_xi`` (FootstepDisplacement); ``policy_type="hybrid"`` (action
 [Delta, b], b in {0, 1} gates the displacement; ``leglab.training.policies.hybrid_policy``);
@@ -115,12 +106,11 @@ class HumanoidFootstepEnvConfig:
     slope: str = "curriculum"
     """"curriculum" (seed 000), "range" (per episode: magnitudes uniform in slope_range_deg about x and y,
     random signs), "fixed" (fixed_slope_deg) or "none"."""
-    slope_range_deg: list[float] = field(default_factory=lambda: [0.2, 0.6])
-    """[low, high] slope magnitude in deg for slope = "range" (evaluation; training reached curriculum level ~7,
-    i.e. up to 0.48 deg)."""
-    fixed_slope_deg: list[float] = field(default_factory=lambda: [0.5, 1.5])
-    """[about x, about y] slope in deg for slope = "fixed" (seed 000 Sim 3 uses 1 and 3 deg; with the slope as a
-    gravity field pure IS-MPC here fails at once beyond about 1 deg, see the README)."""
+    slope_range_deg: list[float] = field(default_factory=lambda: [3.4, 6.8])
+    """[low, high] slope magnitude in deg for slope = "range" (evaluation; default: the curriculum's top level,
+    seed 000's [3.4, 6.8] deg)."""
+    fixed_slope_deg: list[float] = field(default_factory=lambda: [1.0, 3.0])
+    """[about x, about y] slope in deg for slope = "fixed" (seed 000 Sim 3: 1 and 3 deg)."""
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     """Slope curriculum."""
     reward: FootstepRewardConfig = field(default_factory=FootstepRewardConfig)
@@ -212,8 +202,6 @@ def make_footstep_diagram(config: HumanoidFootstepEnvConfig, plan: str, *, meshc
 
     wc = walking_config(config, plan)
     walking = make_humanoid_walking(wc, meshcat=meshcat)
-    if walking.pushes is not None:
-        raise UsageError("the footstep env uses the walking diagram's pushes input for the slope; no pushes allowed")
     nominal = walking.planner.nominal_plan
     builder = DiagramBuilder()
     ws = builder.AddNamedSystem("walking", walking.diagram)
@@ -274,33 +262,6 @@ def make_footstep_diagram(config: HumanoidFootstepEnvConfig, plan: str, *, meshc
                            observer=observer, plan_name=plan, nominal_plan=nominal, obs_size=obs.size)
 
 
-def gravity_field_forces(plant, slope_x_rad: float, slope_y_rad: float) -> list:
-    """ExternallyAppliedSpatialForce list m_B (g_G - g_W) at each body's CoM (see the module docstring)."""
-    from pydrake.math import RollPitchYaw
-    from pydrake.multibody.math import SpatialForce
-    from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-
-    g_W = np.asarray(plant.gravity_field().gravity_vector(), float)
-    R_WG = RollPitchYaw(slope_x_rad, slope_y_rad, 0.0).ToRotationMatrix().matrix()
-    dg = R_WG.T @ g_W - g_W
-    forces = []
-    if not np.any(dg):
-        return forces
-    for i in range(1, plant.num_bodies()):
-        from pydrake.multibody.tree import BodyIndex
-
-        body = plant.get_body(BodyIndex(i))
-        m = float(body.default_mass())
-        if m <= 0.0 or not np.isfinite(m):
-            continue
-        f = ExternallyAppliedSpatialForce()
-        f.body_index = body.index()
-        f.p_BoBq_B = np.asarray(body.default_com(), float)
-        f.F_Bq_W = SpatialForce(np.zeros(3), m * dg)
-        forces.append(f)
-    return forces
-
-
 # --- the per-plan Drake env and its episode bookkeeping ----------------------------------------------
 class _PlanEnv:
     """A DrakeEnv over one plan's diagram plus what the reward and info read from it."""
@@ -334,7 +295,6 @@ class _PlanEnv:
         self._out = {name: d.GetOutputPort(name) for name in ("residual", "disturbance_detected", "xi", "next_offset",
                                                               "next_delta")}
         self._action_port = d.GetInputPort("action")
-        self._forces_port = h.walking.diagram.GetSubsystemByName("forces").get_spatial_forces_input_port(1)
         self._slope = (0.0, 0.0)
         self._landed = 0
         self._finished = False
@@ -356,7 +316,6 @@ class _PlanEnv:
     # DrakeEnv hooks
     def _reset_handler(self, simulator, context, rng: np.random.Generator) -> None:
         h = self.h
-        h.walking.set_initial_state(context)
         if h.walking.random_forces is not None:
             h.walking.random_forces.reset(h.walking.random_forces.GetMyMutableContextFromRoot(context), rng)
         c = self.config
@@ -370,9 +329,8 @@ class _PlanEnv:
             self._slope = (math.radians(c.fixed_slope_deg[0]), math.radians(c.fixed_slope_deg[1]))
         else:
             self._slope = (0.0, 0.0)
-        forces_system = h.walking.diagram.GetSubsystemByName("forces")
-        fctx = forces_system.GetMyMutableContextFromRoot(context)
-        self._forces_port.FixValue(fctx, gravity_field_forces(h.walking.plant, *self._slope))
+        h.walking.set_ground_slope(context, *self._slope)
+        h.walking.set_initial_state(context)
         self._landed = 0
         self._finished = False
 
