@@ -112,7 +112,8 @@ class WalkingReference(LeafSystem):
     Swing-sole references come from the SwingFootTrajectory system's outputs. With ``terrain_follow`` the ground is taken to be the plane of
     the support sole (the only ground knowledge the controllers have: the robot's own foot): swing-sole
     targets are lifted onto that plane (height, and its slope in the sole velocity/acceleration) and get the
-    support sole's roll and pitch; the CoM height reference is h above the support sole. Contact mode from
+    support sole's roll and pitch; the CoM height reference is h above that plane at the CoM's xy (so it
+does not step when the support changes on a slope). Contact mode from
     the swing law; torso yaw = mean of the two sole yaw references.
 
     Ports:
@@ -169,7 +170,10 @@ class WalkingReference(LeafSystem):
         p = np.array(self._p["com_position"].Eval(context))
         v = np.array(self._p["com_velocity"].Eval(context))
         a = np.array(self._p["com_acceleration"].Eval(context))
-        p[2], v[2], a[2] = self._h + z, 0.0, 0.0
+        # h above the support plane under the CoM: continuous across support changes on a uniform slope
+        # (both soles on one plane), where "h above the support sole" would step by the soles' height difference.
+        p[2] = self._h + z + slope @ (p[:2] - p_s[:2])
+        v[2], a[2] = slope @ v[:2], slope @ a[:2]
         result = {"com": np.concatenate([p, v, a])}
         contact = np.zeros(2)
         yaw = {}

@@ -29,3 +29,11 @@ def test_load_model_rejects_a_non_model(tmp_path):
     bad.write_bytes(b"not a zip")
     with pytest.raises(UsageError, match="not an SB3 model zip"):
         load_model(str(bad))
+
+
+def test_reward_normalization_needs_the_observation_normalizer():
+    from leglab.training.sb3_runner import TrainConfig
+
+    TrainConfig(normalize_observations=True, normalize_rewards=True).validate()
+    with pytest.raises(UsageError, match="normalize_rewards=True needs normalize_observations=True"):
+        TrainConfig(normalize_rewards=True).validate()

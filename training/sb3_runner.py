@@ -102,7 +102,11 @@ class TrainConfig:
     action_noise: float = 0.1
     """Gaussian exploration noise std (TD3, DDPG), in normalized action units."""
     normalize_observations: bool = False
-    """Wrap the vector env in VecNormalize (observations only); stats saved with checkpoints."""
+    """Wrap the vector env in VecNormalize (observations); stats saved with checkpoints."""
+    normalize_rewards: bool = False
+    """Also scale rewards by the running std of the discounted return (VecNormalize norm_reward; needs
+    normalize_observations). Keeps PPO's value loss O(1) so the global gradient clip does not starve the
+    policy gradient when returns are in the hundreds."""
     out: str = "runs/default"
     """Run directory."""
     progress: bool = True
@@ -125,6 +129,8 @@ class TrainConfig:
             raise UsageError(f"net_arch={self.net_arch!r}: needs one or more positive layer sizes")
         if self.ent_coef is not None:
             check_range("ent_coef", self.ent_coef, 0.0, None)
+        if self.normalize_rewards and not self.normalize_observations:
+            raise UsageError("normalize_rewards=True needs normalize_observations=True (one VecNormalize does both)")
 
 
 @dataclass
@@ -489,7 +495,7 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
         wall_before = float(meta.get("wall_s", 0.0))
     else:
         if config.normalize_observations:
-            venv = VecNormalize(venv, norm_obs=True, norm_reward=False, gamma=config.gamma)
+            venv = VecNormalize(venv, norm_obs=True, norm_reward=config.normalize_rewards, gamma=config.gamma)
         model = make_model(config, venv, tb)
         wall_before = 0.0
 

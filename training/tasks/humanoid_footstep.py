@@ -491,7 +491,7 @@ def _default_train():
     return TrainConfig(algo="ppo", total_steps=20_000, envs=max(1, min(16, os.cpu_count() or 1)),
                        out="runs/humanoid_footstep", eval_every=0, checkpoint_every=2_000, learning_rate=3e-4,
                        gamma=0.99, net_arch=[64, 64], n_steps=256, batch_size=64, n_epochs=10, ent_coef=0.0,
-                       normalize_observations=True)
+                       normalize_observations=True, normalize_rewards=True)
 
 
 @dataclass
@@ -661,7 +661,7 @@ def train_ppo(config: HumanoidFootstepTaskConfig, *, resume: bool = False) -> st
         wall_before = float(meta.get("wall_s", 0.0))
     else:
         if t.normalize_observations:
-            venv = VecNormalize(venv, norm_obs=True, norm_reward=False, gamma=t.gamma)
+            venv = VecNormalize(venv, norm_obs=True, norm_reward=t.normalize_rewards, gamma=t.gamma)
         model = make_ppo(config, venv, tb)
         wall_before = 0.0
     t_start = time.time()
