@@ -61,6 +61,40 @@ def test_exported_ports_and_initial_state_on_slope():
     assert h.termination_name(simulator.get_context()) == "none"
 
 
+def test_com_height_reference_is_continuous_across_a_support_change_on_a_slope():
+    """Both soles flat on a 4 deg / 2 deg slope: the CoM height reference is h above the ground plane under the
+    CoM, the same whichever sole is the support (no step at support changes), with z velocity and
+    acceleration following the plane."""
+    from pydrake.math import RigidTransform
+
+    from leglab.models.g1 import standing_positions_on_ground
+    from leglab.models.terrain import ground_pose
+
+    h = make_humanoid_walking(HumanoidWalkingConfig())
+    plant, ref = h.plant, h.reference
+    X_WG = ground_pose(slope_x_rad=np.deg2rad(4.0), slope_y_rad=np.deg2rad(2.0))
+    q = standing_positions_on_ground(plant, X_WG, h.g1.q0)
+    ctx = ref.CreateDefaultContext()
+    ref.GetInputPort("plant_state").FixValue(ctx, np.concatenate([q, np.zeros(plant.num_velocities())]))
+    p_c, v_c, a_c = np.array([0.05, 0.02, 0.7]), np.array([0.2, -0.1, 0.0]), np.array([0.5, 0.3, 0.0])
+    for name, value in (("com_position", p_c), ("com_velocity", v_c), ("com_acceleration", a_c)):
+        ref.GetInputPort(name).FixValue(ctx, value)
+    for side in ("left", "right"):
+        for kind, size in (("pose", 6), ("velocity", 6), ("acceleration", 6), ("in_contact", 1)):
+            ref.GetInputPort(f"{side}_foot_{kind}").FixValue(ctx, np.ones(1) if kind == "in_contact" else np.zeros(size))
+    n = X_WG.rotation().matrix()[:, 2]
+    slope = -n[:2] / n[2]
+    com = []
+    for support in (0.0, 1.0):
+        ref.GetInputPort("support_foot").FixValue(ctx, [support])
+        com.append(ref.get_com_desired_output_port().Eval(ctx).copy())
+    np.testing.assert_allclose(com[0], com[1], atol=2e-4)  # the IK puts the soles on the plane to ~1e-4
+    z_plane = slope @ p_c[:2]  # the ground plane passes through the world origin
+    assert com[0][2] == pytest.approx(0.66 + z_plane, abs=2e-4)
+    assert com[0][5] == pytest.approx(slope @ v_c[:2], abs=1e-9)
+    assert com[0][8] == pytest.approx(slope @ a_c[:2], abs=1e-9)
+
+
 @pytest.mark.slow
 def test_walks_ten_steps_straight():
     config = humanoid_walk.load_scenario("straight")
@@ -75,6 +109,24 @@ def test_walks_ten_steps_straight():
     assert com[-1, 0] > 1.4  # 10 steps of 0.16 m
     assert np.linalg.norm(com[-1, :2] - final) < 0.05
     assert np.all(com[:, 2] > 0.6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("slope_x_deg, slope_y_deg", [(0.0, -5.0), (5.0, 0.0)], ids=["uphill", "cross_slope"])
+def test_walks_ten_steps_on_a_5_deg_slope(slope_x_deg, slope_y_deg):
+    """Up a 5 deg slope (0.13 m of climb) and across one, with IS-MPC unaware of it."""
+    config = humanoid_walk.load_scenario("straight")
+    planner = dataclasses.replace(config.planner, velocity_segments=[[8.0, 0.2, 0.0, 0.0]])
+    g1 = dataclasses.replace(config.g1, slope_x_rad=np.deg2rad(slope_x_deg), slope_y_rad=np.deg2rad(slope_y_deg))
+    outcome = humanoid_walk.run_episode(dataclasses.replace(config, planner=planner, g1=g1), log_period_sec=0.05)
+    assert outcome.reason == "plan_finished"
+    assert outcome.steps_completed == outcome.steps_planned == 11
+    t, com = outcome.logs["com"]
+    assert com[-1, 0] > 1.4
+    if slope_y_deg < 0:  # the CoM climbs with the ground (from standing, after the initial settling, to the end)
+        k = int(np.searchsorted(t, 1.5))
+        rise = (com[-1, 0] - com[k, 0]) * np.tan(np.deg2rad(5.0))
+        assert com[-1, 2] - com[k, 2] == pytest.approx(rise, abs=0.01)
 
 
 def test_nominal_and_displaced_upcoming_footsteps_agree_without_displacement():
