@@ -1,12 +1,12 @@
-# seed: 0  git_sha: af66e9ae1a9a7772da41ac19e9c672807b87a874
+# seed: 4  git_sha: fcebc23ac2aa76bb4f816a6a75f4f2a71bf7a9b7
 train:
   algo: ppo
-  total_steps: 8192
-  envs: 2
-  seed: 0
-  eval_every: 0
+  total_steps: 200000
+  envs: 1
+  seed: 4
+  eval_every: 1000000
   eval_episodes: 5
-  checkpoint_every: 2000
+  checkpoint_every: 4096
   net_arch: [64, 64]
   learning_rate: 0.0003
   gamma: 0.99
@@ -20,7 +20,8 @@ train:
   ent_coef: 0.0
   action_noise: 0.1
   normalize_observations: true
-  out: runs/footstep_approach3_learned_xi
+  normalize_rewards: true
+  out: runs/footstep_lxi2
   progress: false
   torch_threads: 1
 env:
@@ -38,10 +39,11 @@ env:
   random_forces: true
   force_probability: 0.03
   slope: curriculum
-  fixed_slope_deg: [0.5, 1.5]
+  slope_range_deg: [3.4, 6.8]
+  fixed_slope_deg: [1.0, 3.0]
   curriculum:
     enabled: true
-    initial_level: 0
+    initial_level: 100
     max_level: 100
     slope_min_deg: 3.4
     slope_max_deg: 6.8
@@ -63,7 +65,7 @@ env:
     sigma_vx: 0.1
     w_vy: 0.5
     sigma_vy: 0.1
-    w_f1: 0.05
+    w_f1: 0.0
     sigma_f1: 0.01
     w_f2: 0.5
     sigma_f2: 0.01

@@ -1,12 +1,12 @@
-# seed: 0  git_sha: 99fb6009e933eb3398b110ac658ac490c3fe901d
+# seed: 2  git_sha: 616e35a996adac6407782ff2ea6fa6519e3a83bb
 train:
   algo: ppo
-  total_steps: 12288
+  total_steps: 400000
   envs: 2
-  seed: 0
-  eval_every: 0
+  seed: 2
+  eval_every: 1000000
   eval_episodes: 5
-  checkpoint_every: 2000
+  checkpoint_every: 8192
   net_arch: [64, 64]
   learning_rate: 0.0003
   gamma: 0.99
@@ -20,7 +20,8 @@ train:
   ent_coef: 0.0
   action_noise: 0.1
   normalize_observations: true
-  out: runs/footstep_approach3_xi09
+  normalize_rewards: true
+  out: runs/footstep_tilted
   progress: false
   torch_threads: 1
 env:
@@ -38,7 +39,8 @@ env:
   random_forces: true
   force_probability: 0.03
   slope: curriculum
-  fixed_slope_deg: [0.5, 1.5]
+  slope_range_deg: [3.4, 6.8]
+  fixed_slope_deg: [1.0, 3.0]
   curriculum:
     enabled: true
     initial_level: 0
@@ -74,5 +76,5 @@ env:
   energy_hold_sec: 0.5
   initial_ds_duration: 2.0
   extra_time_sec: 1.0
-log_std_init: -1.0
+log_std_init: -2.0
 act_logit_init: -1.0
