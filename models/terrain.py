@@ -108,9 +108,7 @@ def add_ground(
     :param name: geometry name prefix (collision "{name}", visual "{name}_visual").
     :param visual_size_m: side of the square visual slab, m (the collision plane is infinite).
     """
-    limit = float(MAX_SLOPE_RAD)
-    check_range("slope_x_rad", slope_x_rad, -limit, limit)
-    check_range("slope_y_rad", slope_y_rad, -limit, limit)
+    _check_slopes(slope_x_rad, slope_y_rad)
     check_range("friction", friction, 0.0)
     if plant.is_finalized():
         raise UsageError("add_ground: the plant is already finalized; add the ground before plant.Finalize()")
@@ -138,9 +136,7 @@ def set_ground_pose(
 
     The slopes are as in ``add_ground`` (radians, |.| <= 60 deg); other contexts keep their pose.
     """
-    limit = float(MAX_SLOPE_RAD)
-    check_range("slope_x_rad", slope_x_rad, -limit, limit)
-    check_range("slope_y_rad", slope_y_rad, -limit, limit)
+    _check_slopes(slope_x_rad, slope_y_rad)
     X_WG = ground_pose(slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad, height_m=height_m)
     _ground_frame(plant, name).SetPoseInParentFrame(plant_context, X_WG)
     return X_WG
@@ -149,6 +145,12 @@ def set_ground_pose(
 def ground_pose_in_context(plant, plant_context, *, name: str = "ground") -> RigidTransform:
     """X_WG of the ground ``name`` in ``plant_context``."""
     return _ground_frame(plant, name).GetPoseInParentFrame(plant_context)
+
+
+def _check_slopes(slope_x_rad: float, slope_y_rad: float) -> None:
+    limit = float(MAX_SLOPE_RAD)
+    check_range("slope_x_rad", slope_x_rad, -limit, limit)
+    check_range("slope_y_rad", slope_y_rad, -limit, limit)
 
 
 def _ground_frame(plant, name: str):

@@ -274,7 +274,12 @@ class SlopeCurriculum:
 
     def sample_slope(self, rng: np.random.Generator) -> tuple[float, float]:
         """(slope_x_rad, slope_y_rad): magnitudes uniform in the level's range, random signs."""
-        lo, hi = self.slope_range_rad()
-        mags = rng.uniform(lo, hi, size=2) if hi > 0 else np.zeros(2)
-        signs = rng.choice([-1.0, 1.0], size=2)
-        return float(mags[0] * signs[0]), float(mags[1] * signs[1])
+        return sample_slope(rng, *self.slope_range_rad())
+
+
+def sample_slope(rng: np.random.Generator, low_rad: float, high_rad: float) -> tuple[float, float]:
+    """(slope_x_rad, slope_y_rad): magnitudes uniform in [low_rad, high_rad] about x and y independently,
+    random signs."""
+    mags = rng.uniform(low_rad, high_rad, size=2) if high_rad > 0 else np.zeros(2)
+    signs = rng.choice([-1.0, 1.0], size=2)
+    return float(mags[0] * signs[0]), float(mags[1] * signs[1])

@@ -53,7 +53,7 @@ import numpy as np
 from leglab.training.policies import shipped_policy_dir
 from leglab.errors import UsageError, check_choice, check_range
 from leglab.training.footstep_reward import (CurriculumConfig, FootstepRewardConfig, RewardInputs, SlopeCurriculum,
-                                             reward_terms)
+                                             reward_terms, sample_slope)
 
 ENV_ID = "leglab/HumanoidFootstep-v0"
 POLICY_DIR = shipped_policy_dir("humanoid_footstep")
@@ -322,9 +322,7 @@ class _PlanEnv:
         if c.slope == "curriculum":
             self._slope = self.owner.curriculum.sample_slope(rng)
         elif c.slope == "range":
-            mags = np.deg2rad(rng.uniform(c.slope_range_deg[0], c.slope_range_deg[1], size=2))
-            signs = rng.choice([-1.0, 1.0], size=2)
-            self._slope = (float(mags[0] * signs[0]), float(mags[1] * signs[1]))
+            self._slope = sample_slope(rng, *np.deg2rad(c.slope_range_deg))
         elif c.slope == "fixed":
             self._slope = (math.radians(c.fixed_slope_deg[0]), math.radians(c.fixed_slope_deg[1]))
         else:
