@@ -131,3 +131,28 @@ def test_slope_range_tilts_the_ground_per_episode_and_stands_on_it():
             np.testing.assert_allclose(X_WF.rotation().matrix()[:, 2], n, atol=1e-6)
             assert abs(n @ (X_WF @ SOLE_CENTER_F)) < 1e-5  # on the plane through the origin
     assert len(set(slopes)) == 3
+
+
+def test_constant_action_probe_rejects_bad_values(capsys):
+    from leglab.cli import main
+
+    assert main(["eval", "humanoid-footstep", "--constant-action", "0,0.5", "--episodes", "1"]) == 2
+    assert "'0,0.5': 2 values; this env's action has 3" in capsys.readouterr().err
+    assert main(["eval", "humanoid-footstep", "--constant-action", "0,1.5,0", "--episodes", "1"]) == 2
+    assert "--constant-action[1]" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_constant_action_probe_displaces_the_plan_and_counts_early_failures(capsys):
+    """A constant +y action moves the landed footsteps off the nominal plan; IS-MPC alone stays on it. The
+    summary counts the failures that came before the first touchdown."""
+    import re
+
+    from leglab.cli import main
+
+    assert main(["eval", "humanoid-footstep", "--constant-action", "0,0.3,0", "--episodes", "1", "--plan", "spot",
+                 "--conditions", "forces"]) == 0
+    out = capsys.readouterr().out
+    dist = {who: float(m) for who, m in re.findall(r"(IS-MPC|agent)\s.*plan distance ([0-9.]+) m", out)}
+    assert dist["IS-MPC"] == 0.0 and dist["agent"] > 0.02, out
+    assert out.count("before the first touchdown") == 2

@@ -64,12 +64,15 @@ PLANS: dict[str, list[list[float]]] = {
     "backward": [[6.4, -0.1, 0.0, 0.0]],
     "left": [[6.4, 0.0, 0.06, 0.0]],
     "right": [[6.4, 0.0, -0.06, 0.0]],
+    "turn_left": [[6.4, 0.15, 0.0, 0.2]],
+    "turn_right": [[6.4, 0.15, 0.0, -0.2]],
     "validation": [[3.2, 0.2, 0.0, 0.0], [4.0, 0.15, 0.0, 0.2], [4.0, 0.0, 0.06, 0.0], [4.0, 0.15, 0.0, -0.2],
                    [4.0, 0.2, 0.0, 0.0]],
 }
 """Velocity profiles [duration s, vx, vy (m/s), omega (rad/s)] of the plans; 8 steps each for training
-(plus a closing step); "validation" = examples/validation_route.yaml (24 steps), held out."""
-TRAINING_PLANS = ["spot", "forward", "backward", "left", "right"]
+(plus a closing step); "validation" = examples/validation_route.yaml (24 steps), held out. The route turns at 0.2 rad/s for 4 s
+between other segments; turn_left / turn_right train that turn rate over a whole plan."""
+TRAINING_PLANS = ["spot", "forward", "backward", "left", "right", "turn_left", "turn_right"]
 FAILURE_REASONS = ("fall", "feet_collision", "mpc_failure", "id_infeasible", "sim_failure")
 
 
@@ -691,6 +694,9 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--plots", metavar="DIR", help="write the seed-000 plots here")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
     parser.add_argument("--slope-range", metavar="LO,HI", help="slope magnitude range in deg (env.slope_range_deg)")
+    parser.add_argument("--constant-action", metavar="A0,A1,...",
+                        help="evaluate this constant normalized action in place of --policy (a probe: does any fixed "
+                             "displacement help?); the env config then comes from --config/--set and the flags")
     _add_env_flags(parser)
 
 
@@ -792,8 +798,10 @@ def _summary(name: str, stats: list[EpisodeStats]) -> str:
         if not s.success:
             causes[s.reason] = causes.get(s.reason, 0) + 1
     fails = ", ".join(f"{c}: {v}" for c, v in sorted(causes.items())) or "-"
+    early = sum(1 for s in stats if not s.success and s.footsteps_landed == 0)
     return (f"  {name:8s} success {k}/{n} = {100 * k / n:5.1f} % [95 % CI {100 * lo:.1f}-{100 * hi:.1f}]  "
-            f"failures: {fails}  plan distance {np.mean([s.plan_distance for s in stats]):.3f} m  "
+            f"failures: {fails} ({early} before the first touchdown)  "
+            f"plan distance {np.mean([s.plan_distance for s in stats]):.3f} m  "
             f"velocity error {np.mean([s.velocity_error for s in stats]):.3f} m/s")
 
 
@@ -825,7 +833,8 @@ def evaluate(args) -> int:
         check_choice("--conditions entry", c, tuple(CONDITIONS))
     from leglab.config import load_config
 
-    saved = load_policy_env_config(args.policy)
+    constant = getattr(args, "constant_action", None)
+    saved = None if constant else load_policy_env_config(args.policy)
     base = saved if saved is not None else load_config(HumanoidFootstepTaskConfig, getattr(args, "config", None),
                                                        getattr(args, "sets", ())).env
     base = _apply_env_flags(base, args)
@@ -836,10 +845,15 @@ def evaluate(args) -> int:
             raise UsageError(f"--slope-range {args.slope_range!r}: expected LO,HI in deg") from None
         base = dataclasses.replace(base, slope_range_deg=[lo, hi])
         base.validate()
-    model = load_policy(args.policy)
-    act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)), "vecnormalize.pkl"),
-                               deterministic=not args.stochastic)
-    print(f"{ENV_ID} {args.policy}: approach {base.approach}{' learned xi' if base.learn_xi else ''}, "
+    if constant:
+        model, act = None, _constant_policy(constant, base)
+        label = f"constant action [{constant}]"
+    else:
+        model = load_policy(args.policy)
+        act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)),
+                                                       "vecnormalize.pkl"), deterministic=not args.stochastic)
+        label = args.policy
+    print(f"{ENV_ID} {label}: approach {base.approach}{' learned xi' if base.learn_xi else ''}, "
           f"policy {base.policy_type}, plan {args.plan}, {args.episodes} episodes per condition, "
           f"slope magnitudes uniform in {base.slope_range_deg} deg about x and y (random signs) where on")
     traces = {}
@@ -862,11 +876,27 @@ def evaluate(args) -> int:
     return 0
 
 
+def _constant_policy(text: str, config: HumanoidFootstepEnvConfig):
+    """obs -> the constant normalized action parsed from "a0,a1,..." (checked against the env's action space)."""
+    try:
+        values = np.array([float(v) for v in text.split(",")], np.float32)
+    except ValueError:
+        raise UsageError(f"--constant-action {text!r}: expected comma-separated numbers") from None
+    n = config.action_size
+    if values.size != n:
+        raise UsageError(f"--constant-action {text!r}: {values.size} values; this env's action has {n} "
+                         f"(approach {config.approach}, learn_xi {config.learn_xi}, policy {config.policy_type})")
+    for i, v in enumerate(values):
+        low = 0.0 if config.policy_type == "hybrid" and i == n - 1 else -1.0  # the hybrid's last entry is b
+        check_range(f"--constant-action[{i}]", float(v), low, 1.0)
+    return lambda obs: values
+
+
 def _act_probability(model, policy_path: str):
     """obs -> p_theta(s) for a hybrid policy, else None."""
     from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
 
-    if not isinstance(model.policy, HybridActorCriticPolicy):
+    if model is None or not isinstance(model.policy, HybridActorCriticPolicy):
         return None
     import pickle
 
