@@ -151,8 +151,10 @@ def test_constant_action_probe_displaces_the_plan_and_counts_early_failures(caps
     from leglab.cli import main
 
     assert main(["eval", "humanoid-footstep", "--constant-action", "0,0.3,0", "--episodes", "1", "--plan", "spot",
-                 "--conditions", "forces"]) == 0
+                 "--conditions", "forces", "--per-episode"]) == 0
     out = capsys.readouterr().out
     dist = {who: float(m) for who, m in re.findall(r"(IS-MPC|agent)\s.*plan distance ([0-9.]+) m", out)}
     assert dist["IS-MPC"] == 0.0 and dist["agent"] > 0.02, out
     assert out.count("before the first touchdown") == 2
+    line = re.search(r"seed 1000 slope \(\+0\.00, \+0\.00\) deg  IS-MPC (\w+) t ([0-9.]+) s landed (\d+)", out)
+    assert line and (line.group(1) != "plan_finished" or float(line.group(2)) > 6.0), out

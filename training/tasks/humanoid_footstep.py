@@ -694,6 +694,8 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--plots", metavar="DIR", help="write the seed-000 plots here")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
     parser.add_argument("--slope-range", metavar="LO,HI", help="slope magnitude range in deg (env.slope_range_deg)")
+    parser.add_argument("--per-episode", action="store_true",
+                        help="also print each episode: seed, slope, end reason, end time, footsteps landed")
     parser.add_argument("--constant-action", metavar="A0,A1,...",
                         help="evaluate this constant normalized action in place of --policy (a probe: does any fixed "
                              "displacement help?); the env config then comes from --config/--set and the flags")
@@ -709,6 +711,10 @@ class EpisodeStats:
     velocity_error: float
     """Mean |v_com_xy - v_ref_xy| over agent steps, m/s."""
     footsteps_landed: int
+    end_time: float = 0.0
+    """Simulated time at the end of the episode, s."""
+    slope_deg: tuple = (0.0, 0.0)
+    """Slope of the episode about x and y, deg."""
     trace: dict = field(default_factory=dict)
 
 
@@ -766,6 +772,7 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
     if trace:
         tr["footsteps"], tr["nominal"] = F.copy(), F0.copy()
     return EpisodeStats(reason, reason == "plan_finished", dist, float(np.mean(verr)) if verr else 0.0, landed,
+                        float(info["time"]), (float(info["slope_x_deg"]), float(info["slope_y_deg"])),
                         tr if trace else {})
 
 
@@ -869,6 +876,11 @@ def evaluate(args) -> int:
         print(f"{cond}:")
         for who, stats in res.items():
             print(_summary(who, stats))
+        if args.per_episode:
+            for i, pair in enumerate(zip(*res.values())):
+                s0 = pair[0]
+                print(f"    seed {args.seed + i} slope ({s0.slope_deg[0]:+.2f}, {s0.slope_deg[1]:+.2f}) deg  " + "  ".join(
+                    f"{who} {s.reason} t {s.end_time:.2f} s landed {s.footsteps_landed}" for who, s in zip(res, pair)))
         traces[cond] = {who: stats[0].trace for who, stats in res.items()}
     if args.plots:
         for path in write_plots(traces, args.plots):
