@@ -70,8 +70,8 @@ PLANS: dict[str, list[list[float]]] = {
                    [4.0, 0.2, 0.0, 0.0]],
 }
 """Velocity profiles [duration s, vx, vy (m/s), omega (rad/s)] of the plans; 8 steps each for training
-(plus a closing step); "validation" = examples/validation_route.yaml (24 steps), held out. The route turns at 0.2 rad/s for 4 s
-between other segments; turn_left / turn_right train that turn rate over a whole plan."""
+(plus a closing step); "validation" = examples/validation_route.yaml (24 steps), held out. The route turns
+at 0.2 rad/s for 4 s between other segments; turn_left / turn_right train that turn rate over a whole plan."""
 TRAINING_PLANS = ["spot", "forward", "backward", "left", "right", "turn_left", "turn_right"]
 FAILURE_REASONS = ("fall", "feet_collision", "mpc_failure", "id_infeasible", "sim_failure")
 
@@ -878,9 +878,10 @@ def evaluate(args) -> int:
             print(_summary(who, stats))
         if args.per_episode:
             for i, pair in enumerate(zip(*res.values())):
-                s0 = pair[0]
-                print(f"    seed {args.seed + i} slope ({s0.slope_deg[0]:+.2f}, {s0.slope_deg[1]:+.2f}) deg  " + "  ".join(
-                    f"{who} {s.reason} t {s.end_time:.2f} s landed {s.footsteps_landed}" for who, s in zip(res, pair)))
+                sx, sy = pair[0].slope_deg
+                ends = "  ".join(f"{who} {s.reason} t {s.end_time:.2f} s landed {s.footsteps_landed}"
+                                 for who, s in zip(res, pair))
+                print(f"    seed {args.seed + i} slope ({sx:+.2f}, {sy:+.2f}) deg  {ends}")
         traces[cond] = {who: stats[0].trace for who, stats in res.items()}
     if args.plots:
         for path in write_plots(traces, args.plots):
