@@ -1,7 +1,7 @@
-# seed: 3  git_sha: fcebc23ac2aa76bb4f816a6a75f4f2a71bf7a9b7
+# seed: 3  git_sha: 39e6c398da382631fb1f8bbf021cce1195ad2343
 train:
   algo: ppo
-  total_steps: 200000
+  total_steps: 400000
   envs: 1
   seed: 3
   eval_every: 1000000
@@ -21,11 +21,11 @@ train:
   action_noise: 0.1
   normalize_observations: true
   normalize_rewards: true
-  out: runs/footstep_hybrid2
+  out: runs/footstep_hybrid3
   progress: false
   torch_threads: 1
 env:
-  plans: [spot, forward, backward, left, right]
+  plans: [spot, forward, backward, left, right, turn_left, turn_right]
   approach: 3
   xi: 0.9
   learn_xi: false
