@@ -113,8 +113,8 @@ class WalkingReference(LeafSystem):
     the support sole (the only ground knowledge the controllers have: the robot's own foot): swing-sole
     targets are lifted onto that plane (height, and its slope in the sole velocity/acceleration) and get the
     support sole's roll and pitch; the CoM height reference is h above that plane at the CoM's xy (so it
-does not step when the support changes on a slope). Contact mode from
-    the swing law; torso yaw = mean of the two sole yaw references.
+    does not step when the support changes on a slope). Contact mode from the swing law; torso yaw = mean
+    of the two sole yaw references.
 
     Ports:
       inputs   com_position, com_velocity, com_acceleration (3 each, W; from IsMpc), support_foot (1: 0 left /

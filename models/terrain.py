@@ -41,6 +41,7 @@ from pydrake.multibody.tree import FixedOffsetFrame, SpatialInertia, default_mod
 
 from leglab.errors import UsageError, check_range
 
+
 class _NoDeformableHalfSpaceWarning(logging.Filter):
     """Drops SceneGraph's warning that a HalfSpace on a moving body cannot touch deformable bodies (printed
     at every context creation; leglab has no deformables and rigid contact is unaffected)."""

@@ -454,6 +454,20 @@ def _callbacks(config: TrainConfig, out: str, eval_env_factory: Callable[[], gym
 
 
 # --- training --------------------------------------------------------------------------------
+def normalized_vec_env(config: TrainConfig, venv, out: str, resume: bool):
+    """``venv`` wrapped in VecNormalize per ``config`` (observations, and rewards with normalize_rewards):
+    the statistics saved in ``out`` when resuming, fresh ones otherwise; ``venv`` itself without
+    normalize_observations."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    if not config.normalize_observations:
+        return venv
+    path = os.path.join(out, "vecnormalize.pkl")
+    if resume:
+        return VecNormalize.load(path, venv) if os.path.isfile(path) else venv
+    return VecNormalize(venv, norm_obs=True, norm_reward=config.normalize_rewards, gamma=config.gamma)
+
+
 def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, resume: bool = False,
           task_config: Any = None, eval_env_kwargs: dict | None = None,
           success_reasons: tuple[str, ...] = ("time_limit",)) -> str:
@@ -467,7 +481,6 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
     """
     import torch
     from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import VecNormalize
 
     config.validate()
     torch.set_num_threads(config.torch_threads)
@@ -481,10 +494,8 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
     set_random_seed(config.seed)
     venv = make_vec_env(env_id, config.envs, config.seed, env_kwargs)
     tb = os.path.join(out, "tb")
+    venv = normalized_vec_env(config, venv, out, resume)
     if resume:
-        vn_path = os.path.join(out, "vecnormalize.pkl")
-        if config.normalize_observations and os.path.isfile(vn_path):
-            venv = VecNormalize.load(vn_path, venv)
         model = _algo_class(meta["algo"]).load(os.path.join(out, "checkpoint.zip"), env=venv, device="cpu",
                                                tensorboard_log=tb)
         rb = os.path.join(out, "replay_buffer.pkl")
@@ -494,8 +505,6 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
             raise UsageError(f"--resume: checkpoint is {meta['algo']!r}, config asks for {config.algo!r}")
         wall_before = float(meta.get("wall_s", 0.0))
     else:
-        if config.normalize_observations:
-            venv = VecNormalize(venv, norm_obs=True, norm_reward=config.normalize_rewards, gamma=config.gamma)
         model = make_model(config, venv, tb)
         wall_before = 0.0
 

@@ -637,7 +637,6 @@ def train_ppo(config: HumanoidFootstepTaskConfig, *, resume: bool = False) -> st
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.utils import set_random_seed
-    from stable_baselines3.common.vec_env import VecNormalize
 
     from leglab.training import sb3_runner as runner
 
@@ -654,15 +653,11 @@ def train_ppo(config: HumanoidFootstepTaskConfig, *, resume: bool = False) -> st
     set_random_seed(t.seed)
     venv = runner.make_vec_env(ENV_ID, t.envs, t.seed, {"config": config.env})
     tb = os.path.join(out, "tb")
+    venv = runner.normalized_vec_env(t, venv, out, resume)
     if resume:
-        vn = os.path.join(out, "vecnormalize.pkl")
-        if t.normalize_observations and os.path.isfile(vn):
-            venv = VecNormalize.load(vn, venv)
         model = PPO.load(os.path.join(out, "checkpoint.zip"), env=venv, device="cpu", tensorboard_log=tb)
         wall_before = float(meta.get("wall_s", 0.0))
     else:
-        if t.normalize_observations:
-            venv = VecNormalize(venv, norm_obs=True, norm_reward=t.normalize_rewards, gamma=t.gamma)
         model = make_ppo(config, venv, tb)
         wall_before = 0.0
     t_start = time.time()
