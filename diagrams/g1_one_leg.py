@@ -1,0 +1,525 @@
+"""One-leg balance of the Unitree G1: the RoboCup one-leg thesis's task, for an agent and for a model.
+
+Two builders share the plant, the sensors and the task's measurements:
+
+``make_g1_one_leg_env`` (the agent's diagram, ``leglab/G1OneLeg-v0``)::
+
+    action (velocity commands, [-1, 1]) -> JointVelocityCommand -> plant desired_state (implicit PD, SAP)
+    plant -> SoleForceSensors (4 per foot) -> OneLegBalanceFeatures -> OneLegReward
+          -> Gyroscope + Accelerometer (imu_in_torso) -> OneLegObservation (normalized to [-1, 1])
+
+``make_g1_one_leg_qp`` (the model-based controller)::
+
+    OneLegBalanceController (time schedule) -> InverseDynamicsQp (torques) -> plant
+    plant -> SoleForceSensors -> OneLegBalanceFeatures (the same measurements as the agent's)
+
+Rates: the thesis steps PyBullet at 240 Hz and its agent every 5 steps (48 Hz). Drake-friendly nearest:
+the env's plant steps at 250 Hz (4 ms) and the agent every 5 plant steps (20 ms, 50 Hz); the QP diagram's
+plant steps at 500 Hz (2 ms, the step the walking stack is tested at) with the QP at 100 Hz.
+
+Reward (the thesis's section 3.5.3, ``reward_terms``), each term times its multiplier from config::
+
+    foot_height        y if y <= h* else 2 h* - y        y: lifted sole height [m], h* = 5 cm
+    contact_points     (n / 4)^2                         n: support sole sensors in contact
+    com_above_support  1 if the CoM is over the shrunken support polygon else 0
+    com_distance       -d                                d: CoM distance to the polygon centre [m]
+    torso_upright      cos(tilt)^3
+    failure            fail_penalty (-10) instead of the sum, when the torso tilts past 30 deg
+                       ("fall") or the support sole rises more than 2 cm ("support_lift")
+
+Frames: W world (z up), F foot body, S sole frame, T torso, I the torso IMU frame (``imu_in_torso``).
+
+Exported ports (env diagram): input ``action``; outputs ``observation``, ``reward`` (1),
+``reward_terms`` (5, weighted, ``TERM_NAMES`` order), ``features`` (``FEATURE_NAMES``), ``plant_state``,
+``sole_forces`` (8, N), ``velocity_command`` (rad/s). QP diagram: ``features``, ``reward``,
+``reward_terms``, ``plant_state``, ``sole_forces``, ``id_status``, ``phase``, ``tau_command``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.sensors import Accelerometer, Gyroscope
+
+from leglab.models.g1 import SOLE_CENTER_F, SOLE_POINTS_F, G1Handles, G1PlantConfig, make_g1_plant
+from leglab.systems.controllers.inverse_dynamics_qp import ContactFoot, InverseDynamicsQp, InverseDynamicsQpConfig
+from leglab.systems.controllers.joint_velocity_command import JointVelocityCommand
+from leglab.systems.controllers.one_leg_balance import SIDES, OneLegBalanceConfig, OneLegBalanceController
+from leglab.systems.disturbances.concatenator import SpatialForceConcatenator
+from leglab.systems.disturbances.external_force_source import ExternalForceConfig, ExternalForceSource
+from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
+from leglab.systems.estimators.one_leg_balance_features import FEATURE, FEATURE_NAMES, OneLegBalanceFeatures
+from leglab.systems.sensors.sole_force_sensors import SoleForceSensors
+
+TERM_NAMES = ("foot_height", "contact_points", "com_above_support", "com_distance", "torso_upright")
+"""Reward terms, in the order of the ``reward_terms`` output."""
+
+GRAVITY_W = np.array([0.0, 0.0, -9.81])
+"""Gravity in W [m/s^2] (MultibodyPlant's default)."""
+
+IMU_BODY = "imu_in_torso"
+"""The G1's torso IMU link (the thesis reads the Nao's torso IMU)."""
+
+LEG_JOINT_NAMES = ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
+SHOULDER_JOINT_NAMES = ("shoulder_pitch", "shoulder_roll")
+
+
+# --- the task's reward -----------------------------------------------------------------------------
+@dataclass
+class OneLegRewardConfig:
+    """Multipliers and thresholds of the thesis's one-leg reward (defaults: its runs faithful-universe-363 and
+    clear-dragon-362, table 4.4, with the contact and CoM-above-support rewards on as in table 4.6, except
+    ``com_distance``, scaled to the G1)."""
+
+    foot_height: float = 15.0
+    """Multiplier of the foot-height term [1/m]."""
+    contact_points: float = 1.0
+    """Multiplier of (support sensors in contact / 4)^2 [-]."""
+    com_above_support: float = 1.0
+    """Multiplier of the binary CoM-over-the-shrunken-support-polygon term [-]."""
+    com_distance: float = 8.0
+    """Multiplier of the CoM distance penalty [1/m]. The thesis's 20 scaled by the stance widths: the G1's
+    CoM starts 12 cm from its support sole centre, the Nao's about 5 cm, so 20 would make standing still
+    cost -2.4 per step (more than the other terms pay) and an early fall (-10 once) the best policy."""
+    torso_upright: float = 0.5
+    """Multiplier of cos(torso tilt)^3 [-]."""
+    foot_target_height_m: float = 0.05
+    """Foot height of the largest foot-height reward [m]; the reward falls above it (thesis: 5 cm)."""
+    fail_penalty: float = -10.0
+    """Reward of the step that fails (replaces the sum) [-]."""
+    max_tilt_deg: float = 30.0
+    """The robot has fallen when the torso z axis tilts more than this from W z [deg]."""
+    max_support_lift_m: float = 0.02
+    """The support sole may rise at most this far above its start (z = 0) [m]."""
+    support_shrink: float = 0.5
+    """Scale of the support polygon about its centre for the CoM-above-support term, in (0, 1]."""
+    contact_threshold_N: float = 1.0
+    """A sole sensor is in contact above this normal force [N]."""
+
+    def validate(self, check) -> None:
+        for name in ("foot_height", "contact_points", "com_above_support", "com_distance", "torso_upright"):
+            check.range(name, 0.0, 1e4)
+        check.range("foot_target_height_m", 0.0, 0.5)
+        check.range("fail_penalty", -1e4, 0.0)
+        check.range("max_tilt_deg", 1.0, 90.0)
+        check.range("max_support_lift_m", 1e-4, 0.5)
+        check.range("support_shrink", 0.01, 1.0)
+        check.range("contact_threshold_N", 0.0, 1e3)
+
+
+def foot_height_reward(y: float, target: float) -> float:
+    """The thesis's foot-height term: y up to the target, then 2 target - y (0.1 - y for 5 cm) [m]."""
+    return y if y <= target else 2.0 * target - y
+
+
+def reward_terms(features: np.ndarray, config: OneLegRewardConfig) -> np.ndarray:
+    """The weighted reward terms (``TERM_NAMES`` order) of one step from the features."""
+    f = np.asarray(features, float)
+    cos_tilt = f[FEATURE["torso_cos_tilt"]]
+    raw = np.array([
+        foot_height_reward(f[FEATURE["lift_foot_height"]], config.foot_target_height_m),
+        (f[FEATURE["support_contacts"]] / 4.0) ** 2,
+        f[FEATURE["com_in_support"]],
+        -f[FEATURE["com_distance"]],
+        max(cos_tilt, 0.0) ** 3,
+    ])
+    weights = np.array([config.foot_height, config.contact_points, config.com_above_support, config.com_distance,
+                        config.torso_upright])
+    return weights * raw
+
+
+def failure_reason(features: np.ndarray, config: OneLegRewardConfig) -> str | None:
+    """"fall" (torso tilt past max_tilt_deg), "support_lift" (support sole risen too far) or None."""
+    f = np.asarray(features, float)
+    if f[FEATURE["torso_cos_tilt"]] < math.cos(math.radians(config.max_tilt_deg)):
+        return "fall"
+    if f[FEATURE["support_foot_height"]] > config.max_support_lift_m:
+        return "support_lift"
+    return None
+
+
+def reward(features: np.ndarray, config: OneLegRewardConfig) -> float:
+    """The thesis's R_final: the sum of the weighted terms, or fail_penalty on failure."""
+    if failure_reason(features, config) is not None:
+        return float(config.fail_penalty)
+    return float(np.sum(reward_terms(features, config)))
+
+
+class OneLegReward(LeafSystem):
+    """Reward of the one-leg task from the features.
+
+    Ports:
+      input  ``features``      7  ``OneLegBalanceFeatures`` output.
+      output ``reward``        1  R_final [-].
+      output ``reward_terms``  5  the weighted terms (``TERM_NAMES``), also on a failing step.
+    """
+
+    def __init__(self, config: OneLegRewardConfig):
+        super().__init__()
+        self._config = config
+        self._features = self.DeclareVectorInputPort("features", len(FEATURE_NAMES))
+        self.DeclareVectorOutputPort("reward", 1, lambda c, o: o.SetAtIndex(0, reward(self._features.Eval(c), config)))
+        self.DeclareVectorOutputPort("reward_terms", len(TERM_NAMES),
+                                     lambda c, o: o.SetFromVector(reward_terms(self._features.Eval(c), config)))
+
+    def get_features_input_port(self):
+        return self._features
+
+
+# --- observation -----------------------------------------------------------------------------------
+@dataclass
+class OneLegObservationConfig:
+    """Ranges that map each observation to [-1, 1] (the thesis's formula 3.2; values outside are clipped)."""
+
+    gyro_range_rad_s: float = 8.7
+    """Angular velocity of +-1 [rad/s] (the Nao's gyro range, +-500 deg/s)."""
+    accel_range_m_s2: float = 19.62
+    """Specific force of +-1 [m/s^2] (the Nao's accelerometer range, +-2 g)."""
+    velocity_range_fraction: float = 0.1
+    """Joint velocity of +-1 as a fraction of each joint's maximum velocity (the command cap)."""
+    force_range_N: float = 330.0
+    """Sole sensor force of +1 (0 N maps to -1) [N] (about the robot's weight)."""
+
+    def validate(self, check) -> None:
+        for name in ("gyro_range_rad_s", "accel_range_m_s2", "velocity_range_fraction", "force_range_N"):
+            check.range(name, 1e-6, 1e6)
+
+
+def normalize(value: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The thesis's formula 3.2, 2 (value - low) / (high - low) - 1, clipped to [-1, 1]."""
+    return np.clip(2.0 * (np.asarray(value, float) - low) / (high - low) - 1.0, -1.0, 1.0)
+
+
+class OneLegObservation(LeafSystem):
+    """Normalized observation: [gyro (3), accelerometer (3), action-joint angles, action-joint velocities,
+    sole forces (8)], each in [-1, 1].
+
+    Ports:
+      input  ``angular_velocity``  3       gyroscope reading, w_WI_I [rad/s].
+      input  ``specific_force``    3       accelerometer reading, in I [m/s^2] (+g when at rest).
+      input  ``plant_state``       nq+nv   plant positions then velocities.
+      input  ``sole_forces``       8       sole sensor forces [N].
+      output ``observation``       14 + 2 n_a.
+    """
+
+    def __init__(self, plant: MultibodyPlant, q_index, v_index, q_low, q_high, v_range, config: OneLegObservationConfig):
+        super().__init__()
+        self._iq = np.asarray(q_index, int)
+        self._iv = np.asarray(v_index, int)
+        self._q_lo, self._q_hi = np.asarray(q_low, float), np.asarray(q_high, float)
+        self._v_range = np.asarray(v_range, float)
+        self._c = config
+        self._nq = plant.num_positions()
+        self._gyro = self.DeclareVectorInputPort("angular_velocity", 3)
+        self._accel = self.DeclareVectorInputPort("specific_force", 3)
+        self._state = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
+        self._forces = self.DeclareVectorInputPort("sole_forces", 2 * len(SOLE_POINTS_F))
+        self._size = 6 + 2 * len(self._iq) + 2 * len(SOLE_POINTS_F)
+        self.DeclareVectorOutputPort("observation", self._size, self._calc)
+
+    @property
+    def size(self) -> int:
+        return self._size
+
+    def _calc(self, context, output) -> None:
+        c = self._c
+        x = self._state.Eval(context)
+        q, v = x[:self._nq], x[self._nq:]
+        g, a = c.gyro_range_rad_s, c.accel_range_m_s2
+        output.SetFromVector(np.concatenate([
+            np.clip(self._gyro.Eval(context) / g, -1.0, 1.0),
+            np.clip(self._accel.Eval(context) / a, -1.0, 1.0),
+            normalize(q[self._iq], self._q_lo, self._q_hi),
+            normalize(v[self._iv], -self._v_range, self._v_range),
+            normalize(self._forces.Eval(context), 0.0, c.force_range_N),
+        ]))
+
+
+# --- configs ---------------------------------------------------------------------------------------
+def _env_plant() -> G1PlantConfig:
+    return G1PlantConfig(variant="full", time_step=0.004, pd_kp=1000.0, pd_kd=20.0)
+
+
+def _qp_plant() -> G1PlantConfig:
+    return G1PlantConfig(variant="full", time_step=0.002)
+
+
+def _random_pushes() -> ExternalForceConfig:
+    return ExternalForceConfig(body_names=["torso_link"], probability_per_period=0.005, period_sec=0.02,
+                               magnitude_min_N=10.0, magnitude_max_N=40.0, duration_sec=0.1, horizontal_only=True,
+                               start_time_sec=1.0)
+
+
+@dataclass
+class G1OneLegEnvConfig:
+    """The agent's diagram: plant, action joints, observation, reward, pushes."""
+
+    g1: G1PlantConfig = field(default_factory=_env_plant)
+    """Plant (full 29-dof G1, 4 ms SAP step, implicit joint PD that tracks the velocity commands)."""
+    lift_foot: str = "right"
+    """The foot to lift ("left" or "right"); the other one supports."""
+    shoulders: bool = False
+    """Add the shoulder pitch and roll joints to the action joints (the thesis's 14-joint action space)."""
+    velocity_fraction: float = 0.1
+    """Commanded velocity of |action| = 1, as a fraction of each joint's maximum (thesis: 10 %)."""
+    initial_joint_noise_rad: float = 0.01
+    """Initial action-joint angles: standing pose + uniform noise in +-this [rad] (seeded reset)."""
+    observation: OneLegObservationConfig = field(default_factory=OneLegObservationConfig)
+    """Observation normalization."""
+    reward: OneLegRewardConfig = field(default_factory=OneLegRewardConfig)
+    """Reward multipliers and failure thresholds."""
+    random_pushes: bool = False
+    """Random horizontal torso pushes (``random_push``), the thesis's planned training noise."""
+    random_push: ExternalForceConfig = field(default_factory=_random_pushes)
+    """Random pushes: bodies, probability per period, magnitudes [N], duration [s]; reseeded at reset."""
+    pushes: list[Push] = field(default_factory=list)
+    """Scheduled pushes (start [s], body, force in W [N], duration [s])."""
+
+    def validate(self, check) -> None:
+        check.choice("lift_foot", SIDES)
+        check.range("velocity_fraction", 1e-3, 1.0)
+        check.range("initial_joint_noise_rad", 0.0, 0.2)
+        if self.g1.pd_kp <= 0:
+            check.fail("g1", "g1.pd_kp must be > 0: the velocity commands are tracked by the plant's joint PD")
+
+
+@dataclass
+class G1OneLegQpConfig:
+    """The model-based diagram: plant, schedule, QP, pushes."""
+
+    g1: G1PlantConfig = field(default_factory=_qp_plant)
+    """Plant (full 29-dof G1, 2 ms SAP step, torque control)."""
+    balance: OneLegBalanceConfig = field(default_factory=OneLegBalanceConfig)
+    """The time schedule: CoM shift, lift to 5 cm, hold."""
+    id_qp: InverseDynamicsQpConfig = field(default_factory=InverseDynamicsQpConfig)
+    """Whole-body inverse-dynamics QP."""
+    reward: OneLegRewardConfig = field(default_factory=OneLegRewardConfig)
+    """The task's measurements and failure thresholds (the same as the agent's)."""
+    initial_joint_noise_rad: float = 0.01
+    """Initial leg-joint angles: standing pose + uniform noise in +-this [rad] (seeded)."""
+    random_pushes: bool = False
+    """Random horizontal torso pushes (``random_push``)."""
+    random_push: ExternalForceConfig = field(default_factory=_random_pushes)
+    """Random pushes: bodies, probability per period, magnitudes [N], duration [s]."""
+    pushes: list[Push] = field(default_factory=list)
+    """Scheduled pushes (start [s], body, force in W [N], duration [s])."""
+
+    def validate(self, check) -> None:
+        check.range("initial_joint_noise_rad", 0.0, 0.2)
+        if self.g1.pd_kp > 0 or self.g1.pd_kd > 0:
+            check.fail("g1", "the QP commands torques: g1.pd_kp and g1.pd_kd must be 0")
+
+
+# --- handles ---------------------------------------------------------------------------------------
+@dataclass
+class G1OneLegHandles:
+    """Named pieces of a one-leg diagram."""
+
+    diagram: Diagram
+    g1: G1Handles
+    plant: MultibodyPlant
+    sensors: SoleForceSensors
+    features: OneLegBalanceFeatures
+    reward_config: OneLegRewardConfig
+    support_foot: int
+    """0 (left) or 1 (right): the foot that stays down."""
+    noise_joints: np.ndarray
+    """Position indices the seeded reset perturbs."""
+    noise_rad: float
+    command: JointVelocityCommand | None = None
+    observation: OneLegObservation | None = None
+    controller: OneLegBalanceController | None = None
+    id_qp: InverseDynamicsQp | None = None
+    random_pushes: ExternalForceSource | None = None
+    pushes: ScheduledPushSource | None = None
+    action_joints: tuple = ()
+    """Names of the action joints (env)."""
+    meshcat: object = None
+    visualizer: object = None
+
+    def output(self, name: str, root_context) -> np.ndarray:
+        """Value of an exported output [units of that port]."""
+        return np.array(self.diagram.GetOutputPort(name).Eval(root_context))
+
+    def set_initial_state(self, root_context, rng: np.random.Generator) -> None:
+        """Standing pose + seeded uniform joint noise, zero velocity; the velocity targets (env) start at
+        the perturbed angles; random pushes reseeded from ``rng``."""
+        plant = self.plant
+        pc = plant.GetMyMutableContextFromRoot(root_context)
+        q = self.g1.q0.copy()
+        if self.noise_rad > 0 and len(self.noise_joints):
+            q[self.noise_joints] += rng.uniform(-self.noise_rad, self.noise_rad, len(self.noise_joints))
+        plant.SetPositions(pc, q)
+        plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
+        if self.command is not None:
+            iq = np.array([plant.get_joint_actuator(i).joint().position_start() for i in plant.GetJointActuatorIndices()])
+            self.command.set_targets(self.command.GetMyMutableContextFromRoot(root_context), q[iq])
+        if self.random_pushes is not None:
+            self.random_pushes.reset(self.random_pushes.GetMyMutableContextFromRoot(root_context), rng)
+
+
+class OneLegTermination:
+    """``fn(diagram, context) -> reason | None`` for DrakeEnv and run loops: ``failure_reason`` of the features."""
+
+    def __init__(self, handles: G1OneLegHandles):
+        self._port = handles.diagram.GetOutputPort("features")
+        self._config = handles.reward_config
+
+    def __call__(self, diagram, context) -> str | None:
+        return failure_reason(self._port.Eval(context), self._config)
+
+
+# --- builders --------------------------------------------------------------------------------------
+def _add_common(builder: DiagramBuilder, g1_config: G1PlantConfig, support_foot: int, reward_config: OneLegRewardConfig,
+                random_pushes: bool, random_push: ExternalForceConfig, pushes: list[Push]):
+    g1 = make_g1_plant(builder, g1_config)
+    plant = g1.plant
+    plant.set_name("plant")
+    sensors = builder.AddNamedSystem("sole_sensors", SoleForceSensors(plant, g1.scene_graph, g1.foot_bodies, SOLE_POINTS_F))
+    builder.Connect(plant.get_contact_results_output_port(), sensors.get_contact_results_input_port())
+    features = builder.AddNamedSystem("features", OneLegBalanceFeatures(
+        plant, g1.foot_bodies, SOLE_POINTS_F, SOLE_CENTER_F, g1.torso, support_foot=support_foot,
+        support_shrink=reward_config.support_shrink, contact_threshold_N=reward_config.contact_threshold_N))
+    builder.Connect(plant.get_state_output_port(), features.get_state_input_port())
+    builder.Connect(sensors.get_sole_forces_output_port(), features.get_sole_forces_input_port())
+    rew = builder.AddNamedSystem("reward", OneLegReward(reward_config))
+    builder.Connect(features.get_features_output_port(), rew.get_features_input_port())
+
+    forces = builder.AddNamedSystem("forces", SpatialForceConcatenator(2))
+    builder.Connect(forces.get_spatial_forces_output_port(), plant.get_applied_spatial_force_input_port())
+    random_source = scheduled = None
+    if random_pushes:
+        random_source = builder.AddNamedSystem("random_pushes", ExternalForceSource(random_push, plant))
+        builder.Connect(random_source.get_spatial_forces_output_port(), forces.get_spatial_forces_input_port(0))
+    if pushes:
+        scheduled = builder.AddNamedSystem("pushes", ScheduledPushSource(pushes, plant))
+        builder.Connect(scheduled.get_spatial_forces_output_port(), forces.get_spatial_forces_input_port(1))
+
+    builder.ExportOutput(features.get_features_output_port(), "features")
+    builder.ExportOutput(rew.GetOutputPort("reward"), "reward")
+    builder.ExportOutput(rew.GetOutputPort("reward_terms"), "reward_terms")
+    builder.ExportOutput(plant.get_state_output_port(), "plant_state")
+    builder.ExportOutput(sensors.get_sole_forces_output_port(), "sole_forces")
+    return g1, sensors, features, random_source, scheduled
+
+
+def _finish(builder: DiagramBuilder, g1: G1Handles, meshcat, name: str):
+    visualizer = None
+    if meshcat is not None:
+        from leglab.diagrams.recording import add_meshcat
+
+        meshcat, visualizer = add_meshcat(builder, g1.scene_graph, meshcat)
+    diagram = builder.Build()
+    diagram.set_name(name)
+    return diagram, meshcat, visualizer
+
+
+def action_joint_names(lift_foot: str, shoulders: bool) -> tuple[str, ...]:
+    """The thesis's action joints: the support leg (6), the lifted leg without its ankle (4), optionally the
+    shoulders' pitch and roll (4)."""
+    support = SIDES[1 - SIDES.index(lift_foot)]
+    names = [f"{support}_{j}_joint" for j in LEG_JOINT_NAMES]
+    names += [f"{lift_foot}_{j}_joint" for j in LEG_JOINT_NAMES[:4]]
+    if shoulders:
+        names += [f"{side}_{j}_joint" for side in SIDES for j in SHOULDER_JOINT_NAMES]
+    return tuple(names)
+
+
+def make_g1_one_leg_env(config: G1OneLegEnvConfig | None = None, *, meshcat=None) -> G1OneLegHandles:
+    """Builds the agent's diagram (see the module docstring). Never mutates ``config``."""
+    config = config or G1OneLegEnvConfig()
+    from leglab.config import validate_config
+
+    validate_config(config)
+    support = 1 - SIDES.index(config.lift_foot)
+    builder = DiagramBuilder()
+    g1, sensors, features, random_source, scheduled = _add_common(
+        builder, config.g1, support, config.reward, config.random_pushes, config.random_push, config.pushes)
+    plant = g1.plant
+
+    actuators = list(plant.GetJointActuatorIndices())
+    joints = [plant.get_joint_actuator(i).joint() for i in actuators]
+    names = action_joint_names(config.lift_foot, config.shoulders)
+    by_name = {j.name(): k for k, j in enumerate(joints)}
+    act = np.array([by_name[n] for n in names])
+    q_lo = np.array([j.position_lower_limits()[0] for j in joints])
+    q_hi = np.array([j.position_upper_limits()[0] for j in joints])
+    v_max = np.array([j.velocity_upper_limits()[0] for j in joints])
+    iq = np.array([j.position_start() for j in joints])
+    iv = np.array([j.velocity_start() for j in joints])
+    v_cap = config.velocity_fraction * v_max[act]
+    command = builder.AddNamedSystem("velocity_command", JointVelocityCommand(
+        act, v_cap, q_lo, q_hi, g1.q0[iq], config.g1.time_step))
+    builder.Connect(command.get_desired_state_output_port(), plant.get_desired_state_input_port(g1.model))
+    zero = builder.AddNamedSystem("zero_torque", ConstantVectorSource(np.zeros(plant.num_actuators())))
+    builder.Connect(zero.get_output_port(), plant.get_actuation_input_port())
+
+    imu_body = plant.GetBodyByName(IMU_BODY)
+    gyro = builder.AddNamedSystem("gyroscope", Gyroscope(imu_body, RigidTransform()))
+    accel = builder.AddNamedSystem("accelerometer", Accelerometer(imu_body, RigidTransform(), GRAVITY_W))
+    for sensor in (gyro, accel):
+        builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+        builder.Connect(plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port())
+    builder.Connect(plant.get_body_spatial_accelerations_output_port(), accel.get_body_accelerations_input_port())
+    obs = builder.AddNamedSystem("observation", OneLegObservation(
+        plant, iq[act], iv[act], q_lo[act], q_hi[act], config.observation.velocity_range_fraction * v_max[act],
+        config.observation))
+    builder.Connect(gyro.get_measurement_output_port(), obs.GetInputPort("angular_velocity"))
+    builder.Connect(accel.get_measurement_output_port(), obs.GetInputPort("specific_force"))
+    builder.Connect(plant.get_state_output_port(), obs.GetInputPort("plant_state"))
+    builder.Connect(sensors.get_sole_forces_output_port(), obs.GetInputPort("sole_forces"))
+
+    builder.ExportInput(command.get_action_input_port(), "action")
+    builder.ExportOutput(obs.get_output_port(), "observation")
+    builder.ExportOutput(command.get_velocity_command_output_port(), "velocity_command")
+    diagram, meshcat, visualizer = _finish(builder, g1, meshcat, "g1_one_leg_env")
+    return G1OneLegHandles(diagram=diagram, g1=g1, plant=plant, sensors=sensors, features=features,
+                           reward_config=config.reward, support_foot=support, noise_joints=iq[act],
+                           noise_rad=config.initial_joint_noise_rad, command=command, observation=obs,
+                           random_pushes=random_source, pushes=scheduled, action_joints=names,
+                           meshcat=meshcat, visualizer=visualizer)
+
+
+def make_g1_one_leg_qp(config: G1OneLegQpConfig | None = None, *, meshcat=None) -> G1OneLegHandles:
+    """Builds the model-based diagram (see the module docstring). Never mutates ``config``."""
+    config = config or G1OneLegQpConfig()
+    from leglab.config import validate_config
+
+    validate_config(config)
+    support = SIDES.index(config.balance.support_foot)
+    builder = DiagramBuilder()
+    g1, sensors, features, random_source, scheduled = _add_common(
+        builder, config.g1, support, config.reward, config.random_pushes, config.random_push, config.pushes)
+    plant = g1.plant
+    controller = builder.AddNamedSystem("one_leg_balance", OneLegBalanceController(
+        plant, g1.foot_bodies, SOLE_CENTER_F, g1.q0, config.balance))
+    feet = [ContactFoot(b, SOLE_POINTS_F, SOLE_CENTER_F) for b in g1.foot_bodies]
+    id_qp = builder.AddNamedSystem("id_qp", InverseDynamicsQp(plant, feet, g1.torso, g1.q0, config.id_qp))
+    builder.Connect(plant.get_state_output_port(), id_qp.get_state_input_port())
+    builder.Connect(controller.get_com_desired_output_port(), id_qp.get_com_desired_input_port())
+    for i in range(2):
+        builder.Connect(controller.get_foot_desired_output_port(i), id_qp.get_foot_desired_input_port(i))
+    builder.Connect(controller.get_contact_mode_output_port(), id_qp.get_contact_mode_input_port())
+    builder.Connect(controller.get_torso_desired_output_port(), id_qp.get_torso_desired_input_port())
+    builder.Connect(id_qp.get_tau_output_port(), plant.get_actuation_input_port())
+    builder.ExportOutput(id_qp.get_status_output_port(), "id_status")
+    builder.ExportOutput(id_qp.get_tau_output_port(), "tau_command")
+    builder.ExportOutput(controller.get_phase_output_port(), "phase")
+    legs = [plant.GetJointByName(f"{s}_{j}_joint").position_start() for s in SIDES for j in LEG_JOINT_NAMES]
+    diagram, meshcat, visualizer = _finish(builder, g1, meshcat, "g1_one_leg_qp")
+    return G1OneLegHandles(diagram=diagram, g1=g1, plant=plant, sensors=sensors, features=features,
+                           reward_config=config.reward, support_foot=support, noise_joints=np.array(legs),
+                           noise_rad=config.initial_joint_noise_rad, controller=controller, id_qp=id_qp,
+                           random_pushes=random_source, pushes=scheduled, meshcat=meshcat, visualizer=visualizer)
+
+
+def with_pushes(config, pushes: list[Push]):
+    """``config`` (either diagram config) with its scheduled pushes replaced."""
+    return dataclasses.replace(config, pushes=list(pushes))
