@@ -1,0 +1,464 @@
+"""``leglab train|eval ant-study``: PPO vs TD3 vs SAC on the Ant over sensor configurations (Mock and
+Muknahallipatna 2023), with and without domain randomization.
+
+    leglab train ant-study                                    # the local reduced grid, in order, resumable
+    leglab train ant-study --grid examples/ant_study_full.yaml --runs runs/ant_study_full   # the full protocol
+    leglab train ant-study --only ppo_v2_dr0_s0               # one run of the grid
+    leglab eval ant-study --report out/ant_study [--runs runs/ant_study] [--episodes 3] [--seed 0]
+
+A grid file (YAML) lists blocks of runs; each block is the product of its lists::
+
+    steps: 300000                      # env steps per run (a block may override it)
+    blocks:
+      - {algos: [ppo], sensors: [v2, v6], randomize: [false], seeds: [0]}
+
+Run ``{algo}_{sensors}_dr{0|1}_s{seed}`` is ``leglab train ant --algo A --set env.sensors=S
+--set env.randomize=R --seed K --steps N --out RUNS/NAME`` (``run_sets`` gives its ``--set`` list, which is what
+a sweep over a cluster runs). Each run's directory gets ``episodes.csv`` (every training episode: the learning
+curve), the runner's checkpoints, ``final.zip``, and ``metrics.json`` (the Section 4.7 gait metrics of the final
+policy, deterministic, ``--episodes`` episodes of 1000 steps). A run that is cut short resumes from its last
+checkpoint; the report evaluates whatever policy a run has (final, else its newest checkpoint) and says so.
+
+The report (``report.md`` + ``curves_*.png``): Tables 4-9 with the paper's values beside ours, the learning
+curves per algorithm (mean over repeats, band = min-max over repeats) and the paper's claims checked one by one.
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import itertools
+import json
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import yaml
+
+from leglab.errors import UsageError
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REDUCED_GRID = os.path.join(HERE, "ant_study_reduced.yaml")
+FULL_GRID = os.path.join(HERE, "ant_study_full.yaml")
+DEFAULT_RUNS = "runs/ant_study"
+ALGOS = ("ppo", "td3", "sac")
+SENSORS = ("v0", "v1", "v2", "v3", "v4", "v5", "v6")
+METRICS = ("vx", "vx_var", "vy", "vy_var", "quaternion_rmsd")
+METRIC_TITLES = ("Avg forward velocity (m/s)", "Forward velocity var", "Avg lateral velocity (m/s)",
+                 "Lateral velocity var", "Quaternion RMSD")
+
+# The paper's Tables 4-9: (algo, randomize) -> configuration -> (vx, vx var, vy, vy var, quaternion RMSD).
+PAPER = {
+    ("ppo", False): {"v0": (0.37207, 0.01229, 0.01903, 0.00649, 0.06534), "v1": (0.44240, 0.01486, 0.00388, 0.00136, 0.03266),
+                     "v2": (0.49090, 0.00246, -0.00108, 0.00055, 0.01823), "v3": (0.49341, 0.00273, -0.00175, 0.00051, 0.01984),
+                     "v4": (0.49204, 0.00267, 0.00023, 0.00053, 0.01843), "v5": (0.00222, 0.04943, 0.01359, 0.04511, 0.80789),
+                     "v6": (0.07267, 0.03297, -0.00192, 0.03139, 0.30946)},
+    ("td3", False): {"v0": (-0.00078, 0.00404, 0.00027, 0.00148, 0.09021), "v1": (0.36572, 0.02110, 0.01244, 0.02461, 0.06642),
+                     "v2": (0.49277, 0.00189, -0.00063, 0.00075, 0.02226), "v3": (0.49724, 0.00208, -0.00197, 0.00074, 0.02036),
+                     "v4": (0.49554, 0.00183, 0.00666, 0.00084, 0.02175), "v5": (-0.00001, 0.00053, -0.00039, 0.00024, 0.06395),
+                     "v6": (0.00026, 0.00028, 0.00019, 0.00010, 0.06356)},
+    ("sac", False): {"v0": (0.05932, 0.01301, -0.01809, 0.01040, 0.05622), "v1": (0.34406, 0.01992, 0.01017, 0.02643, 0.04924),
+                     "v2": (0.48994, 0.00182, 0.00018, 0.00046, 0.02003), "v3": (0.49091, 0.00166, -0.00111, 0.00056, 0.01956),
+                     "v4": (0.49191, 0.00182, -0.00114, 0.00062, 0.01939), "v5": (0.48757, 0.00184, -0.00896, 0.00074, 0.01924),
+                     "v6": (0.49165, 0.00185, 0.00066, 0.00054, 0.01824)},
+    ("ppo", True): {"v0": (0.08164, 0.00315, -0.00813, 0.00479, 0.04419), "v1": (0.51125, 0.00537, -0.01126, 0.00272, 0.03613),
+                    "v2": (0.50433, 0.00290, 0.00051, 0.00088, 0.02525), "v3": (0.50494, 0.00320, 0.00125, 0.00082, 0.02259),
+                    "v4": (0.50726, 0.00281, 0.00185, 0.00122, 0.02613), "v5": (0.01854, 0.04464, -0.02413, 0.04370, 0.84128),
+                    "v6": (0.03879, 0.03025, -0.00069, 0.02937, 0.41497)},
+    ("td3", True): {"v0": (-0.00034, 0.00129, -0.00062, 0.00075, 0.10078), "v1": (0.00113, 0.00293, 0.00111, 0.00092, 0.02000),
+                    "v2": (0.51670, 0.00318, 0.00751, 0.00170, 0.02845), "v3": (0.51140, 0.00414, 0.01952, 0.00348, 0.03058),
+                    "v4": (0.49742, 0.00388, 0.00312, 0.00205, 0.02617), "v5": (0.11113, 0.00282, 0.00086, 0.00145, 0.08520),
+                    "v6": (0.11087, 0.00166, -0.00901, 0.00125, 0.05135)},
+    ("sac", True): {"v0": (0.00680, 0.01492, 0.00400, 0.01125, 0.05964), "v1": (0.31937, 0.02401, 0.00403, 0.04855, 0.05884),
+                    "v2": (0.47342, 0.00366, -0.02700, 0.00293, 0.02600), "v3": (0.48273, 0.00452, 0.01178, 0.00190, 0.02776),
+                    "v4": (0.48594, 0.00348, 0.00818, 0.00173, 0.02344), "v5": (0.49743, 0.00390, -0.02039, 0.00265, 0.03122),
+                    "v6": (0.49873, 0.00239, -0.00677, 0.00327, 0.03284)},
+}
+TABLE_NUMBER = {("ppo", False): 4, ("td3", False): 5, ("sac", False): 6, ("ppo", True): 7, ("td3", True): 8,
+                ("sac", True): 9}
+WALKING_VX = 0.3
+"""A policy "walks" here when its average forward velocity exceeds this [m/s] (the paper's walkers: >= 0.34)."""
+
+
+# --- the grid --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Run:
+    """One training run of the study."""
+
+    algo: str
+    sensors: str
+    randomize: bool
+    seed: int
+    steps: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.algo}_{self.sensors}_dr{int(self.randomize)}_s{self.seed}"
+
+
+def run_sets(run: Run, out: str) -> list[str]:
+    """The ``--set`` items of ``leglab train ant`` for ``run`` (its directory ``out``)."""
+    return [f"train.algo={run.algo}", f"env.sensors={run.sensors}", f"env.randomize={str(run.randomize).lower()}",
+            f"train.seed={run.seed}", f"train.total_steps={run.steps}", f"train.out={out}"]
+
+
+def load_grid(path: str) -> list[Run]:
+    """The runs of a grid file, in file order (duplicates dropped)."""
+    if not os.path.isfile(path):
+        raise UsageError(f"--grid {path!r}: no such file")
+    with open(path) as f:
+        data = yaml.safe_load(f) or {}
+    if not isinstance(data, dict) or not isinstance(data.get("blocks"), list):
+        raise UsageError(f"--grid {path!r}: expected a mapping with a 'blocks' list")
+    default_steps = data.get("steps", 300_000)
+    runs: list[Run] = []
+    for i, block in enumerate(data["blocks"]):
+        where = f"--grid {path}: blocks[{i}]"
+        unknown = set(block) - {"algos", "sensors", "randomize", "seeds", "steps"}
+        if unknown:
+            raise UsageError(f"{where}: unknown key(s) {sorted(unknown)}; allowed: algos, sensors, randomize, seeds, steps")
+        algos, sensors = block.get("algos", list(ALGOS)), block.get("sensors", list(SENSORS))
+        randomize, seeds = block.get("randomize", [False]), block.get("seeds", [0])
+        steps = int(block.get("steps", default_steps))
+        for a in algos:
+            if a not in ALGOS:
+                raise UsageError(f"{where}: algo {a!r} is not known; allowed: {', '.join(ALGOS)}")
+        for s in sensors:
+            if s not in SENSORS:
+                raise UsageError(f"{where}: sensors {s!r} is not known; allowed: {', '.join(SENSORS)}")
+        if steps < 1 or any(not isinstance(r, bool) for r in randomize) or any(int(k) < 0 for k in seeds):
+            raise UsageError(f"{where}: steps >= 1, randomize true/false, seeds >= 0")
+        for a, s, r, k in itertools.product(algos, sensors, randomize, seeds):
+            run = Run(a, s, bool(r), int(k), steps)
+            if run not in runs:
+                runs.append(run)
+    return runs
+
+
+def train_run(run: Run, runs_dir: str, *, progress: bool = False) -> str:
+    """Trains (or resumes) one run into ``runs_dir/run.name`` and writes its metrics.json; returns the folder."""
+    import dataclasses
+
+    from leglab.config import resolve_annotations
+    from leglab.training import sb3_runner
+    from leglab.training.tasks import ant_sensors as task
+
+    resolve_annotations(task.AntTaskConfig)  # Drake's YAML dump of the run's config needs real types
+    out = os.path.join(runs_dir, run.name)
+    os.makedirs(out, exist_ok=True)
+    if os.path.isfile(os.path.join(out, "metrics.json")) and os.path.isfile(os.path.join(out, "final.zip")):
+        return out
+    resume = _has_checkpoint(out)
+    log = os.path.join(out, "episodes.csv")
+    if not resume and os.path.isfile(log):
+        os.remove(log)  # a fresh start: the old curve belongs to nothing
+    env = task.AntEnvConfig(sensors=run.sensors, randomize=run.randomize, episode_log=os.path.abspath(log))
+    config = task.AntTaskConfig(train=task.train_config(run.algo, total_steps=run.steps, seed=run.seed, out=out,
+                                                        progress=progress), env=env)
+    t0 = time.time()
+    final = sb3_runner.train(config.train, task.ENV_ID, env_kwargs={"config": config.env}, resume=resume,
+                             task_config=config,
+                             eval_env_kwargs={"config": dataclasses.replace(config.env, episode_log="")})
+    write_metrics(out, final, run, episodes=3, seed=0, wall_s=time.time() - t0)
+    return out
+
+
+def _has_checkpoint(out: str) -> bool:
+    return bool(glob.glob(os.path.join(out, "checkpoints", "step_*", "manifest.json"))) or \
+        os.path.isfile(os.path.join(out, "checkpoint.json"))
+
+
+def newest_policy(out: str) -> tuple[str | None, int | None, bool]:
+    """(policy zip, its env steps, final?) of a run folder: final.zip, else the newest checkpoint's model."""
+    final = os.path.join(out, "final.zip")
+    meta = _read_json(os.path.join(out, "metrics.json"))
+    if os.path.isfile(final):
+        steps = meta.get("timesteps") if meta else None
+        return final, steps, True
+    best: tuple[int, str] | None = None
+    for manifest in glob.glob(os.path.join(out, "checkpoints", "step_*", "manifest.json")):
+        m = _read_json(manifest) or {}
+        model = os.path.join(os.path.dirname(manifest), "model.zip")
+        if os.path.isfile(model) and (best is None or int(m.get("timesteps", 0)) > best[0]):
+            best = (int(m.get("timesteps", 0)), model)
+    legacy = os.path.join(out, "checkpoint.zip")
+    if best is None and os.path.isfile(legacy):
+        best = (int((_read_json(os.path.join(out, "checkpoint.json")) or {}).get("timesteps", 0)), legacy)
+    return (best[1], best[0], False) if best else (None, None, False)
+
+
+def _read_json(path: str) -> dict | None:
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def write_metrics(out: str, policy_path: str, run: Run, *, episodes: int, seed: int, wall_s: float | None = None,
+                  timesteps: int | None = None) -> dict:
+    """Evaluates ``policy_path`` (deterministic) and writes ``out/metrics.json``."""
+    import torch
+
+    from leglab.training import sb3_runner
+    from leglab.training.tasks import ant_sensors as task
+
+    torch.set_num_threads(1)
+    model = sb3_runner.load_model(policy_path)
+    env = task.make_env(sensors=run.sensors, randomize=run.randomize)
+    metrics = task.gait_metrics(model, env, episodes, seed=seed)
+    metrics.update(run=run.name, algo=run.algo, sensors=run.sensors, randomize=run.randomize, seed=run.seed,
+                   policy=os.path.relpath(policy_path, out), timesteps=int(timesteps or model.num_timesteps),
+                   eval_seed=seed)
+    if wall_s is not None:
+        metrics["train_wall_s"] = round(wall_s, 1)
+    if os.path.basename(policy_path) == "final.zip":
+        with open(os.path.join(out, "metrics.json"), "w") as f:
+            json.dump(metrics, f, indent=2)
+    return metrics
+
+
+def read_curve(out: str) -> tuple[np.ndarray, np.ndarray]:
+    """(env steps, episode return) of every training episode of a run (episodes.csv)."""
+    path = os.path.join(out, "episodes.csv")
+    if not os.path.isfile(path):
+        return np.zeros(0), np.zeros(0)
+    steps, returns = [], []
+    with open(path) as f:
+        for row in csv.DictReader(f):
+            steps.append(int(row["env_steps"]))
+            returns.append(float(row["return"]))
+    return np.array(steps), np.array(returns)
+
+
+# --- CLI: leglab train ant-study ------------------------------------------------------------------------
+def add_train_arguments(parser) -> None:
+    parser.add_argument("--grid", metavar="FILE.yaml", default=REDUCED_GRID,
+                        help="grid file (default examples/ant_study_reduced.yaml; the full protocol: "
+                             "examples/ant_study_full.yaml)")
+    parser.add_argument("--runs", metavar="DIR", default=DEFAULT_RUNS, help=f"runs folder (default {DEFAULT_RUNS})")
+    parser.add_argument("--only", metavar="NAME", action="append", default=[],
+                        help="train only this run of the grid (repeatable), e.g. ppo_v2_dr0_s0")
+    parser.add_argument("--list", action="store_true", help="print the grid's runs and their --set lists; train nothing")
+    parser.add_argument("--progress", action="store_true", help="show a progress bar per run")
+
+
+def train(args) -> int:
+    runs = load_grid(args.grid)
+    if args.only:
+        names = {r.name for r in runs}
+        for name in args.only:
+            if name not in names:
+                raise UsageError(f"--only {name!r} is not a run of {args.grid}; e.g. {', '.join(sorted(names)[:4])}")
+        runs = [r for r in runs if r.name in args.only]
+    if args.list:
+        for r in runs:
+            print(f"{r.name:22s} leglab train ant " + " ".join(f"--set {s}" for s in run_sets(r, os.path.join(args.runs, r.name))))
+        print(f"{len(runs)} runs, {sum(r.steps for r in runs):,} env steps")
+        return 0
+    for i, r in enumerate(runs):
+        print(f"[{i + 1}/{len(runs)}] {r.name} ({r.steps:,} steps)", flush=True)
+        t0 = time.time()
+        out = train_run(r, args.runs, progress=args.progress)
+        m = _read_json(os.path.join(out, "metrics.json")) or {}
+        print(f"    {time.time() - t0:.0f} s  vx {m.get('vx', float('nan')):.3f}  return {m.get('return', float('nan')):.1f}",
+              flush=True)
+    return 0
+
+
+# --- CLI: leglab eval ant-study --report DIR -------------------------------------------------------------
+def add_eval_arguments(parser) -> None:
+    parser.add_argument("--report", metavar="DIR", default="out/ant_study", help="report folder (default out/ant_study)")
+    parser.add_argument("--runs", metavar="DIR", default=DEFAULT_RUNS, help=f"runs folder (default {DEFAULT_RUNS})")
+    parser.add_argument("--episodes", type=int, default=3, help="evaluation episodes per unfinished run (default 3)")
+    parser.add_argument("--seed", type=int, default=0, help="evaluation episode i is reset with seed + i")
+
+
+def collect(runs_dir: str, episodes: int, seed: int) -> list[dict]:
+    """Metrics of every run folder under ``runs_dir`` (evaluating the newest checkpoint of unfinished runs)."""
+    rows = []
+    for out in sorted(glob.glob(os.path.join(runs_dir, "*_v?_dr?_s*"))):
+        name = os.path.basename(out)
+        try:
+            algo, sensors, dr, seed_text = name.split("_")
+            run = Run(algo, sensors, dr == "dr1", int(seed_text[1:]), 0)
+        except ValueError:
+            continue
+        policy, steps, final = newest_policy(out)
+        metrics = _read_json(os.path.join(out, "metrics.json")) if final else None
+        if metrics is None and policy is not None:
+            metrics = write_metrics(out, policy, run, episodes=episodes, seed=seed, timesteps=steps)
+        if metrics is None:
+            metrics = dict(run=name, algo=algo, sensors=sensors, randomize=run.randomize, seed=run.seed, timesteps=0)
+        metrics["final"] = final
+        metrics["folder"] = out
+        rows.append(metrics)
+    return rows
+
+
+def evaluate(args) -> int:
+    if not os.path.isdir(args.runs):
+        raise UsageError(f"--runs {args.runs!r}: no such folder (train with `leglab train ant-study` first)")
+    if args.episodes < 1:
+        raise UsageError(f"--episodes={args.episodes} is out of range; allowed: >= 1")
+    os.makedirs(args.report, exist_ok=True)
+    rows = collect(args.runs, args.episodes, args.seed)
+    figures = plot_curves(rows, args.report)
+    text = report_markdown(rows, figures, args)
+    path = os.path.join(args.report, "report.md")
+    with open(path, "w") as f:
+        f.write(text)
+    print(text)
+    print(f"wrote {path}")
+    return 0
+
+
+def _fmt(x: float | None) -> str:
+    return "—" if x is None or not np.isfinite(x) else f"{x:.5f}"
+
+
+def aggregate(rows: list[dict]) -> dict:
+    """(algo, randomize, sensors) -> {"n", "steps", "final", metric: mean over repeats}."""
+    groups: dict = {}
+    for r in rows:
+        if "vx" not in r:
+            continue
+        groups.setdefault((r["algo"], bool(r["randomize"]), r["sensors"]), []).append(r)
+    out = {}
+    for key, rs in groups.items():
+        entry = {m: float(np.mean([r[m] for r in rs])) for m in METRICS + ("return",)}
+        entry.update(n=len(rs), steps=sorted({int(r.get("timesteps", 0)) for r in rs}),
+                     final=all(r.get("final") for r in rs), flips=sum(int(r.get("flips", 0)) for r in rs),
+                     episodes=sum(int(r.get("episodes", 0)) for r in rs))
+        out[key] = entry
+    return out
+
+
+def report_markdown(rows: list[dict], figures: list[str], args) -> str:
+    agg = aggregate(rows)
+    lines = ["# PPO vs TD3 vs SAC on the Ant over sensor configurations (Mock and Muknahallipatna 2023, in Drake)", ""]
+    done = [r for r in rows if r.get("final")]
+    wall = sum(float(r.get("train_wall_s", 0.0)) for r in done)
+    lines += [f"Runs found in `{args.runs}`: {len(rows)} ({len(done)} finished, training wall time of the finished "
+              f"ones {wall / 3600:.2f} h). Command: `leglab eval ant-study --report {args.report} --runs {args.runs} "
+              f"--episodes {args.episodes} --seed {args.seed}`.", "",
+              "**Reduction.** The paper trains 3 M steps x 5 repeats for every cell. Here each cell is the number of "
+              "repeats (n) and env steps shown beside it; unfinished runs are evaluated at their newest checkpoint "
+              "(marked *partial*). Ours: mean over repeats of each policy's deterministic evaluation over "
+              "episodes of 1000 steps (50 s); the paper's: mean of 5 trials x 1000 steps.", ""]
+    for (algo, dr), number in TABLE_NUMBER.items():
+        present = [s for s in SENSORS if (algo, dr, s) in agg]
+        title = f"Table {number}: {algo.upper()}{' with domain randomization' if dr else ''}"
+        lines += [f"## {title}", ""]
+        if not present:
+            lines += ["No runs yet.", ""]
+            continue
+        lines += ["| config | runs (n, steps) | " + " | ".join(f"{t} ours / paper" for t in METRIC_TITLES) + " |",
+                  "|---|---|" + "---|" * len(METRICS)]
+        for s in SENSORS:
+            paper = PAPER[(algo, dr)][s]
+            if (algo, dr, s) in agg:
+                e = agg[(algo, dr, s)]
+                steps = "/".join(f"{k // 1000}k" for k in e["steps"])
+                tag = f"{e['n']}, {steps}{'' if e['final'] else ' partial'}"
+                cells = [f"{_fmt(e[m])} / {_fmt(p)}" for m, p in zip(METRICS, paper)]
+            else:
+                tag = "—"
+                cells = [f"— / {_fmt(p)}" for p in paper]
+            lines.append(f"| {s} | {tag} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += ["## Learning curves", ""]
+    lines += [f"![{os.path.basename(f)}]({os.path.basename(f)})" for f in figures] or ["No episode logs yet."]
+    lines += ["", "Training-episode return against env steps (stochastic policy), mean over repeats; the band spans "
+              "the repeats (min to max). The paper's Figures 4-9 plot the same quantity to 3 M steps.", ""]
+    lines += ["## The paper's claims, checked on these runs", ""] + claims(agg) + [""]
+    return "\n".join(lines)
+
+
+def claims(agg: dict) -> list[str]:
+    """Each claim of the paper with what these runs say (or that they cannot say)."""
+    def vx(algo, s, dr=False):
+        e = agg.get((algo, dr, s))
+        return None if e is None else e["vx"]
+
+    def walks(algo, s, dr=False):
+        v = vx(algo, s, dr)
+        return None if v is None else v > WALKING_VX
+
+    out = []
+    best = {a: [s for s in SENSORS if vx(a, s) is not None] for a in ALGOS}
+    text = []
+    for a in ALGOS:
+        if len(best[a]) >= 2:
+            top = max(best[a], key=lambda s: -abs(0.5 - vx(a, s)))
+            text.append(f"{a.upper()}: closest to 0.5 m/s on {top} of {', '.join(best[a])}")
+    out.append("1. *v2-v4 best for all three algorithms.* " + ("; ".join(text) + "." if text else
+               "Not testable: fewer than two configurations per algorithm."))
+    imu = {(a, s): walks(a, s) for a in ALGOS for s in ("v5", "v6") if walks(a, s) is not None}
+    if imu:
+        out.append("2. *Only SAC walks with IMU inputs (v5, v6).* " + ", ".join(
+            f"{a.upper()} {s}: {'walks' if w else 'does not walk'} (v_x {vx(a, s):.2f} m/s)" for (a, s), w in imu.items())
+            + f". Walking = average v_x > {WALKING_VX} m/s.")
+    else:
+        out.append("2. *Only SAC walks with IMU inputs.* Not testable: no v5/v6 runs.")
+    low = {(a, s): vx(a, s) for a in ALGOS for s in ("v0", "v1") if vx(a, s) is not None}
+    out.append("3. *PPO best on v0/v1.* " + (", ".join(f"{a.upper()} {s}: v_x {v:.2f}" for (a, s), v in low.items())
+                                              if low else "Not testable: no v0/v1 runs.")
+               + ("" if {a for a, _ in low} - {"ppo"} else " (no other algorithm on v0/v1 to compare: not testable)."))
+    out.append("4. *TD3 slowest to converge.* See the learning curves: " +
+               ("TD3 has runs." if any(k[0] == "td3" for k in agg) else "not testable, no TD3 runs."))
+    dr = [(a, s) for (a, r, s) in agg if r and (a, False, s) in agg]
+    out.append("5. *DR lowers the maximum reward and slows PPO by about 300 k steps.* " + (", ".join(
+        f"{a.upper()} {s}: return {agg[(a, False, s)]['return']:.0f} without, {agg[(a, True, s)]['return']:.0f} with DR"
+        for a, s in dr) if dr else "Not testable: no pair of runs with and without DR."))
+    return out
+
+
+def plot_curves(rows: list[dict], report: str) -> list[str]:
+    """curves_{algo}_dr{0|1}.png: one line per configuration, band over repeats."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figures = []
+    for algo in ALGOS:
+        for dr in (False, True):
+            selected = [r for r in rows if r["algo"] == algo and bool(r["randomize"]) == dr]
+            if not selected:
+                continue
+            fig, ax = plt.subplots(figsize=(7, 4))
+            drawn = False
+            for s in SENSORS:
+                curves = [read_curve(r["folder"]) for r in selected if r["sensors"] == s]
+                curves = [c for c in curves if c[0].size]
+                if not curves:
+                    continue
+                end = min(c[0][-1] for c in curves)
+                grid = np.linspace(0, end, 100)
+                ys = np.array([np.interp(grid, c[0], _smooth(c[1])) for c in curves])
+                ax.plot(grid, ys.mean(axis=0), label=f"{s} (n={len(curves)})")
+                ax.fill_between(grid, ys.min(axis=0), ys.max(axis=0), alpha=0.25)
+                drawn = True
+            if not drawn:
+                plt.close(fig)
+                continue
+            ax.set_xlabel("env steps")
+            ax.set_ylabel("episode return (1000 steps max)")
+            ax.set_title(f"{algo.upper()}{' with domain randomization' if dr else ''}")
+            ax.legend(fontsize=8)
+            ax.grid(alpha=0.3)
+            path = os.path.join(report, f"curves_{algo}_dr{int(dr)}.png")
+            fig.tight_layout()
+            fig.savefig(path, dpi=100)
+            plt.close(fig)
+            figures.append(path)
+    return figures
+
+
+def _smooth(y: np.ndarray, window: int = 10) -> np.ndarray:
+    if y.size < window:
+        return y
+    kernel = np.ones(window) / window
+    padded = np.r_[np.full(window - 1, y[0]), y]
+    return np.convolve(padded, kernel, mode="valid")

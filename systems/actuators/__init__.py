@@ -1,0 +1,1 @@
+"""leglab.systems.actuators: actuator-side effects added to a plant (joint friction)."""
