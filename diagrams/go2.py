@@ -1,0 +1,226 @@
+"""The Go2 locomotion diagram: policy action -> latency -> (trotting prior +) residual joint targets -> SAP's
+implicit PD in the plant; observation, privileged critic inputs, reward terms and fall detection.
+
+    action (exported input, normalized)
+      -> ActionLatency (per-episode delay, a Context parameter)
+      -> [residual (12), frequency (1, prior only)]
+    q_target = base + action_scale * residual,   base = TrottingGenerator joint targets (prior "tg")
+                                                        or the nominal pose (prior "none")
+      -> desired_state [q_target, 0] -> plant (Kp 28, Kd 0.7, clamped to the effort limits)
+
+Exported ports (names are the contract of ``leglab/Go2Velocity-v0``):
+
+| port | size | what |
+|---|---|---|
+| ``action`` (input) | 12 or 13 | residual joint targets in [-1, 1] (x action_scale rad); + frequency offset (x frequency_scale_hz) with the prior |
+| ``observation`` | actor + 10 | [actor (4 x 45 or 4 x 48, see Go2Observation), base velocity in B x 2 (3), friction, added mass (kg), payload (kg), payload position (3, m), latency (s)] |
+| ``reward_terms`` | len(TERMS) | Go2RewardTerms, unweighted |
+| ``fallen`` | 1 | FallDetector (tilt > fall_tilt_deg for fall_hold_sec) |
+| ``tilt`` | 1 | base tilt, rad |
+| ``joint_targets`` | 12 | q_target applied to the PD, rad |
+
+The command (3: vx, vy in m/s, wz in rad/s) is a ConstantVectorSource whose value is a Context parameter
+(``set_command``); the domain-randomization values shown to the critic are another (``set_privileged``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, Gain, Multiplexer
+
+from leglab.models.go2 import P_BH, LEGS, Go2Handles, Go2PlantConfig, make_go2_plant
+from leglab.systems.quadruped.action_latency import ActionLatency
+from leglab.systems.quadruped.fall_detector import FallDetector
+from leglab.systems.quadruped.observation import BaseVelocityInBase, Go2Observation
+from leglab.systems.quadruped.reward_terms import Go2RewardTerms
+from leglab.systems.quadruped.trotting_generator import TrottingGenerator, TrottingGeneratorConfig
+
+PRIORS = ("tg", "none")
+PRIVILEGED_NAMES = ("friction", "added_mass_kg", "payload_kg", "payload_x_m", "payload_y_m", "payload_z_m",
+                    "latency_sec")
+"""The domain-randomization values in the critic's observation (after the base velocity)."""
+BASE_VELOCITY_SCALE = 2.0
+"""legged_gym's lin_vel scale, applied to the privileged base velocity."""
+
+
+@dataclass
+class Go2LocomotionConfig:
+    """The Go2 locomotion diagram."""
+
+    plant: Go2PlantConfig = field(default_factory=Go2PlantConfig)
+    """The plant (time step, PD gains, ground friction)."""
+    agent_period_sec: float = 0.02
+    """Policy period, s (the QRC 2024 Go2 paper: 50 Hz)."""
+    prior: str = "tg"
+    """"tg": the trotting trajectory generator under the residual; "none": residual around the nominal pose."""
+    tg: TrottingGeneratorConfig = field(default_factory=TrottingGeneratorConfig)
+    """The trotting prior."""
+    action_scale: float = 0.25
+    """Joint target per unit action, rad (legged_gym: 0.25)."""
+    frequency_scale_hz: float = 1.0
+    """Gait frequency offset per unit of the frequency action, Hz (prior only)."""
+    ema_alphas: list[float] = field(default_factory=lambda: [0.5, 0.8, 0.95])
+    """Smoothing coefficients of the three observation EMAs, per agent step (not given in the paper)."""
+    max_latency_sec: float = 0.035
+    """Largest actuation latency the diagram can hold, s."""
+    fall_tilt_deg: float = 60.0
+    """Fall: tilt from upright beyond this, deg (the paper: 60)."""
+    fall_hold_sec: float = 1.0
+    """... held this long, s (the paper: 1)."""
+
+    def validate(self, check) -> None:
+        check.range("agent_period_sec", 0.001, 0.1)
+        check.choice("prior", PRIORS)
+        check.range("action_scale", 0.0, 2.0)
+        check.range("frequency_scale_hz", 0.0, 5.0)
+        check.range("ema_alphas", 0.0, 0.9999)
+        check.range("max_latency_sec", 0.0, 0.2)
+        check.range("fall_tilt_deg", 1.0, 180.0)
+        check.range("fall_hold_sec", 0.0, 10.0)
+        if len(self.ema_alphas) != 3:
+            check.fail("ema_alphas", "needs three values (the paper's three EMAs)")
+        ratio = self.agent_period_sec / self.plant.time_step
+        if abs(ratio - round(ratio)) > 1e-6:
+            check.fail("agent_period_sec", f"must be a whole number of plant steps ({self.plant.time_step:g} s)")
+
+    @property
+    def action_size(self) -> int:
+        return 13 if self.prior == "tg" else 12
+
+
+@dataclass
+class Go2LocomotionHandles:
+    """Named systems of the Go2 locomotion diagram."""
+
+    diagram: Diagram
+    go2: Go2Handles
+    config: Go2LocomotionConfig
+    command: ConstantVectorSource
+    privileged: ConstantVectorSource
+    latency: ActionLatency
+    observation: Go2Observation
+    rewards: Go2RewardTerms
+    fall: FallDetector
+    tg: TrottingGenerator | None = None
+    meshcat: object = None
+    visualizer: object = None
+    actor_size: int = 0
+    """Entries of ``observation`` the actor sees (the rest is the critic's privileged part)."""
+
+    @property
+    def plant(self):
+        return self.go2.plant
+
+    def plant_context(self, root_context):
+        return self.go2.plant.GetMyMutableContextFromRoot(root_context)
+
+    def set_command(self, root_context, command) -> None:
+        """Sets [vx (m/s), vy (m/s), wz (rad/s)]."""
+        ctx = self.command.GetMyMutableContextFromRoot(root_context)
+        self.command.get_mutable_source_value(ctx).SetFromVector(np.asarray(command, float))
+
+    def get_command(self, root_context) -> np.ndarray:
+        ctx = self.command.GetMyContextFromRoot(root_context)
+        return self.command.get_source_value(ctx).CopyToVector()
+
+    def set_privileged(self, root_context, values) -> None:
+        """Sets the PRIVILEGED_NAMES values shown to the critic."""
+        ctx = self.privileged.GetMyMutableContextFromRoot(root_context)
+        self.privileged.get_mutable_source_value(ctx).SetFromVector(np.asarray(values, float))
+
+
+def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=None) -> Go2LocomotionHandles:
+    """Builds the Go2 locomotion diagram (see the module docstring); ``meshcat`` adds a visualizer."""
+    config = config or Go2LocomotionConfig()
+    builder = DiagramBuilder()
+    go2 = make_go2_plant(builder, config.plant)
+    plant = go2.plant
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    n_a = config.action_size
+    dt = config.agent_period_sec
+
+    command = builder.AddNamedSystem("command", ConstantVectorSource(np.zeros(3)))
+    latency = builder.AddNamedSystem("latency", ActionLatency(n_a, period_sec=dt, max_delay_sec=config.max_latency_sec))
+    builder.ExportInput(latency.get_action_input_port(), "action")
+    split = builder.AddNamedSystem("action_split", Demultiplexer([12, n_a - 12] if n_a > 12 else [12]))
+    builder.Connect(latency.get_delayed_action_output_port(), split.get_input_port())
+    residual = builder.AddNamedSystem("residual_scale", Gain(config.action_scale, 12))
+    builder.Connect(split.get_output_port(0), residual.get_input_port())
+    tg = None
+    if config.prior == "tg":
+        tg = builder.AddNamedSystem("trotting_generator", TrottingGenerator(config.tg, period_sec=config.plant.time_step))
+        builder.Connect(command.get_output_port(), tg.get_command_input_port())
+        freq = builder.AddNamedSystem("frequency_scale", Gain(config.frequency_scale_hz, 1))
+        builder.Connect(split.get_output_port(1), freq.get_input_port())
+        builder.Connect(freq.get_output_port(), tg.get_frequency_offset_input_port())
+        velocity_estimate = builder.AddNamedSystem("velocity_estimate", BaseVelocityInBase(nq, nv))
+        builder.Connect(plant.get_state_output_port(), velocity_estimate.get_input_port())
+        builder.Connect(velocity_estimate.get_output_port(), tg.get_base_velocity_input_port())
+        base_port = tg.get_joint_targets_output_port()
+    else:
+        nominal = builder.AddNamedSystem("nominal_pose", ConstantVectorSource(go2.q_nominal_joints))
+        base_port = nominal.get_output_port()
+    targets = builder.AddNamedSystem("joint_targets", Adder(2, 12))
+    builder.Connect(base_port, targets.get_input_port(0))
+    builder.Connect(residual.get_output_port(), targets.get_input_port(1))
+    zeros = builder.AddNamedSystem("zero_velocity_targets", ConstantVectorSource(np.zeros(12)))
+    desired = builder.AddNamedSystem("desired_state", Multiplexer([12, 12]))
+    builder.Connect(targets.get_output_port(), desired.get_input_port(0))
+    builder.Connect(zeros.get_output_port(), desired.get_input_port(1))
+    builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(go2.model))
+    builder.ExportOutput(targets.get_output_port(), "joint_targets")
+
+    observation = builder.AddNamedSystem("observation", Go2Observation(
+        nq=nq, nv=nv, q_indices=go2.q_indices, v_indices=go2.v_indices, q_nominal=go2.q_nominal_joints,
+        action_size=n_a, phase_size=2 if tg is not None else 0, period_sec=dt, alphas=tuple(config.ema_alphas)))
+    builder.Connect(plant.get_state_output_port(), observation.get_plant_state_input_port())
+    builder.Connect(command.get_output_port(), observation.get_command_input_port())
+    builder.ConnectInput("action", observation.get_action_input_port())
+    if tg is not None:
+        builder.Connect(tg.get_phase_output_port(), observation.get_phase_input_port())
+    base_velocity = builder.AddNamedSystem("base_velocity_B", BaseVelocityInBase(nq, nv, scale=BASE_VELOCITY_SCALE))
+    builder.Connect(plant.get_state_output_port(), base_velocity.get_input_port())
+    privileged = builder.AddNamedSystem("privileged", ConstantVectorSource(np.zeros(len(PRIVILEGED_NAMES))))
+    obs_mux = builder.AddNamedSystem("observation_mux", Multiplexer([observation.size, 3, len(PRIVILEGED_NAMES)]))
+    builder.Connect(observation.get_observation_output_port(), obs_mux.get_input_port(0))
+    builder.Connect(base_velocity.get_output_port(), obs_mux.get_input_port(1))
+    builder.Connect(privileged.get_output_port(), obs_mux.get_input_port(2))
+    builder.ExportOutput(obs_mux.get_output_port(), "observation")
+
+    penalized = [plant.GetBodyByName(f"{leg}_{kind}", go2.model).index() for leg in LEGS for kind in ("thigh", "calf")]
+    rewards = builder.AddNamedSystem("reward_terms", Go2RewardTerms(
+        nq=nq, nv=nv, q_indices=go2.q_indices, v_indices=go2.v_indices, q_nominal=go2.q_nominal_joints,
+        position_lower=go2.position_lower, position_upper=go2.position_upper, effort_limits=go2.effort_limits,
+        foot_bodies=[f.index() for f in go2.feet], penalized_bodies=penalized, base_body=go2.base.index(),
+        hip_offsets_B=[P_BH[leg] for leg in LEGS], action_size=n_a, period_sec=dt,
+        poses_model=plant.get_body_poses_output_port().Allocate(),
+        velocities_model=plant.get_body_spatial_velocities_output_port().Allocate()))
+    builder.Connect(plant.get_state_output_port(), rewards.get_plant_state_input_port())
+    builder.Connect(plant.get_body_poses_output_port(), rewards.get_body_poses_input_port())
+    builder.Connect(plant.get_body_spatial_velocities_output_port(), rewards.get_body_spatial_velocities_input_port())
+    builder.Connect(plant.get_contact_results_output_port(), rewards.get_contact_results_input_port())
+    builder.Connect(plant.get_net_actuation_output_port(go2.model), rewards.get_net_actuation_input_port())
+    builder.Connect(command.get_output_port(), rewards.get_command_input_port())
+    builder.ConnectInput("action", rewards.get_action_input_port())
+    builder.ExportOutput(rewards.get_reward_terms_output_port(), "reward_terms")
+
+    fall = builder.AddNamedSystem("fall_detector", FallDetector(
+        nq + nv, period_sec=dt, tilt_limit_rad=np.deg2rad(config.fall_tilt_deg), hold_sec=config.fall_hold_sec))
+    builder.Connect(plant.get_state_output_port(), fall.get_plant_state_input_port())
+    builder.ExportOutput(fall.get_fallen_output_port(), "fallen")
+    builder.ExportOutput(fall.get_tilt_output_port(), "tilt")
+
+    visualizer = None
+    if meshcat is not None:
+        from leglab.diagrams.recording import add_meshcat
+
+        meshcat, visualizer = add_meshcat(builder, go2.scene_graph, meshcat)
+    diagram = builder.Build()
+    diagram.set_name("go2_locomotion")
+    return Go2LocomotionHandles(diagram=diagram, go2=go2, config=config, command=command, privileged=privileged,
+                                latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg,
+                                meshcat=meshcat, visualizer=visualizer, actor_size=observation.size)
+
