@@ -7,19 +7,16 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 from types import ModuleType
 from typing import Sequence
 
+from leglab.config import ConfigPrinted, add_config_arguments
 from leglab.errors import UsageError
 from leglab.registry import BENCHES, RUNS, TASKS, Entry
 
-VERBS = ("list", "run", "train", "eval", "bench")
-
-
-def _fail(message: str) -> int:
-    print(f"leglab: error: {message}", file=sys.stderr)
-    return 2
+VERBS = ("list", "run", "train", "eval", "bench", "sweep")
 
 
 def _module(kind: str, name: str, table: dict[str, Entry]) -> ModuleType:
@@ -33,18 +30,29 @@ def _module(kind: str, name: str, table: dict[str, Entry]) -> ModuleType:
         raise
 
 
-def add_config_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", metavar="FILE.yaml", help="YAML file layered over the defaults")
-    parser.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="sets",
-                        help="override one config field (dotted keys for nested fields); repeatable")
+EXIT_USAGE = 2
+"""Exit code of bad input (one line on stderr names the bad value and what is allowed)."""
+EXIT_INTERRUPTED = 130
+"""Exit code after Ctrl-C (128 + SIGINT), as shells report it."""
+
+
+def _fail(message: str) -> int:
+    print(f"leglab: error: {' '.join(message.split())}", file=sys.stderr)
+    return EXIT_USAGE
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        # A value that starts with '-' and a digit is a value, not an option: `--slope -3,0`.
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
+
     def error(self, message: str) -> None:  # one line, exit code 2
-        self.exit(2, f"leglab: error: {message}\n")
+        self.exit(EXIT_USAGE, f"leglab: error: {message}\n")
 
 
-def _list() -> int:
+def _list(argv: Sequence[str]) -> int:
+    _Parser(prog="leglab list", description="Show the diagrams, tasks and benchmarks.").parse_args(argv)
     for title, table in (("diagrams (leglab run NAME)", RUNS), ("tasks (leglab train|eval TASK)", TASKS),
                          ("benchmarks (leglab bench [NAME ...])", BENCHES)):
         print(title)
@@ -78,9 +86,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if verb not in VERBS:
             raise UsageError(f"unknown command {verb!r}; allowed: {', '.join(VERBS)}")
         if verb == "list":
-            return _list()
+            return _list(rest)
         if verb == "bench":
             return _bench(rest)
+        if verb == "sweep":
+            return int(importlib.import_module("leglab.examples.sweep").main(rest) or 0)
         table = RUNS if verb == "run" else TASKS
         kind = "diagram" if verb == "run" else "task"
         if not rest or rest[0].startswith("-"):
@@ -93,14 +103,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             module.add_run_arguments(parser)
             return int(module.run(parser.parse_args(rest)) or 0)
         if verb == "train":
+            from leglab.training import rllib_runner  # light; Ray itself is imported by --backend rllib only
+
+            rllib_runner.add_backend_argument(parser)
             module.add_train_arguments(parser)
+            if rllib_runner.backend_of(rest) == "rllib":
+                rllib_runner.add_rllib_arguments(parser)
+                return int(rllib_runner.train_task(module, parser.parse_args(rest)) or 0)
             return int(module.train(parser.parse_args(rest)) or 0)
         module.add_eval_arguments(parser)
         return int(module.evaluate(parser.parse_args(rest)) or 0)
+    except ConfigPrinted:
+        return 0
     except UsageError as e:
         return _fail(str(e))
     except KeyboardInterrupt:
-        return _fail("interrupted")
+        print("leglab: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

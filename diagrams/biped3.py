@@ -21,10 +21,12 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+from pydrake.systems.analysis import ApplySimulatorConfig, GetIntegrationSchemes, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
+from leglab.config import Check, validate_config
+from leglab.diagrams.monitors import NON_FINITE_MESSAGE
 from leglab.errors import UsageError, check_choice, check_range
 from leglab.systems.biped3.pd_controller import VirtualConstraintPD, VirtualConstraintPDConfig
 from leglab.systems.biped3.state_noise import StateNoise
@@ -46,6 +48,13 @@ class Biped3SimConfig:
     stall_time_sec: float = 3.0
     """No heel strike for this long counts as a failure ("stall") [s]."""
 
+    def validate(self, check: Check) -> None:
+        check.choice("integration_scheme", GetIntegrationSchemes())
+        check.range("accuracy", 1e-12, 0.1)
+        check.range("max_step_size", 1e-6, 1.0)
+        check.range("log_period_sec", 0.0, 1.0)
+        check.range("stall_time_sec", 0.01, 1e4)
+
 
 @dataclass
 class Biped3Config:
@@ -63,6 +72,13 @@ class Biped3Config:
     """Std of the Gaussian noise on each measured coordinate q1..q3 [rad], q1'..q3' [rad/s]."""
     seed: int = 0
     """Root seed (noise)."""
+
+    def validate(self, check: Check) -> None:
+        check.range("control_period_sec", 1e-4, 1.0)
+        check.range("noise_sigma", 0.0, 100.0)
+        if len(self.noise_sigma) != 6:
+            check.fail("noise_sigma", f"needs 6 entries (q1..q3, q1'..q3'), got {len(self.noise_sigma)}")
+        check.range("seed", 0, 2**32 - 1)
 
 
 @dataclass
@@ -84,9 +100,7 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
     """Builds walker + (noise) + controller; see the module docstring. Never mutates ``config``."""
     config = config or Biped3Config()
     check_choice("controller", controller, ("pd", "agent"))
-    check_range("control_period_sec", config.control_period_sec, 1e-4, 1.0)
-    if len(config.noise_sigma) != 6:
-        raise UsageError(f"noise_sigma must have 6 entries, got {len(config.noise_sigma)}")
+    validate_config(config)
     builder = DiagramBuilder()
     walker = builder.AddNamedSystem("walker", Biped3Walker(config.walker))
     state_out = walker.get_state_output_port()
@@ -234,7 +248,7 @@ def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, pu
             rec = impact_port.Eval(wc)
             impacts.append([rec[0], rec[1], rec[2], rec[3], rec[4], x[6], *post_port.Eval(wc)])
             status["last_step"], status["last_t"] = steps, t
-        why = fall_reason(x, l1)
+        why = fall_reason(x, l1) if np.all(np.isfinite(x)) else "sim_failure: " + NON_FINITE_MESSAGE
         if why:
             status["reason"] = why
             return EventStatus.ReachedTermination(diagram, why)

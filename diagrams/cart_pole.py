@@ -31,7 +31,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ExternallyAppli
 from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, MatrixGain
 
-from leglab.errors import check_range
+from leglab.config import Check, validate_config
 
 CART_POLE_URL = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
 POLE_LENGTH_M = 0.5  # pin to point mass (cart_pole.sdf)
@@ -72,17 +72,17 @@ class CartPoleConfig:
     max_pushes: int = 60
     """Push slots sampled at reset (pushes after the last slot are zero)."""
 
-    def validate(self) -> None:
-        check_range("plant_time_step_sec", self.plant_time_step_sec, 1e-5, 0.05)
-        check_range("max_cart_speed", self.max_cart_speed, 1e-3, None)
-        check_range("velocity_gain", self.velocity_gain, 0.0, None)
-        check_range("max_pole_angle_deg", self.max_pole_angle_deg, 0.1, 90.0)
-        check_range("max_cart_position", self.max_cart_position, 1e-3, None)
-        check_range("initial_state_range", self.initial_state_range, 0.0, 1.0)
-        check_range("push_force_N", self.push_force_N, 0.0, None)
-        check_range("push_period_sec", self.push_period_sec, 1e-3, None)
-        check_range("push_duration_sec", self.push_duration_sec, 0.0, None)
-        check_range("max_pushes", self.max_pushes, 0, 100000)
+    def validate(self, check: Check) -> None:
+        check.range("plant_time_step_sec", 1e-5, 0.05)
+        check.range("max_cart_speed", 1e-3, 1e3)
+        check.range("velocity_gain", 0.0, 1e6)
+        check.range("max_pole_angle_deg", 0.1, 90.0)
+        check.range("max_cart_position", 1e-3, 1e3)
+        check.range("initial_state_range", 0.0, 1.0)
+        check.range("push_force_N", 0.0, 1e5)
+        check.range("push_period_sec", 1e-3, 1e4)
+        check.range("push_duration_sec", 0.0, 1e4)
+        check.range("max_pushes", 0, 100000)
 
 
 class CartPoleReward(LeafSystem):
@@ -184,7 +184,7 @@ class CartPoleHandles:
 
 def make_cart_pole(config: CartPoleConfig, *, meshcat=None) -> CartPoleHandles:
     """Builds the cart-pole balance diagram (ports in the module docstring)."""
-    config.validate()
+    validate_config(config)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.plant_time_step_sec)
     (model,) = Parser(plant).AddModelsFromUrl(CART_POLE_URL)

@@ -14,7 +14,6 @@ profile used in VR mode).
 from __future__ import annotations
 
 import os
-import tempfile
 
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role
 
@@ -47,16 +46,17 @@ def start_recording(visualizer: MeshcatVisualizer) -> None:
 def save_recording(meshcat: Meshcat, visualizer: MeshcatVisualizer, path: str) -> str:
     """Stops and publishes the recording, then writes the self-contained HTML to ``path``.
 
-    The file is written atomically (temporary file + ``os.replace``). Returns ``path``.
+    The file is written atomically (temporary file + ``os.replace``) with the user's umask like any other
+    output. Returns ``path``.
     """
     visualizer.StopRecording()
     visualizer.PublishRecording()
     html = meshcat.StaticHtml()
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp_", suffix=".html")
+    tmp = os.path.join(folder, f".tmp-{os.getpid()}-{os.path.basename(path)}")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
+        with open(tmp, "w", encoding="utf-8") as f:
             f.write(html)
         os.replace(tmp, path)
     except BaseException:

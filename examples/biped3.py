@@ -14,6 +14,14 @@ from __future__ import annotations
 
 import os
 
+from leglab.config import resolve_config
+from leglab.diagrams.biped3 import Biped3Config, Push, make_biped3, simulate_walk
+from leglab.diagrams.recording import make_meshcat, save_recording
+from leglab.errors import check_output_dir, check_output_file, check_range
+from leglab.systems.biped3.experiments import gait_figure
+from leglab.systems.biped3.gait_metrics import summarize
+from leglab.systems.biped3.policy import MlpActor
+
 
 def add_run_arguments(parser) -> None:
     parser.add_argument("--steps", type=int, default=20, help="heel strikes to walk (default 20)")
@@ -26,25 +34,18 @@ def add_run_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from leglab.config import load_config
-    from leglab.diagrams.biped3 import Biped3Config, Push, make_biped3, simulate_walk
-    from leglab.errors import UsageError, check_range
-    from leglab.systems.biped3.gait_metrics import summarize
-
-    config = load_config(Biped3Config, args.config, args.sets)
+    config = resolve_config(Biped3Config, args)
     check_range("--steps", args.steps, 1, 100_000)
+    check_range("--push", args.push, -1e4, 1e4)
+    check_range("--push-step", args.push_step, 0, 100_000)
     check_range("--push-duration", args.push_duration, 0.0, 10.0)
-    actor = None
-    if args.policy:
-        from leglab.systems.biped3.policy import MlpActor
-
-        actor = MlpActor.load(args.policy)
+    if args.record:
+        check_output_file("--record", args.record, ".html")
+    if args.plots:
+        check_output_dir("--plots", args.plots)
+    actor = MlpActor.load(args.policy) if args.policy else None
     meshcat = None
     if args.record:
-        if not args.record.endswith(".html"):
-            raise UsageError(f"--record {args.record!r}: expected a .html file name")
-        from leglab.diagrams.recording import make_meshcat
-
         meshcat = make_meshcat()
     handles = make_biped3(config, controller="agent" if actor else "pd", actor=actor, meshcat=meshcat)
     push = Push(args.push, args.push_step, args.push_duration) if args.push else None
@@ -65,14 +66,9 @@ def run(args) -> int:
         print(f"  steps to steady state {s.steps_to_steady_state}  kinetic energy lost per impact "
               f"{100 * s.impact_loss_fraction:.1f} %")
     if args.plots:
-        from leglab.systems.biped3.experiments import gait_figure
-
-        os.makedirs(args.plots, exist_ok=True)
         path = gait_figure(result, config, f"biped3 {who}: {result.steps} steps ({result.reason})",
                            os.path.join(args.plots, "gait.png"))
         print(f"  wrote {path}")
     if meshcat is not None:
-        from leglab.diagrams.recording import save_recording
-
         print(f"  recorded {save_recording(meshcat, handles.visualizer, args.record)}")
     return 0

@@ -12,38 +12,42 @@ import math
 import os
 
 import numpy as np
+import torch
 
-from leglab.errors import UsageError
+from leglab.config import add_config_flag, resolve_config
+from leglab.errors import check_output_dir, check_output_file, check_range
+from leglab.training import sb3_runner
+from leglab.training.sb3_runner import MAX_SEED
+from leglab.training.tasks.cartpole import (DEFAULT_POLICY, CartPoleTaskConfig, add_pushes_flag, make_env,
+                                            record_episode)
 
 
 def add_run_arguments(parser) -> None:
-    from leglab.training.tasks.cartpole import DEFAULT_POLICY
-
     parser.add_argument("--policy", metavar="PATH", default=DEFAULT_POLICY, help="SB3 zip (default: shipped policy)")
     parser.add_argument("--record", metavar="FILE.html", default=os.path.join("out", "cartpole.html"),
                         help="HTML replay (default out/cartpole.html)")
     parser.add_argument("--plots", metavar="DIR", help="write DIR/cartpole.png (cart position, pole angle)")
     parser.add_argument("--seed", type=int, default=0, help="initial-state (and push) seed")
-    parser.add_argument("--pushes", action="store_true", help="+-25 N pushes on the pole once a second")
-    parser.add_argument("--duration", type=float, default=10.0, help="seconds to run (default 10)")
+    add_pushes_flag(parser)
+    add_config_flag(parser, "--duration", type=float, metavar="SEC", example="3.5",
+                    to_sets=lambda v: [f"env.episode_time_sec={v!r}"],
+                    help="seconds to run (env.episode_time_sec; default 10)")
 
 
 def run(args) -> int:
-    import torch
-
-    from leglab.errors import check_range
-    from leglab.training import sb3_runner
-    from leglab.training.tasks.cartpole import eval_env_config, record_episode
-
     torch.set_num_threads(1)
-    check_range("--duration", args.duration, 0.01, 3600.0)
-    if not args.record.endswith(".html"):
-        raise UsageError(f"--record {args.record!r}: expected a .html file name")
-    config = eval_env_config(args)
-    config = dataclasses.replace(config, episode_time_sec=args.duration)
-    n_push = int(math.ceil(args.duration / config.model.push_period_sec)) + 1
+    config = resolve_config(CartPoleTaskConfig, args).env
+    check_range("--seed", args.seed, 0, MAX_SEED)
+    check_output_file("--record", args.record, ".html")
+    if args.plots:
+        check_output_dir("--plots", args.plots)
+    duration = config.episode_time_sec
+    n_push = int(math.ceil(duration / config.model.push_period_sec)) + 1
     config = dataclasses.replace(config, model=dataclasses.replace(config.model, max_pushes=max(config.model.max_pushes, n_push)))
-    model = sb3_runner.load_model(args.policy)
+    spaces = make_env(config)  # ~30 ms: the policy zip is checked against this task's spaces before the run
+    model = sb3_runner.load_model(args.policy, observation_space=spaces.observation_space,
+                                  action_space=spaces.action_space)
+    spaces.close()
     act = sb3_runner.policy_fn(model)
 
     log: dict[str, list] = {"t": [], "x": [], "phi": [], "reward": []}
@@ -55,9 +59,9 @@ def run(args) -> int:
 
     path = record_episode(act, config, args.record, seed=args.seed, on_step=on_step)
     t_end = log["t"][-1] if log["t"] else 0.0
-    balanced = t_end >= args.duration - 1e-6
+    balanced = t_end >= duration - 1e-6
     outcome = "balanced" if balanced else "failed"
-    print(f"cart-pole {outcome} for {t_end:.2f} s of {args.duration:g} s"
+    print(f"cart-pole {outcome} for {t_end:.2f} s of {duration:g} s"
           f"{' with pushes' if config.model.pushes else ''}; max |phi| {math.degrees(max(map(abs, log['phi']))):.2f} deg, "
           f"max |x| {max(map(abs, log['x'])):.3f} m")
     print(f"recorded {path}")

@@ -19,8 +19,17 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import yaml
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
 
-from leglab.errors import UsageError, check_range
+from leglab.config import add_config_flag, load_config, resolve_config
+from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
+from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
+from leglab.errors import UsageError, check_output_dir, check_output_file, check_range
+from leglab.systems.estimators.walking_monitor import NONE, REASON_NAMES
+from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT
+from leglab.systems.planners.footstep_planner import plan_footsteps
 
 EXAMPLES_DIR = os.path.dirname(os.path.abspath(__file__))
 SCENARIOS = ("walk_on_spot", "straight", "validation_route")
@@ -67,13 +76,10 @@ def scenario_path(name: str) -> str:
     raise UsageError(f"--scenario {name!r} is not known; allowed: {', '.join(SCENARIOS)} or a .yaml file")
 
 
-def load_scenario(name: str, config_file: str | None = None, sets=()):
-    """HumanoidWalkingConfig from a scenario, then --config, then --set."""
-    from leglab.config import load_config
-    from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig
-
-    config = load_config(HumanoidWalkingConfig, scenario_path(name))
-    return load_config(HumanoidWalkingConfig, config_file, sets, defaults=config)
+def load_scenario(name: str) -> HumanoidWalkingConfig:
+    """The HumanoidWalkingConfig of a scenario (defaults < the scenario's YAML), not yet validated: the
+    command line layers over it before validation."""
+    return load_config(HumanoidWalkingConfig, scenario_path(name), validate=False)
 
 
 def with_disturbances(config, *, random_forces: bool | None = None, slope_deg: tuple | None = None,
@@ -100,18 +106,7 @@ def with_disturbances(config, *, random_forces: bool | None = None, slope_deg: t
 def run_episode(config, *, duration: float | None = None, record: str | None = None,
                 log_period_sec: float | None = None, seed: int | None = None) -> WalkOutcome:
     """Builds the walking diagram, walks until the plan is finished, a failure, or ``duration`` (s)."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import EventStatus
-
-    from leglab.diagrams.humanoid_walking import make_humanoid_walking
-    from leglab.systems.estimators.walking_monitor import NONE, REASON_NAMES
-    from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT
-
-    meshcat = None
-    if record is not None:
-        from leglab.diagrams.recording import make_meshcat
-
-        meshcat = make_meshcat()
+    meshcat = make_meshcat() if record is not None else None
     h = make_humanoid_walking(config, meshcat=meshcat, log_period_sec=log_period_sec)
     plan = h.planner.nominal_plan
     t_end = plan.t_end + 0.5 if duration is None else float(duration)
@@ -127,8 +122,6 @@ def run_episode(config, *, duration: float | None = None, record: str | None = N
 
     simulator.set_monitor(monitor)
     if h.visualizer is not None:
-        from leglab.diagrams.recording import start_recording
-
         start_recording(h.visualizer)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     simulator.Initialize()
@@ -146,8 +139,6 @@ def run_episode(config, *, duration: float | None = None, record: str | None = N
         logs[name] = (log.sample_times().copy(), log.data().T.copy())
     footsteps = h.planner.displaced_footsteps(h.planner.GetMyContextFromRoot(root))
     if record is not None:
-        from leglab.diagrams.recording import save_recording
-
         save_recording(h.meshcat, h.visualizer, record)
     return WalkOutcome(reason=reason, steps_completed=max(0, int(done)), steps_planned=plan.num_footsteps - 2,
                        sim_time=t, wall_time=wall, cpu_time=cpu, logs=logs, footsteps=footsteps)
@@ -164,7 +155,6 @@ def write_plots(outcome: WalkOutcome, config, folder: str) -> list[str]:
 
     from leglab.models.g1 import SOLE_HALF_LENGTH, SOLE_HALF_WIDTH
     from leglab.systems.estimators.walking_monitor import sole_corners
-    from leglab.systems.planners.footstep_planner import plan_footsteps
 
     os.makedirs(folder, exist_ok=True)
     L = outcome.logs
@@ -246,17 +236,61 @@ def _floats(text: str, n: int, name: str) -> tuple:
     return values
 
 
+PUSHED_STEP = 3
+"""Step whose mid single support ``--push`` hits when ``--push-time`` is not given."""
+
+
+def _speed_sets(speed: float, config) -> list[str]:
+    """--speed: the forward speed of every segment that moves forward (or backward), m/s."""
+    segs = [[s[0], float(np.sign(s[1])) * speed if s[1] != 0 else 0.0, s[2], s[3]]
+            for s in config.planner.velocity_segments]
+    return [f"planner.velocity_segments={segs}"]
+
+
+def _slope_sets(slope_deg: tuple) -> list[str]:
+    return [f"g1.slope_x_rad={float(np.deg2rad(slope_deg[0]))!r}", f"g1.slope_y_rad={float(np.deg2rad(slope_deg[1]))!r}"]
+
+
+def mid_single_support_time(config, step: int = PUSHED_STEP) -> float:
+    """Middle of the single support of plan step ``step`` (s): where a push tests stepping, not double support."""
+    plan = plan_footsteps(config.planner)
+    return plan.step_start_time(step) + 0.5 * plan.ss_duration
+
+
+def _push_sets(force: tuple, config, args) -> list[str]:
+    start = args.push_time if args.push_time is not None else mid_single_support_time(config)
+    push = {"start_sec": float(start), "body_name": args.push_body, "force_W": [float(f) for f in force],
+            "duration_sec": float(args.push_duration)}
+    pushes = [dataclasses.asdict(p) for p in config.pushes] + [push]
+    return [f"pushes={yaml.safe_dump(pushes, default_flow_style=True).strip()}"]
+
+
+def _floats_of(n: int, name: str):
+    def parse(text: str) -> tuple:
+        return _floats(text, n, name)
+    return parse
+
+
 def add_run_arguments(parser) -> None:
     parser.add_argument("--scenario", default="straight",
-                        help=f"{', '.join(SCENARIOS)} or a scenario .yaml (default straight)")
-    parser.add_argument("--speed", type=float, help="forward speed of the segments that move forward, m/s (0.1-0.3)")
-    parser.add_argument("--forces", choices=("none", "random"), default="none",
-                        help="random: seed-000 protocol (30-87 N, 3%% per 10 ms, torso/pelvis/feet)")
-    parser.add_argument("--slope", metavar="X,Y", default="0,0",
-                        help="ground rotation about world x and y, degrees (e.g. 3,1); unknown to the controllers")
-    parser.add_argument("--seed", type=int, default=0, help="random-force seed")
-    parser.add_argument("--push", metavar="FX,FY,FZ", help="one push on the torso, N, world frame")
-    parser.add_argument("--push-time", type=float, default=4.3, help="push start, s (default 4.3: mid single support)")
+                        help=f"{', '.join(SCENARIOS)} or a scenario .yaml: the base config (default straight)")
+    add_config_flag(parser, "--speed", type=float, metavar="M/S", example="0.15", to_sets=_speed_sets,
+                    help="forward speed of the segments that move forward, m/s (planner.velocity_segments)")
+    add_config_flag(parser, "--forces", choices=("none", "random"), example="random",
+                    to_sets=lambda v: [f"random_forces_enabled={'true' if v == 'random' else 'false'}"],
+                    help="random: the Sapienza RL-augmented IS-MPC report's protocol (30-87 N, 3%% per 10 ms, "
+                         "torso/pelvis/feet) (random_forces_enabled)")
+    add_config_flag(parser, "--slope", type=_floats_of(2, "--slope"), metavar="X,Y", example="-3,1",
+                    to_sets=_slope_sets,
+                    help="ground rotation about world x and y, degrees (e.g. 3,1); unknown to the controllers "
+                         "(g1.slope_x_rad, g1.slope_y_rad)")
+    add_config_flag(parser, "--seed", type=int, example="3", to_sets=lambda v: [f"random_forces.seed={v}"],
+                    help="random-force seed (random_forces.seed)")
+    add_config_flag(parser, "--push", type=_floats_of(3, "--push"), metavar="FX,FY,FZ", example="0,-40,0",
+                    to_sets=_push_sets,
+                    help="one more push on --push-body, N, world frame, at --push-time for --push-duration (pushes)")
+    parser.add_argument("--push-time", type=float,
+                        help=f"push start, s (default: mid single support of plan step {PUSHED_STEP})")
     parser.add_argument("--push-duration", type=float, default=0.1, help="push duration, s (default 0.1)")
     parser.add_argument("--push-body", default="torso_link", help="pushed body (default torso_link)")
     parser.add_argument("--duration", type=float, help="simulated seconds (default: until the plan ends)")
@@ -265,35 +299,24 @@ def add_run_arguments(parser) -> None:
     parser.add_argument("--plots", metavar="DIR", help="write PNG plots into DIR")
 
 
-def config_from_args(args):
-    """The walking config a `leglab run humanoid-walk` command line describes."""
-    from leglab.systems.disturbances.scheduled_push import Push
-
-    config = load_scenario(args.scenario, args.config, args.sets)
-    slope = _floats(args.slope, 2, "--slope")
-    for s in slope:
-        check_range("--slope (deg)", s, -10.0, 10.0)
-    if args.speed is not None:
-        check_range("--speed", args.speed, 0.0, 0.4)
-    pushes = None
-    if args.push:
-        force = _floats(args.push, 3, "--push")
-        check_range("--push-duration", args.push_duration, 0.0, 10.0)
-        pushes = list(config.pushes) + [Push(start_sec=args.push_time, body_name=args.push_body, force_W=list(force),
-                                             duration_sec=args.push_duration)]
-    return with_disturbances(config, random_forces=(args.forces == "random"), slope_deg=slope, seed=args.seed,
-                             pushes=pushes, speed=args.speed)
+def config_from_args(args) -> HumanoidWalkingConfig:
+    """The walking config a `leglab run humanoid-walk` command line describes: the scenario, then each
+    --config, then the flags and --set in command-line order."""
+    return resolve_config(HumanoidWalkingConfig, args, base=load_scenario(args.scenario))
 
 
 def run(args) -> int:
+    if args.push_time is not None:
+        check_range("--push-time", args.push_time, 0.0, 3600.0)
+    check_range("--push-duration", args.push_duration, 0.0, 10.0)
     config = config_from_args(args)
-    record = None if args.record in (None, "", "none") else args.record
-    if record is not None and not record.endswith(".html"):
-        raise UsageError(f"--record {record!r}: expected a .html file name (or none)")
+    record = None if args.record in (None, "", "none") else check_output_file("--record", args.record, ".html")
+    if args.plots:
+        check_output_dir("--plots", args.plots)
     if args.duration is not None:
         check_range("--duration", args.duration, 0.01, 3600.0)
     outcome = run_episode(config, duration=args.duration, record=record,
-                          log_period_sec=0.01 if args.plots else None, seed=args.seed)
+                          log_period_sec=0.01 if args.plots else None)
     verdict = "completed" if outcome.success else "FAILED"
     print(f"humanoid-walk {args.scenario}: {verdict}: {outcome.steps_completed}/{outcome.steps_planned} steps, "
           f"reason {outcome.reason}, {outcome.sim_time:.2f} s simulated in {outcome.wall_time:.1f} s wall "

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leglab.errors import UsageError, check_range
+from leglab.config import Check
 
 B_MATRIX = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])
 """Actuation matrix B: tau = B u (u1 torso/stance leg, u2 torso/swing leg)."""
@@ -66,14 +66,16 @@ class Biped3Params:
     """Gravitational acceleration [m/s^2]."""
 
 
-def validate_params(p: Biped3Params) -> None:
-    """Raises UsageError for non-physical values or legs that differ (relabelling needs twins)."""
-    for name in ("m1", "m2", "m3", "l1", "l2", "l3"):
-        check_range(f"biped.{name}", getattr(p, name), 1e-6, None)
-    check_range("biped.g", p.g, 0.0, None)
-    if abs(p.m1 - p.m2) > 1e-12 or abs(p.l1 - p.l2) > 1e-12:
-        raise UsageError(f"biped legs must be identical (m1={p.m1}, m2={p.m2}, l1={p.l1}, l2={p.l2}): "
-                         "the impact map swaps the stance and swing legs")
+    def validate(self, check: Check) -> None:
+        """Non-physical values or legs that differ (relabelling needs twins) are rejected."""
+        for name in ("m1", "m2", "m3"):
+            check.range(name, 1e-6, 1e4)
+        for name in ("l1", "l2", "l3"):
+            check.range(name, 1e-6, 100.0)
+        check.range("g", 0.0, 100.0)
+        if abs(self.m1 - self.m2) > 1e-12 or abs(self.l1 - self.l2) > 1e-12:
+            check.fail("m2", f"the legs must be identical (m1={self.m1}, m2={self.m2}, l1={self.l1}, l2={self.l2}): "
+                             "the impact map swaps the stance and swing legs")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -7,11 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from leglab.config import validate_config
 from leglab.errors import UsageError
 from leglab.models.biped3 import (Biped3Params, angular_momentum_about, carnot_energy_loss, coriolis_matrix,
                                   forward_dynamics, gravity_vector, impact_map, kinetic_energy,
                                   make_biped3_multibody, mass_matrix, potential_energy, swing_foot_position,
-                                  validate_params)
+                                  )
 
 P = Biped3Params()
 RNG = np.random.default_rng(3)
@@ -130,9 +131,9 @@ def test_impact_matches_multibody_plant_impulse():
 
 def test_params_validation():
     with pytest.raises(UsageError, match="identical"):
-        validate_params(Biped3Params(m2=8.0))
+        validate_config(Biped3Params(m2=8.0))
     with pytest.raises(UsageError, match="m3"):
-        validate_params(Biped3Params(m3=-1.0))
+        validate_config(Biped3Params(m3=-1.0))
 
 
 def test_heel_strike_witness_locates_impact():

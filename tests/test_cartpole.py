@@ -12,6 +12,7 @@ import pytest
 from leglab import cli
 from leglab.diagrams.cart_pole import POLE_LENGTH_M, CartPoleConfig, make_cart_pole
 from leglab.training.tasks.cartpole import DEFAULT_POLICY, make_env
+from leglab.training import checkpoints
 
 BALANCE_GAINS = np.array([1.0, -20.0, 1.0, -3.0]) / 5.0  # linear controller (see test_recording)
 
@@ -158,11 +159,17 @@ def test_train_checkpoint_and_resume(tmp_path, algo):
               "--checkpoint-every", "150", "--set", "train.learning_starts=100", "--set", "train.n_steps=128",
               "--set", "train.batch_size=64", "--set", "train.n_epochs=1", "--set", "train.buffer_size=1000"]
     assert cli.main(common + ["--steps", "300"]) == 0
-    meta = json.loads((out / "checkpoint.json").read_text())
-    assert meta["timesteps"] >= 300 and meta["algo"] == algo and meta["seed"] == 0
+    ckpt = checkpoints.latest(str(out))
+    assert ckpt.timesteps >= 300 and ckpt.meta["algo"] == algo and ckpt.meta["seed"] == 0
     assert (out / "config.yaml").read_text().count("algo: " + algo) == 1
-    assert (out / "replay_buffer.pkl").exists() == (algo == "sac")
+    assert (ckpt.file("replay_buffer.pkl") is not None) == (algo == "sac")
     assert cli.main(common + ["--steps", "600", "--resume"]) == 0
-    meta2 = json.loads((out / "checkpoint.json").read_text())
-    assert 600 <= meta2["timesteps"] < 600 + 256  # continued the same counter, not restarted
+    ckpt2 = checkpoints.latest(str(out))
+    assert 600 <= ckpt2.timesteps < 600 + 256  # continued the same counter, not restarted
     assert (out / "final.zip").exists() and (out / "tb").is_dir()
+    kept = sorted((out / "checkpoints").glob("step_*"))
+    assert len(kept) == checkpoints.KEEP
+    if algo == "sac":  # every checkpoint, periodic or final, holds exactly its step count of transitions
+        for path in kept:
+            meta = json.loads((path / "manifest.json").read_text())
+            assert meta["replay_buffer_transitions"] == meta["timesteps"], meta

@@ -36,8 +36,8 @@ def _run(argv, capsys):
     (["eval", "cartpole", "--config", "/nonexistent/x.yaml"], "no such file"),
     (["eval", "cartpole", "--policy", "/nonexistent/p.zip"], "no such file"),
     (["run", "cartpole", "--policy", "/nonexistent/p.zip"], "no such file"),
-    (["run", "cartpole", "--duration", "-1"], "--duration=-1"),
-    (["train", "cartpole", "--resume", "--out", "/nonexistent/run"], "no checkpoint"),
+    (["run", "cartpole", "--duration", "-1"], "--duration -1: env.episode_time_sec"),
+    (["train", "cartpole", "--resume", "--out", "/nonexistent/run"], "--resume: no run"),
 ])
 def test_bad_input_exits_2_with_one_line(argv, needle, capsys):
     rc, err = _run(argv, capsys)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from leglab.config import validate_config
 from leglab.errors import UsageError
 from leglab.systems.planners.footstep_planner import FootstepPlannerConfig, plan_footsteps
 from leglab.systems.policies.footstep_displacement import (FootstepDisplacement, FootstepDisplacementConfig,
@@ -55,7 +56,7 @@ def test_learned_xi_is_the_fourth_action():
     assert sys.get_xi_output_port().Eval(ctx)[0] == pytest.approx(0.5)
     np.testing.assert_allclose(_offsets(sys, ctx)[:, 0], 0.05 * 0.5 ** np.arange(K))
     with pytest.raises(UsageError):
-        FootstepDisplacementConfig(approach=1, learn_xi=True).validate()
+        validate_config(FootstepDisplacementConfig(approach=1, learn_xi=True))
 
 
 @pytest.mark.parametrize("approach", [1, 2, 3])

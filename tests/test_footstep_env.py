@@ -4,14 +4,14 @@ resumes a checkpoint (slow)."""
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 
 import numpy as np
 import pytest
 
-from leglab.training.tasks.humanoid_footstep import (HumanoidFootstepEnvConfig, make_env,
+from leglab import cli
+from leglab.training import checkpoints
+from leglab.training.tasks.humanoid_footstep import (make_env,
                                                      wilson_interval)
 
 
@@ -94,16 +94,14 @@ def test_training_smoke_saves_and_resumes(tmp_path):
     from leglab.training.tasks import humanoid_footstep as task
 
     out = str(tmp_path / "run")
-    base = dict(config=None, sets=["train.n_steps=32", "train.batch_size=32", "train.checkpoint_every=32",
-                                   "env.plans=[spot]"],
-                algo=None, envs=1, seed=0, out=out, eval_every=None, checkpoint_every=None, no_progress=True,
-                approach=3, learn_xi=False, policy_type=None, residual_gate=False, learned_L=False, frame_stack=None)
-    task.train(argparse.Namespace(**base, steps=64, resume=False))
-    meta = json.load(open(os.path.join(out, "checkpoint.json")))
-    assert meta["timesteps"] == 64 and os.path.isfile(os.path.join(out, "vecnormalize.pkl"))
-    task.train(argparse.Namespace(**base, steps=128, resume=True))
-    meta = json.load(open(os.path.join(out, "checkpoint.json")))
-    assert meta["timesteps"] == 128
+    common = ["train", "humanoid-footstep", "--set", "train.n_steps=32", "--set", "train.batch_size=32",
+              "--checkpoint-every", "32", "--set", "env.plans=[spot]", "--envs", "1", "--out", out, "--no-progress",
+              "--approach", "3"]
+    assert cli.main(common + ["--steps", "64"]) == 0
+    ckpt = checkpoints.latest(out)
+    assert ckpt.timesteps == 64 and ckpt.file("vecnormalize.pkl") is not None
+    assert cli.main(common + ["--steps", "128", "--resume"]) == 0
+    assert checkpoints.latest(out).timesteps == 128
     model = task.load_policy(os.path.join(out, "final.zip"))
     assert model.num_timesteps == 128
 

@@ -32,8 +32,9 @@ def test_load_model_rejects_a_non_model(tmp_path):
 
 
 def test_reward_normalization_needs_the_observation_normalizer():
+    from leglab.config import validate_config
     from leglab.training.sb3_runner import TrainConfig
 
-    TrainConfig(normalize_observations=True, normalize_rewards=True).validate()
-    with pytest.raises(UsageError, match="normalize_rewards=True needs normalize_observations=True"):
-        TrainConfig(normalize_rewards=True).validate()
+    validate_config(TrainConfig(normalize_observations=True, normalize_rewards=True))
+    with pytest.raises(UsageError, match="normalize_rewards=True: needs normalize_observations=true"):
+        validate_config(TrainConfig(normalize_rewards=True))

@@ -53,6 +53,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import Context, Diagram, PortDataType
 
+from leglab.diagrams.monitors import NON_FINITE_MESSAGE, finite_state_monitor
+
 RewardFn = Callable[[Diagram, Context], float]
 TerminationFn = Callable[[Diagram, Context], "str | None"]
 ResetHandler = Callable[[Simulator, Context, np.random.Generator], None]
@@ -155,9 +157,12 @@ class DrakeEnv(gym.Env):
         self.simulator = Simulator(diagram)
         self.simulator.set_target_realtime_rate(0.0)
         self._has_monitor = monitor is not None
-        if monitor is not None:
-            self.simulator.set_monitor(monitor)
         self.context = self.simulator.get_mutable_context()
+        if self.context.num_continuous_states() > 0:
+            # An error-controlled integrator can shrink its step forever on a NaN state: fail instead.
+            self.simulator.set_monitor(finite_state_monitor(diagram, monitor))
+        elif monitor is not None:
+            self.simulator.set_monitor(monitor)
         self.action_port.FixValue(self.context, np.zeros(n_act))
         # Saved once: reset restores time, state and parameters from it (no diagram rebuild).
         self._default_context = self.context.Clone()
@@ -216,6 +221,11 @@ class DrakeEnv(gym.Env):
                 truncated, reason = True, "time_limit"
         obs = self._observe()
         reward = float(self._reward(self.diagram, context))
+        if not (np.all(np.isfinite(obs)) and np.isfinite(reward)):  # a NaN/inf state: a failure, never a hang
+            self._needs_reset = True
+            info = self._safe_info("sim_failure")
+            info["message"] = NON_FINITE_MESSAGE
+            return self._last_obs.copy(), 0.0, False, True, info
         self._needs_reset = terminated or truncated
         if self.render_mode == "human":
             self.diagram.ForcedPublish(context)

@@ -18,9 +18,17 @@ ENV_IDS = {
     "leglab/CartPole-v0": "leglab.training.tasks.cartpole:make_env",
     "leglab/HumanoidFootstep-v0": "leglab.training.tasks.humanoid_footstep:make_env",
     "leglab/Biped3Link-v0": "leglab.training.tasks.biped3:make_env",
-    "leglab/AntSensors-v0": "leglab.training.tasks.ant_sensors:make_env",
     "leglab/G1OneLeg-v0": "leglab.training.tasks.g1_one_leg:make_env",
+    "leglab/AntSensors-v0": "leglab.training.tasks.ant_sensors:make_env",
 }
+
+
+ENV_IDS_BY_POLICY_FOLDER = {
+    "cartpole": "leglab/CartPole-v0",
+    "humanoid_footstep": "leglab/HumanoidFootstep-v0",
+    "biped3": "leglab/Biped3Link-v0",
+}
+"""Shipped-policy folder (training/policies/<folder>/) -> the env id its policies were trained for."""
 
 
 def register_envs() -> None:

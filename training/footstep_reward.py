@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from leglab.errors import check_range
+from leglab.config import Check, validate_config
 
 # termination reason codes (leglab.systems.estimators.walking_monitor)
 _NONE, _FALL, _FEET_COLLISION, _MPC_FAILURE, _ID_INFEASIBLE, _PLAN_FINISHED = range(6)
@@ -93,11 +93,11 @@ class FootstepRewardConfig:
     sigma_L: float = 2.0
     """Width of Ker_L, kg m^2/s (L about the support sole reaches ~8 kg m^2/s in nominal walking)."""
 
-    def validate(self) -> None:
-        check_range("reward.penalty", self.penalty, None, 0.0)
-        check_range("reward.checkpoint_every", self.checkpoint_every, 1, 1000)
+    def validate(self, check: Check) -> None:
+        check.range("penalty", -1e6, 0.0)
+        check.range("checkpoint_every", 1, 1000)
         for name in ("sigma_vx", "sigma_vy", "sigma_f1", "sigma_f2", "sigma_L"):
-            check_range(f"reward.{name}", getattr(self, name), 1e-9)
+            check.range(name, 1e-9, 1e6)
 
 
 def kernel(e, w: float, sigma: float) -> float:
@@ -237,12 +237,14 @@ class CurriculumConfig:
     level_up_points: int = 6
     """Points needed to level up."""
 
-    def validate(self) -> None:
-        check_range("curriculum.max_level", self.max_level, 1, 10_000)
-        check_range("curriculum.initial_level", self.initial_level, 0, self.max_level)
-        check_range("curriculum.slope_min_deg", self.slope_min_deg, 0.0, 17.0)
-        check_range("curriculum.slope_max_deg", self.slope_max_deg, self.slope_min_deg, 17.0)
-        check_range("curriculum.level_up_points", self.level_up_points, 1, 1000)
+    def validate(self, check: Check) -> None:
+        check.range("max_level", 1, 10_000)
+        check.range("initial_level", 0, self.max_level)
+        check.range("slope_min_deg", 0.0, 17.0)
+        check.range("slope_max_deg", self.slope_min_deg, 17.0)
+        check.range("success_points", 0, 1000)
+        check.range("failure_points", 0, 1000)
+        check.range("level_up_points", 1, 1000)
 
 
 class SlopeCurriculum:
@@ -250,7 +252,7 @@ class SlopeCurriculum:
 
     def __init__(self, config: CurriculumConfig | None = None):
         self.config = config or CurriculumConfig()
-        self.config.validate()
+        validate_config(self.config)
         self.level = int(self.config.initial_level)
         self.points = 0
 

@@ -45,7 +45,6 @@ import dataclasses
 import json
 import os
 import pickle
-import tempfile
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -53,10 +52,19 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from leglab.errors import UsageError, check_choice, check_range
+from leglab.config import Check, add_config_flag, load_config, resolve_config, validate_config
+from leglab.errors import UsageError
+from leglab.training import checkpoints
 
 ALGOS = ("sac", "ppo", "td3", "ddpg")
 OFF_POLICY = ("sac", "td3", "ddpg")
+MAX_STEPS = 10_000_000_000
+"""Upper bound of step counts in a config (1e10 agent steps)."""
+MAX_SEED = 2**32 - 1
+"""Seeds are 32-bit unsigned (numpy, SB3)."""
+RESUMABLE_KEYS = ("train.total_steps", "train.progress", "train.eval_every", "train.eval_episodes",
+                  "train.checkpoint_every")
+"""Config keys a --resume may change; every other key comes from the run's saved config."""
 
 
 @dataclass
@@ -114,23 +122,35 @@ class TrainConfig:
     torch_threads: int = 1
     """torch.set_num_threads."""
 
-    def validate(self) -> None:
-        check_choice("algo", self.algo, ALGOS)
-        check_range("total_steps", self.total_steps, 1, None)
-        check_range("envs", self.envs, 1, 256)
-        check_range("eval_every", self.eval_every, 0, None)
-        check_range("eval_episodes", self.eval_episodes, 1, None)
-        check_range("checkpoint_every", self.checkpoint_every, 0, None)
-        check_range("learning_rate", self.learning_rate, 0.0, 1.0)
-        check_range("gamma", self.gamma, 0.0, 1.0)
-        check_range("batch_size", self.batch_size, 1, None)
-        check_range("torch_threads", self.torch_threads, 1, 64)
-        if not self.net_arch or any(int(n) < 1 for n in self.net_arch):
-            raise UsageError(f"net_arch={self.net_arch!r}: needs one or more positive layer sizes")
-        if self.ent_coef is not None:
-            check_range("ent_coef", self.ent_coef, 0.0, None)
+    def validate(self, check: Check) -> None:
+        check.choice("algo", ALGOS)
+        check.range("total_steps", 1, MAX_STEPS)
+        check.range("envs", 1, 256)
+        check.range("seed", 0, MAX_SEED)
+        check.range("eval_every", 0, MAX_STEPS)
+        check.range("eval_episodes", 1, 100_000)
+        check.range("checkpoint_every", 0, MAX_STEPS)
+        check.range("net_arch", 1, 65_536)
+        if not self.net_arch:
+            check.fail("net_arch", "needs one or more positive layer sizes, e.g. [64, 64]")
+        check.range("learning_rate", 1e-12, 1.0)
+        check.range("gamma", 0.0, 1.0)
+        check.range("buffer_size", 1, 100_000_000)
+        check.range("learning_starts", 0, MAX_STEPS)
+        check.range("train_freq", 1, 1_000_000)
+        check.range("gradient_steps", 1, 10_000)
+        check.range("n_steps", 2, 1_000_000)
+        check.range("n_epochs", 1, 10_000)
+        if self.algo == "ppo":
+            # SB3's PPO draws minibatches from one rollout of n_steps * envs transitions.
+            check.range("batch_size", 2, self.n_steps * self.envs)
+        else:
+            check.range("batch_size", 1, self.buffer_size)
+        check.range("ent_coef", 0.0, 10.0)
+        check.range("action_noise", 0.0, 10.0)
+        check.range("torch_threads", 1, 64)
         if self.normalize_rewards and not self.normalize_observations:
-            raise UsageError("normalize_rewards=True needs normalize_observations=True (one VecNormalize does both)")
+            check.fail("normalize_rewards", "needs normalize_observations=true (one VecNormalize does both)")
 
 
 @dataclass
@@ -228,27 +248,86 @@ def make_model(config: TrainConfig, venv, tensorboard_log: str | None):
     return cls("MlpPolicy", venv, action_noise=noise, **off, **common)
 
 
-def load_model(path: str, env=None):
-    """Loads an SB3 zip saved by this runner (algorithm read from the zip). Missing file -> UsageError."""
-    if not os.path.isfile(path):
-        raise UsageError(f"policy {path!r}: no such file")
+def _read_zip_data(path: str) -> dict:
+    """The "data" JSON of an SB3 zip; UsageError naming the file if it is not one."""
     import zipfile
 
+    if not os.path.isfile(path):
+        raise UsageError(f"policy {path!r}: no such file")
     try:
         with zipfile.ZipFile(path) as z:
             data = json.loads(z.read("data").decode())
-    except (zipfile.BadZipFile, KeyError, ValueError):
+    except (zipfile.BadZipFile, KeyError, ValueError, OSError, EOFError):
         raise UsageError(f"policy {path!r}: not an SB3 model zip") from None
+    if not isinstance(data, dict):
+        raise UsageError(f"policy {path!r}: not an SB3 model zip")
+    return data
+
+
+def _space_shape(data: dict, key: str) -> tuple | None:
+    space = data.get(key)
+    shape = space.get("_shape") if isinstance(space, dict) else None
+    return tuple(shape) if isinstance(shape, list) else None
+
+
+def trained_for(path: str) -> str | None:
+    """The env id a policy zip was trained for: from the ``# env_id:`` line of the config.yaml next to it
+    (run directories), or the shipped-policy folder it sits in; None if unknown."""
+    folder = os.path.dirname(os.path.abspath(path))
+    config = os.path.join(folder, "config.yaml")
+    if os.path.isfile(config):
+        with open(config) as f:
+            for line in f:
+                if line.startswith("# ") and "env_id:" in line:
+                    return line.split("env_id:", 1)[1].split()[0]
+    from leglab.training.envs import ENV_IDS_BY_POLICY_FOLDER
+
+    parts = os.path.normpath(folder).split(os.sep)
+    if "policies" in parts:
+        tail = parts[parts.index("policies") + 1:]
+        if tail:
+            return ENV_IDS_BY_POLICY_FOLDER.get(tail[0])
+    return None
+
+
+def check_policy_spaces(path: str, observation_space: gym.Space, action_space: gym.Space,
+                        data: dict | None = None) -> None:
+    """UsageError unless the zip's saved observation/action spaces match the env's (by shape)."""
+    data = data if data is not None else _read_zip_data(path)
+    saved_obs, saved_act = _space_shape(data, "observation_space"), _space_shape(data, "action_space")
+    if saved_obs is None or saved_act is None:
+        raise UsageError(f"policy {path!r}: the zip records no observation/action spaces (not a usable SB3 model)")
+    want_obs, want_act = tuple(observation_space.shape), tuple(action_space.shape)
+    if (saved_obs, saved_act) != (want_obs, want_act):
+        task = trained_for(path)
+        origin = f"; it was trained for {task}" if task else ""
+        raise UsageError(f"policy {path!r} has observations {saved_obs} and actions {saved_act}, this task has "
+                         f"{want_obs} and {want_act}: not a policy of this task{origin}")
+
+
+def load_model(path: str, env=None, *, observation_space: gym.Space | None = None,
+               action_space: gym.Space | None = None, custom_objects: dict | None = None):
+    """Loads an SB3 zip saved by this runner (algorithm read from the zip). A missing file, a zip that is
+    not an SB3 model, or one whose spaces differ from ``env``'s (or the given spaces) -> UsageError."""
+    data = _read_zip_data(path)
     algo = _saved_algo(data)
     if algo is None:
-        module = data.get("policy_class", {}).get("__module__", "")
+        module = data.get("policy_class", {}).get("__module__", "") if isinstance(data.get("policy_class"), dict) else ""
         raise UsageError(f"policy {path!r}: not an SB3 SAC/PPO/TD3/DDPG model (policy module {module!r})")
-    return _algo_class(algo).load(path, env=env, device="cpu")
+    if env is not None:
+        observation_space, action_space = env.observation_space, env.action_space
+    if observation_space is not None and action_space is not None:
+        check_policy_spaces(path, observation_space, action_space, data)
+    try:
+        return _algo_class(algo).load(path, env=env, device="cpu", custom_objects=custom_objects)
+    except (ValueError, KeyError, EOFError, OSError, RuntimeError, TypeError, AttributeError, ImportError) as e:
+        raise UsageError(f"policy {path!r}: cannot load the {algo.upper()} model ({type(e).__name__})") from None
 
 
 def _saved_algo(data: dict) -> str | None:
     """The algorithm of a saved model, from its policy class and hyperparameters (SB3's zip "data")."""
-    module = data.get("policy_class", {}).get("__module__", "")
+    policy_class = data.get("policy_class")
+    module = policy_class.get("__module__", "") if isinstance(policy_class, dict) else ""
     if module == "stable_baselines3.sac.policies":
         return "sac"
     if module == "stable_baselines3.td3.policies":
@@ -327,14 +406,12 @@ def git_sha() -> str | None:
 
 
 def _atomic(path: str, write: Callable[[str], None], suffix: str = "") -> None:
-    """write(tmp_path) then os.replace(tmp_path, path)."""
+    """write(tmp_path) then os.replace(tmp_path, path); the file gets the user's umask like any output."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp_", suffix=suffix)
-    os.close(fd)
+    tmp = os.path.join(folder, f".tmp-{os.getpid()}-{os.path.basename(path)}{suffix}")
     try:
         write(tmp)
-        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -353,31 +430,47 @@ def _write_text(path: str, text: str) -> None:
     _atomic(path, write)
 
 
-def save_checkpoint(model, out: str, config: TrainConfig, wall_s: float, extra: dict | None = None) -> None:
-    """checkpoint.zip (+ replay_buffer.pkl, vecnormalize.pkl) and checkpoint.json, each atomic.
-
-    checkpoint.json is written last: it names a complete checkpoint.
-    """
-    save_model(model, os.path.join(out, "checkpoint.zip"))
-    if config.algo in OFF_POLICY:
-        _atomic(os.path.join(out, "replay_buffer.pkl"), lambda tmp: model.save_replay_buffer(tmp), suffix=".pkl")
-    venv = model.get_env()
+def save_checkpoint(model, out: str, config: TrainConfig, wall_s: float, extra: dict | None = None) -> str:
+    """One atomic checkpoint directory (``leglab.training.checkpoints``): model.zip, and the replay buffer
+    (off-policy) and VecNormalize statistics when the run has them. Returns its path."""
     from stable_baselines3.common.vec_env import VecNormalize
 
+    parts: dict[str, Callable[[str], None]] = {"model.zip": model.save}
+    if config.algo in OFF_POLICY:
+        parts["replay_buffer.pkl"] = model.save_replay_buffer
+    venv = model.get_env()
     if isinstance(venv, VecNormalize):
-        _atomic(os.path.join(out, "vecnormalize.pkl"), lambda tmp: venv.save(tmp), suffix=".pkl")
-    meta = {"timesteps": int(model.num_timesteps), "seed": config.seed, "algo": config.algo,
-            "git_sha": git_sha(), "wall_s": round(wall_s, 1), "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+        parts["vecnormalize.pkl"] = venv.save
+    meta = {"seed": config.seed, "algo": config.algo, "git_sha": git_sha(), "wall_s": round(wall_s, 1),
+            "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    if config.algo in OFF_POLICY:
+        meta["replay_buffer_transitions"] = int(model.replay_buffer.size())
     meta.update(extra or {})
-    _write_text(os.path.join(out, "checkpoint.json"), json.dumps(meta, indent=2) + "\n")
+    return checkpoints.save(out, int(model.num_timesteps), parts, meta)
 
 
-def read_checkpoint_meta(out: str) -> dict | None:
-    path = os.path.join(out, "checkpoint.json")
-    if not os.path.isfile(path):
-        return None
-    with open(path) as f:
-        return json.load(f)
+def load_checkpoint(out: str, venv, *, tensorboard_log: str | None, custom_objects: dict | None = None):
+    """(model with replay buffer, manifest) of the newest checkpoint of run ``out``; UsageError naming the
+    file when there is none or it is broken."""
+    ckpt = checkpoints.latest(out)
+    if ckpt is None:
+        raise UsageError(f"--resume: no checkpoint in {out!r} (expected {checkpoints.folder(out)}/step_*/)")
+    algo = ckpt.meta["algo"]
+    if algo not in ALGOS:
+        raise UsageError(f"checkpoint {ckpt.path!r}: algo {algo!r} is not one of {', '.join(ALGOS)}")
+    path = ckpt.file("model.zip")
+    try:
+        model = _algo_class(algo).load(path, env=venv, device="cpu", tensorboard_log=tensorboard_log,
+                                       custom_objects=custom_objects)
+    except Exception as e:  # a model the manifest vouches for but SB3 cannot read
+        raise UsageError(f"checkpoint {path!r}: cannot load the {algo.upper()} model ({type(e).__name__})") from None
+    rb = ckpt.file("replay_buffer.pkl")
+    if algo in OFF_POLICY and rb is not None:
+        try:
+            model.load_replay_buffer(rb)
+        except Exception as e:
+            raise UsageError(f"checkpoint {rb!r}: cannot load the replay buffer ({type(e).__name__})") from None
+    return model, ckpt
 
 
 # --- callbacks -------------------------------------------------------------------------------
@@ -412,10 +505,16 @@ def _callbacks(config: TrainConfig, out: str, eval_env_factory: Callable[[], gym
             if self.next_eval is not None and n >= self.next_eval:
                 self.next_eval += config.eval_every
                 self._evaluate()
-            if self.next_ckpt is not None and n >= self.next_ckpt:
-                self.next_ckpt += config.checkpoint_every
-                save_checkpoint(self.model, out, config, wall_before + time.time() - t_start)
             return True
+
+        def _on_rollout_end(self) -> None:
+            # Here (not in _on_step, which SB3 calls before it stores the step's transition) the replay
+            # buffer holds exactly num_timesteps transitions: a checkpoint is one consistent state.
+            n = self.model.num_timesteps
+            if self.next_ckpt is not None and n >= self.next_ckpt:
+                while self.next_ckpt <= n:
+                    self.next_ckpt += config.checkpoint_every
+                save_checkpoint(self.model, out, config, wall_before + time.time() - t_start)
 
         def _evaluate(self) -> None:
             if eval_env_factory is None:
@@ -454,70 +553,83 @@ def _callbacks(config: TrainConfig, out: str, eval_env_factory: Callable[[], gym
 
 
 # --- training --------------------------------------------------------------------------------
-def normalized_vec_env(config: TrainConfig, venv, out: str, resume: bool):
+def normalized_vec_env(config: TrainConfig, venv, vecnormalize_path: str | None = None):
     """``venv`` wrapped in VecNormalize per ``config`` (observations, and rewards with normalize_rewards):
-    the statistics saved in ``out`` when resuming, fresh ones otherwise; ``venv`` itself without
+    the statistics of ``vecnormalize_path`` when resuming, fresh ones otherwise; ``venv`` itself without
     normalize_observations."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     if not config.normalize_observations:
         return venv
-    path = os.path.join(out, "vecnormalize.pkl")
-    if resume:
-        return VecNormalize.load(path, venv) if os.path.isfile(path) else venv
+    if vecnormalize_path is not None:
+        try:
+            return VecNormalize.load(vecnormalize_path, venv)
+        except Exception as e:
+            raise UsageError(f"checkpoint {vecnormalize_path!r}: cannot load the VecNormalize statistics "
+                             f"({type(e).__name__})") from None
     return VecNormalize(venv, norm_obs=True, norm_reward=config.normalize_rewards, gamma=config.gamma)
+
+
+ModelFactory = Callable[[TrainConfig, Any, "str | None"], Any]
+"""(train config, vector env, TensorBoard folder) -> a fresh SB3 model (default: ``make_model``)."""
 
 
 def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, resume: bool = False,
           task_config: Any = None, eval_env_kwargs: dict | None = None,
-          success_reasons: tuple[str, ...] = ("time_limit",)) -> str:
+          success_reasons: tuple[str, ...] = ("time_limit",), model_factory: ModelFactory | None = None,
+          callbacks: list | None = None, custom_objects: dict | None = None, extra_meta: dict | None = None) -> str:
     """Trains (or resumes) ``config.algo`` on ``env_id``; returns the path of final.zip.
 
     :param env_kwargs: keyword arguments of ``gymnasium.make(env_id, ...)`` for every worker
         (must pickle: plain dataclasses/numbers).
-    :param resume: continue from ``config.out``/checkpoint.zip (UsageError if there is none).
+    :param resume: continue from the newest checkpoint of ``config.out`` (UsageError if there is none,
+        or if it is broken or of another algorithm; nothing is written before these checks).
     :param task_config: the task's whole config dataclass, dumped into config.yaml.
     :param eval_env_kwargs: kwargs of the evaluation env (default: env_kwargs).
+    :param model_factory: builds a fresh model (a task's own policy class, a warm start); default make_model.
+    :param callbacks: extra SB3 callbacks (e.g. a task's TensorBoard logger).
+    :param custom_objects: passed to SB3's ``load`` on resume.
+    :param extra_meta: extra fields of every checkpoint manifest.
     """
     import torch
+    from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.utils import set_random_seed
 
-    config.validate()
+    validate_config(config, "train.")
     torch.set_num_threads(config.torch_threads)
     out = config.out
-    meta = read_checkpoint_meta(out) if resume else None
-    if resume and (meta is None or not os.path.isfile(os.path.join(out, "checkpoint.zip"))):
-        raise UsageError(f"--resume: no checkpoint in {out!r} (expected checkpoint.zip and checkpoint.json)")
-    os.makedirs(out, exist_ok=True)
-    _write_text(os.path.join(out, "config.yaml"), _config_yaml(config, task_config))
+    ckpt = checkpoints.latest(out) if resume else None
+    if resume:
+        if ckpt is None:
+            raise UsageError(f"--resume: no checkpoint in {out!r} (expected {checkpoints.folder(out)}/step_*/)")
+        if ckpt.meta["algo"] != config.algo:
+            raise UsageError(f"--resume: the checkpoint in {out!r} is {ckpt.meta['algo']!r}, the config asks for "
+                             f"{config.algo!r}")
+    _check_writable_dir(out, "train.out")
 
     set_random_seed(config.seed)
     venv = make_vec_env(env_id, config.envs, config.seed, env_kwargs)
     tb = os.path.join(out, "tb")
-    venv = normalized_vec_env(config, venv, out, resume)
-    if resume:
-        model = _algo_class(meta["algo"]).load(os.path.join(out, "checkpoint.zip"), env=venv, device="cpu",
-                                               tensorboard_log=tb)
-        rb = os.path.join(out, "replay_buffer.pkl")
-        if meta["algo"] in OFF_POLICY and os.path.isfile(rb):
-            model.load_replay_buffer(rb)
-        if meta["algo"] != config.algo:
-            raise UsageError(f"--resume: checkpoint is {meta['algo']!r}, config asks for {config.algo!r}")
-        wall_before = float(meta.get("wall_s", 0.0))
-    else:
-        model = make_model(config, venv, tb)
-        wall_before = 0.0
-
-    remaining = config.total_steps - model.num_timesteps
-    t_start = time.time()
-    ekw = env_kwargs if eval_env_kwargs is None else eval_env_kwargs
-    eval_factory = EnvFactory(env_id, ekw) if config.eval_every else None
-    callback = _callbacks(config, out, eval_factory, t_start, wall_before, success_reasons)
     try:
+        venv = normalized_vec_env(config, venv, ckpt.file("vecnormalize.pkl") if ckpt else None)
+        if ckpt is not None:
+            model, _ = load_checkpoint(out, venv, tensorboard_log=tb, custom_objects=custom_objects)
+            wall_before = float(ckpt.meta.get("wall_s", 0.0))
+        else:
+            model = (model_factory or make_model)(config, venv, tb)
+            wall_before = 0.0
+        _write_text(os.path.join(out, "config.yaml"), _config_yaml(config, task_config, env_id))
+
+        remaining = config.total_steps - model.num_timesteps
+        t_start = time.time()
+        ekw = env_kwargs if eval_env_kwargs is None else eval_env_kwargs
+        eval_factory = EnvFactory(env_id, ekw) if config.eval_every else None
+        callback = CallbackList([_callbacks(config, out, eval_factory, t_start, wall_before, success_reasons)]
+                                + list(callbacks or []))
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=not resume,
                         tb_log_name="run", progress_bar=False)
-        save_checkpoint(model, out, config, wall_before + time.time() - t_start)
+        save_checkpoint(model, out, config, wall_before + time.time() - t_start, extra_meta)
         final = os.path.join(out, "final.zip")
         save_model(model, final)
     finally:
@@ -525,28 +637,49 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
     return final
 
 
-def _config_yaml(config: TrainConfig, task_config: Any) -> str:
+def _check_writable_dir(path: str, name: str) -> None:
+    """UsageError unless ``path`` is (or can be made) a writable directory; checked before any work."""
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{name}={path!r}: cannot create the directory ({e.strerror})") from None
+    if not os.path.isdir(path) or not os.access(path, os.W_OK | os.X_OK):
+        raise UsageError(f"{name}={path!r}: not a writable directory")
+
+
+def _config_yaml(config: TrainConfig, task_config: Any, env_id: str) -> str:
     from pydrake.common.yaml import yaml_dump_typed
 
     if task_config is not None and dataclasses.is_dataclass(task_config):
         text = yaml_dump_typed(task_config)
     else:
         text = yaml_dump_typed(config)
-    return f"# seed: {config.seed}  git_sha: {git_sha()}\n" + text
+    return f"# env_id: {env_id}  seed: {config.seed}  git_sha: {git_sha()}\n" + text
 
 
 # --- CLI helpers -----------------------------------------------------------------------------
+def _train_flag(parser, option: str, key: str, help: str, type=str, example: str | None = None, **kw) -> None:
+    def to_sets(value):
+        return [f"train.{key}={value}"]
+
+    add_config_flag(parser, option, to_sets=to_sets, example=example, help=f"{help} (train.{key})", type=type, **kw)
+
+
 def add_train_arguments(parser, *, default_out: str = "runs/default") -> None:
-    """Generic flags; each overrides the matching TrainConfig field when given."""
-    parser.add_argument("--algo", choices=ALGOS, help="RL algorithm")
-    parser.add_argument("--steps", type=positive_int, help="total environment steps (TrainConfig.total_steps)")
-    parser.add_argument("--envs", type=positive_int, help="parallel environments (SubprocVecEnv when > 1)")
-    parser.add_argument("--seed", type=int, help="root seed (env i gets seed + i)")
-    parser.add_argument("--out", metavar="DIR", help=f"run directory (default from config, e.g. {default_out})")
-    parser.add_argument("--eval-every", type=int, dest="eval_every", help="env steps between evaluations (0: none)")
-    parser.add_argument("--checkpoint-every", type=int, dest="checkpoint_every", help="env steps between checkpoints")
-    parser.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.zip")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    """Generic flags, each an alias of one ``train.*`` config key (applied only when given), and --resume."""
+    _train_flag(parser, "--algo", "algo", "RL algorithm", choices=ALGOS, example="ppo")
+    _train_flag(parser, "--steps", "total_steps", "total environment steps", type=int, example="1234")
+    _train_flag(parser, "--envs", "envs", "parallel environments (SubprocVecEnv when > 1)", type=int, example="2")
+    _train_flag(parser, "--seed", "seed", "root seed (env i gets seed + i)", type=int, example="7")
+    _train_flag(parser, "--out", "out", f"run directory (e.g. {default_out})", metavar="DIR", example="runs/x")
+    _train_flag(parser, "--eval-every", "eval_every", "env steps between evaluations (0: none)", type=int,
+                example="500")
+    _train_flag(parser, "--checkpoint-every", "checkpoint_every", "env steps between checkpoints", type=int,
+                example="500")
+    add_config_flag(parser, "--no-progress", to_sets=lambda _: ["train.progress=false"], example=None,
+                    help="no progress bar (train.progress=false)", takes_value=False)
+    parser.add_argument("--resume", action="store_true",
+                        help="continue from the newest checkpoint of the run directory, with its saved config")
 
 
 def positive_int(text: str) -> int:
@@ -561,24 +694,36 @@ def positive_int(text: str) -> int:
     return value
 
 
-def apply_train_flags(config: TrainConfig, args) -> TrainConfig:
-    """TrainConfig with the CLI flags of ``add_train_arguments`` applied (never mutates config)."""
-    changes = {}
-    for flag, name in (("algo", "algo"), ("steps", "total_steps"), ("envs", "envs"), ("seed", "seed"),
-                       ("out", "out"), ("eval_every", "eval_every"), ("checkpoint_every", "checkpoint_every")):
-        value = getattr(args, flag, None)
-        if value is not None:
-            changes[name] = value
-    if getattr(args, "no_progress", False):
-        changes["progress"] = False
-    config = dataclasses.replace(config, **changes)
-    config.validate()
-    return config
-
-
 def load_task_config(cls, args):
-    """Loads a task config (with a ``train: TrainConfig`` field) from --config/--set, then flags."""
-    from leglab.config import load_config
+    """The task config (with a ``train: TrainConfig`` field) a train command line describes.
 
-    config = load_config(cls, getattr(args, "config", None), getattr(args, "sets", ()))
-    return dataclasses.replace(config, train=apply_train_flags(config.train, args))
+    With ``--resume`` the run's saved config.yaml is the base (so nothing that shaped the run is lost by not
+    repeating it); a command-line value that contradicts it is an error, except RESUMABLE_KEYS."""
+    config = resolve_config(cls, args)
+    if not getattr(args, "resume", False):
+        return config
+    saved_path = os.path.join(config.train.out, "config.yaml")
+    if not os.path.isfile(saved_path):
+        raise UsageError(f"--resume: no run in {config.train.out!r} (expected {saved_path})")
+    saved = load_config(cls, saved_path)
+    resumed = resolve_config(cls, args, base=saved)
+    for key in _differing_keys(saved, resumed):
+        if key not in RESUMABLE_KEYS:
+            raise UsageError(f"--resume: {key}={_get(resumed, key)!r} conflicts with the run's saved config "
+                             f"({_get(saved, key)!r} in {saved_path}); resume takes the saved config")
+    return resumed
+
+
+def _differing_keys(a: Any, b: Any, prefix: str = "") -> list[str]:
+    if dataclasses.is_dataclass(a) and dataclasses.is_dataclass(b):
+        keys: list[str] = []
+        for f in dataclasses.fields(a):
+            keys += _differing_keys(getattr(a, f.name), getattr(b, f.name), f"{prefix}{f.name}.")
+        return keys
+    return [] if a == b else [prefix.rstrip(".")]
+
+
+def _get(config: Any, key: str) -> Any:
+    for part in key.split("."):
+        config = getattr(config, part)
+    return config

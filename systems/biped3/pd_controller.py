@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from leglab.errors import check_range
+from leglab.config import Check, validate_config
 
 
 @dataclass
@@ -59,13 +59,13 @@ class VirtualConstraintPDConfig:
     torque_limit: float = 30.0
     """Saturation of each torque [N m] (seed: U_max = 30 N m)."""
 
-
-def validate_pd_config(c: VirtualConstraintPDConfig) -> None:
-    check_range("pd.step_angle", c.step_angle, 0.02, 1.2)
-    check_range("pd.clearance", c.clearance, 0.0, 1.0)
-    check_range("pd.torque_limit", c.torque_limit, 0.0, None)
-    for name in ("k1p", "k1d", "k2p", "k2d"):
-        check_range(f"pd.{name}", getattr(c, name), 0.0, None)
+    def validate(self, check: Check) -> None:
+        check.range("alpha", -1.5, 1.5)
+        check.range("step_angle", 0.02, 1.2)
+        check.range("clearance", 0.0, 1.0)
+        check.range("torque_limit", 0.0, 1e4)
+        for name in ("k1p", "k1d", "k2p", "k2d"):
+            check.range(name, 0.0, 1e6)
 
 
 def virtual_constraint_torques(x, c: VirtualConstraintPDConfig) -> tuple[float, float]:
@@ -94,7 +94,7 @@ class VirtualConstraintPD(LeafSystem):
     def __init__(self, config: VirtualConstraintPDConfig | None = None):
         super().__init__()
         self.config = config or VirtualConstraintPDConfig()
-        validate_pd_config(self.config)
+        validate_config(self.config)
         self._state_port = self.DeclareVectorInputPort("state", 6)
         self._u_port = self.DeclareVectorOutputPort("u", 2, self._calc_u)
 

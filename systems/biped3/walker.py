@@ -41,9 +41,8 @@ import numpy as np
 from pydrake.systems.framework import (BasicVector, LeafSystem, UnrestrictedUpdateEvent,
                                        WitnessFunctionDirection)
 
-from leglab.errors import check_range
-from leglab.models.biped3 import (Biped3Params, forward_dynamics, impact_map, kinetic_energy,
-                                  potential_energy, validate_params)
+from leglab.config import Check, validate_config
+from leglab.models.biped3 import Biped3Params, forward_dynamics, impact_map, kinetic_energy, potential_energy
 
 # Discrete ("hybrid") state layout.
 X_ST, STEPS, T_IMPACT, KE_MINUS, KE_PLUS, STEP_LENGTH = range(6)
@@ -65,14 +64,13 @@ class Biped3WalkerConfig:
     """Default q1', q2', q3' [rad/s] at that fixed point (found by walking 60 steps with the PD)."""
 
 
-def validate_walker_config(c: Biped3WalkerConfig) -> None:
-    validate_params(c.biped)
-    check_range("min_step_length_m", c.min_step_length_m, 0.0, 2 * c.biped.l1)
-    for name in ("initial_q", "initial_dq"):
-        if len(getattr(c, name)) != 3:
-            from leglab.errors import UsageError
-
-            raise UsageError(f"{name} must have 3 entries, got {len(getattr(c, name))}")
+    def validate(self, check: Check) -> None:
+        check.range("min_step_length_m", 0.0, 2 * self.biped.l1)
+        check.range("initial_q", -math.pi, math.pi)
+        check.range("initial_dq", -100.0, 100.0)
+        for name in ("initial_q", "initial_dq"):
+            if len(getattr(self, name)) != 3:
+                check.fail(name, f"needs 3 entries (q1, q2, q3), got {len(getattr(self, name))}")
 
 
 class Biped3Walker(LeafSystem):
@@ -81,7 +79,7 @@ class Biped3Walker(LeafSystem):
     def __init__(self, config: Biped3WalkerConfig | None = None):
         super().__init__()
         self.config = config or Biped3WalkerConfig()
-        validate_walker_config(self.config)
+        validate_config(self.config)
         self.params = self.config.biped
         self._min_step = float(self.config.min_step_length_m)
         self.DeclareContinuousState(3, 3, 0)

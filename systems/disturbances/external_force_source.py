@@ -48,8 +48,9 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from leglab.errors import UsageError, check_range
-from leglab.systems.disturbances._common import (SeedParameter, check_seed, period_index, resolve_bodies,
+from leglab.errors import UsageError
+from leglab.config import Check, validate_config
+from leglab.systems.disturbances._common import (MAX_SEED, SeedParameter, period_index, resolve_bodies,
                                                 seed_from, step_rng)
 
 _SALT = 0x5EED0F0C  # separates this stream from other seeded systems with the same seed
@@ -87,33 +88,25 @@ class ExternalForceConfig:
     seed: int = 0
     """Default seed (a Context parameter; change it with set_seed/reset)."""
 
-
-def validate_external_force_config(config: ExternalForceConfig) -> None:
-    """Raises UsageError naming the first bad field."""
-    check_range("probability_per_period", config.probability_per_period, 0.0, 1.0)
-    if not config.period_sec > 0:
-        raise UsageError(f"period_sec={config.period_sec!r} is not allowed; allowed: > 0")
-    check_range("magnitude_min_N", config.magnitude_min_N, 0.0)
-    if config.magnitude_min_N > config.magnitude_max_N:
-        raise UsageError(
-            f"magnitude_min_N={config.magnitude_min_N!r} is larger than magnitude_max_N="
-            f"{config.magnitude_max_N!r}; allowed: magnitude_min_N <= magnitude_max_N"
-        )
-    if not config.duration_sec > 0:
-        raise UsageError(f"duration_sec={config.duration_sec!r} is not allowed; allowed: > 0")
-    check_range("start_time_sec", config.start_time_sec, 0.0)
-    check_seed(config.seed)
-    modes = [bool(config.horizontal_only), len(config.plane_normal_W) > 0, len(config.axis_W) > 0]
-    if sum(modes) > 1:
-        raise UsageError(
-            "horizontal_only, plane_normal_W and axis_W are exclusive; allowed: set at most one of them"
-        )
-    for name in ("plane_normal_W", "axis_W"):
-        vector = getattr(config, name)
-        if len(vector) and (len(vector) != 3 or not np.linalg.norm(np.asarray(vector, dtype=float)) > 0):
-            raise UsageError(f"{name}={vector!r} is not allowed; allowed: [] or a non-zero 3-vector")
-    if isinstance(config.body_names, str):
-        raise UsageError(f"body_names={config.body_names!r} is not allowed; allowed: a list of body names")
+    def validate(self, check: Check) -> None:
+        check.range("probability_per_period", 0.0, 1.0)
+        check.range("period_sec", 1e-6, 1e4)
+        check.range("magnitude_max_N", 0.0, 1e6)
+        check.range("magnitude_min_N", 0.0, self.magnitude_max_N)
+        check.range("duration_sec", 1e-6, 1e4)
+        check.range("start_time_sec", 0.0, 1e6)
+        check.range("seed", 0, MAX_SEED)
+        if isinstance(self.seed, float) and not self.seed.is_integer():
+            check.fail("seed", f"needs an integer in [0, {MAX_SEED}]")
+        modes = [bool(self.horizontal_only), len(self.plane_normal_W) > 0, len(self.axis_W) > 0]
+        if sum(modes) > 1:
+            check.fail("horizontal_only", "horizontal_only, plane_normal_W and axis_W are exclusive; set at most one")
+        for name in ("plane_normal_W", "axis_W"):
+            vector = getattr(self, name)
+            if len(vector) and (len(vector) != 3 or not np.linalg.norm(np.asarray(vector, dtype=float)) > 0):
+                check.fail(name, "allowed: [] or a non-zero 3-vector")
+        if isinstance(self.body_names, str):
+            check.fail("body_names", "allowed: a list of body names")
 
 
 class ExternalForceSource(SeedParameter, LeafSystem):
@@ -148,7 +141,7 @@ class ExternalForceSource(SeedParameter, LeafSystem):
         :param points_B: application point p_BoBq_B (m) per body, in the same order; default origins.
         """
         super().__init__()
-        validate_external_force_config(config)
+        validate_config(config)
         self._config = _copy(config)
         self._basis = _direction_basis(config)
         if body_indices is not None:

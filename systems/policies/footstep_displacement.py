@@ -63,7 +63,8 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from leglab.errors import UsageError, check_choice, check_range
+from leglab.config import Check, validate_config
+from leglab.errors import UsageError
 from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT, LEFT, FootstepPlan, wrap_angle
 
 
@@ -111,22 +112,21 @@ class FootstepDisplacementConfig:
     update_period: float = 0.01
     """Period of the offset update and touchdown check (= the planner's update_period), s."""
 
-    def validate(self) -> None:
-        check_choice("displacement.approach", self.approach, (1, 2, 3))
-        check_range("displacement.xi", self.xi, 0.0, 1.0)
-        check_range("displacement.xi_min", self.xi_min, 0.0, 1.0)
-        check_range("displacement.xi_max", self.xi_max, self.xi_min, 1.0)
+    def validate(self, check: Check) -> None:
+        check.choice("approach", (1, 2, 3))
+        check.range("xi", 0.0, 1.0)
+        check.range("xi_min", 0.0, 1.0)
+        check.range("xi_max", self.xi_min, 1.0)
         if self.learn_xi and self.approach != 3:
-            raise UsageError(f"displacement.learn_xi needs approach 3 (got approach {self.approach})")
+            check.fail("learn_xi", f"needs approach 3 (got approach {self.approach})")
         for name in ("max_dx", "max_dy", "max_dtheta", "max_next_offset", "max_later_offset", "max_next_dtheta",
                      "min_lateral_separation", "max_forward_reach", "max_relative_yaw"):
-            check_range(f"displacement.{name}", getattr(self, name), 0.0, 2.0)
-        check_range("displacement.max_lateral_separation", self.max_lateral_separation,
-                    self.min_lateral_separation, 2.0)
-        check_range("displacement.update_period", self.update_period, 1e-4, 1.0)
-        check_range("displacement.max_rate_xy", self.max_rate_xy, 1e-6)
-        check_range("displacement.max_rate_theta", self.max_rate_theta, 1e-6)
-        check_range("displacement.freeze_before_touchdown_sec", self.freeze_before_touchdown_sec, 0.0, 10.0)
+            check.range(name, 0.0, 2.0)
+        check.range("max_lateral_separation", self.min_lateral_separation, 2.0)
+        check.range("update_period", 1e-4, 1.0)
+        check.range("max_rate_xy", 1e-6, 1e6)
+        check.range("max_rate_theta", 1e-6, 1e6)
+        check.range("freeze_before_touchdown_sec", 0.0, 10.0)
 
     @property
     def action_size(self) -> int:
@@ -189,7 +189,7 @@ class FootstepDisplacement(LeafSystem):
     def __init__(self, config: FootstepDisplacementConfig | None, nominal_plan: FootstepPlan, num_displaced: int = 6):
         super().__init__()
         self._c = c = config or FootstepDisplacementConfig()
-        c.validate()
+        validate_config(c)
         if int(num_displaced) < 1:
             raise UsageError(f"num_displaced={num_displaced!r} is not allowed; allowed: >= 1")
         self._K = K = int(num_displaced)

@@ -35,10 +35,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from leglab.training import sb3_runner
 from leglab.training.policies import shipped_policy_dir
+from leglab.training.sb3_runner import MAX_SEED, TrainConfig
 from leglab.diagrams.biped3 import (Biped3Config, add_biped3_visualizer, fall_reason, make_biped3,
                                     simulate_walk)
-from leglab.errors import UsageError, check_range
+from leglab.config import Check, resolve_config, validate_config
+from leglab.errors import check_output_dir, check_range
 from leglab.systems.biped3.pd_controller import virtual_constraint_torques
 
 ENV_ID = "leglab/Biped3Link-v0"
@@ -95,11 +98,12 @@ class Biped3EnvConfig:
     reset_on_limit_cycle: bool = True
     """Reset at a random phase of the PD limit cycle (False: at the walker's initial state)."""
 
-    def validate(self) -> None:
-        check_range("success_steps", self.success_steps, 0, None)
-        check_range("episode_time_sec", self.episode_time_sec, 0.1, None)
+    def validate(self, check: Check) -> None:
+        check.range("success_steps", 0, 1_000_000)
+        check.range("episode_time_sec", 0.1, 1e5)
+        check.range("reset_noise", 0.0, 10.0)
         if len(self.reset_noise) != 6:
-            raise UsageError(f"reset_noise must have 6 entries, got {len(self.reset_noise)}")
+            check.fail("reset_noise", f"needs 6 entries (q1..q3, q1'..q3'), got {len(self.reset_noise)}")
 
 
 def reward_terms(x, p_hip, v_hip, p_swf, u, u_pd, impact: bool, step_length: float,
@@ -238,7 +242,7 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
         raise TypeError(f"make_env: unknown keyword(s) {sorted(unknown)}; allowed: {sorted(env_fields | reward_fields)}")
     reward = dataclasses.replace(config.reward, **{k: v for k, v in overrides.items() if k in reward_fields})
     config = dataclasses.replace(config, reward=reward, **{k: v for k, v in overrides.items() if k in env_fields})
-    config.validate()
+    validate_config(config)
     model = config.model
     cycle = pd_limit_cycle(model) if config.reset_on_limit_cycle else np.zeros((0, 6))
 
@@ -280,8 +284,6 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
 
 # --- CLI task: leglab train|eval biped3 -------------------------------------------------------
 def _default_train():
-    from leglab.training.sb3_runner import TrainConfig
-
     return TrainConfig(algo="td3", total_steps=60_000, out="runs/biped3", eval_every=10_000, eval_episodes=3,
                        checkpoint_every=10_000, learning_rate=1e-3, gamma=0.99, net_arch=[256, 256],
                        batch_size=256, learning_starts=2_000, action_noise=0.1, buffer_size=200_000)
@@ -297,7 +299,7 @@ def _default_train_env():
 class Biped3TaskConfig:
     """What ``--config`` / ``--set`` address for ``leglab train|eval biped3``."""
 
-    train: "TrainConfig" = field(default_factory=_default_train)
+    train: TrainConfig = field(default_factory=_default_train)
     """Training run (see leglab.training.sb3_runner.TrainConfig)."""
     env: Biped3EnvConfig = field(default_factory=_default_train_env)
     """Environment and reward."""
@@ -307,33 +309,22 @@ class Biped3TaskConfig:
     """Epochs of the behaviour-cloning regression (Adam, MSE on the tanh actions)."""
 
 
-def _resolve_hints() -> None:
-    from leglab.training.sb3_runner import TrainConfig
-
-    globals()["TrainConfig"] = TrainConfig
-
-
 def add_train_arguments(parser) -> None:
-    from leglab.training import sb3_runner
-
     sb3_runner.add_train_arguments(parser, default_out="runs/biped3")
 
 
 def train(args) -> int:
     import time
 
-    from leglab.training import sb3_runner
-
-    _resolve_hints()
     config = sb3_runner.load_task_config(Biped3TaskConfig, args)
-    config.env.validate()
     t0 = time.time()
-    resume = args.resume
-    if config.bc_init_episodes > 0 and not resume:
-        _write_bc_checkpoint(config)
-        resume = True  # TD3/DDPG continue from the warm-started checkpoint (timestep 0)
-    final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=resume,
-                             task_config=config, success_reasons=("success", "time_limit"))
+    factory = None
+    if config.bc_init_episodes > 0:
+        def factory(train_config, venv, tensorboard_log):
+            return behaviour_cloned_model(config, venv, tensorboard_log)
+    final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
+                             task_config=config, success_reasons=("success", "time_limit"), model_factory=factory,
+                             extra_meta={"bc_init_episodes": config.bc_init_episodes})
     print(f"saved {final} ({time.time() - t0:.0f} s wall)")
     return 0
 
@@ -350,11 +341,11 @@ def add_eval_arguments(parser) -> None:
 
 
 def evaluate(args) -> int:
-    from leglab.config import load_config
     from leglab.systems.biped3.experiments import run_report
 
-    _resolve_hints()
-    config = load_config(Biped3TaskConfig, getattr(args, "config", None), getattr(args, "sets", ()))
+    config = resolve_config(Biped3TaskConfig, args)
+    check_range("--seed", args.seed, 0, MAX_SEED)
+    check_output_dir("--report", args.report)
     path = run_report(config.env.model, args.report, controller=args.controller, policy=args.policy,
                       quick=args.quick, seed=args.seed)
     print(f"wrote {path}")
@@ -405,23 +396,14 @@ def behaviour_clone(model, obs, act, *, epochs: int = 60, lr: float = 1e-3, batc
     return float(loss.detach())
 
 
-def _write_bc_checkpoint(config: "Biped3TaskConfig") -> None:
+def behaviour_cloned_model(config: Biped3TaskConfig, venv, tensorboard_log: str | None):
+    """A fresh TD3/DDPG model whose actor is behaviour-cloned on noisy PD episodes (the warm start)."""
     import time
 
-    import torch
-
-    from leglab.training import sb3_runner
-
     t0 = time.time()
-    torch.set_num_threads(config.train.torch_threads)
-    venv = sb3_runner.make_vec_env(ENV_ID, 1, config.train.seed, {"config": config.env})
-    model = sb3_runner.make_model(config.train, venv, None)
+    model = sb3_runner.make_model(config.train, venv, tensorboard_log)
     obs, act = pd_demonstrations(config.env, config.bc_init_episodes, seed=config.train.seed)
     loss = behaviour_clone(model, obs, act, epochs=config.bc_epochs, seed=config.train.seed)
     print(f"behaviour cloning: {len(obs)} PD samples, {config.bc_epochs} epochs, MSE {loss:.4f} "
           f"({time.time() - t0:.0f} s)", flush=True)
-    os.makedirs(config.train.out, exist_ok=True)
-    sb3_runner.save_checkpoint(model, config.train.out, config.train, time.time() - t0,
-                               extra={"bc_init_episodes": config.bc_init_episodes, "bc_samples": len(obs),
-                                      "bc_mse": loss})
-    venv.close()
+    return model

@@ -16,10 +16,13 @@ import dataclasses
 import os
 from dataclasses import dataclass, field
 
+from leglab.config import Check, add_config_flag, resolve_config, validate_config
+from leglab.diagrams.cart_pole import CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole
+from leglab.errors import check_output_file, check_range
 from leglab.training.policies import shipped_policy_dir
-from leglab.diagrams.cart_pole import (CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole)
 from leglab.training.drake_env import DrakeEnv
-from leglab.training.sb3_runner import TrainConfig, positive_int  # light: SB3/torch are imported lazily
+from leglab.training import rllib_runner, sb3_runner  # light: SB3/torch/Ray are imported lazily
+from leglab.training.sb3_runner import MAX_SEED, TrainConfig, positive_int
 
 ENV_ID = "leglab/CartPole-v0"
 POLICY_DIR = shipped_policy_dir("cartpole")
@@ -37,6 +40,10 @@ class CartPoleEnvConfig:
     model: CartPoleConfig = field(default_factory=CartPoleConfig)
     """The cart-pole diagram and reward."""
 
+    def validate(self, check: Check) -> None:
+        check.range("control_period_sec", self.model.plant_time_step_sec, 10.0)
+        check.range("episode_time_sec", self.control_period_sec, 1e5)
+
 
 def make_env(config: CartPoleEnvConfig | None = None, *, meshcat=None, render_mode: str | None = None,
              **overrides) -> DrakeEnv:
@@ -50,6 +57,7 @@ def make_env(config: CartPoleEnvConfig | None = None, *, meshcat=None, render_mo
         raise TypeError(f"make_env: unknown keyword(s) {sorted(unknown)}; allowed: {sorted(env_fields | model_fields)}")
     model = dataclasses.replace(config.model, **{k: v for k, v in overrides.items() if k in model_fields})
     config = dataclasses.replace(config, model=model, **{k: v for k, v in overrides.items() if k in env_fields})
+    validate_config(config)
     handles = make_cart_pole(config.model, meshcat=meshcat)
     return DrakeEnv(
         handles.diagram,
@@ -83,54 +91,52 @@ class CartPoleTaskConfig:
 
 
 def add_train_arguments(parser) -> None:
-    from leglab.training import sb3_runner
-
     sb3_runner.add_train_arguments(parser, default_out="runs/cartpole")
 
 
 def train(args) -> int:
-    from leglab.training import sb3_runner
-
     config = sb3_runner.load_task_config(CartPoleTaskConfig, args)
-    config.env.model.validate()
     final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
                              task_config=config)
     print(f"saved {final}")
     return 0
 
 
+def add_pushes_flag(parser) -> None:
+    """``--pushes``: an alias of ``env.model.pushes=true``."""
+    add_config_flag(parser, "--pushes", to_sets=lambda _: ["env.model.pushes=true"], example=None,
+                    takes_value=False,
+                    help="robustness: +-25 N pushes on the pole once a second, as in the RoboCup one-leg thesis's "
+                         "cart-pole validation (env.model.pushes=true)")
+
+
 def add_eval_arguments(parser) -> None:
     parser.add_argument("--policy", metavar="PATH", default=DEFAULT_POLICY,
-                        help="SB3 zip (default: the shipped training/policies/cartpole/policy.zip)")
+                        help="SB3 zip or RLlib run directory (default: the shipped training/policies/cartpole/policy.zip)")
     parser.add_argument("--episodes", type=positive_int, default=20, help="episodes of 10 s (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
-    parser.add_argument("--pushes", action="store_true",
-                        help="robustness: +-25 N pushes on the pole once a second (seed 004)")
+    add_pushes_flag(parser)
     parser.add_argument("--record", metavar="FILE.html", help="also record one episode (seed) to HTML")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
-
-
-def eval_env_config(args) -> CartPoleEnvConfig:
-    from leglab.config import load_config
-
-    config = load_config(CartPoleTaskConfig, getattr(args, "config", None), getattr(args, "sets", ())).env
-    if getattr(args, "pushes", False):
-        config = dataclasses.replace(config, model=dataclasses.replace(config.model, pushes=True))
-    config.model.validate()
-    return config
 
 
 def evaluate(args) -> int:
     import torch
 
-    from leglab.training import sb3_runner
-
     torch.set_num_threads(1)
-    config = eval_env_config(args)
-    model = sb3_runner.load_model(args.policy)
-    act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)), "vecnormalize.pkl"),
-                               deterministic=not args.stochastic)
+    config = resolve_config(CartPoleTaskConfig, args).env
+    check_range("--seed", args.seed, 0, MAX_SEED)
+    if args.record:
+        check_output_file("--record", args.record, ".html")
     env = make_env(config)
+    if rllib_runner.is_rllib_checkpoint(args.policy):  # a `leglab train cartpole --backend rllib` run
+        act = rllib_runner.load_policy_fn(args.policy, deterministic=not args.stochastic,
+                                          observation_space=env.observation_space, action_space=env.action_space)
+    else:
+        model = sb3_runner.load_model(args.policy, observation_space=env.observation_space,
+                                      action_space=env.action_space)
+        act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)),
+                                                       "vecnormalize.pkl"), deterministic=not args.stochastic)
     result = sb3_runner.evaluate(act, env, args.episodes, seed=args.seed)
     pushes = f", pushes +-{config.model.push_force_N:g} N every {config.model.push_period_sec:g} s" if config.model.pushes else ""
     print(f"leglab/CartPole-v0 {args.policy}{pushes}")

@@ -43,15 +43,19 @@ import dataclasses
 import math
 import os
 import sys
-import time
 from collections import deque
 from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
 
+from stable_baselines3 import PPO
+
+from leglab.config import Check, add_config_flag, load_config, resolve_config, validate_config
+from leglab.errors import UsageError, check_choice, check_output_dir, check_range
+from leglab.training import sb3_runner
 from leglab.training.policies import shipped_policy_dir
-from leglab.errors import UsageError, check_choice, check_range
+from leglab.training.sb3_runner import MAX_SEED, TrainConfig, positive_int
 from leglab.training.footstep_reward import (CurriculumConfig, FootstepRewardConfig, RewardInputs, SlopeCurriculum,
                                              reward_terms, sample_slope)
 
@@ -129,27 +133,26 @@ class HumanoidFootstepEnvConfig:
     extra_time_sec: float = 1.0
     """Time limit = end of the plan + this, s."""
 
-    def validate(self) -> None:
-        for p in self.plans:
-            check_choice("env.plans entry", p, tuple(PLANS))
+    def validate(self, check: Check) -> None:
+        check.choice("plans", tuple(PLANS))
         if not self.plans:
-            raise UsageError("env.plans is empty; allowed: names of " + ", ".join(PLANS))
-        check_choice("env.approach", self.approach, (1, 2, 3))
-        check_range("env.xi", self.xi, 0.0, 1.0)
+            check.fail("plans", "is empty; allowed: names of " + ", ".join(PLANS))
+        check.choice("approach", (1, 2, 3))
+        check.range("xi", 0.0, 1.0)
         if self.learn_xi and self.approach != 3:
-            raise UsageError(f"env.learn_xi needs approach 3 (got {self.approach})")
-        check_choice("env.policy_type", self.policy_type, ("gaussian", "hybrid"))
-        check_choice("env.slope", self.slope, ("curriculum", "range", "fixed", "none"))
-        if len(self.slope_range_deg) != 2 or not 0 <= self.slope_range_deg[0] <= self.slope_range_deg[1] <= 17:
-            raise UsageError(f"env.slope_range_deg={self.slope_range_deg!r}: expected [low, high] in deg, 0 <= low <= high <= 17")
-        check_range("env.frame_stack", self.frame_stack, 1, 16)
-        check_range("env.action_repeat", self.action_repeat, 1, 1000)
-        check_range("env.num_displaced", self.num_displaced, 1, 20)
-        check_range("env.force_probability", self.force_probability, 0.0, 1.0)
+            check.fail("learn_xi", f"needs approach 3 (got {self.approach})")
+        check.choice("policy_type", ("gaussian", "hybrid"))
+        check.choice("slope", ("curriculum", "range", "fixed", "none"))
+        check.range("slope_range_deg", 0.0, 17.0)
+        if len(self.slope_range_deg) != 2 or self.slope_range_deg[0] > self.slope_range_deg[1]:
+            check.fail("slope_range_deg", "expected [low, high] in deg, 0 <= low <= high <= 17")
+        check.range("frame_stack", 1, 16)
+        check.range("action_repeat", 1, 1000)
+        check.range("num_displaced", 1, 20)
+        check.range("force_probability", 0.0, 1.0)
+        check.range("fixed_slope_deg", -17.0, 17.0)
         if len(self.fixed_slope_deg) != 2:
-            raise UsageError(f"env.fixed_slope_deg={self.fixed_slope_deg!r}: expected [about x, about y] in deg")
-        self.curriculum.validate()
-        self.reward.validate()
+            check.fail("fixed_slope_deg", "expected [about x, about y] in deg")
 
     @property
     def displacement_size(self) -> int:
@@ -385,7 +388,7 @@ class HumanoidFootstepEnv(gym.Env):
     def __init__(self, config: HumanoidFootstepEnvConfig | None = None, *, meshcat=None):
         super().__init__()
         self.config = config = config or HumanoidFootstepEnvConfig()
-        config.validate()
+        validate_config(config)
         self.curriculum = SlopeCurriculum(config.curriculum)
         self._meshcat = meshcat
         self._envs: dict[str, _PlanEnv] = {}
@@ -486,9 +489,7 @@ def load_angular_momentum_reference(config: HumanoidFootstepEnvConfig, plan: str
 
 
 # --- CLI task: leglab train|eval humanoid-footstep --------------------------------------------------
-def _default_train():
-    from leglab.training.sb3_runner import TrainConfig
-
+def _default_train() -> TrainConfig:
     return TrainConfig(algo="ppo", total_steps=20_000, envs=max(1, min(16, os.cpu_count() or 1)),
                        out="runs/humanoid_footstep", eval_every=0, checkpoint_every=2_000, learning_rate=3e-4,
                        gamma=0.99, net_arch=[64, 64], n_steps=256, batch_size=64, n_epochs=10, ent_coef=0.0,
@@ -499,7 +500,7 @@ def _default_train():
 class HumanoidFootstepTaskConfig:
     """What ``--config`` / ``--set`` address for ``leglab train|eval humanoid-footstep``."""
 
-    train: "TrainConfig" = field(default_factory=_default_train)
+    train: TrainConfig = field(default_factory=_default_train)
     """Training run (leglab.training.sb3_runner.TrainConfig; PPO, MLP 2x64 tanh)."""
     env: HumanoidFootstepEnvConfig = field(default_factory=HumanoidFootstepEnvConfig)
     """Environment, reward, curriculum."""
@@ -510,62 +511,33 @@ class HumanoidFootstepTaskConfig:
     """Hybrid policy: initial logit of the act probability, -."""
 
 
-def _resolve_hints() -> None:
-    from leglab.training.sb3_runner import TrainConfig
-
-    globals()["TrainConfig"] = TrainConfig
-
-
-def _positive_int(text: str) -> int:
-    from leglab.training import sb3_runner
-
-    parse = getattr(sb3_runner, "positive_int", None) or getattr(sb3_runner, "_positive_int")
-    return parse(text)
-
-
 def _add_env_flags(parser) -> None:
-    parser.add_argument("--approach", type=int, choices=(1, 2, 3), help="displacement approach (env.approach)")
-    parser.add_argument("--learn-xi", action="store_true", help="approach 3 with xi learned (env.learn_xi)")
-    parser.add_argument("--policy-type", choices=("gaussian", "hybrid"), help="env.policy_type")
-    parser.add_argument("--residual-gate", action="store_true", help="act only while the energy observer fires")
-    parser.add_argument("--learned-L", action="store_true", dest="learned_L",
-                        help="learned angular momentum: e_L in the observation, r_L in the reward")
-    parser.add_argument("--frame-stack", type=_positive_int, help="env.frame_stack")
-
-
-def _apply_env_flags(env: HumanoidFootstepEnvConfig, args) -> HumanoidFootstepEnvConfig:
-    changes = {}
-    if getattr(args, "approach", None) is not None:
-        changes["approach"] = args.approach
-    if getattr(args, "learn_xi", False):
-        changes["learn_xi"] = True
-        changes["approach"] = 3
-    if getattr(args, "policy_type", None):
-        changes["policy_type"] = args.policy_type
-    if getattr(args, "residual_gate", False):
-        changes["residual_gate"] = True
-    if getattr(args, "learned_L", False):
-        changes["learned_angular_momentum"] = True
-    if getattr(args, "frame_stack", None):
-        changes["frame_stack"] = args.frame_stack
-    env = dataclasses.replace(env, **changes)
-    env.validate()
-    return env
+    """Env flags, each an alias of ``env.*`` config keys (applied only when given)."""
+    add_config_flag(parser, "--approach", type=int, choices=(1, 2, 3), example="2",
+                    to_sets=lambda v: [f"env.approach={v}"], help="displacement approach (env.approach)")
+    add_config_flag(parser, "--learn-xi", takes_value=False, example=None,
+                    to_sets=lambda _: ["env.learn_xi=true", "env.approach=3"],
+                    help="approach 3 with xi learned (env.learn_xi=true, env.approach=3)")
+    add_config_flag(parser, "--policy-type", choices=("gaussian", "hybrid"), example="hybrid",
+                    to_sets=lambda v: [f"env.policy_type={v}"], help="env.policy_type")
+    add_config_flag(parser, "--residual-gate", takes_value=False, example=None,
+                    to_sets=lambda _: ["env.residual_gate=true"],
+                    help="act only while the energy observer fires (env.residual_gate=true)")
+    add_config_flag(parser, "--learned-L", takes_value=False, example=None,
+                    to_sets=lambda _: ["env.learned_angular_momentum=true"],
+                    help="learned angular momentum: e_L in the observation, r_L in the reward "
+                         "(env.learned_angular_momentum=true)")
+    add_config_flag(parser, "--frame-stack", type=int, example="2", to_sets=lambda v: [f"env.frame_stack={v}"],
+                    help="env.frame_stack")
 
 
 def add_train_arguments(parser) -> None:
-    from leglab.training import sb3_runner
-
     sb3_runner.add_train_arguments(parser, default_out="runs/humanoid_footstep")
     _add_env_flags(parser)
 
 
 def train(args) -> int:
-    from leglab.training import sb3_runner
-
-    _resolve_hints()
     config = sb3_runner.load_task_config(HumanoidFootstepTaskConfig, args)
-    config = dataclasses.replace(config, env=_apply_env_flags(config.env, args))
     if config.train.algo != "ppo":
         raise UsageError(f"train.algo={config.train.algo!r}: humanoid-footstep trains PPO only")
     final = train_ppo(config, resume=bool(getattr(args, "resume", False)))
@@ -593,19 +565,14 @@ def make_ppo(config: HumanoidFootstepTaskConfig, venv, tensorboard_log: str | No
                policy_kwargs=kwargs)
 
 
-def load_policy(path: str):
-    """A PPO zip (Gaussian or hybrid policy). Missing or unreadable file -> UsageError.
-
-    (``sb3_runner.load_model`` tells algorithms apart by the policy class module, which for PPO is
-    stable_baselines3.common.policies, so it is not used here.)"""
-    from stable_baselines3 import PPO
-
-    if not os.path.isfile(path):
-        raise UsageError(f"policy {path!r}: no such file")
-    try:
-        return PPO.load(path, device="cpu")
-    except Exception as e:  # a corrupt or non-PPO zip
-        raise UsageError(f"policy {path!r}: not a PPO model zip ({type(e).__name__})") from None
+def load_policy(path: str, env: gym.Env | None = None):
+    """A PPO zip (Gaussian or hybrid policy), checked against ``env``'s spaces when given. A missing or
+    unreadable file, another algorithm or another task's policy -> UsageError."""
+    model = sb3_runner.load_model(path, observation_space=env.observation_space if env else None,
+                                  action_space=env.action_space if env else None)
+    if not isinstance(model, PPO):
+        raise UsageError(f"policy {path!r}: a {type(model).__name__} model; humanoid-footstep policies are PPO")
+    return model
 
 
 def _curriculum_callback():
@@ -631,64 +598,33 @@ def _curriculum_callback():
 
 
 def train_ppo(config: HumanoidFootstepTaskConfig, *, resume: bool = False) -> str:
-    """PPO training through leglab.training.sb3_runner's vector envs and checkpoints, with the hybrid policy
-    option and a curriculum logger (the runner's ``train`` builds only MlpPolicy models). Returns final.zip."""
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.utils import set_random_seed
+    """PPO through the shared runner (vector envs, checkpoints, resume) with this task's policy (Gaussian or
+    hybrid Gaussian-Bernoulli) and its curriculum logger. Returns final.zip."""
+    from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
 
-    from leglab.training import sb3_runner as runner
-
-    t = config.train
-    t.validate()
-    config.env.validate()
-    torch.set_num_threads(t.torch_threads)
-    out = t.out
-    meta = runner.read_checkpoint_meta(out) if resume else None
-    if resume and (meta is None or not os.path.isfile(os.path.join(out, "checkpoint.zip"))):
-        raise UsageError(f"--resume: no checkpoint in {out!r} (expected checkpoint.zip and checkpoint.json)")
-    os.makedirs(out, exist_ok=True)
-    runner._write_text(os.path.join(out, "config.yaml"), runner._config_yaml(t, config))
-    set_random_seed(t.seed)
-    venv = runner.make_vec_env(ENV_ID, t.envs, t.seed, {"config": config.env})
-    tb = os.path.join(out, "tb")
-    venv = runner.normalized_vec_env(t, venv, out, resume)
-    if resume:
-        model = PPO.load(os.path.join(out, "checkpoint.zip"), env=venv, device="cpu", tensorboard_log=tb)
-        wall_before = float(meta.get("wall_s", 0.0))
-    else:
-        model = make_ppo(config, venv, tb)
-        wall_before = 0.0
-    t_start = time.time()
-    periodic = runner._callbacks(t, out, None, t_start, wall_before, ("plan_finished",))
-    callback = CallbackList([periodic, _curriculum_callback()])
-    remaining = t.total_steps - model.num_timesteps
     extra = {"env": {"approach": config.env.approach, "learn_xi": config.env.learn_xi,
                      "policy_type": config.env.policy_type}}
-    try:
-        if remaining > 0:
-            model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=not resume,
-                        tb_log_name="run", progress_bar=False)
-        runner.save_checkpoint(model, out, t, wall_before + time.time() - t_start, extra)
-        final = os.path.join(out, "final.zip")
-        runner.save_model(model, final)
-    finally:
-        venv.close()
-    return final
+    return sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=resume,
+                            task_config=config, success_reasons=("plan_finished",),
+                            model_factory=lambda _t, venv, tb: make_ppo(config, venv, tb),
+                            callbacks=[_curriculum_callback()], extra_meta=extra,
+                            custom_objects={"policy_class": HybridActorCriticPolicy}
+                            if config.env.policy_type == "hybrid" else None)
 
 
 # --- evaluation ---------------------------------------------------------------------------------
 def add_eval_arguments(parser) -> None:
     parser.add_argument("--policy", metavar="PATH", default=os.path.join(POLICY_DIR, "approach3_xi09", "policy.zip"),
                         help="SB3 PPO zip (vecnormalize.pkl and env.yaml next to it are used when present)")
-    parser.add_argument("--episodes", type=_positive_int, default=50, help="episodes per condition (default 50)")
+    parser.add_argument("--episodes", type=positive_int, default=50, help="episodes per condition (default 50)")
     parser.add_argument("--seed", type=int, default=1000, help="episode i of every condition uses seed + i")
     parser.add_argument("--plan", default="validation", help=f"plan: {', '.join(PLANS)} (default validation)")
     parser.add_argument("--conditions", default="forces,slope,both", help="comma list of forces, slope, both")
     parser.add_argument("--plots", metavar="DIR", help="write the seed-000 plots here")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
-    parser.add_argument("--slope-range", metavar="LO,HI", help="slope magnitude range in deg (env.slope_range_deg)")
+    add_config_flag(parser, "--slope-range", metavar="LO,HI", type=_slope_range, example="1,2",
+                    to_sets=lambda v: [f"env.slope_range_deg=[{v[0]!r}, {v[1]!r}]"],
+                    help="slope magnitude range in deg (env.slope_range_deg)")
     parser.add_argument("--per-episode", action="store_true",
                         help="also print each episode: seed, slope, end reason, end time, footsteps landed")
     parser.add_argument("--constant-action", metavar="A0,A1,...",
@@ -807,46 +743,33 @@ def _summary(name: str, stats: list[EpisodeStats]) -> str:
             f"velocity error {np.mean([s.velocity_error for s in stats]):.3f} m/s")
 
 
-def load_policy_env_config(policy_path: str) -> HumanoidFootstepEnvConfig | None:
-    """The env config saved next to a policy (env.yaml or a run's config.yaml), if any."""
-    from leglab.config import load_config
+def _slope_range(text: str) -> list[float]:
+    lo, hi = (float(v) for v in text.split(","))
+    return [lo, hi]
 
-    folder = os.path.dirname(os.path.abspath(policy_path))
-    _resolve_hints()
-    for name in ("config.yaml", "task.yaml"):
-        path = os.path.join(folder, name)
-        if os.path.isfile(path):
-            return load_config(HumanoidFootstepTaskConfig, path, ()).env
-    return None
+
+def load_policy_task_config(policy_path: str) -> HumanoidFootstepTaskConfig | None:
+    """The task config saved next to a policy (a run's config.yaml), if any."""
+    path = os.path.join(os.path.dirname(os.path.abspath(policy_path)), "config.yaml")
+    return load_config(HumanoidFootstepTaskConfig, path) if os.path.isfile(path) else None
 
 
 def evaluate(args) -> int:
     import torch
     from tqdm import tqdm
 
-    from leglab.training import sb3_runner
-
     torch.set_num_threads(1)
-    _resolve_hints()
+    check_range("--seed", args.seed, 0, MAX_SEED)
+    if args.plots:
+        check_output_dir("--plots", args.plots)
     if args.plan not in PLANS:
         raise UsageError(f"--plan {args.plan!r}; allowed: {', '.join(PLANS)}")
     conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
     for c in conditions:
         check_choice("--conditions entry", c, tuple(CONDITIONS))
-    from leglab.config import load_config
-
     constant = getattr(args, "constant_action", None)
-    saved = None if constant else load_policy_env_config(args.policy)
-    base = saved if saved is not None else load_config(HumanoidFootstepTaskConfig, getattr(args, "config", None),
-                                                       getattr(args, "sets", ())).env
-    base = _apply_env_flags(base, args)
-    if getattr(args, "slope_range", None):
-        try:
-            lo, hi = (float(v) for v in args.slope_range.split(","))
-        except ValueError:
-            raise UsageError(f"--slope-range {args.slope_range!r}: expected LO,HI in deg") from None
-        base = dataclasses.replace(base, slope_range_deg=[lo, hi])
-        base.validate()
+    saved = None if constant else load_policy_task_config(args.policy)
+    base = resolve_config(HumanoidFootstepTaskConfig, args, base=saved).env
     if constant:
         model, act = None, _constant_policy(constant, base)
         label = f"constant action [{constant}]"
@@ -862,6 +785,8 @@ def evaluate(args) -> int:
     for cond in conditions:
         cfg = dataclasses.replace(base, plans=[args.plan], **CONDITIONS[cond])
         env = HumanoidFootstepEnv(cfg)
+        if model is not None:
+            sb3_runner.check_policy_spaces(args.policy, env.observation_space, env.action_space)
         res = {}
         for who, policy in (("IS-MPC", None), ("agent", act)):
             p_act = _act_probability(model, args.policy) if who == "agent" else None

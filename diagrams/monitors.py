@@ -1,0 +1,24 @@
+"""Simulator monitors shared by the diagrams' simulation loops and the gym adapter."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from pydrake.systems.framework import EventStatus
+
+NON_FINITE_MESSAGE = "non-finite state (NaN or inf)"
+"""Message of a simulation failure caused by a NaN/inf state (reported as ``sim_failure``)."""
+
+
+def finite_state_monitor(system, monitor: Callable | None = None) -> Callable:
+    """A Simulator monitor that fails (``AdvanceTo`` raises) when the continuous state is not finite, then
+    defers to ``monitor``. Every simulation with an error-controlled integrator needs it: on a NaN state the
+    integrator's step size can shrink forever, and no fall test is ever true."""
+
+    def check(root_context):
+        if not np.all(np.isfinite(root_context.get_continuous_state_vector().CopyToVector())):
+            return EventStatus.Failed(system, NON_FINITE_MESSAGE)
+        return monitor(root_context) if monitor is not None else EventStatus.DidNothing()
+
+    return check
