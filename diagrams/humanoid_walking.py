@@ -45,7 +45,7 @@ from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
 from leglab.systems.estimators.walking_monitor import REASON_NAMES, WalkingMonitor, WalkingMonitorConfig
 from leglab.systems.estimators.walking_state_estimator import WalkingStateEstimator
 from leglab.systems.planners.footstep_plan import LEFT, RIGHT
-from leglab.systems.planners.footstep_planner import FootstepPlanner, FootstepPlannerConfig
+from leglab.systems.planners.footstep_planner import FootstepPlanner, FootstepPlannerConfig, PlanPhase
 from leglab.systems.planners.swing_foot_trajectory import SwingFootConfig, SwingFootTrajectory
 
 STANDING_SOLE_X = 0.009
@@ -237,10 +237,7 @@ class NominalUpcomingFootsteps(LeafSystem):
                                      prerequisites_of_calc={self.time_ticket()})
 
     def _calc(self, context, out) -> None:
-        from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT
-
-        info = self._plan.phase_at(context.get_time())
-        base = info.step_index + 1 + (1 if info.phase == DOUBLE_SUPPORT else 0)
+        base = self._plan.first_unlanded(context.get_time())
         idx = np.minimum(np.arange(base, base + self._K), self._plan.num_footsteps - 1)
         out.SetFromVector(np.asarray(self._plan.footsteps)[idx].ravel())
 
@@ -257,11 +254,11 @@ EXPORTED_OUTPUTS = {
     "foot_normal_forces": ("estimator", "foot_normal_forces"),
     "angular_momentum_com": ("estimator", "angular_momentum_com"),
     "angular_momentum_support": ("estimator", "angular_momentum_support"),
-    "support_foot": ("planner", "support_foot"),
-    "phase": ("planner", "phase"),
-    "remaining_swing_time": ("planner", "remaining_swing_time"),
-    "step_index": ("planner", "step_index"),
-    "plan_finished": ("planner", "plan_finished"),
+    "support_foot": ("phase", "support_foot"),
+    "phase": ("phase", "phase"),
+    "remaining_swing_time": ("phase", "remaining_swing_time"),
+    "step_index": ("phase", "step_index"),
+    "plan_finished": ("phase", "plan_finished"),
     "upcoming_footsteps": ("planner", "upcoming_footsteps"),
     "nominal_upcoming_footsteps": ("nominal", "nominal_upcoming_footsteps"),
     "torso_up": ("torso_up", "torso_up"),
@@ -270,6 +267,8 @@ EXPORTED_OUTPUTS = {
     "desired_zmp_position": ("mpc", "desired_zmp_position"),
     "mpc_status": ("mpc", "solver_status"),
     "mpc_solve_time": ("mpc", "solve_time"),
+    "chosen_footsteps": ("mpc", "chosen_footsteps"),
+    "mpc_time_shift": ("mpc", "time_shift"),
     "id_status": ("id_qp", "status"),
     "id_solve_time": ("id_qp", "solve_time"),
     "id_contact_forces": ("id_qp", "contact_forces"),
@@ -379,13 +378,21 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     mpc = builder.AddNamedSystem("mpc", IsMpc(config.mpc))
     swing = builder.AddNamedSystem("swing", SwingFootTrajectory(config.swing))
     builder.Connect(planner.get_footstep_plan_output_port(), mpc.get_footstep_plan_input_port())
-    builder.Connect(planner.get_footstep_plan_output_port(), swing.get_footstep_plan_input_port())
+    # with adaptive footsteps or timing the feet walk the plan IS-MPC chose; the phase signals (support foot,
+    # plan finished, ...) follow IS-MPC's timeline when it can change
+    adapts = config.mpc.footsteps == "adaptive" or config.mpc.step_timing.enabled
+    walked = mpc.get_footstep_plan_output_port() if adapts else planner.get_footstep_plan_output_port()
+    builder.Connect(walked, swing.get_footstep_plan_input_port())
+    phase = planner
+    if config.mpc.step_timing.enabled:
+        phase = builder.AddNamedSystem("plan_phase", PlanPhase())
+        builder.Connect(mpc.get_footstep_plan_output_port(), phase.get_footstep_plan_input_port())
 
     # Estimator.
     estimator = builder.AddNamedSystem("estimator", WalkingStateEstimator(plant, g1.foot_bodies, SOLE_CENTER_F))
     builder.Connect(plant.get_state_output_port(), estimator.get_state_input_port())
     builder.Connect(plant.get_contact_results_output_port(), estimator.get_contact_results_input_port())
-    builder.Connect(planner.get_support_foot_output_port(), estimator.get_support_foot_input_port())
+    builder.Connect(phase.get_support_foot_output_port(), estimator.get_support_foot_input_port())
     demux = builder.AddNamedSystem("com_demux", Demultiplexer([3, 3]))
     builder.Connect(estimator.get_com_output_port(), demux.get_input_port())
     builder.Connect(demux.get_output_port(0), mpc.get_com_position_input_port())
@@ -404,7 +411,7 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     builder.Connect(mpc.get_desired_com_position_output_port(), reference.GetInputPort("com_position"))
     builder.Connect(mpc.get_desired_com_velocity_output_port(), reference.GetInputPort("com_velocity"))
     builder.Connect(mpc.get_desired_com_acceleration_output_port(), reference.GetInputPort("com_acceleration"))
-    builder.Connect(planner.get_support_foot_output_port(), reference.GetInputPort("support_foot"))
+    builder.Connect(phase.get_support_foot_output_port(), reference.GetInputPort("support_foot"))
     builder.Connect(plant.get_state_output_port(), reference.GetInputPort("plant_state"))
 
     # Inverse dynamics.
@@ -429,13 +436,13 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     builder.Connect(torso_up.get_output_port(), monitor.get_torso_up_input_port())
     builder.Connect(mpc.get_solver_status_output_port(), monitor.get_mpc_status_input_port())
     builder.Connect(id_qp.get_status_output_port(), monitor.get_id_status_input_port())
-    builder.Connect(planner.get_plan_finished_output_port(), monitor.get_plan_finished_input_port())
+    builder.Connect(phase.get_plan_finished_output_port(), monitor.get_plan_finished_input_port())
 
     # Exports.
     nominal = builder.AddNamedSystem("nominal_footsteps", NominalUpcomingFootsteps(planner.nominal_plan,
                                                                                    config.planner.num_displaced))
     systems = {"monitor": monitor, "estimator": estimator, "planner": planner, "mpc": mpc, "id_qp": id_qp,
-               "plant": plant, "nominal": nominal, "torso_up": torso_up}
+               "plant": plant, "nominal": nominal, "torso_up": torso_up, "phase": phase}
     builder.ExportInput(planner.get_footstep_displacements_input_port(), "footstep_displacements")
     for name, (key, port) in EXPORTED_OUTPUTS.items():
         builder.ExportOutput(systems[key].GetOutputPort(port), name)

@@ -84,6 +84,7 @@ The OSQP instance itself belongs to the system: do not advance several Contexts 
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import time
 from dataclasses import dataclass, field
@@ -96,7 +97,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 
 from leglab.errors import UsageError, check_choice, check_range
 from leglab.systems.controllers.lip import GRAVITY, lip_closed_form, lip_discrete_matrices, lip_eta, stability_weights
-from leglab.systems.planners.footstep_plan import FootstepPlan
+from leglab.systems.planners.footstep_plan import LEFT, SINGLE_SUPPORT, FootstepPlan
 
 
 class MpcStatus(enum.IntEnum):
@@ -127,6 +128,40 @@ class OsqpSettings:
     """Initial ADMM step size."""
     check_termination: int = 10
     """Check termination every this many iterations."""
+
+
+@dataclass
+class FootstepAdaptationConfig:
+    """Automatic footstep placement (``footsteps: adaptive``): the positions of the next footsteps are decision
+    variables of the IS-MPC QP (Scianca et al., Humanoids 2016 / T-RO 2020); orientations stay the planner's."""
+
+    max_footsteps: int = 3
+    """Decision footsteps: the first this many footsteps not landed yet (those inside a 1.5 s horizon)."""
+    box_forward: float = 0.10
+    """Half extent of the kinematic box along the previous sole's x axis, around the nominal placement, m."""
+    box_lateral: float = 0.12
+    """Half extent of the kinematic box along the previous sole's y axis, around the nominal placement, m."""
+    min_lateral_separation: float = 0.12
+    """Least distance of a footstep from the previous one along the previous sole's y axis (to its own side), m."""
+    weight_deviation: float = 1e5
+    """Cost weight on the squared distance of each decision footstep from the planner's, m^-2 (large: the
+    footsteps move when the constraints need it, not to smooth the ZMP; 1e3 moves them ~6 cm inwards)."""
+    freeze_time: float = 0.15
+    """The swing target is frozen for the last this many seconds of a single support, s."""
+
+
+@dataclass
+class StepTimingConfig:
+    """Feasibility-driven step timing adaptation (Scianca et al., RA-L 2021): when the QP is infeasible in a
+    single support, the current single support is shortened by the first of ``reductions`` that makes it
+    feasible (the rest of the timeline moves earlier by as much)."""
+
+    enabled: bool = False
+    """Try shorter durations of the current step when the QP turns infeasible."""
+    reductions: list[float] = field(default_factory=lambda: [0.05, 0.1, 0.15, 0.2, 0.25, 0.3])
+    """Candidate shortenings of the current single support, in the order tried, s."""
+    min_remaining: float = 0.05
+    """Least single-support time left after a shortening, s."""
 
 
 @dataclass
@@ -173,6 +208,13 @@ class IsMpcConfig:
     """Initial ZMP in closed loop: "previous_command" or "input" (the zmp_position port)."""
     reference_lookahead: float = 0.01
     """Outputs are the LIP state at (t - t_k + this), s."""
+    footsteps: str = "fixed"
+    """"fixed" (the planner's footsteps) or "adaptive" (the next footsteps' positions are QP decision variables;
+    needs solver osqp_persistent and no move blocking)."""
+    adaptation: FootstepAdaptationConfig = field(default_factory=FootstepAdaptationConfig)
+    """Kinematic box, separation, cost and freeze of the adaptive footsteps."""
+    step_timing: StepTimingConfig = field(default_factory=StepTimingConfig)
+    """Step timing adaptation on infeasibility."""
 
 
 def validate(config: IsMpcConfig) -> None:
@@ -192,6 +234,20 @@ def validate(config: IsMpcConfig) -> None:
     check_range("is_mpc.stability_slack_weight", config.stability_slack_weight, 1e-6, None)
     check_choice("is_mpc.zmp_feedback", config.zmp_feedback, ("previous_command", "input"))
     check_range("is_mpc.osqp.max_iter", config.osqp.max_iter, 1, None)
+    check_choice("is_mpc.footsteps", config.footsteps, ("fixed", "adaptive"))
+    a = config.adaptation
+    check_range("is_mpc.adaptation.max_footsteps", a.max_footsteps, 1, 20)
+    check_range("is_mpc.adaptation.box_forward", a.box_forward, 0.0, 1.0)
+    check_range("is_mpc.adaptation.box_lateral", a.box_lateral, 0.0, 1.0)
+    check_range("is_mpc.adaptation.min_lateral_separation", a.min_lateral_separation, 0.0, 1.0)
+    check_range("is_mpc.adaptation.weight_deviation", a.weight_deviation, 0.0, None)
+    check_range("is_mpc.adaptation.freeze_time", a.freeze_time, 0.0, 10.0)
+    check_range("is_mpc.step_timing.min_remaining", config.step_timing.min_remaining, 0.0, 10.0)
+    for r in config.step_timing.reductions:
+        check_range("is_mpc.step_timing.reductions entry", r, 1e-4, 10.0)
+    if config.footsteps == "adaptive" and (config.solver != "osqp_persistent" or config.move_blocks):
+        raise UsageError("is_mpc.footsteps=adaptive needs is_mpc.solver=osqp_persistent and no is_mpc.move_blocks; "
+                         f"got solver={config.solver!r}, move_blocks={config.move_blocks!r}")
     if config.move_blocks:
         if any(int(b) != b or b < 1 for b in config.move_blocks) or sum(config.move_blocks) != config.horizon:
             raise UsageError(f"is_mpc.move_blocks={config.move_blocks!r}: expected positive integers summing to "
@@ -227,6 +283,9 @@ class MpcSolution:
     """Wall time of update + solve, s."""
     primal: np.ndarray
     dual: np.ndarray
+    footsteps: np.ndarray | None = None
+    """(M, 4) footsteps after this tick (adaptive: landed ones as given, the decision ones as solved; fixed: the
+    plan's), W, m and rad."""
 
 
 def _osqp_status(text: str) -> MpcStatus:
@@ -471,8 +530,12 @@ class IsMpcProblem:
         return q, l_zmp, u_zmp, beq, theta, r
 
     def solve(self, x0x: np.ndarray, x0y: np.ndarray, plan: FootstepPlan, t: float,
-              warm_primal: np.ndarray | None = None, warm_dual: np.ndarray | None = None) -> MpcSolution:
-        """Updates the QP for LIP states x0x, x0y = [c, cdot, z] (m, m/s, m) at time t (s) and solves it."""
+              warm_primal: np.ndarray | None = None, warm_dual: np.ndarray | None = None,
+              chosen: np.ndarray | None = None, soften: bool | None = None) -> MpcSolution:
+        """Updates the QP for LIP states x0x, x0y = [c, cdot, z] (m, m/s, m) at time t (s) and solves it.
+
+        ``chosen`` is ignored (fixed footsteps); ``soften`` overrides ``on_infeasible == "soften"`` for this solve.
+        """
         t0 = time.perf_counter()
         q, l_zmp, u_zmp, beq, theta, r = self.tick_data(np.asarray(x0x, float), np.asarray(x0y, float), plan, t)
         theta_changed = not np.array_equal(theta, self._theta)
@@ -498,7 +561,7 @@ class IsMpcProblem:
         t1 = time.perf_counter()
         status, iters, x, y = self._solve_once(warm_primal)
         t2 = time.perf_counter()
-        if status >= MpcStatus.INFEASIBLE and self.config.on_infeasible == "soften":
+        if status >= MpcStatus.INFEASIBLE and (self.config.on_infeasible == "soften" if soften is None else soften):
             # best effort: the same QP with the stability constraint relaxed by the (heavily weighted) slack
             self._set_slack_free(True)
             _, more, x, y = self._solve_once(None)
@@ -520,7 +583,7 @@ class IsMpcProblem:
             else:
                 pred[:, 0], pred[:, 1] = x[:nb], x[nb:2 * nb]
         t3 = time.perf_counter()
-        return MpcSolution(status, zdot, pred, r, iters, t2 - t1, t3 - t0, x, y)
+        return MpcSolution(status, zdot, pred, r, iters, t2 - t1, t3 - t0, x, y, plan.footsteps)
 
     def _setup_copies(self):
         # the osqp package keeps the matrices it is given and writes later updates into them: pass copies
@@ -591,6 +654,327 @@ class IsMpcProblem:
         return p, d
 
 
+class AdaptiveIsMpcProblem:
+    """IS-MPC with automatic footstep placement (``footsteps: adaptive``; Scianca et al., Humanoids 2016 and
+    T-RO 2020): the xy positions of the next ``F = adaptation.max_footsteps`` footsteps not landed yet are
+    decision variables of the same QP as the ZMP; their orientations are the planner's, so it stays a QP.
+
+    Variables: ``[Zx (N), Zy (N), slack_x, slack_y, Fx (F), Fy (F)]`` (no move blocking: Z_k = z_k). The ZMP-box
+    centre is linear in the footsteps, ``r_k = r_fix,k + B_k F`` (`FootstepPlan.zmp_reference_weights`), so::
+
+        min  sum_k w_u zdot_k^2 + w_z |z_k - r_fix,k - B_k F|^2 + w_f sum_j |F_j - F_j^plan|^2   (+ slack cost)
+        s.t. |R(theta_k)^T (z_k - r_fix,k - B_k F)| <= [a, b]        (ZMP boxes follow the decision footsteps)
+             R(theta_{j-1})^T (F_j - F_{j-1}) in nominal +- box, |y| >= min_lateral_separation (own side)
+             stability constraint and slack exactly as `IsMpcProblem`
+
+    F_{j-1} is the previous decision footstep, or the last landed one (fixed) for the first. Slots past the plan's
+    last footstep are pinned to 0 and touch nothing. In the last ``freeze_time`` of a single support the swing
+    target (the first slot) is pinned to its last chosen value. Rows in the persistent OSQP instance:
+    ``[zmp (2N), kinematic (2F), stability (2), slack (2)]``; the sparsity pattern is fixed (the footstep
+    columns of the ZMP rows are dense), values and bounds are updated in place every tick and warm-started.
+    """
+
+    def __init__(self, config: IsMpcConfig | None = None):
+        self.config = config = config or IsMpcConfig(footsteps="adaptive")
+        validate(config)
+        if config.footsteps != "adaptive":
+            raise UsageError(f"AdaptiveIsMpcProblem needs is_mpc.footsteps=adaptive, got {config.footsteps!r}")
+        # constants of the fixed-footstep QP (Hessian of the ZMP knots, z0 terms, stability row, tails)
+        self.base = base = IsMpcProblem(dataclasses.replace(config, footsteps="fixed", solver="drake_osqp"))
+        self.eta, self.N, self.blocks, self.nb, self.blocked = base.eta, base.N, base.blocks, base.nb, False
+        N = self.N
+        self.nF = nF = int(config.adaptation.max_footsteps)
+        self.num_vars = 2 * N + 2 + 2 * nF
+        self.num_constraints = 2 * N + 2 * nF + 4
+        self._iz, self._isl, self._ifx, self._ify = 0, 2 * N, 2 * N + 2, 2 * N + 2 + nF
+        self._build_patterns()
+        self._build_program()
+        self._setup_osqp()
+
+    # ---- building -----------------------------------------------------------------------------------
+    def _build_patterns(self) -> None:
+        N, nF = self.N, self.nF
+        k, j = np.arange(N), np.arange(nF)
+        Zx, Zy, Fx, Fy = k, N + k, self._ifx + j, self._ify + j
+        kk, jj = np.repeat(k, nF), np.tile(j, N)
+        r_kin = 2 * N + 2 * j
+        r_st = 2 * N + 2 * nF
+        rows = [2 * k, 2 * k, 2 * k + 1, 2 * k + 1,                                            # zmp on Z
+                2 * kk, 2 * kk, 2 * kk + 1, 2 * kk + 1,                                        # zmp on F
+                r_kin, r_kin, r_kin + 1, r_kin + 1,                                            # kinematic, own
+                r_kin[1:], r_kin[1:], r_kin[1:] + 1, r_kin[1:] + 1,                            # kinematic, previous
+                np.zeros(N, int) + r_st, np.zeros(N, int) + r_st + 1, [r_st, r_st + 1],        # stability
+                [r_st + 2, r_st + 3]]                                                           # slack bounds
+        cols = [Zx, Zy, Zx, Zy, self._ifx + jj, self._ify + jj, self._ifx + jj, self._ify + jj,
+                Fx, Fy, Fx, Fy, Fx[:-1], Fy[:-1], Fx[:-1], Fy[:-1], Zx, Zy, [self._isl, self._isl + 1],
+                [self._isl, self._isl + 1]]
+        rows, cols = np.concatenate(rows).astype(int), np.concatenate(cols).astype(int)
+        self._A_perm, self._A_indices, self._A_indptr = _csc_order(rows, cols, (self.num_constraints, self.num_vars))
+        self._A_shape = (self.num_constraints, self.num_vars)
+        stab = self.base.stab_row
+        self._A_const = np.concatenate([stab, stab, [1.0, 1.0], [1.0, 1.0]])
+        # Hessian (upper triangle): Z-Z band (constant), Z-F (dense), F-F (upper), slack (constant)
+        H1 = sp.triu(sp.csc_matrix(self.base.H1)).tocoo()
+        self._H1_vals = H1.data
+        ju, iu = np.triu_indices(nF)[1], np.triu_indices(nF)[0]
+        self._triu = (iu, ju)
+        prow = [H1.row, N + H1.row, np.repeat(k, nF), N + np.repeat(k, nF), self._ifx + iu, self._ify + iu,
+                [self._isl, self._isl + 1]]
+        pcol = [H1.col, N + H1.col, self._ifx + jj, self._ify + jj, self._ifx + ju, self._ify + ju,
+                [self._isl, self._isl + 1]]
+        prow, pcol = np.concatenate(prow).astype(int), np.concatenate(pcol).astype(int)
+        self._P_perm, self._P_indices, self._P_indptr = _csc_order(prow, pcol, (self.num_vars, self.num_vars))
+        self._slack_P = 2.0 * self.config.stability_slack_weight
+        self._half = np.tile([self.config.zmp_half_length, self.config.zmp_half_width], N)
+
+    def _A_values(self, c, s, B, cp, sp_, prev) -> np.ndarray:
+        """Constraint values in pattern order (c, s: box angles (N,); B (N, F); cp, sp_: previous-sole angles (F,);
+        prev (F,): 1 where the previous footstep of a slot is the previous slot)."""
+        cB, sB = (c[:, None] * B).ravel(), (s[:, None] * B).ravel()
+        pc, ps = cp[1:] * prev[1:], sp_[1:] * prev[1:]
+        vals = np.concatenate([c, s, -s, c, -cB, -sB, sB, -cB, cp, sp_, -sp_, cp, -pc, -ps, ps, -pc, self._A_const])
+        return vals[self._A_perm]
+
+    def _P_values(self, B) -> np.ndarray:
+        wz, wf = self.config.weight_zmp_tracking, self.config.adaptation.weight_deviation
+        ZF = (-2.0 * wz * B).ravel()
+        FF = 2.0 * wz * (B.T @ B) + 2.0 * wf * np.eye(self.nF)
+        FF = FF[self._triu]
+        vals = np.concatenate([self._H1_vals, self._H1_vals, ZF, ZF, FF, FF, [self._slack_P, self._slack_P]])
+        return vals[self._P_perm]
+
+    def _build_program(self) -> None:
+        """The QP as a `MathematicalProgram` (its matrices are checked against the persistent OSQP set-up)."""
+        N, nF = self.N, self.nF
+        prog = MathematicalProgram()
+        Z = prog.NewContinuousVariables(2 * N, "zmp")
+        slack = prog.NewContinuousVariables(2, "stability_slack")
+        F = prog.NewContinuousVariables(2 * nF, "footstep_xy")
+        x = np.concatenate([Z, slack, F])
+        self._B0 = np.zeros((N, nF))
+        self._B0[: N // 2, 0] = 1.0
+        self._B0[N // 2:, min(1, nF - 1)] = 1.0
+        self._c0, self._s0 = np.ones(N), np.zeros(N)
+        self._cp0, self._sp0, self._prev0 = np.ones(nF), np.zeros(nF), np.ones(nF)
+        P = sp.csc_matrix((self._P_values(self._B0), self._P_indices, self._P_indptr), shape=(self.num_vars,) * 2)
+        prog.AddQuadraticCost((P + P.T - sp.diags(P.diagonal())).toarray(), np.zeros(self.num_vars), x,
+                              is_convex=True)
+        self.linear_cost = prog.AddLinearCost(np.zeros(self.num_vars), 0.0, x)
+        A = sp.csc_matrix((self._A_values(self._c0, self._s0, self._B0, self._cp0, self._sp0, self._prev0),
+                           self._A_indices, self._A_indptr), shape=self._A_shape).toarray()
+        n_in = 2 * N + 2 * nF
+        self.inequalities = prog.AddLinearConstraint(A[:n_in], -np.ones(n_in), np.ones(n_in), x)
+        self.inequalities.evaluator().set_description("zmp_in_box_and_kinematic_box")
+        self.stability_constraint = prog.AddLinearEqualityConstraint(A[n_in:n_in + 2], np.zeros(2), x)
+        self.slack_bounds = prog.AddBoundingBoxConstraint(0.0, 0.0, slack)
+        self.prog = prog
+
+    def _setup_osqp(self) -> None:
+        import osqp
+
+        P_prog, _, A_prog, _, _ = program_matrices(self.prog)
+        P = sp.csc_matrix((self._P_values(self._B0), self._P_indices, self._P_indptr), shape=(self.num_vars,) * 2)
+        A = sp.csc_matrix((self._A_values(self._c0, self._s0, self._B0, self._cp0, self._sp0, self._prev0),
+                           self._A_indices, self._A_indptr), shape=self._A_shape)
+        if not (np.allclose(sp.triu(P_prog).toarray(), P.toarray()) and np.allclose(A_prog.toarray(), A.toarray())):
+            raise RuntimeError("AdaptiveIsMpcProblem: extracted program matrices differ from the OSQP setup")
+        m = self.num_constraints
+        self._osqp_setup_args = (P, np.zeros(self.num_vars), A, np.concatenate([-np.ones(m - 2), np.zeros(2)]),
+                                 np.concatenate([np.ones(m - 2), np.zeros(2)]))
+        o = self.config.osqp
+        self._osqp_settings = dict(verbose=False, eps_abs=o.eps_abs, eps_rel=o.eps_rel, max_iter=int(o.max_iter),
+                                   polishing=bool(o.polishing), adaptive_rho=bool(o.adaptive_rho), rho=o.rho,
+                                   check_termination=int(o.check_termination), warm_starting=True)
+        self._osqp = osqp.OSQP()
+        self._osqp.setup(*(a.copy() for a in self._osqp_setup_args), **self._osqp_settings)
+
+    def reset_solver(self) -> None:
+        """A fresh OSQP instance (see `IsMpcProblem.reset_solver`)."""
+        import osqp
+
+        self._osqp = osqp.OSQP()
+        self._osqp.setup(*(a.copy() for a in self._osqp_setup_args), **self._osqp_settings)
+
+    # ---- one tick -----------------------------------------------------------------------------------
+    def slots(self, plan: FootstepPlan, t: float) -> np.ndarray:
+        """(F,) footstep indices of the decision slots at time t (the first F not landed; may pass the plan's end)."""
+        return plan.first_unlanded(t) + np.arange(self.nF)
+
+    def tick_data(self, x0x: np.ndarray, x0y: np.ndarray, plan: FootstepPlan, t: float, chosen: np.ndarray):
+        """QP data of the tick: dict with q, l, u, Ax, Px and the pieces needed to read the solution."""
+        cfg, ad, N, nF, dt = self.config, self.config.adaptation, self.N, self.nF, self.config.dt
+        M = plan.num_footsteps
+        nominal = np.asarray(plan.footsteps, float)
+        current = np.array(chosen, float) if chosen is not None else nominal.copy()
+        slots = self.slots(plan, t)
+        valid = slots < M
+        n_ref = N + (cfg.anticipative_tail_samples if cfg.tail == "anticipative" else 0)
+        A_ref, theta_all = plan.zmp_reference_weights(t + dt * np.arange(1, n_ref + 1))
+        A_ref, theta = A_ref[:N], theta_all[:N]
+        B = np.zeros((N, nF))
+        B[:, valid] = A_ref[:, slots[valid]]
+        r_all = A_ref @ current[:, :3]                      # box centres with the current choice
+        cur_slots = np.zeros((nF, 2))
+        cur_slots[valid] = current[slots[valid], :2]
+        r_fix = r_all[:, :2] - B @ cur_slots                # the part that does not move with the decision slots
+        c, s = np.cos(theta), np.sin(theta)
+        z0x, z0y = x0x[2], x0y[2]
+        wz, wf = cfg.weight_zmp_tracking, ad.weight_deviation
+        nom = np.zeros((nF, 2))
+        nom[valid] = nominal[slots[valid], :2]
+        q = np.concatenate([self.base.q_z0 * z0x - 2.0 * wz * r_fix[:, 0], self.base.q_z0 * z0y - 2.0 * wz * r_fix[:, 1],
+                            [0.0, 0.0], 2.0 * wz * B.T @ r_fix[:, 0] - 2.0 * wf * nom[:, 0],
+                            2.0 * wz * B.T @ r_fix[:, 1] - 2.0 * wf * nom[:, 1]])
+        centre = np.empty(2 * N)
+        centre[0::2] = c * r_fix[:, 0] + s * r_fix[:, 1]
+        centre[1::2] = -s * r_fix[:, 0] + c * r_fix[:, 1]
+        # kinematic boxes in the previous footstep's frame
+        first = int(slots[0])
+        prev_idx = slots - 1
+        th_prev = np.where(valid, nominal[np.minimum(prev_idx, M - 1), 3], 0.0)
+        cp, spv = np.cos(th_prev), np.sin(th_prev)
+        prev = np.ones(nF)
+        prev[0] = 0.0
+        prev[~valid] = 0.0
+        lo, hi = np.zeros(2 * nF), np.zeros(2 * nF)
+        fixed_prev = current[first - 1, :2] if 0 < first <= M else np.zeros(2)
+        for i in np.nonzero(valid)[0]:
+            j = int(slots[i])
+            R = np.array([[cp[i], spv[i]], [-spv[i], cp[i]]])  # R(theta_prev)^T
+            rel = R @ (nominal[j, :2] - nominal[j - 1, :2])
+            lo_i = rel - [ad.box_forward, ad.box_lateral]
+            hi_i = rel + [ad.box_forward, ad.box_lateral]
+            if int(plan.feet[j]) == LEFT:
+                lo_i[1] = max(lo_i[1], ad.min_lateral_separation)
+                hi_i[1] = max(hi_i[1], lo_i[1])
+            else:
+                hi_i[1] = min(hi_i[1], -ad.min_lateral_separation)
+                lo_i[1] = min(lo_i[1], hi_i[1])
+            if i == 0:
+                off = R @ fixed_prev
+                lo_i, hi_i = lo_i + off, hi_i + off
+            lo[2 * i:2 * i + 2], hi[2 * i:2 * i + 2] = lo_i, hi_i
+        info = plan.phase_at(t)
+        if (valid[0] and info.phase == SINGLE_SUPPORT and info.step_index > 0
+                and info.remaining_swing_time < ad.freeze_time):
+            R = np.array([[cp[0], spv[0]], [-spv[0], cp[0]]])
+            lo[0:2] = hi[0:2] = R @ current[first, :2]
+        beq = _stability_rhs(self.base, x0x, x0y, plan, t, A_ref, theta_all, current)
+        l = np.concatenate([centre - self._half, lo, beq, [0.0, 0.0]])
+        u = np.concatenate([centre + self._half, hi, beq, [0.0, 0.0]])
+        Ax = self._A_values(c, s, B, cp, spv, prev)
+        Px = self._P_values(B)
+        r_out = np.column_stack([r_all[:, :2], r_all[:, 2], theta])
+        return dict(q=q, l=l, u=u, Ax=Ax, Px=Px, B=B, r_fix=r_fix, slots=slots, valid=valid, current=current,
+                    r=r_out)
+
+    def solve(self, x0x: np.ndarray, x0y: np.ndarray, plan: FootstepPlan, t: float,
+              warm_primal: np.ndarray | None = None, warm_dual: np.ndarray | None = None,
+              chosen: np.ndarray | None = None, soften: bool | None = None) -> MpcSolution:
+        """As `IsMpcProblem.solve`; ``chosen`` (M, 4) holds the footsteps chosen so far (landed ones are kept; the
+        first slot's entry is the value frozen at the end of a swing); None = the plan's."""
+        t0 = time.perf_counter()
+        x0x, x0y = np.asarray(x0x, float), np.asarray(x0y, float)
+        d = self.tick_data(x0x, x0y, plan, t, chosen)
+        self._l, self._u = d["l"], d["u"]
+        self._osqp.update(q=d["q"], l=d["l"], u=d["u"], Px=d["Px"], Ax=d["Ax"])
+        if warm_primal is not None and warm_dual is not None:
+            self._osqp.warm_start(x=warm_primal, y=warm_dual)
+        else:
+            self._osqp.warm_start(x=np.zeros(self.num_vars), y=np.zeros(self.num_constraints))
+        t1 = time.perf_counter()
+        status, iters, x, y = self._solve_once()
+        t2 = time.perf_counter()
+        if status >= MpcStatus.INFEASIBLE and (self.config.on_infeasible == "soften" if soften is None else soften):
+            lo, up = self._l.copy(), self._u.copy()
+            m = self.num_constraints
+            lo[m - 2:], up[m - 2:] = -np.inf, np.inf
+            self._osqp.update(l=lo, u=up)
+            _, more, x, y = self._solve_once()
+            self._osqp.update(l=self._l, u=self._u)
+            iters += more
+            t2 = time.perf_counter()
+        N, dt = self.N, self.config.dt
+        footsteps = d["current"].copy()
+        r = d["r"]
+        if x is None:
+            zdot = np.zeros(2)
+            pred = np.tile([x0x[2], x0y[2]], (N, 1))
+            x = np.zeros(self.num_vars)
+            x[:N], x[N:2 * N] = x0x[2], x0y[2]
+            sl = d["slots"][d["valid"]]
+            x[self._ifx:self._ifx + sl.size], x[self._ify:self._ify + sl.size] = footsteps[sl, 0], footsteps[sl, 1]
+            y = np.zeros(self.num_constraints)
+        else:
+            zdot = np.array([(x[0] - x0x[2]) / dt, (x[N] - x0y[2]) / dt])
+            pred = np.column_stack([x[:N], x[N:2 * N]])
+            valid, slots = d["valid"], d["slots"]
+            Fx, Fy = x[self._ifx:self._ifx + self.nF], x[self._ify:self._ify + self.nF]
+            footsteps[slots[valid], 0], footsteps[slots[valid], 1] = Fx[valid], Fy[valid]
+            r = r.copy()
+            r[:, 0] = d["r_fix"][:, 0] + d["B"] @ Fx
+            r[:, 1] = d["r_fix"][:, 1] + d["B"] @ Fy
+        t3 = time.perf_counter()
+        return MpcSolution(status, zdot, pred, r, iters, t2 - t1, t3 - t0, x, y, footsteps)
+
+    def _solve_once(self):
+        res = self._osqp.solve(raise_error=False)
+        status = _osqp_status(res.info.status)
+        iters = int(res.info.iter)
+        if status <= MpcStatus.MAX_ITERATIONS and res.x is not None and np.all(np.isfinite(res.x)):
+            return status, iters, np.array(res.x), np.array(res.y)
+        return status, iters, None, None
+
+    def shifted_warm_start(self, primal: np.ndarray, dual: np.ndarray, slot_shift: int = 0
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """The previous solution one sample ahead; the footstep slots move by ``slot_shift`` (a touchdown)."""
+        if not self.config.warm_start_shift:
+            return primal, dual
+        N, nF = self.N, self.nF
+        p = primal.copy()
+        p[:N - 1], p[N - 1] = primal[1:N], primal[N - 1]
+        p[N:2 * N - 1], p[2 * N - 1] = primal[N + 1:2 * N], primal[2 * N - 1]
+        d = dual.copy()
+        d[:2 * N - 2] = dual[2:2 * N]
+        if slot_shift > 0:
+            for base in (self._ifx, self._ify):
+                f = primal[base:base + nF]
+                p[base:base + nF] = np.concatenate([f[slot_shift:], np.repeat(f[-1:], min(slot_shift, nF))])[:nF]
+            d[2 * N:2 * N + 2 * nF] = 0.0
+        return p, d
+
+
+def _stability_rhs(base: IsMpcProblem, x0x, x0y, plan, t, A_ref, theta_all, current) -> np.ndarray:
+    """Right-hand side of the two stability rows (as `IsMpcProblem.tick_data`; the anticipative tail previews the
+    plan with the current footstep choice)."""
+    cfg, N = base.config, base.N
+    beq = np.empty(2)
+    ref = A_ref_full = None
+    if cfg.tail == "anticipative":
+        dt = cfg.dt
+        A_full, _ = plan.zmp_reference_weights(t + dt * np.arange(1, N + cfg.anticipative_tail_samples + 1))
+        ref = A_full @ current[:, :3]
+    del A_ref_full
+    for a, x0 in enumerate((x0x, x0y)):
+        rhs = x0[0] + x0[1] / base.eta - x0[2]
+        if cfg.tail == "periodic":
+            rhs *= 1.0 - base.rho_tail
+        elif cfg.tail == "anticipative":
+            rr = ref[N - 1:, a]
+            rhs -= float(base.tail_w[: len(rr) - 1] @ np.diff(rr)) if len(rr) > 1 else 0.0
+        beq[a] = rhs - base.stab_z0 * x0[2]
+    return beq
+
+
+def _csc_order(rows: np.ndarray, cols: np.ndarray, shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(perm, indices, indptr) of a fixed COO pattern in CSC order: ``values[perm]`` is the CSC data array."""
+    tags = np.arange(1, rows.size + 1, dtype=float)
+    T = sp.csc_matrix((tags, (rows, cols)), shape=shape)
+    if T.nnz != rows.size:
+        raise RuntimeError("duplicate entries in a QP sparsity pattern")
+    return T.data.astype(int) - 1, T.indices.copy(), T.indptr.copy()
+
+
 # discrete-state layout of IsMpc
 _LIP, _U, _TK, _STATUS, _TIME, _ITERS, _INIT = slice(0, 6), slice(6, 8), 8, 9, 10, 11, 12
 _HEAD = 13
@@ -613,12 +997,18 @@ class IsMpc(LeafSystem):
       output solve_time                1        s (wall time of the last tick)
       output solver_iterations         1        -
       output predicted_zmp             2N       m, W ([x_1..x_N, y_1..y_N])
+      output footstep_plan             abstract FootstepPlan: the input plan with the footsteps IS-MPC chose
+                                       (adaptive) and its timeline moved by the step timing adaptation
+      output chosen_footsteps          4F       [x, y, z, theta] of the F decision footsteps (the first F not
+                                       landed; the last footstep repeated past the plan's end), m, rad, W
+      output time_shift                1        s the timeline has moved earlier (step timing adaptation)
     """
 
     def __init__(self, config: IsMpcConfig | None = None):
         super().__init__()
         self._config = config = config or IsMpcConfig()
-        self._problem = IsMpcProblem(config)
+        self._adaptive = config.footsteps == "adaptive"
+        self._problem = AdaptiveIsMpcProblem(config) if self._adaptive else IsMpcProblem(config)
         self.eta = self._problem.eta
         self._Ad, self._Bd = lip_discrete_matrices(self.eta, config.dt)
         N = config.horizon
@@ -630,9 +1020,15 @@ class IsMpc(LeafSystem):
         self._P0 = _HEAD + 1
         self._D0 = self._P0 + n
         self._Z0 = self._D0 + m
-        size = self._Z0 + 2 * N
+        # then [time shift | first footstep of the window (-1: none yet) | xy of footsteps first-2 .. first+F-1]
+        self._nF = nF = int(config.adaptation.max_footsteps)
+        self._SHIFT = self._Z0 + 2 * N
+        self._WF = self._SHIFT + 1
+        self._W0 = self._WF + 1
+        size = self._W0 + 2 * (nF + 2)
         x0 = np.zeros(size)
         x0[_STATUS] = float(MpcStatus.FAILURE)
+        x0[self._WF] = -1.0
         self._state = self.DeclareDiscreteState(x0)
         self._com_p_port = self.DeclareVectorInputPort("com_position", 3)
         self._com_v_port = self.DeclareVectorInputPort("com_velocity", 3)
@@ -653,8 +1049,16 @@ class IsMpc(LeafSystem):
             self._out[name] = self.DeclareVectorOutputPort(
                 name, 1, lambda c, out, idx=idx: out.SetAtIndex(0, self._x(c)[idx]), prerequisites_of_calc=sdeps)
         self._out["predicted_zmp"] = self.DeclareVectorOutputPort(
-            "predicted_zmp", 2 * N, lambda c, out: out.SetFromVector(self._x(c)[self._Z0:]),
+            "predicted_zmp", 2 * N, lambda c, out: out.SetFromVector(self._x(c)[self._Z0:self._Z0 + 2 * N]),
             prerequisites_of_calc=sdeps)
+        pdeps = {self.discrete_state_ticket(self._state), self._plan_port.ticket()}
+        self._out["footstep_plan"] = self.DeclareAbstractOutputPort(
+            "footstep_plan", lambda: AbstractValue.Make(FootstepPlan()),
+            lambda c, value: value.set_value(self.chosen_plan(c)), prerequisites_of_calc=pdeps)
+        self._out["chosen_footsteps"] = self.DeclareVectorOutputPort(
+            "chosen_footsteps", 4 * nF, self._calc_chosen_footsteps, prerequisites_of_calc=pdeps)
+        self._out["time_shift"] = self.DeclareVectorOutputPort(
+            "time_shift", 1, lambda c, out: out.SetAtIndex(0, self._x(c)[self._SHIFT]), prerequisites_of_calc=sdeps)
 
     # ---- accessors ----------------------------------------------------------------------------------
     @property
@@ -703,6 +1107,48 @@ class IsMpc(LeafSystem):
 
     def get_predicted_zmp_output_port(self):
         return self._out["predicted_zmp"]
+
+    def get_footstep_plan_output_port(self):
+        """The plan IS-MPC walks: chosen footsteps (adaptive) and adapted timing; the input plan otherwise."""
+        return self._out["footstep_plan"]
+
+    def get_chosen_footsteps_output_port(self):
+        return self._out["chosen_footsteps"]
+
+    def get_time_shift_output_port(self):
+        return self._out["time_shift"]
+
+    # ---- the plan IS-MPC walks ------------------------------------------------------------------------
+    def _effective_plan(self, x: np.ndarray, plan: FootstepPlan) -> FootstepPlan:
+        """The input plan with the stored time shift (no copy when there is none)."""
+        shift = float(x[self._SHIFT])
+        return plan.shifted(shift) if shift != 0.0 else plan
+
+    def _chosen(self, x: np.ndarray, plan: FootstepPlan) -> np.ndarray:
+        """(M, 4) footsteps: the plan's, with the stored window of chosen xy positions written over them."""
+        F = np.array(plan.footsteps, dtype=float)
+        first = int(round(x[self._WF]))
+        if first >= 0:
+            window = x[self._W0:].reshape(-1, 2)
+            for i, j in enumerate(range(first - 2, first + self._nF)):
+                if 0 <= j < F.shape[0]:
+                    F[j, :2] = window[i]
+        return F
+
+    def chosen_plan(self, context) -> FootstepPlan:
+        """The `FootstepPlan` IS-MPC walks at this context (see `get_footstep_plan_output_port`)."""
+        x = self._x(context)
+        plan = self._effective_plan(x, self._plan_port.Eval(context))
+        if not self._adaptive:
+            return plan
+        return dataclasses.replace(plan, footsteps=self._chosen(x, plan))
+
+    def _calc_chosen_footsteps(self, context, out) -> None:
+        plan = self.chosen_plan(context)
+        M = plan.num_footsteps
+        first = plan.first_unlanded(self._x(context)[_TK]) if self._x(context)[_INIT] > 0.5 else 1
+        idx = np.minimum(first + np.arange(self._nF), M - 1)
+        out.SetFromVector(np.asarray(plan.footsteps)[idx].ravel())
 
     # ---- state helpers ------------------------------------------------------------------------------
     def _x(self, context) -> np.ndarray:
@@ -755,11 +1201,30 @@ class IsMpc(LeafSystem):
             x0 = self._propagate(x)
         primal, dual = x[self._P0:self._D0], x[self._D0:self._Z0]
         if first:
+            x[self._SHIFT], x[self._WF] = 0.0, -1.0
+        timing = cfg.step_timing.enabled
+        if timing or self._adaptive:
+            plan = self._effective_plan(x, plan)
+        chosen = None
+        if self._adaptive:
+            chosen = self._chosen(x, plan)
+            slot_first = plan.first_unlanded(t)
+        if first:
             self._problem.reset_solver()
             warm = (None, None)
+        elif self._adaptive:
+            warm = self._problem.shifted_warm_start(primal, dual, max(0, slot_first - int(round(x[self._WF]))))
         else:
             warm = self._problem.shifted_warm_start(primal, dual)
-        sol = self._problem.solve(x0[0], x0[1], plan, t, *warm)
+        sol = self._problem.solve(x0[0], x0[1], plan, t, *warm, chosen=chosen)
+        if timing and sol.status >= MpcStatus.INFEASIBLE:
+            sol, plan = self._adapt_timing(x, x0, plan, t, warm, chosen, sol)
+        if self._adaptive:
+            x[self._WF] = slot_first
+            window = np.zeros((self._nF + 2, 2))
+            for i, j in enumerate(range(slot_first - 2, slot_first + self._nF)):
+                window[i] = sol.footsteps[min(max(j, 0), plan.num_footsteps - 1), :2]
+            x[self._W0:] = window.ravel()
         x[_LIP] = x0.ravel()
         x[_U] = sol.zmp_velocity
         x[_TK] = t
@@ -770,9 +1235,29 @@ class IsMpc(LeafSystem):
         x[self._GZ] = float(plan.zmp_reference([t])[0, 2])
         x[self._P0:self._D0] = sol.primal
         x[self._D0:self._Z0] = sol.dual
-        x[self._Z0:] = sol.predicted_zmp.T.ravel()
+        x[self._Z0:self._Z0 + 2 * self._config.horizon] = sol.predicted_zmp.T.ravel()
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)
         return EventStatus.Succeeded()
+
+    def _adapt_timing(self, x, x0, plan, t, warm, chosen, sol):
+        """Step timing adaptation: the first shortening of the current single support that makes the QP feasible
+        (stored as a shift of the whole timeline), or the infeasible solution and plan unchanged."""
+        cfg = self._config.step_timing
+        info = plan.phase_at(t)
+        if info.phase != SINGLE_SUPPORT or info.step_index < 1:
+            return sol, plan
+        iters = sol.iterations
+        for reduction in cfg.reductions:
+            if info.remaining_swing_time - reduction < cfg.min_remaining:
+                break
+            trial = plan.shifted(reduction)
+            s2 = self._problem.solve(x0[0], x0[1], trial, t, *warm, chosen=chosen, soften=False)
+            iters += s2.iterations
+            if s2.status < MpcStatus.INFEASIBLE:
+                x[self._SHIFT] += reduction
+                s2.iterations = iters
+                return s2, trial
+        return sol, plan
 
     def _propagate(self, x: np.ndarray) -> np.ndarray:
         """LIP state (2, 3) one sample after the stored one under the stored input."""

@@ -154,6 +154,50 @@ class FootstepPlan:
         poses[:, 3] = poses[0, 3] + np.concatenate([[0.0], np.cumsum(wrap_angle(np.diff(poses[:, 3])))])
         return np.array(times), poses
 
+    def _keyframe_sources(self) -> np.ndarray:
+        """(K, M) weights of the footsteps in each keyframe pose of `_keyframes` (x, y, z part): keyframe i is
+        sum_j S[i, j] F_j (a sole, or the midpoint of two)."""
+        M = self.num_footsteps
+        S = []
+
+        def one(j):
+            row = np.zeros(M)
+            row[j] = 1.0
+            return row
+
+        mid = 0.5 * (one(0) + one(1))
+        if M <= 2:
+            return mid[None, :]
+        S += [mid, one(1)]
+        for s in range(1, M - 2):
+            S += [one(s), one(s + 1)]
+        S += [one(M - 2), 0.5 * (one(M - 2) + one(M - 1))]
+        return np.array(S)
+
+    def zmp_reference_weights(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(A (n, M), theta (n,)): the ZMP-box centre at each time is ``A @ footsteps[:, :3]`` (x, y, z; linear in
+        the footstep positions, so IS-MPC can make them decision variables) and its orientation is theta (rad,
+        fixed by the plan). Equal to `zmp_reference` for the plan's own footsteps."""
+        kt, kp = self._keyframes()
+        S = self._keyframe_sources()
+        times = np.asarray(times, dtype=float)
+        n = times.size
+        if kt.size == 1:
+            return np.repeat(S, n, axis=0), np.full(n, kp[0, 3])
+        i = np.clip(np.searchsorted(kt, times, side="right") - 1, 0, kt.size - 2)
+        span = kt[i + 1] - kt[i]
+        alpha = np.where(span > 0, (times - kt[i]) / np.where(span > 0, span, 1.0), 1.0)
+        alpha = np.clip(alpha, 0.0, 1.0)
+        A = (1.0 - alpha)[:, None] * S[i] + alpha[:, None] * S[i + 1]
+        theta = np.interp(times, kt, kp[:, 3])
+        return A, theta
+
+    def first_unlanded(self, t: float) -> int:
+        """Index of the first footstep that has not touched down at time t (s): s + 1 in single support of step
+        s, s + 2 in its double support (the swing target of step s lands at the start of its double support)."""
+        info = self.phase_at(t)
+        return info.step_index + 1 + (1 if info.phase == DOUBLE_SUPPORT else 0)
+
     def zmp_reference(self, times: np.ndarray) -> np.ndarray:
         """(len(times), 4): centre [x, y, z, theta] of the ZMP constraint box at each time (s).
 
@@ -173,6 +217,12 @@ class FootstepPlan:
         """A copy with other footstep poses (same feet and timing)."""
         return FootstepPlan(np.array(footsteps, dtype=float), self.feet.copy(), self.ss_duration, self.ds_duration,
                             self.initial_ds_duration, self.final_ds_duration, self.t_start)
+
+    def shifted(self, time_shift: float) -> "FootstepPlan":
+        """A copy whose whole timeline starts ``time_shift`` s earlier (same footsteps): the current phase is
+        ``time_shift`` shorter (IS-MPC's step timing adaptation shortens the current single support this way)."""
+        return FootstepPlan(self.footsteps.copy(), self.feet.copy(), self.ss_duration, self.ds_duration,
+                            self.initial_ds_duration, self.final_ds_duration, self.t_start - float(time_shift))
 
 
 def _mid_pose(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -45,7 +45,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from leglab.errors import UsageError, check_choice, check_range
-from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT, LEFT, RIGHT, FootstepPlan, wrap_angle
+from leglab.systems.planners.footstep_plan import LEFT, RIGHT, FootstepPlan, wrap_angle
 
 
 @dataclass
@@ -304,7 +304,42 @@ class FootstepPlanner(LeafSystem):
 
 
 def _first_unlanded(plan: FootstepPlan, t: float) -> int:
-    """Index of the first footstep that has not touched down at time t: s + 1 in single support, s + 2 in
-    double support (the swing target of step s lands at the start of its double support)."""
-    info = plan.phase_at(t)
-    return info.step_index + 1 + (1 if info.phase == DOUBLE_SUPPORT else 0)
+    """Index of the first footstep that has not touched down at time t (`FootstepPlan.first_unlanded`)."""
+    return plan.first_unlanded(t)
+
+
+class PlanPhase(LeafSystem):
+    """Phase signals of whatever `FootstepPlan` arrives on its input (e.g. IS-MPC's own plan after step timing
+    adaptation), with the same names and meanings as the `FootstepPlanner` outputs.
+
+    Ports:
+      input  footstep_plan         abstract FootstepPlan
+      output support_foot          1   0 left / 1 right (foot on F_s)
+      output phase                 1   0 single / 1 double support
+      output time_in_phase         1   s
+      output remaining_swing_time  1   s (0 in double support)
+      output step_index            1   -
+      output plan_finished         1   0/1
+    """
+
+    def __init__(self):
+        super().__init__()
+        self._plan_port = self.DeclareAbstractInputPort("footstep_plan", AbstractValue.Make(FootstepPlan()))
+        deps = {self._plan_port.ticket(), self.time_ticket()}
+        self._ports = {}
+        for name, fn in (("support_foot", lambda i: i.support_foot), ("phase", lambda i: i.phase),
+                         ("time_in_phase", lambda i: i.time_in_phase),
+                         ("remaining_swing_time", lambda i: i.remaining_swing_time),
+                         ("step_index", lambda i: i.step_index), ("plan_finished", lambda i: float(i.finished))):
+            self._ports[name] = self.DeclareVectorOutputPort(
+                name, 1, lambda c, out, fn=fn: out.SetAtIndex(0, fn(self._plan_port.Eval(c).phase_at(c.get_time()))),
+                prerequisites_of_calc=deps)
+
+    def get_footstep_plan_input_port(self):
+        return self._plan_port
+
+    def get_support_foot_output_port(self):
+        return self._ports["support_foot"]
+
+    def get_plan_finished_output_port(self):
+        return self._ports["plan_finished"]
