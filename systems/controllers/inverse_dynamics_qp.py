@@ -38,7 +38,7 @@ Ports:
     status             1         STATUS_OK, STATUS_COM_UNACHIEVED (the commanded CoM acceleration was
                                  missed by more than ``com_residual_tolerance``: e.g. it needs pulling
                                  on the ground) or STATUS_SOLVER_FAILED (infeasible / not converged).
-    solve_time         1         wall-clock time of the last osqp solve (s).
+    solve_time         1         wall-clock time of the last QP solve (matrix update and solve), s.
     contact_forces     3*npts    solved sole-point forces f_i (N), in W, left foot points first.
     com_acceleration   3         the CoM acceleration the solution achieves, J_com vdot + Jdot_com v (m/s^2).
     generalized_acceleration nv  the solved vdot (rad/s^2, m/s^2; plant velocity order).
@@ -49,6 +49,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import daqp
 import numpy as np
 import osqp
 import scipy.sparse as sp
@@ -57,11 +58,39 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from leglab.errors import check_range
+from leglab.errors import check_choice, check_range
 
 STATUS_OK = 0
 STATUS_COM_UNACHIEVED = 1
 STATUS_SOLVER_FAILED = 2
+
+QP_SOLVERS = ("daqp", "osqp")
+"""Solvers of the inverse-dynamics QP (config ``solver``)."""
+DAQP_INF = 1e30
+"""DAQP's bound for "unbounded"."""
+DAQP_EQUALITY = 5
+"""DAQP constraint sense: equality (active and immutable)."""
+DAQP_OPTIMAL = (1, 2)
+"""DAQP exit flags of a solved problem (optimal, soft optimal)."""
+
+
+def solve_daqp(P: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray,
+               num_bounds: int) -> np.ndarray | None:
+    """Solves min 1/2 x'Px + g'x s.t. l <= [x_bounds; A x] <= u with DAQP, where the last ``num_bounds`` rows of
+    (A, l, u) are the identity on x (simple bounds). P full symmetric (dense). Returns x, or None on failure."""
+    n = P.shape[0]
+    general = A.shape[0] - num_bounds
+    if num_bounds != n:
+        raise ValueError("solve_daqp: the bound rows must cover every variable")
+    lo = np.concatenate([l[general:], l[:general]])
+    up = np.concatenate([u[general:], u[:general]])
+    lo = np.maximum(lo, -DAQP_INF)
+    up = np.minimum(up, DAQP_INF)
+    sense = np.where(lo == up, DAQP_EQUALITY, 0).astype(np.int32)
+    x, _, flag, _ = daqp.solve(P, g, np.ascontiguousarray(A[:general]), up, lo, sense)
+    if flag in DAQP_OPTIMAL and np.all(np.isfinite(x)):
+        return np.asarray(x)
+    return None
 
 
 @dataclass
@@ -112,6 +141,9 @@ class InverseDynamicsQpConfig:
     """OSQP absolute and relative tolerance."""
     osqp_max_iter: int = 4000
     """OSQP iteration limit."""
+    solver: str = "daqp"
+    """QP solver: "daqp" (dual active-set, dense; default, the faster where the solutions agree) or "osqp"
+    (persistent ADMM with in-place updates and warm start)."""
 
 
 def validate(config: InverseDynamicsQpConfig) -> None:
@@ -121,6 +153,7 @@ def validate(config: InverseDynamicsQpConfig) -> None:
                  "torso_kp", "torso_kd", "posture_kp", "posture_kd"):
         check_range(f"id_qp.{name}", getattr(config, name), 0.0)
     check_range("id_qp.w_regularization", config.w_regularization, 1e-12)
+    check_choice("id_qp.solver", config.solver, QP_SOLVERS)
 
 
 @dataclass
@@ -208,6 +241,8 @@ class InverseDynamicsQp(LeafSystem):
             lambda c, o: o.SetFromVector(c.get_discrete_state(0).value()[self._s_vdot]),
             prerequisites_of_calc={self.xd_ticket()})
         self._setup_solver()
+        self.recorded_qps: list | None = None
+        """Set to a list to record (P, g, A, l, u) of every QP solved (tests, benchmarks)."""
 
     # ----- accessors
     def get_state_input_port(self):
@@ -407,16 +442,11 @@ class InverseDynamicsQp(LeafSystem):
         l[box] = np.concatenate([np.full(nv, -1e4), -self._tau_max, f_lo])
         u[box] = np.concatenate([np.full(nv, 1e4), self._tau_max, f_hi])
 
-        Px = P[self._P_rows, self._P_cols]
-        Ax = A[self._A_rows, self._A_cols]
         xd = discrete_state.get_mutable_vector(0).get_mutable_value()
+        if self.recorded_qps is not None:
+            self.recorded_qps.append((P.copy(), g.copy(), A.copy(), l.copy(), u.copy()))
         t0 = time.perf_counter()
-        sol = None
-        if np.all(np.isfinite(Px)) and np.all(np.isfinite(Ax)) and np.all(np.isfinite(g)):
-            self._solver.update(Px=Px, Ax=Ax, q=g, l=l, u=u)
-            result = self._solver.solve(raise_error=False)
-            if result.info.status_val in (1, 2) and np.all(np.isfinite(result.x)):  # solved (inaccurate)
-                sol = result.x
+        sol = self._solve(P, g, A, l, u)
         xd[self._s_time] = time.perf_counter() - t0
         if sol is not None:
             xd[self._s_tau] = sol[nv:nv + nu]
@@ -429,6 +459,19 @@ class InverseDynamicsQp(LeafSystem):
             xd[self._s_good] = 1.0
         else:
             self._fail(discrete_state, q, v, xd[self._s_time])
+
+    def _solve(self, P, g, A, l, u) -> np.ndarray | None:
+        """x of the QP min 1/2 x'Px + g'x, l <= A x <= u (P full symmetric, A dense with the bound rows last), with
+        the configured solver; None on failure."""
+        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(A)) and np.all(np.isfinite(g))):
+            return None
+        if self._config.solver == "daqp":
+            return solve_daqp(P, g, A, l, u, self._nx)
+        self._solver.update(Px=P[self._P_rows, self._P_cols], Ax=A[self._A_rows, self._A_cols], q=g, l=l, u=u)
+        result = self._solver.solve(raise_error=False)
+        if result.info.status_val in (1, 2) and np.all(np.isfinite(result.x)):  # solved (inaccurate)
+            return result.x
+        return None
 
     def _fail(self, discrete_state, q, v, solve_time) -> None:
         """Solver failure: hold the last good torque, or a joint PD to q_nominal before any success."""
