@@ -95,3 +95,24 @@ def test_mpc_failure_may_be_required_to_persist():
     assert _tick(m, ctx, 1) == MPC_FAILURE
     m2 = WalkingMonitor()
     assert _tick(m2, _context(m2, mpc=2.0)) == NONE  # max iterations is not a failure
+
+
+@pytest.mark.parametrize("com, feet, stands", [
+    ((0.0, 0.0, 0.70, 0.0, 0.0, 0.0), STANCE_FEET, True),
+    ((0.0, 0.0, 0.70, 0.2, 0.0, 0.0), STANCE_FEET, False),  # still moving
+    ((0.0, 0.0, 0.70, 0.0, 0.0, 0.0), STANCE_FEET[:6] + [0.05, 0.0], False),  # a foot in the air
+])
+def test_plan_finished_only_when_the_robot_stands(com, feet, stands):
+    m = WalkingMonitor()
+    assert _tick(m, _context(m, com=com, feet=feet, finished=1.0)) == (PLAN_FINISHED if stands else NONE)
+
+
+def test_far_apart_feet_skip_the_collision_test_without_changing_the_answer():
+    m = WalkingMonitor()
+    c = m.config
+    reach = 2.0 * np.hypot(c.sole_half_length, c.sole_half_width) + c.feet_margin
+    for dy in (reach - 1e-3, reach + 1e-3, 0.05):
+        feet = np.array([0.0, dy / 2, 0.0, 0.3, 0.0, -dy / 2, 0.0, -0.3])
+        gap = rectangle_gap(*(sole_corners(f, c.sole_half_length, c.sole_half_width) for f in feet.reshape(2, 4)))
+        expected = FEET_COLLISION if gap < c.feet_margin else NONE
+        assert _tick(m, _context(m, feet=feet)) == expected

@@ -93,7 +93,7 @@ import numpy as np
 import scipy.sparse as sp
 from pydrake.common.value import AbstractValue
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolutionResult, SolverOptions
-from pydrake.systems.framework import EventStatus, LeafSystem
+from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from leglab.errors import UsageError, check_choice, check_range
 from leglab.systems.controllers.lip import GRAVITY, lip_closed_form, lip_discrete_matrices, lip_eta, stability_weights
@@ -1039,12 +1039,18 @@ class IsMpc(LeafSystem):
         self.DeclareForcedDiscreteUpdateEvent(self._periodic_update)
         deps = {self.discrete_state_ticket(self._state), self.time_ticket()}
         sdeps = {self.discrete_state_ticket(self._state)}
+        # the five reference outputs read one cache entry (the LIP closed form evaluated once per state and time)
+        self._reference_cache = self.DeclareCacheEntry(
+            "reference", ValueProducer(allocate=lambda: AbstractValue.Make(tuple()),
+                                       calc=lambda c, value: value.set_value(self.reference(c))),
+            prerequisites_of_calc=deps)
+        rdeps = {self._reference_cache.ticket()}
         self._out = {}
-        for name, fn in (("desired_com_position", lambda s: s[0]), ("desired_com_velocity", lambda s: s[1]),
-                         ("desired_com_acceleration", lambda s: s[2]), ("desired_zmp_position", lambda s: s[3]),
-                         ("desired_zmp_velocity", lambda s: s[4])):
+        for i, name in enumerate(("desired_com_position", "desired_com_velocity", "desired_com_acceleration",
+                                  "desired_zmp_position", "desired_zmp_velocity")):
             self._out[name] = self.DeclareVectorOutputPort(
-                name, 3, lambda c, out, fn=fn: out.SetFromVector(fn(self.reference(c))), prerequisites_of_calc=deps)
+                name, 3, lambda c, out, i=i: out.SetFromVector(self._reference_cache.Eval(c)[i]),
+                prerequisites_of_calc=rdeps)
         for name, idx in (("solver_status", _STATUS), ("solve_time", _TIME), ("solver_iterations", _ITERS)):
             self._out[name] = self.DeclareVectorOutputPort(
                 name, 1, lambda c, out, idx=idx: out.SetAtIndex(0, self._x(c)[idx]), prerequisites_of_calc=sdeps)

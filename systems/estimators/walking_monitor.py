@@ -13,7 +13,9 @@ Reasons (``termination_reason`` output; names in ``REASON_NAMES``):
                      longer than ``mpc_failure_duration`` (default 0: the first failed solve).
   ID_INFEASIBLE   4  the inverse-dynamics status is STATUS_SOLVER_FAILED, or STATUS_COM_UNACHIEVED for
                      longer than ``id_unachieved_duration``.
-  PLAN_FINISHED   5  the footstep plan is finished (plan_finished input > 0.5) and the robot stands.
+  PLAN_FINISHED   5  the footstep plan is finished (plan_finished input > 0.5) and the robot stands: both
+                     soles down (heights within ``stand_max_height_difference``) and the horizontal CoM speed
+                     below ``stand_max_com_speed``.
 
 Frames: W world (z up); S a sole frame (sole centre, foot yaw).
 
@@ -73,7 +75,12 @@ class WalkingMonitorConfig:
     id_unachieved_duration: float = 0.2
     """How long STATUS_COM_UNACHIEVED may persist before it counts as infeasible, s."""
     stop_when_plan_finished: bool = True
-    """Report PLAN_FINISHED (ending the run) once the plan is done."""
+    """Report PLAN_FINISHED (ending the run) once the plan is done and the robot stands."""
+    stand_max_com_speed: float = 0.1
+    """Standing: horizontal CoM speed below this, m/s."""
+    stand_max_height_difference: float = 0.03
+    """Standing: the two soles' heights differ by less than this (both feet down; 0.03 leaves room for soles side
+    by side across a 5 deg slope), m."""
 
 
 def validate(config: WalkingMonitorConfig) -> None:
@@ -81,6 +88,8 @@ def validate(config: WalkingMonitorConfig) -> None:
     check_range("monitor.min_com_height", config.min_com_height, 0.0)
     check_range("monitor.max_torso_tilt", config.max_torso_tilt, 0.0, np.pi)
     check_range("monitor.id_unachieved_duration", config.id_unachieved_duration, 0.0)
+    check_range("monitor.stand_max_com_speed", config.stand_max_com_speed, 0.0)
+    check_range("monitor.stand_max_height_difference", config.stand_max_height_difference, 0.0)
 
 
 def sole_corners(pose: np.ndarray, half_length: float, half_width: float, offset: float = 0.0) -> np.ndarray:
@@ -166,7 +175,10 @@ class WalkingMonitor(LeafSystem):
         tilt = float(np.arccos(np.clip(up[2] / (np.linalg.norm(up) + 1e-12), -1.0, 1.0)))
         if not np.all(np.isfinite(com)) or com[2] - low < c.min_com_height or tilt > c.max_torso_tilt:
             return FALL, unachieved_time, mpc_failed_time
-        if abs(feet[0, 2] - feet[1, 2]) < c.feet_collision_height:
+        # the rectangles can only touch when the sole centres are closer than their half diagonals plus the margin
+        reach = 2.0 * np.hypot(c.sole_half_length + abs(c.sole_center_offset), c.sole_half_width) + c.feet_margin
+        if (abs(feet[0, 2] - feet[1, 2]) < c.feet_collision_height
+                and np.hypot(feet[0, 0] - feet[1, 0], feet[0, 1] - feet[1, 1]) < reach):
             corners = [sole_corners(f, c.sole_half_length, c.sole_half_width, c.sole_center_offset) for f in feet]
             if rectangle_gap(*corners) < c.feet_margin:
                 return FEET_COLLISION, unachieved_time, mpc_failed_time
@@ -183,9 +195,16 @@ class WalkingMonitor(LeafSystem):
             if unachieved_time > c.id_unachieved_duration:
                 return ID_INFEASIBLE, unachieved_time, mpc_failed_time
         if (c.stop_when_plan_finished and self._finished_port.HasValue(context)
-                and self._finished_port.Eval(context)[0] > 0.5):
+                and self._finished_port.Eval(context)[0] > 0.5 and self.stands(com, feet)):
             return PLAN_FINISHED, unachieved_time, mpc_failed_time
         return NONE, unachieved_time, mpc_failed_time
+
+    def stands(self, com: np.ndarray, feet: np.ndarray) -> bool:
+        """Both soles down (heights within ``stand_max_height_difference``) and the CoM nearly still (horizontal
+        speed below ``stand_max_com_speed``), from com [p, v] (m, m/s) and feet (2, 4) [x, y, z, yaw]."""
+        c = self._config
+        return bool(abs(feet[0, 2] - feet[1, 2]) < c.stand_max_height_difference
+                    and np.hypot(com[3], com[4]) < c.stand_max_com_speed)
 
     def _update(self, context, discrete_state) -> EventStatus:
         x = context.get_discrete_state(self._state).get_value().copy()

@@ -181,6 +181,7 @@ class FootstepPlanner(LeafSystem):
         super().__init__()
         self._config = config or FootstepPlannerConfig()
         self._nominal = plan_footsteps(self._config)
+        self._last_plan: FootstepPlan | None = None
         self._K = int(self._config.num_displaced)
         M = self._nominal.num_footsteps
         # discrete state: committed footsteps (M x 4, row-major) then [index of the first footstep not landed]
@@ -278,7 +279,13 @@ class FootstepPlanner(LeafSystem):
         return self._apply(self._committed(context), self._base_index(context), self._displacements(context), self._K)
 
     def _calc_plan(self, context, value) -> None:
-        value.set_value(self._nominal.with_footsteps(self.displaced_footsteps(context)))
+        F = self.displaced_footsteps(context)
+        # reuse the last plan object when the footsteps did not change (it keeps its cached ZMP keyframes); a
+        # pure memo of a function of F, so it does not depend on which context asked
+        last = self._last_plan
+        if last is None or not np.array_equal(last.footsteps, F):
+            last = self._last_plan = self._nominal.with_footsteps(F)
+        value.set_value(last)
 
     def _info(self, context):
         return self._nominal.phase_at(context.get_time())
