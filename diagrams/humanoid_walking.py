@@ -64,9 +64,14 @@ def _default_planner() -> FootstepPlannerConfig:
         lateral_offset=STANDING_SOLE_Y, velocity_segments=[[16.0, 0.2, 0.0, 0.0]])
 
 
+G1_COM_HEIGHT = 0.66
+"""IS-MPC CoM height h of the G1 walking stack (the LIP's, and the CoM height reference above the support plane), m:
+the one place this robot value is set (``mpc.h`` of `HumanoidWalkingConfig`, shown by the resolved config)."""
+
+
 def _default_mpc() -> IsMpcConfig:
-    return IsMpcConfig(h=0.66, dt=0.01, horizon=150, zmp_half_length=0.05, zmp_half_width=0.025,
-                       reference_lookahead=0.0)
+    # the G1's values where they differ from IsMpcConfig's generic defaults
+    return IsMpcConfig(h=G1_COM_HEIGHT, reference_lookahead=0.0)
 
 
 def _default_random_forces() -> ExternalForceConfig:
@@ -82,7 +87,8 @@ class HumanoidWalkingConfig:
     planner: FootstepPlannerConfig = field(default_factory=_default_planner)
     """Footstep plan (velocity profile or explicit list) and gait timing."""
     mpc: IsMpcConfig = field(default_factory=_default_mpc)
-    """IS-MPC gait generator."""
+    """IS-MPC gait generator: IsMpcConfig's defaults with the G1's h = G1_COM_HEIGHT and reference_lookahead 0
+    (``mpc.h`` is also the CoM height reference of the inverse-dynamics QP)."""
     swing: SwingFootConfig = field(default_factory=lambda: SwingFootConfig(step_height=0.06))
     """Swing-foot trajectory shape."""
     id_qp: InverseDynamicsQpConfig = field(default_factory=InverseDynamicsQpConfig)

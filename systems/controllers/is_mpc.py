@@ -169,7 +169,8 @@ class IsMpcConfig:
     """IS-MPC parameters (SI units)."""
 
     h: float = 0.70
-    """CoM height above the ZMP plane, m."""
+    """CoM height above the ZMP plane, m (generic default, the IS-MPC authors' HRP-4 value; a robot's walking config
+    sets its own: the G1's is ``G1_COM_HEIGHT`` = 0.66 in diagrams/humanoid_walking.py)."""
     g: float = GRAVITY
     """Gravity, m/s^2."""
     dt: float = 0.01
