@@ -23,6 +23,7 @@ RUNS: dict[str, Entry] = {
     "humanoid-push-study": Entry("G1 walking: largest recovered push (bisection) and success over seeds/slope", "leglab.examples.humanoid_push_study"),
     "biped3": Entry("three-link planar biped under virtual-constraint PD control or a trained agent", "leglab.examples.biped3"),
     "g1-one-leg": Entry("G1 stands on one leg: inverse-dynamics QP, SAC policy or both (RoboCup one-leg thesis)", "leglab.examples.g1_one_leg"),
+    "go2-walk": Entry("Unitree Go2 walks velocity commands: trotting prior alone or a trained policy (QRC 2024 Go2 paper)", "leglab.examples.go2_walk"),
 }
 
 TASKS: dict[str, Entry] = {
@@ -32,6 +33,7 @@ TASKS: dict[str, Entry] = {
     "ant": Entry("leglab/AntSensors-v0: PPO/TD3/SAC walk the Ant at 0.5 m/s over sensor configurations v0-v6", "leglab.training.tasks.ant_sensors"),
     "ant-study": Entry("PPO vs TD3 vs SAC over the Ant's sensor configurations and DR: grid runner and report", "leglab.examples.ant_study"),
     "g1-one-leg": Entry("leglab/G1OneLeg-v0: SAC joint velocities, stand on one leg (RoboCup one-leg thesis)", "leglab.examples.g1_one_leg"),
+    "go2": Entry("leglab/Go2Velocity-v0: PPO (asymmetric actor-critic) blind Go2 velocity tracking, trotting prior or none", "leglab.training.tasks.go2"),
 }
 
 BENCHES: dict[str, Entry] = {
@@ -39,4 +41,5 @@ BENCHES: dict[str, Entry] = {
     "walking": Entry("IS-MPC solve, inverse-dynamics QP, closed-loop real-time factor", "leglab.diagrams.bench_walking"),
     "footstep": Entry("humanoid footstep agent env steps/s, single and vectorized", "leglab.training.tasks.bench_footstep"),
     "biped3": Entry("three-link biped simulation rate", "leglab.examples.bench_biped3"),
+    "go2": Entry("Go2 env agent steps/s (5 and 10 ms plant steps), 2 workers, PPO with updates", "leglab.training.tasks.bench_go2"),
 }

@@ -20,6 +20,7 @@ ENV_IDS = {
     "leglab/Biped3Link-v0": "leglab.training.tasks.biped3:make_env",
     "leglab/G1OneLeg-v0": "leglab.training.tasks.g1_one_leg:make_env",
     "leglab/AntSensors-v0": "leglab.training.tasks.ant_sensors:make_env",
+    "leglab/Go2Velocity-v0": "leglab.training.tasks.go2:make_env",
 }
 
 
@@ -27,6 +28,7 @@ ENV_IDS_BY_POLICY_FOLDER = {
     "cartpole": "leglab/CartPole-v0",
     "humanoid_footstep": "leglab/HumanoidFootstep-v0",
     "biped3": "leglab/Biped3Link-v0",
+    "go2": "leglab/Go2Velocity-v0",
 }
 """Shipped-policy folder (training/policies/<folder>/) -> the env id its policies were trained for."""
 

@@ -11,6 +11,8 @@ The inverse is closed-form with the knee bent backwards (q3 < 0), the Go2's conf
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from leglab.models.go2 import CALF_LENGTH, HIP_OFFSET, THIGH_LENGTH
@@ -21,39 +23,45 @@ def side_sign(leg: str) -> float:
     return 1.0 if leg[1] == "L" else -1.0
 
 
-def foot_position(q_leg: np.ndarray, sign: float) -> np.ndarray:
+def foot_position(q_leg, sign: float) -> np.ndarray:
     """p_HF (3, m) of joint angles q_leg = [q1, q2, q3] (rad); sign = side_sign(leg)."""
-    q1, q2, q3 = q_leg
-    x = -THIGH_LENGTH * np.sin(q2) - CALF_LENGTH * np.sin(q2 + q3)
-    z = -THIGH_LENGTH * np.cos(q2) - CALF_LENGTH * np.cos(q2 + q3)
+    q1, q2, q3 = float(q_leg[0]), float(q_leg[1]), float(q_leg[2])
+    x = -THIGH_LENGTH * math.sin(q2) - CALF_LENGTH * math.sin(q2 + q3)
+    z = -THIGH_LENGTH * math.cos(q2) - CALF_LENGTH * math.cos(q2 + q3)
     y = sign * HIP_OFFSET
-    c, s = np.cos(q1), np.sin(q1)
+    c, s = math.cos(q1), math.sin(q1)
     return np.array([x, c * y - s * z, s * y + c * z])
 
 
-def leg_ik(p_HF: np.ndarray, sign: float) -> np.ndarray:
+def leg_ik(p_HF, sign: float) -> np.ndarray:
     """Joint angles [q1, q2, q3] (rad) that put the foot at p_HF (3, m); unreachable targets are pulled in
     to 98 % of the full leg length and at least the offset distance."""
-    x, y, z = p_HF
+    x, y, z = float(p_HF[0]), float(p_HF[1]), float(p_HF[2])
     d = sign * HIP_OFFSET
     r2 = max(y * y + z * z, d * d + 1e-6)
-    L = np.sqrt(r2 - d * d)  # leg length projected on the leg plane
-    q1 = np.arctan2(z, y) - np.arctan2(-L, d)
+    L = math.sqrt(r2 - d * d)  # leg length projected on the leg plane
+    q1 = math.atan2(z, y) - math.atan2(-L, d)
     reach = 0.98 * (THIGH_LENGTH + CALF_LENGTH)
-    D = np.hypot(x, L)
+    D = math.hypot(x, L)
     if D > reach:
         x, L, D = x * reach / D, L * reach / D, reach
     cos_q3 = (D * D - THIGH_LENGTH**2 - CALF_LENGTH**2) / (2 * THIGH_LENGTH * CALF_LENGTH)
-    q3 = -np.arccos(np.clip(cos_q3, -1.0, 1.0))
-    q2 = np.arctan2(-x, L) - np.arctan2(CALF_LENGTH * np.sin(q3), THIGH_LENGTH + CALF_LENGTH * np.cos(q3))
-    return np.array([np.arctan2(np.sin(q1), np.cos(q1)), q2, q3])
+    q3 = -math.acos(min(max(cos_q3, -1.0), 1.0))
+    q2 = math.atan2(-x, L) - math.atan2(CALF_LENGTH * math.sin(q3), THIGH_LENGTH + CALF_LENGTH * math.cos(q3))
+    return np.array([math.atan2(math.sin(q1), math.cos(q1)), q2, q3])
 
 
-def foot_jacobian(q_leg: np.ndarray, sign: float, eps: float = 1e-6) -> np.ndarray:
-    """d p_HF / d q_leg (3x3, m/rad), central differences of foot_position."""
-    J = np.empty((3, 3))
-    for j in range(3):
-        dq = np.zeros(3)
-        dq[j] = eps
-        J[:, j] = (foot_position(q_leg + dq, sign) - foot_position(q_leg - dq, sign)) / (2 * eps)
-    return J
+def foot_jacobian(q_leg, sign: float) -> np.ndarray:
+    """d p_HF / d q_leg (3x3, m/rad), closed form."""
+    q1, q2, q3 = float(q_leg[0]), float(q_leg[1]), float(q_leg[2])
+    s2, c2, s23, c23 = math.sin(q2), math.cos(q2), math.sin(q2 + q3), math.cos(q2 + q3)
+    x = -THIGH_LENGTH * s2 - CALF_LENGTH * s23
+    z = -THIGH_LENGTH * c2 - CALF_LENGTH * c23
+    d = sign * HIP_OFFSET
+    c1, s1 = math.cos(q1), math.sin(q1)
+    dx2, dz2 = -THIGH_LENGTH * c2 - CALF_LENGTH * c23, THIGH_LENGTH * s2 + CALF_LENGTH * s23
+    dx3, dz3 = -CALF_LENGTH * c23, CALF_LENGTH * s23
+    del x
+    return np.array([[0.0, dx2, dx3],
+                     [-s1 * d - c1 * z, -s1 * dz2, -s1 * dz3],
+                     [c1 * d - s1 * z, c1 * dz2, c1 * dz3]])

@@ -160,8 +160,8 @@ class Go2RewardTerms(LeafSystem):
                     touching.add(b)
         return forces, base, len(touching)
 
-    def _step(self, context) -> tuple[np.ndarray, np.ndarray]:
-        """(terms, new memory) at the current time."""
+    def _terms(self, context) -> np.ndarray:
+        """The reward terms at the current time."""
         s = self._slices
         mem = context.get_discrete_state(self._memory).get_value()
         x = self._state_in.Eval(context)
@@ -201,7 +201,6 @@ class Go2RewardTerms(LeafSystem):
         first = (mem[s["air"]] > 0) & contact_filt
         moving = float(np.linalg.norm(c[:2]) > 0.1)
         t[TERM_INDEX["feet_air_time"]] = float(np.sum((air - 0.5) * first)) * moving
-        air = np.where(contact_filt, 0.0, air)
         t[TERM_INDEX["body_pose"]] = -float(g_B[2]) * 1.0  # -g_B . [0, 0, 1]
         t[TERM_INDEX["joint_pose"]] = float(np.sum(np.exp(-(q - self.q_nominal) ** 2 / JOINT_POSE_SIGMA)))
         p_WB = x[4:7]
@@ -221,18 +220,28 @@ class Go2RewardTerms(LeafSystem):
         t[TERM_INDEX["support_phase_ratio_std"]] = float(np.std(r))
         t[TERM_INDEX["base_contact"]] = 1.0 if base_contact else 0.0
 
+        return t
+
+    def _next_memory(self, context, contact: np.ndarray, firm: np.ndarray) -> np.ndarray:
+        """The memory after this agent step, from the contacts now (see the module docstring)."""
+        s = self._slices
+        mem = context.get_discrete_state(self._memory).get_value()
+        x = self._state_in.Eval(context)
         new = np.array(mem, copy=True)
-        new[s["qd"]] = qd
+        new[s["qd"]] = x[self.v_indices]
         new[s["a_prev"]] = mem[s["a_cur"]]
         new[s["a_cur"]] = self._action.Eval(context)
-        new[s["r"]] = r
-        new[s["ts"]] = ts
-        new[s["air"]] = air
+        new[s["r"]] = (1.0 - SUPPORT_ALPHA) * firm + SUPPORT_ALPHA * mem[s["r"]]
+        new[s["ts"]] = mem[s["ts"]][0] + self.dt if int(np.sum(contact)) > 3 else 0.0
+        contact_filt = contact | (mem[s["last"]] > 0.5)
+        new[s["air"]] = np.where(contact_filt, 0.0, mem[s["air"]] + self.dt)
         new[s["last"]] = contact.astype(float)
-        return t, new
+        return new
 
     def _update(self, context, discrete_state) -> None:
-        discrete_state.get_mutable_vector(self._memory).SetFromVector(self._step(context)[1])
+        forces, _, _ = self.foot_forces(context)
+        discrete_state.get_mutable_vector(self._memory).SetFromVector(
+            self._next_memory(context, forces > CONTACT_FORCE_N, forces > FIRM_CONTACT_N))
 
     def _calc(self, context, output: BasicVector) -> None:
-        output.SetFromVector(self._step(context)[0])
+        output.SetFromVector(self._terms(context))

@@ -38,6 +38,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
@@ -122,11 +124,12 @@ class TrottingGenerator(LeafSystem):
         self.period_sec = float(period_sec)
         q0 = nominal_joint_vector()
         self._signs = [side_sign(leg) for leg in LEGS]
-        self._p_HF0 = [foot_position(q0[3 * i:3 * i + 3], self._signs[i]) for i in range(len(LEGS))]
-        for p in self._p_HF0:
-            p[0] += self.config.foot_x_offset_m
-            p[2] -= self.config.base_height_offset_m
-        self._p_BH = [P_BH[leg] for leg in LEGS]
+        self._p_HF0 = []
+        for i in range(len(LEGS)):
+            p = foot_position(q0[3 * i:3 * i + 3], self._signs[i])
+            self._p_HF0.append((float(p[0]) + self.config.foot_x_offset_m, float(p[1]),
+                                float(p[2]) - self.config.base_height_offset_m))
+        self._p_BH = [(float(P_BH[leg][0]), float(P_BH[leg][1])) for leg in LEGS]
         self._offsets = [LEG_PHASE_OFFSET[leg] for leg in LEGS]
         self._command = self.DeclareVectorInputPort("command", 3)
         self._frequency_offset = self.DeclareVectorInputPort("frequency_offset", 1)
@@ -161,64 +164,69 @@ class TrottingGenerator(LeafSystem):
         """The gait frequency after the offset and clipping, Hz."""
         df = float(self._frequency_offset.Eval(context)[0])
         c = self.config
-        return float(np.clip(c.base_frequency_hz + df, c.min_frequency_hz, c.max_frequency_hz))
+        return min(max(c.base_frequency_hz + df, c.min_frequency_hz), c.max_frequency_hz)
 
     def _advance(self, context, discrete_state) -> None:
         phi = context.get_discrete_state(self._phase_state).GetAtIndex(0)
         phi += 2 * np.pi * self.frequency_hz(context) * self.period_sec
         discrete_state.get_mutable_vector(self._phase_state).SetAtIndex(0, phi % (2 * np.pi))
 
-    def foot_targets(self, phi: float, command: np.ndarray, frequency_hz: float,
-                     base_velocity: np.ndarray | None = None) -> tuple[list[np.ndarray], list[bool]]:
-        """p_HF targets of the four legs (m) at phase phi, for command [vx, vy, wz] and the frequency, and
-        whether each leg is in stance."""
+    def foot_targets(self, phi: float, command, frequency_hz: float,
+                     base_velocity=None) -> tuple[list[list[float]], list[bool]]:
+        """p_HF targets [x, y, z] of the four legs (m) at phase phi, for command [vx, vy, wz] and the frequency,
+        and whether each leg is in stance."""
         c = self.config
-        vx, vy, wz = command
+        vx, vy, wz = float(command[0]), float(command[1]), float(command[2])
         t_stance = c.duty_factor / frequency_hz
         swing = 1.0 - c.duty_factor
+        feedback = base_velocity is not None and c.velocity_gain_sec > 0
+        if feedback:
+            bx, by = float(base_velocity[0]), float(base_velocity[1])
+        two_pi = 2.0 * math.pi
         out, stance = [], []
         for i in range(len(LEGS)):
-            p_BH = self._p_BH[i]
-            v = np.array([vx - wz * p_BH[1], vy + wz * p_BH[0]])  # commanded hip velocity over ground
-            lift = self._clip(v * (0.5 * t_stance * c.step_gain))  # lift-off: this far behind nominal
-            if base_velocity is not None and c.velocity_gain_sec > 0:  # Raibert: neutral point + feedback
-                v_hip = np.array([base_velocity[0] - wz * p_BH[1], base_velocity[1] + wz * p_BH[0]])
-                land = self._clip(v_hip * (0.5 * t_stance) + c.velocity_gain_sec * (base_velocity[:2] - command[:2]))
+            hx, hy = self._p_BH[i][0], self._p_BH[i][1]
+            # lift-off: this far behind nominal (commanded hip velocity over ground x half the stance time)
+            lx, ly = self._clip((vx - wz * hy) * 0.5 * t_stance * c.step_gain,
+                                (vy + wz * hx) * 0.5 * t_stance * c.step_gain)
+            if feedback:  # Raibert: neutral point of the measured hip velocity + k (v - v_cmd)
+                dx, dy = self._clip((bx - wz * hy) * 0.5 * t_stance + c.velocity_gain_sec * (bx - vx),
+                                    (by + wz * hx) * 0.5 * t_stance + c.velocity_gain_sec * (by - vy))
             else:
-                land = lift
-            tau = ((phi + self._offsets[i]) % (2 * np.pi)) / (2 * np.pi)
-            p = self._p_HF0[i].copy()
+                dx, dy = lx, ly
+            tau = ((phi + self._offsets[i]) % two_pi) / two_pi
+            x0, y0, z0 = self._p_HF0[i]
             if tau < swing:  # swing: from behind (lift-off) to the landing point, lifted
                 s = tau / swing
-                p[:2] += -lift + (land + lift) * _quintic(s)
-                p[2] += c.swing_height_m * _bump(s)
+                w = _quintic(s)
+                out.append([x0 - lx + (dx + lx) * w, y0 - ly + (dy + ly) * w, z0 + c.swing_height_m * _bump(s)])
                 stance.append(False)
             else:  # stance: from the landing point back to the lift-off point, on the ground
                 s = (tau - swing) / c.duty_factor
-                p[:2] += land * (1.0 - s) - lift * s
+                out.append([x0 + dx * (1.0 - s) - lx * s, y0 + dy * (1.0 - s) - ly * s, z0])
                 stance.append(True)
-            out.append(p)
         return out, stance
 
-    def _clip(self, half: np.ndarray) -> np.ndarray:
-        n = float(np.linalg.norm(half))
-        return half * (self.config.max_half_step_m / n) if n > self.config.max_half_step_m else half
+    def _clip(self, x: float, y: float) -> tuple[float, float]:
+        n = math.hypot(x, y)
+        m = self.config.max_half_step_m
+        return (x * m / n, y * m / n) if n > m else (x, y)
 
     def _calc_targets(self, context, output: BasicVector) -> None:
         phi = context.get_discrete_state(self._phase_state).GetAtIndex(0)
         f = self.frequency_hz(context)
-        phi += 2 * np.pi * f * self.config.phase_lead_sec
+        phi += 2 * math.pi * f * self.config.phase_lead_sec
         v = self._base_velocity.Eval(context) if self.config.velocity_gain_sec > 0 else None
         feet, stance = self.foot_targets(phi, self._command.Eval(context), f, v)
         c = self.config
         load = c.stance_load_kg * GRAVITY / max(4.0 * c.duty_factor, 1.0)  # N per stance leg
-        q = []
-        for p, sign, down in zip(feet, self._signs, stance):
+        q = np.empty(12)
+        for i, (p, sign, down) in enumerate(zip(feet, self._signs, stance)):
             q_leg = leg_ik(p, sign)
             if down and load > 0:
-                q_leg = q_leg - foot_jacobian(q_leg, sign)[2, :] * load / c.stance_kp  # -J^T [0, 0, F] / kp
-            q.append(q_leg)
-        output.SetFromVector(np.concatenate(q))
+                q_leg -= foot_jacobian(q_leg, sign)[2, :] * (load / c.stance_kp)  # -J^T [0, 0, F] / kp
+            q[3 * i:3 * i + 3] = q_leg
+        output.SetFromVector(q)
 
     def _calc_phase(self, context, output: BasicVector) -> None:
         phi = context.get_discrete_state(self._phase_state).GetAtIndex(0)
