@@ -18,9 +18,10 @@ Exported ports (names are the contract of ``leglab/Go2Velocity-v0``):
 | ``fallen`` | 1 | FallDetector (tilt > fall_tilt_deg for fall_hold_sec) |
 | ``tilt`` | 1 | base tilt, rad |
 | ``joint_targets`` | 12 | q_target applied to the PD, rad |
+| ``push_force`` | 3 | the push on the base now, N (only with push_slots > 0) |
 
-The command (3: vx, vy in m/s, wz in rad/s) is a ConstantVectorSource whose value is a Context parameter
-(``set_command``); the domain-randomization values shown to the critic are another (``set_privileged``).
+The command (3: vx, vy in m/s, wz in rad/s) comes from a CommandSchedule whose commands are a Context
+parameter (``set_command``); the domain-randomization values shown to the critic are another (``set_privileged``).
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexe
 
 from leglab.models.go2 import P_BH, LEGS, Go2Handles, Go2PlantConfig, make_go2_plant
 from leglab.systems.quadruped.action_latency import ActionLatency
+from leglab.systems.quadruped.base_push import BasePushSource
+from leglab.systems.quadruped.command_schedule import CommandSchedule
 from leglab.systems.quadruped.fall_detector import FallDetector
 from leglab.systems.quadruped.observation import BaseVelocityInBase, Go2Observation
 from leglab.systems.quadruped.reward_terms import Go2RewardTerms
@@ -70,6 +73,12 @@ class Go2LocomotionConfig:
     """Fall: tilt from upright beyond this, deg (the paper: 60)."""
     fall_hold_sec: float = 1.0
     """... held this long, s (the paper: 1)."""
+    command_period_sec: float = 10.0
+    """Commands change every this many seconds of an episode (legged_gym: 10), s."""
+    command_count: int = 4
+    """Commands held per episode (the last one stays after command_count periods)."""
+    push_slots: int = 0
+    """Pushes on the base one episode can hold (0: no push source in the diagram)."""
 
     def validate(self, check) -> None:
         check.range("agent_period_sec", 0.001, 0.1)
@@ -80,6 +89,9 @@ class Go2LocomotionConfig:
         check.range("max_latency_sec", 0.0, 0.2)
         check.range("fall_tilt_deg", 1.0, 180.0)
         check.range("fall_hold_sec", 0.0, 10.0)
+        check.range("command_period_sec", 0.1, None)
+        check.range("command_count", 1, 100)
+        check.range("push_slots", 0, 1000)
         if len(self.ema_alphas) != 3:
             check.fail("ema_alphas", "needs three values (the paper's three EMAs)")
         ratio = self.agent_period_sec / self.plant.time_step
@@ -98,13 +110,14 @@ class Go2LocomotionHandles:
     diagram: Diagram
     go2: Go2Handles
     config: Go2LocomotionConfig
-    command: ConstantVectorSource
+    command: CommandSchedule
     privileged: ConstantVectorSource
     latency: ActionLatency
     observation: Go2Observation
     rewards: Go2RewardTerms
     fall: FallDetector
     tg: TrottingGenerator | None = None
+    pushes: BasePushSource | None = None
     meshcat: object = None
     visualizer: object = None
     actor_size: int = 0
@@ -117,14 +130,14 @@ class Go2LocomotionHandles:
     def plant_context(self, root_context):
         return self.go2.plant.GetMyMutableContextFromRoot(root_context)
 
-    def set_command(self, root_context, command) -> None:
-        """Sets [vx (m/s), vy (m/s), wz (rad/s)]."""
-        ctx = self.command.GetMyMutableContextFromRoot(root_context)
-        self.command.get_mutable_source_value(ctx).SetFromVector(np.asarray(command, float))
+    def set_command(self, root_context, commands) -> None:
+        """Sets one [vx (m/s), vy (m/s), wz (rad/s)] for the whole episode, or K x 3 commands, one per
+        command_period_sec."""
+        self.command.set_commands(self.command.GetMyMutableContextFromRoot(root_context), commands)
 
     def get_command(self, root_context) -> np.ndarray:
-        ctx = self.command.GetMyContextFromRoot(root_context)
-        return self.command.get_source_value(ctx).CopyToVector()
+        """The command at the context's time."""
+        return self.command.get_command_output_port().Eval(self.command.GetMyContextFromRoot(root_context))
 
     def set_privileged(self, root_context, values) -> None:
         """Sets the PRIVILEGED_NAMES values shown to the critic."""
@@ -142,7 +155,8 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     n_a = config.action_size
     dt = config.agent_period_sec
 
-    command = builder.AddNamedSystem("command", ConstantVectorSource(np.zeros(3)))
+    command = builder.AddNamedSystem("command", CommandSchedule(period_sec=config.command_period_sec,
+                                                                count=config.command_count))
     latency = builder.AddNamedSystem("latency", ActionLatency(n_a, period_sec=dt, max_delay_sec=config.max_latency_sec))
     builder.ExportInput(latency.get_action_input_port(), "action")
     split = builder.AddNamedSystem("action_split", Demultiplexer([12, n_a - 12] if n_a > 12 else [12]))
@@ -213,6 +227,12 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     builder.ExportOutput(fall.get_fallen_output_port(), "fallen")
     builder.ExportOutput(fall.get_tilt_output_port(), "tilt")
 
+    pushes = None
+    if config.push_slots > 0:
+        pushes = builder.AddNamedSystem("base_push", BasePushSource(go2.base.index(), slots=config.push_slots))
+        builder.Connect(pushes.get_spatial_forces_output_port(), plant.get_applied_spatial_force_input_port())
+        builder.ExportOutput(pushes.get_force_output_port(), "push_force")
+
     visualizer = None
     if meshcat is not None:
         from leglab.diagrams.recording import add_meshcat
@@ -221,6 +241,6 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     diagram = builder.Build()
     diagram.set_name("go2_locomotion")
     return Go2LocomotionHandles(diagram=diagram, go2=go2, config=config, command=command, privileged=privileged,
-                                latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg,
+                                latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg, pushes=pushes,
                                 meshcat=meshcat, visualizer=visualizer, actor_size=observation.size)
 
