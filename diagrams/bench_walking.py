@@ -19,12 +19,14 @@ or a dense quadratic cost update per tick (`SparseUzMpc`).
 from __future__ import annotations
 
 import dataclasses
+import gc
 import time
 
 import numpy as np
 
 from leglab.bench import BenchResult
-from leglab.systems.controllers.is_mpc import IsMpcConfig, IsMpcProblem, MpcStatus, OsqpSettings, geometric_blocks
+from leglab.systems.controllers.is_mpc import (AdaptiveIsMpcProblem, IsMpcConfig, IsMpcProblem, MpcStatus, OsqpSettings,
+                                               geometric_blocks)
 from leglab.systems.controllers.lip import lip_discrete_matrices
 from leglab.systems.planners.footstep_planner import FootstepPlannerConfig, plan_footsteps
 
@@ -185,6 +187,29 @@ def run_is_mpc(config: IsMpcConfig, warm: bool, ticks: int) -> dict[str, np.ndar
     return out
 
 
+def run_adaptive_is_mpc(config: IsMpcConfig, ticks: int) -> dict[str, np.ndarray]:
+    """As `run_is_mpc` (warm-started), for IS-MPC with adaptive footsteps (`AdaptiveIsMpcProblem`): the chosen
+    footsteps are carried from tick to tick and the footstep slots shift at each touchdown."""
+    plan = _plan()
+    problem = AdaptiveIsMpcProblem(config)
+    Ad, Bd = lip_discrete_matrices(problem.eta, config.dt)
+    xx, xy = np.zeros(3), np.zeros(3)
+    w, chosen, first = (None, None), None, None
+    out = {k: np.empty(ticks) for k in ("solve", "tick", "tick_cpu", "iterations", "status")}
+    for k in range(ticks):
+        t = k * config.dt
+        t0, c0 = time.perf_counter(), time.thread_time()
+        sol = problem.solve(xx, xy, plan, t, *w, chosen=chosen)
+        nxt = plan.first_unlanded(t + config.dt)
+        w = problem.shifted_warm_start(sol.primal, sol.dual, 0 if first is None else nxt - first)
+        first, chosen = nxt, sol.footsteps
+        t1, c1 = time.perf_counter(), time.thread_time()
+        out["solve"][k], out["tick"][k], out["tick_cpu"][k] = sol.solve_time, t1 - t0, c1 - c0
+        out["iterations"][k], out["status"][k] = sol.iterations, int(sol.status)
+        xx, xy = Ad @ xx + Bd * sol.zmp_velocity[0], Ad @ xy + Bd * sol.zmp_velocity[1]
+    return out
+
+
 def _bench_is_mpc(quick: bool) -> list[BenchResult]:
     ticks = 300 if quick else 1500
     results: list[BenchResult] = []
@@ -192,6 +217,9 @@ def _bench_is_mpc(quick: bool) -> list[BenchResult]:
     runs = {name: run_is_mpc(cfg, warm, ticks) for name, (cfg, warm) in variants.items()}
     nvars = {name: 2 * (len(cfg.move_blocks) if cfg.move_blocks else cfg.horizon) + 2
              for name, (cfg, _) in variants.items()}
+    adaptive = IsMpcConfig(footsteps="adaptive")
+    runs["is_mpc osqp_persistent adaptive footsteps"] = run_adaptive_is_mpc(adaptive, ticks)
+    nvars["is_mpc osqp_persistent adaptive footsteps"] = 2 * adaptive.horizon + 2 + 2 * adaptive.adaptation.max_footsteps
     for dense in (True, False):
         name = "is_mpc drake_osqp z+u 600 vars" + (" dense cost update" if dense else "")
         runs[name] = run_sparse_uz(IsMpcConfig(), dense, ticks)
@@ -210,43 +238,87 @@ def _bench_is_mpc(quick: bool) -> list[BenchResult]:
     return results
 
 
+CLOSED_LOOP_BASELINE = "ID QP osqp (old path)"
+GC_FREEZE = "gc.freeze"
+"""Pseudo config key of a closed-loop variant: call gc.freeze() after building the diagram (gc.unfreeze() after)."""
+
+
+def closed_loop_variants() -> dict[str, dict]:
+    """name -> {dotted config field: value} of the closed-loop variants (G1 default straight walk)."""
+    return {CLOSED_LOOP_BASELINE: {"id_qp.solver": "osqp"},
+            "ID QP daqp (default)": {"id_qp.solver": "daqp"},
+            "ID QP daqp + gc.freeze()": {"id_qp.solver": "daqp", GC_FREEZE: True},
+            "ID QP daqp, IS-MPC adaptive footsteps": {"id_qp.solver": "daqp", "mpc.footsteps": "adaptive"},
+            "ID QP daqp, adaptive footsteps + step timing": {"id_qp.solver": "daqp", "mpc.footsteps": "adaptive",
+                                                             "mpc.step_timing.enabled": True}}
+
+
+def _with(config, changes: dict):
+    for key, value in changes.items():
+        parts = key.split(".")
+        objs = [config]
+        for p in parts[:-1]:
+            objs.append(getattr(objs[-1], p))
+        new = dataclasses.replace(objs[-1], **{parts[-1]: value})
+        for obj, p in zip(reversed(objs[:-1]), reversed(parts[:-1])):
+            new = dataclasses.replace(obj, **{p: new})
+        config = new
+    return config
+
+
+def run_closed_loop(changes: dict, sim_time: float) -> dict:
+    """One walk of the G1 default straight scenario with the given config changes: wall and process CPU time,
+    logged solve times, step index and termination reason."""
+    from pydrake.systems.analysis import Simulator
+
+    from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
+
+    changes = dict(changes)
+    freeze = bool(changes.pop(GC_FREEZE, False))
+    handles = make_humanoid_walking(_with(HumanoidWalkingConfig(), changes), log_period_sec=0.01)
+    simulator = Simulator(handles.diagram)
+    handles.set_initial_state(simulator.get_mutable_context())
+    simulator.Initialize()
+    if freeze:
+        gc.collect()
+        gc.freeze()
+    t0, c0 = time.perf_counter(), time.process_time()
+    simulator.AdvanceTo(sim_time)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    if freeze:
+        gc.unfreeze()
+    context = simulator.get_context()
+    logs = {name: handles.loggers[name].FindLog(context).data() for name in ("id_solve_time", "mpc_solve_time",
+                                                                               "step_index")}
+    reason = handles.termination_name(context)
+    return {"wall": wall, "cpu": cpu, "logs": logs, "reason": reason, "sim_time": context.get_time(),
+            "periods": context.get_time() / handles.config.id_qp.period_sec}
+
+
 def _bench_closed_loop_and_qp(quick: bool) -> list[BenchResult]:
-    """G1 walking diagram (``leglab.diagrams.humanoid_walking``, default config: straight walk): closed-loop
-    real-time factor, and the inverse-dynamics QP and IS-MPC solve times as logged from their ``*_solve_time``
-    outputs every 10 ms during the same run. Returns one explanatory line when the diagram is not available.
-
-    Written against the walking diagram's public API (``make_humanoid_walking(config, log_period_sec=...)``,
-    ``handles.loggers``); the walking-diagram engineer may replace it with their own measurement."""
-    try:
-        from pydrake.systems.analysis import Simulator
-
-        from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
-    except ImportError as e:
-        return [BenchResult("walking closed loop", float("nan"), "", note=f"skipped: {e}")]
+    """G1 walking diagram (default config: straight walk), once per `closed_loop_variants` in the same process:
+    CPU time per 10 ms control period (process time, so other jobs on the machine do not count), wall real-time
+    factor, and the inverse-dynamics QP and IS-MPC tick times logged from their ``*_solve_time`` outputs. Ratios
+    against the old path (ID QP on OSQP); the other closed-loop speedups (cached IS-MPC references, the monitor's
+    collision pre-check, the planner's plan reuse) are in every variant (bit-identical, not switchable)."""
     sim_time = 3.0 if quick else 8.0
-    try:
-        handles = make_humanoid_walking(HumanoidWalkingConfig(), log_period_sec=0.01)
-        simulator = Simulator(handles.diagram)
-        simulator.Initialize()
-        t0 = time.perf_counter()
-        simulator.AdvanceTo(sim_time)
-        wall = time.perf_counter() - t0
-        context = simulator.get_context()
-        logs = {name: handles.loggers[name].FindLog(context).data() for name in ("id_solve_time", "mpc_solve_time",
-                                                                                   "step_index")}
-        reason = handles.diagram.GetOutputPort("termination_reason").Eval(context)[0]
-    except (AttributeError, KeyError, TypeError, RuntimeError) as e:
-        return [BenchResult("walking closed loop", float("nan"), "", note=f"skipped: {type(e).__name__}: {e}")]
-    steps = int(np.max(logs["step_index"])) if logs["step_index"].size else 0
-    note = f"G1 default straight walk, {sim_time:g} s simulated, step index {steps}, termination_reason {reason:g}"
-    out = [BenchResult("walking closed-loop real-time factor", sim_time / wall, "x", note=note + "; 10 ms logging on")]
-    for name, label in (("id_solve_time", "inverse-dynamics QP solve"),
-                        ("mpc_solve_time", "is_mpc tick in the diagram")):
-        v = logs[name].ravel()
-        v = v[v > 0]
-        if v.size:
-            out.append(BenchResult(label, 1e3 * float(np.median(v)), "ms", p95=1e3 * float(np.percentile(v, 95)),
-                                   note=f"{v.size} samples of the {name} output (every 10 ms)"))
+    out: list[BenchResult] = []
+    runs = {name: run_closed_loop(changes, sim_time) for name, changes in closed_loop_variants().items()}
+    base = runs[CLOSED_LOOP_BASELINE]
+    base_cpu = base["cpu"] / base["periods"]
+    for name, r in runs.items():
+        steps = int(np.max(r["logs"]["step_index"])) if r["logs"]["step_index"].size else 0
+        note = f"{r['sim_time']:g} s simulated, step index {steps}, {r['reason']}; 10 ms logging on"
+        cpu = r["cpu"] / r["periods"]
+        out.append(BenchResult(f"walking {name}: CPU per control period", 1e3 * cpu, "ms", ratio=base_cpu / cpu,
+                               baseline=f"walking {CLOSED_LOOP_BASELINE}", note=note))
+        out.append(BenchResult(f"walking {name}: real-time factor (wall)", r["sim_time"] / r["wall"], "x"))
+        for log, label in (("id_solve_time", "ID QP solve"), ("mpc_solve_time", "IS-MPC tick")):
+            v = r["logs"][log].ravel()
+            v = v[v > 0]
+            if v.size:
+                out.append(BenchResult(f"walking {name}: {label}", 1e3 * float(np.median(v)), "ms",
+                                       p95=1e3 * float(np.percentile(v, 95)), note=f"{v.size} samples"))
     return out
 
 
