@@ -111,32 +111,34 @@ def bisect(config, plan, t_push: float, angle_deg: float, high: float, iteration
             "probes": probes}
 
 
-def run_battery(base, *, controllers, scenarios, phases, directions, high: float, iterations: int, log=print) -> dict:
-    """{controller: {scenario: {phase: {angle: bisect result}}}} (see the module docstring)."""
+def run_battery(base, *, controllers, scenarios, phases, directions, high: float, iterations: int, log=print,
+                partial: str | None = None) -> dict:
+    """{controller: {scenario: {phase: {angle: bisect result}}}} (see the module docstring). The controllers are
+    the inner loop (an interrupted run has comparable cells); ``partial``: JSON file rewritten after each cell."""
     from leglab.systems.planners.footstep_planner import plan_footsteps
 
-    results: dict = {}
+    results: dict = {c: {s: {p: {} for p in phases} for s in scenarios} for c in controllers}
     t0 = time.perf_counter()
     total = len(controllers) * len(scenarios) * len(phases) * len(directions)
     done = 0
-    for controller in controllers:
-        results[controller] = {}
-        for scenario in scenarios:
-            config = controller_config(scenario_config(base, scenario), controller)
-            plan = plan_footsteps(config.planner)
-            step = SCENARIOS[scenario][1]
-            results[controller][scenario] = {}
-            for phase in phases:
-                t_push = push_time(plan, step, phase)
-                row = results[controller][scenario][phase] = {}
-                for angle in directions:
+    for scenario in scenarios:
+        step = SCENARIOS[scenario][1]
+        for phase in phases:
+            for angle in directions:
+                for controller in controllers:
+                    config = controller_config(scenario_config(base, scenario), controller)
+                    plan = plan_footsteps(config.planner)
+                    t_push = push_time(plan, step, phase)
                     r = bisect(config, plan, t_push, angle, high, iterations)
                     r["t_push"] = t_push
-                    row[str(angle)] = r
+                    results[controller][scenario][phase][str(angle)] = r
                     done += 1
                     log(f"[{done}/{total} {time.perf_counter() - t0:6.0f} s] {controller} {scenario} {phase} "
                         f"{angle:3d} deg (t = {t_push:.2f} s): recovered {r['recovered_N']:.1f} N, "
                         f"fails at {r['failed_N']} ({r['failure']})")
+                    if partial is not None:
+                        with open(partial, "w") as f:
+                            json.dump(results, f, indent=2)
     return results
 
 
@@ -320,7 +322,8 @@ def run_battery_args(args, base, out: str, log=print) -> list[str]:
         directions = _directions(args.directions)
         results = run_battery(base, controllers=controllers, scenarios=scenarios, phases=phases,
                               directions=directions, high=args.battery_max_force,
-                              iterations=args.battery_iterations, log=log)
+                              iterations=args.battery_iterations, log=log,
+                              partial=os.path.join(out, "push_battery.partial.json"))
         md = battery_markdown(results, high=args.battery_max_force, iterations=args.battery_iterations)
         with open(os.path.join(out, "push_battery.json"), "w") as f:
             json.dump(results, f, indent=2)
