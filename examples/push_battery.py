@@ -235,28 +235,35 @@ def strong_pushes(plan, seed: int, *, low: float = 20.0, high: float = 80.0, per
     return pushes
 
 
-def run_strong_pushes(base, *, controllers, seeds: int, log=print) -> dict:
+def run_strong_pushes(base, *, controllers, seeds: int, log=print, partial: str | None = None) -> dict:
+    """{controller: success, runs, Wilson interval, episodes} over ``seeds`` seeds (the same pushes for every
+    controller; seeds are the outer loop, so an interrupted run has the same seeds for all; ``partial``: JSON
+    rewritten after each seed)."""
     from leglab.examples.humanoid_walk import load_scenario, run_episode, with_disturbances
     from leglab.systems.planners.footstep_planner import plan_footsteps
 
     route = load_scenario("validation_route")
-    results = {}
+    configs = {c: controller_config(dataclasses.replace(base, planner=route.planner), c) for c in controllers}
+    plan = plan_footsteps(route.planner)
+    episodes: dict = {c: [] for c in controllers}
+    results: dict = {}
     t0 = time.perf_counter()
-    for controller in controllers:
-        config = controller_config(dataclasses.replace(base, planner=route.planner), controller)
-        plan = plan_footsteps(config.planner)
-        outcomes = []
-        for seed in range(seeds):
-            pushes = strong_pushes(plan, seed)
+    for seed in range(seeds):
+        pushes = strong_pushes(plan, seed)
+        for controller, config in configs.items():
             outcome = run_episode(with_disturbances(config, pushes=pushes))
-            outcomes.append({"seed": seed, "success": outcome.success, "reason": outcome.reason,
-                             "steps": outcome.steps_completed, "pushes": len(pushes)})
+            episodes[controller].append({"seed": seed, "success": outcome.success, "reason": outcome.reason,
+                                         "steps": outcome.steps_completed, "pushes": len(pushes)})
             log(f"[{time.perf_counter() - t0:6.0f} s] {controller} seed {seed}: "
                 f"{'success' if outcome.success else outcome.reason} ({outcome.steps_completed}/"
                 f"{outcome.steps_planned} steps, {len(pushes)} pushes)")
-        k = sum(o["success"] for o in outcomes)
-        lo, hi = wilson_interval(k, seeds)
-        results[controller] = {"success": k, "runs": seeds, "wilson95": [lo, hi], "episodes": outcomes}
+        for controller, eps in episodes.items():
+            k = sum(o["success"] for o in eps)
+            lo, hi = wilson_interval(k, len(eps))
+            results[controller] = {"success": k, "runs": len(eps), "wilson95": [lo, hi], "episodes": eps}
+        if partial is not None:
+            with open(partial, "w") as f:
+                json.dump(results, f, indent=2)
     return results
 
 
@@ -333,7 +340,8 @@ def run_battery_args(args, base, out: str, log=print) -> list[str]:
             log(f"plot: {path}")
         lines += md
     if args.strong_pushes > 0:
-        results = run_strong_pushes(base, controllers=controllers, seeds=args.strong_pushes, log=log)
+        results = run_strong_pushes(base, controllers=controllers, seeds=args.strong_pushes, log=log,
+                                    partial=os.path.join(out, "strong_pushes.partial.json"))
         md = ["### Strong pushes (validation route, a 20-80 N push about every 2 s)", ""] + strong_markdown(results)
         with open(os.path.join(out, "strong_pushes.json"), "w") as f:
             json.dump(results, f, indent=2)
