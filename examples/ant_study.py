@@ -4,7 +4,7 @@ Muknahallipatna 2023), with and without domain randomization.
     leglab train ant-study                                    # the local reduced grid, in order, resumable
     leglab train ant-study --grid examples/ant_study_full.yaml --runs runs/ant_study_full   # the full protocol
     leglab train ant-study --only ppo_v2_dr0_s0               # one run of the grid
-    leglab eval ant-study --report out/ant_study [--runs runs/ant_study] [--episodes 3] [--seed 0]
+    leglab eval ant-study --report out/ant_study [--runs runs/ant_study_reduced] [--episodes 3] [--seed 0]
 
 A grid file (YAML) lists blocks of runs; each block is the product of its lists::
 
@@ -31,7 +31,7 @@ import itertools
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import yaml
@@ -41,7 +41,7 @@ from leglab.errors import UsageError
 HERE = os.path.dirname(os.path.abspath(__file__))
 REDUCED_GRID = os.path.join(HERE, "ant_study_reduced.yaml")
 FULL_GRID = os.path.join(HERE, "ant_study_full.yaml")
-DEFAULT_RUNS = "runs/ant_study"
+DEFAULT_RUNS = "runs/ant_study_reduced"
 ALGOS = ("ppo", "td3", "sac")
 SENSORS = ("v0", "v1", "v2", "v3", "v4", "v5", "v6")
 METRICS = ("vx", "vx_var", "vy", "vy_var", "quaternion_rmsd")
@@ -136,8 +136,11 @@ def load_grid(path: str) -> list[Run]:
     return runs
 
 
-def train_run(run: Run, runs_dir: str, *, progress: bool = False) -> str:
-    """Trains (or resumes) one run into ``runs_dir/run.name`` and writes its metrics.json; returns the folder."""
+def train_run(run: Run, runs_dir: str, *, progress: bool = False, eval_episodes: int = 3,
+              env_changes: dict | None = None, train_changes: dict | None = None) -> str:
+    """Trains (or resumes) one run into ``runs_dir/run.name`` and writes its metrics.json (``eval_episodes``
+    deterministic episodes); returns the folder. ``env_changes`` / ``train_changes`` replace AntEnvConfig /
+    TrainConfig fields (short test runs)."""
     import dataclasses
 
     from leglab.config import resolve_annotations
@@ -153,14 +156,15 @@ def train_run(run: Run, runs_dir: str, *, progress: bool = False) -> str:
     log = os.path.join(out, "episodes.csv")
     if not resume and os.path.isfile(log):
         os.remove(log)  # a fresh start: the old curve belongs to nothing
-    env = task.AntEnvConfig(sensors=run.sensors, randomize=run.randomize, episode_log=os.path.abspath(log))
+    env = task.AntEnvConfig(sensors=run.sensors, randomize=run.randomize, episode_log=os.path.abspath(log),
+                            **(env_changes or {}))
     config = task.AntTaskConfig(train=task.train_config(run.algo, total_steps=run.steps, seed=run.seed, out=out,
-                                                        progress=progress), env=env)
+                                                        progress=progress, **(train_changes or {})), env=env)
     t0 = time.time()
     final = sb3_runner.train(config.train, task.ENV_ID, env_kwargs={"config": config.env}, resume=resume,
                              task_config=config,
                              eval_env_kwargs={"config": dataclasses.replace(config.env, episode_log="")})
-    write_metrics(out, final, run, episodes=3, seed=0, wall_s=time.time() - t0)
+    write_metrics(out, final, run, episodes=eval_episodes, seed=0, wall_s=time.time() - t0, env_changes=env_changes)
     return out
 
 
@@ -196,7 +200,7 @@ def _read_json(path: str) -> dict | None:
 
 
 def write_metrics(out: str, policy_path: str, run: Run, *, episodes: int, seed: int, wall_s: float | None = None,
-                  timesteps: int | None = None) -> dict:
+                  timesteps: int | None = None, env_changes: dict | None = None) -> dict:
     """Evaluates ``policy_path`` (deterministic) and writes ``out/metrics.json``."""
     import torch
 
@@ -205,7 +209,7 @@ def write_metrics(out: str, policy_path: str, run: Run, *, episodes: int, seed: 
 
     torch.set_num_threads(1)
     model = sb3_runner.load_model(policy_path)
-    env = task.make_env(sensors=run.sensors, randomize=run.randomize)
+    env = task.make_env(sensors=run.sensors, randomize=run.randomize, **(env_changes or {}))
     metrics = task.gait_metrics(model, env, episodes, seed=seed)
     metrics.update(run=run.name, algo=run.algo, sensors=run.sensors, randomize=run.randomize, seed=run.seed,
                    policy=os.path.relpath(policy_path, out), timesteps=int(timesteps or model.num_timesteps),
@@ -231,35 +235,77 @@ def read_curve(out: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array(steps), np.array(returns)
 
 
-# --- CLI: leglab train ant-study ------------------------------------------------------------------------
-def add_train_arguments(parser) -> None:
-    parser.add_argument("--grid", metavar="FILE.yaml", default=REDUCED_GRID,
-                        help="grid file (default examples/ant_study_reduced.yaml; the full protocol: "
+# --- CLI: leglab train|eval ant-study -------------------------------------------------------------------
+@dataclass
+class AntStudyConfig:
+    """What ``--config`` / ``--set`` (and the flags) address for ``leglab train|eval ant-study``."""
+
+    grid: str = REDUCED_GRID
+    """Grid file (YAML): the reduced local grid by default; examples/ant_study_full.yaml is the full protocol."""
+    runs: str = DEFAULT_RUNS
+    """Folder of the run folders."""
+    only: list[str] = field(default_factory=list)
+    """Train only these runs of the grid (names like ppo_v2_dr0_s0); empty: all, in grid order."""
+    report: str = "out/ant_study"
+    """Report folder of ``eval`` (report.md and the curve PNGs)."""
+    episodes: int = 3
+    """Deterministic evaluation episodes of 1000 steps per policy."""
+    seed: int = 0
+    """Evaluation episode i is reset with seed + i."""
+
+    def validate(self, check) -> None:
+        check.range("episodes", 1, 1000)
+        check.range("seed", 0, 2**31 - 1)
+
+
+def _study_flags(parser, *, train: bool) -> None:
+    from leglab.config import add_config_flag
+
+    add_config_flag(parser, "--runs", to_sets=lambda v: [f"runs={v}"], example="runs/x", metavar="DIR",
+                    help=f"runs folder (runs; default {DEFAULT_RUNS})")
+    add_config_flag(parser, "--seed", to_sets=lambda v: [f"seed={v}"], example="3", type=int,
+                    help="evaluation episode i is reset with seed + i (seed)")
+    add_config_flag(parser, "--episodes", to_sets=lambda v: [f"episodes={v}"], example="2", type=int,
+                    help="evaluation episodes per policy (episodes; default 3)")
+    if train:
+        add_config_flag(parser, "--grid", to_sets=lambda v: [f"grid={v}"], example=FULL_GRID, metavar="FILE.yaml",
+                        help="grid file (grid; default examples/ant_study_reduced.yaml; the full protocol: "
                              "examples/ant_study_full.yaml)")
-    parser.add_argument("--runs", metavar="DIR", default=DEFAULT_RUNS, help=f"runs folder (default {DEFAULT_RUNS})")
-    parser.add_argument("--only", metavar="NAME", action="append", default=[],
-                        help="train only this run of the grid (repeatable), e.g. ppo_v2_dr0_s0")
+        add_config_flag(parser, "--only", to_sets=lambda v, c: [f"only={json.dumps(list(c.only) + [v])}"],
+                        example="ppo_v2_dr0_s0", metavar="NAME",
+                        help="train only this run of the grid (only; repeatable), e.g. ppo_v2_dr0_s0")
+    else:
+        add_config_flag(parser, "--report", to_sets=lambda v: [f"report={v}"], example="out/x", metavar="DIR",
+                        help="report folder (report; default out/ant_study)")
+
+
+def add_train_arguments(parser) -> None:
+    _study_flags(parser, train=True)
     parser.add_argument("--list", action="store_true", help="print the grid's runs and their --set lists; train nothing")
     parser.add_argument("--progress", action="store_true", help="show a progress bar per run")
 
 
 def train(args) -> int:
-    runs = load_grid(args.grid)
-    if args.only:
+    from leglab.config import resolve_config
+
+    config = resolve_config(AntStudyConfig, args)
+    runs = load_grid(config.grid)
+    if config.only:
         names = {r.name for r in runs}
-        for name in args.only:
+        for name in config.only:
             if name not in names:
-                raise UsageError(f"--only {name!r} is not a run of {args.grid}; e.g. {', '.join(sorted(names)[:4])}")
-        runs = [r for r in runs if r.name in args.only]
-    if args.list:
+                raise UsageError(f"only={name!r} is not a run of {config.grid}; e.g. {', '.join(sorted(names)[:4])}")
+        runs = [r for r in runs if r.name in config.only]
+    if getattr(args, "list", False):
         for r in runs:
-            print(f"{r.name:22s} leglab train ant " + " ".join(f"--set {s}" for s in run_sets(r, os.path.join(args.runs, r.name))))
+            sets = " ".join(f"--set {s}" for s in run_sets(r, os.path.join(config.runs, r.name)))
+            print(f"{r.name:22s} leglab train ant {sets}")
         print(f"{len(runs)} runs, {sum(r.steps for r in runs):,} env steps")
         return 0
     for i, r in enumerate(runs):
         print(f"[{i + 1}/{len(runs)}] {r.name} ({r.steps:,} steps)", flush=True)
         t0 = time.time()
-        out = train_run(r, args.runs, progress=args.progress)
+        out = train_run(r, config.runs, progress=getattr(args, "progress", False), eval_episodes=config.episodes)
         m = _read_json(os.path.join(out, "metrics.json")) or {}
         print(f"    {time.time() - t0:.0f} s  vx {m.get('vx', float('nan')):.3f}  return {m.get('return', float('nan')):.1f}",
               flush=True)
@@ -268,10 +314,7 @@ def train(args) -> int:
 
 # --- CLI: leglab eval ant-study --report DIR -------------------------------------------------------------
 def add_eval_arguments(parser) -> None:
-    parser.add_argument("--report", metavar="DIR", default="out/ant_study", help="report folder (default out/ant_study)")
-    parser.add_argument("--runs", metavar="DIR", default=DEFAULT_RUNS, help=f"runs folder (default {DEFAULT_RUNS})")
-    parser.add_argument("--episodes", type=int, default=3, help="evaluation episodes per unfinished run (default 3)")
-    parser.add_argument("--seed", type=int, default=0, help="evaluation episode i is reset with seed + i")
+    _study_flags(parser, train=False)
 
 
 def collect(runs_dir: str, episodes: int, seed: int) -> list[dict]:
@@ -297,10 +340,12 @@ def collect(runs_dir: str, episodes: int, seed: int) -> list[dict]:
 
 
 def evaluate(args) -> int:
+    from leglab.config import resolve_config
+
+    if not isinstance(args, AntStudyConfig):
+        args = resolve_config(AntStudyConfig, args)
     if not os.path.isdir(args.runs):
         raise UsageError(f"--runs {args.runs!r}: no such folder (train with `leglab train ant-study` first)")
-    if args.episodes < 1:
-        raise UsageError(f"--episodes={args.episodes} is out of range; allowed: >= 1")
     os.makedirs(args.report, exist_ok=True)
     rows = collect(args.runs, args.episodes, args.seed)
     figures = plot_curves(rows, args.report)
@@ -359,7 +404,7 @@ def report_markdown(rows: list[dict], figures: list[str], args) -> str:
             paper = PAPER[(algo, dr)][s]
             if (algo, dr, s) in agg:
                 e = agg[(algo, dr, s)]
-                steps = "/".join(f"{k // 1000}k" for k in e["steps"])
+                steps = "/".join(f"{k // 1000}k" if k >= 1000 else str(k) for k in e["steps"])
                 tag = f"{e['n']}, {steps}{'' if e['final'] else ' partial'}"
                 cells = [f"{_fmt(e[m])} / {_fmt(p)}" for m, p in zip(METRICS, paper)]
             else:

@@ -17,8 +17,10 @@ Drake's MJCF parser loads it, but differs from MuJoCo in three ways; ``make_ant_
    MuJoCo gives 150 N m, and the effort limit is 1 N m. Fix (torque mode): the plant builder returns the
    gear, and the diagram multiplies the action by it; the effort limit becomes ``gear * ctrlrange``.
 3. **Effort limit of ``<position>`` actuators.** A ``<position kp=...>`` actuator becomes a PD-controlled
-   ``JointActuator`` whose effort limit is taken from ``ctrlrange`` (the range of *target positions*,
-   about 0.5) instead of ``forcerange``. Fix: the effort limit is set from ``forcerange`` after parsing.
+   ``JointActuator`` whose effort limit is the smaller of ``ctrlrange`` (the range of *target positions*,
+   read as a number without the degree conversion: 30 for the hips, 70 for the ankles; 0.5 for a range
+   written in radians) and ``forcerange`` (measured on drake 1.58). Fix: the effort limit is set from
+   ``forcerange`` after parsing.
 
 Actuation (``AntModelConfig.actuation``):
 
@@ -39,6 +41,7 @@ v = [w_WB_W, v_WB_W], both expressed in W.
 
 from __future__ import annotations
 
+import logging
 import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -68,6 +71,9 @@ FOOT_POINT_L = np.array([[0.4, 0.4, 0.0], [-0.4, 0.4, 0.0], [-0.4, -0.4, 0.0], [
 MUJOCO_GEAR = 150.0
 """ant.xml's motor gear: MuJoCo's torque per unit control [N m]."""
 INITIAL_TORSO_HEIGHT_M = 0.75
+PARSER_WARNINGS = ("option timestep/integrator", "texture", "light", "camera", "torsional and rolling friction",
+                   "contype/conaffinity (fix 1)", "asymmetric ctrlrange of the ankles' <position> servos (fix 3)")
+"""What Drake 1.58's MJCF parser warns about in ant.xml (silenced while parsing; the ones that matter are fixed)."""
 """ant.xml's torso height at the default pose [m]."""
 
 
@@ -143,8 +149,13 @@ def make_ant_plant(builder: DiagramBuilder, config: AntModelConfig | None = None
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.time_step_sec)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
     parser = Parser(plant)
-    parser.SetAutoRenaming(False)
-    (model,) = parser.AddModelsFromString(ant_mjcf(config), "xml")
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.ERROR)  # ant.xml's known, harmless parser warnings (see PARSER_WARNINGS)
+    try:
+        (model,) = parser.AddModelsFromString(ant_mjcf(config), "xml")
+    finally:
+        drake_log.setLevel(level)
     if config.exclude_self_collisions:
         exclude_self_collisions(plant, scene_graph, model)
 

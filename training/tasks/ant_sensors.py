@@ -386,30 +386,26 @@ def add_train_arguments(parser) -> None:
 
 
 def train(args) -> int:
+    import argparse
+
+    from leglab.config import resolve_config
     from leglab.training import sb3_runner
 
-    algo = getattr(args, "algo", None)
-    config = sb3_runner.load_task_config(AntTaskConfig, args)
-    if config.train.algo != "ppo" or algo:
-        # Table 3's settings of the chosen algorithm, keeping every train.* key the user set.
-        table = train_config(config.train.algo, total_steps=config.train.total_steps)
-        config = dataclasses.replace(config, train=_merge_table(table, config.train))
+    if getattr(args, "resume", False):
+        config = sb3_runner.load_task_config(AntTaskConfig, args)  # the run's saved config is the base
+    else:
+        # Table 3's settings of the algorithm the command line picks are the base; flags and --set go on top.
+        probe = resolve_config(AntTaskConfig, argparse.Namespace(**{**vars(args), "print_config": False}))
+        base = train_config(probe.train.algo, total_steps=probe.train.total_steps)  # replay buffer <= the run
+        config = resolve_config(AntTaskConfig, args, base=AntTaskConfig(train=base))
     final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
                              task_config=config)
     print(f"saved {final}")
     return 0
 
 
-def _merge_table(table: TrainConfig, given: TrainConfig) -> TrainConfig:
-    """``given`` where it differs from the PPO defaults (the user set it), Table 3's value otherwise."""
-    default = train_config("ppo")
-    changes = {f.name: getattr(given, f.name) for f in dataclasses.fields(TrainConfig)
-               if getattr(given, f.name) != getattr(default, f.name) and f.name != "algo"}
-    return dataclasses.replace(table, **changes)
-
-
 def add_eval_arguments(parser) -> None:
-    parser.add_argument("--policy", metavar="PATH", required=True, help="SB3 zip of a leglab/AntSensors-v0 run")
+    parser.add_argument("--policy", metavar="PATH", help="SB3 zip of a leglab/AntSensors-v0 run (required)")
     parser.add_argument("--episodes", type=positive_int, default=5, help="episodes of 1000 steps (default 5)")
     parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
 
@@ -417,13 +413,16 @@ def add_eval_arguments(parser) -> None:
 def evaluate(args) -> int:
     import torch
 
-    from leglab.config import load_config
+    from leglab.config import resolve_config
     from leglab.training import sb3_runner
 
     torch.set_num_threads(1)
-    env_config = load_config(AntTaskConfig, getattr(args, "config", None), getattr(args, "sets", ())).env
+    env_config = resolve_config(AntTaskConfig, args).env
+    if not args.policy:
+        raise UsageError("leglab eval ant needs --policy PATH (an SB3 zip of a leglab/AntSensors-v0 run); "
+                         "none ships: train one with `leglab train ant`")
     env = make_env(env_config)
-    model = sb3_runner.load_model(args.policy)
+    model = sb3_runner.load_model(args.policy, observation_space=env.observation_space, action_space=env.action_space)
     metrics = gait_metrics(model, env, args.episodes, seed=args.seed)
     print(f"{ENV_ID} sensors={env_config.sensors} randomize={env_config.randomize} {args.policy}")
     print("  ".join(f"{k} {v:.5f}" for k, v in metrics.items() if isinstance(v, float)))

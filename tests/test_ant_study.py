@@ -1,0 +1,97 @@
+"""The Ant study (examples/ant_study.py): grid files, run names, the report on whatever runs exist."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from leglab.errors import UsageError
+from leglab.examples import ant_study
+from leglab.examples.ant_study import FULL_GRID, AntStudyConfig, PAPER, REDUCED_GRID, Run, load_grid, run_sets
+
+
+def test_grid_files():
+    full = load_grid(FULL_GRID)
+    assert len(full) == 3 * 7 * 2 * 5 and {r.steps for r in full} == {3_000_000}
+    reduced = load_grid(REDUCED_GRID)
+    names = [r.name for r in reduced]
+    assert names[:3] == ["ppo_v2_dr0_s0", "ppo_v6_dr0_s0", "sac_v2_dr0_s0"]  # the decisive cells first
+    assert {"td3_v2_dr0_s0", "sac_v6_dr0_s0", "ppo_v0_dr0_s0", "sac_v2_dr1_s0"} <= set(names)
+    assert len(names) == len(set(names))
+
+
+def test_run_sets_are_the_train_command():
+    sets = run_sets(Run("sac", "v4", True, 2, 1000), "runs/x")
+    assert sets == ["train.algo=sac", "env.sensors=v4", "env.randomize=true", "train.seed=2", "train.total_steps=1000",
+                    "train.out=runs/x"]
+
+
+def test_bad_grid_is_a_usage_error(tmp_path):
+    path = tmp_path / "g.yaml"
+    path.write_text("blocks:\n  - {algos: [a2c]}\n")
+    with pytest.raises(UsageError, match="a2c"):
+        load_grid(str(path))
+    path.write_text("blocks:\n  - {sensor: [v1]}\n")
+    with pytest.raises(UsageError, match="unknown key"):
+        load_grid(str(path))
+    with pytest.raises(UsageError, match="no such file"):
+        load_grid(str(tmp_path / "missing.yaml"))
+
+
+def _fake_run(runs, name, vx, curve_steps):
+    folder = runs / name
+    folder.mkdir(parents=True)
+    algo, sensors, dr, seed = name.split("_")
+    metrics = dict(vx=vx, vx_var=0.01, vy=0.0, vy_var=0.001, quaternion_rmsd=0.03, **{"return": 700.0}, length=1000.0,
+                   episodes=3, flips=0, algo=algo, sensors=sensors, randomize=dr == "dr1", seed=int(seed[1:]),
+                   timesteps=curve_steps[-1])
+    (folder / "metrics.json").write_text(json.dumps(metrics))
+    (folder / "final.zip").write_text("not read by the report when metrics.json exists")
+    lines = ["env_steps,return,length,reason,mean_vx"] + [f"{s},{100 + s / 1000:.1f},1000,time_limit,0.1"
+                                                         for s in curve_steps]
+    (folder / "episodes.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_report_on_existing_runs(tmp_path):
+    runs = tmp_path / "runs"
+    steps = list(range(1000, 21000, 1000))
+    _fake_run(runs, "ppo_v2_dr0_s0", 0.45, steps)
+    _fake_run(runs, "ppo_v2_dr0_s1", 0.35, steps)
+    _fake_run(runs, "ppo_v6_dr0_s0", 0.02, steps)
+    args = AntStudyConfig(runs=str(runs), report=str(tmp_path / "report"), episodes=1, seed=0)
+    assert ant_study.evaluate(args) == 0
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "Table 4: PPO" in text and "Table 9: SAC with domain randomization" in text
+    # Ours (mean of two repeats) beside the paper's Table 4 value.
+    assert f"0.40000 / {PAPER[('ppo', False)]['v2'][0]:.5f}" in text
+    assert "| v2 | 2, 20k |" in text
+    assert "PPO v6: does not walk" in text
+    assert os.path.isfile(tmp_path / "report" / "curves_ppo_dr0.png")
+
+
+def test_report_without_runs_folder_is_a_usage_error(tmp_path):
+    args = AntStudyConfig(runs=str(tmp_path / "none"), report=str(tmp_path / "r"), episodes=1, seed=0)
+    with pytest.raises(UsageError, match="no such folder"):
+        ant_study.evaluate(args)
+
+
+@pytest.mark.slow
+def test_train_one_tiny_run_and_report_it(tmp_path):
+    """End to end: a short SAC run of the study (100-step episodes), its metrics and the report."""
+    runs = tmp_path / "runs"
+    folder = ant_study.train_run(Run("sac", "v1", False, 0, 300), str(runs), eval_episodes=1,
+                                 env_changes={"episode_steps": 100},
+                                 train_changes={"train_freq": 100, "gradient_steps": 20, "batch_size": 64})
+    metrics = json.loads((tmp_path / "runs" / "sac_v1_dr0_s0" / "metrics.json").read_text())
+    # SAC collects whole train_freq rounds (100 steps, here one short episode) and updates after each.
+    assert metrics["timesteps"] == 300 and metrics["episodes"] == 1
+    assert np.isfinite(metrics["vx"]) and 0 < metrics["quaternion_rmsd"] < 1 and metrics["length"] <= 100
+    rows = (runs / "sac_v1_dr0_s0" / "episodes.csv").read_text().strip().splitlines()
+    assert rows[0].startswith("env_steps") and len(rows) == 1 + 3  # 3 training episodes of 100 steps
+    assert os.path.isfile(os.path.join(folder, "final.zip"))
+    report = AntStudyConfig(runs=str(runs), report=str(tmp_path / "report"), episodes=1, seed=0)
+    assert ant_study.evaluate(report) == 0
+    assert "| v1 | 1, 300 |" in (tmp_path / "report" / "report.md").read_text()
