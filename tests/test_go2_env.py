@@ -1,0 +1,179 @@
+"""leglab/Go2Velocity-v0: gymnasium's and SB3's env checks, seeded resets repeat exactly, observation layout,
+reward terms per term, domain randomization in the Context, latency, the asymmetric actor-critic."""
+
+import dataclasses
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+
+import leglab  # noqa: F401  registers the ids
+from leglab.systems.quadruped.action_latency import ActionLatency
+from leglab.systems.quadruped.reward_terms import TERMS
+from leglab.training.tasks.go2 import ENV_ID, Go2EnvConfig, actor_observation_size, make_env, reward_weights
+
+
+def _config(**changes) -> Go2EnvConfig:
+    config = Go2EnvConfig(episode_time_sec=1.0, **changes)
+    config.locomotion.plant.time_step = 0.01
+    return config
+
+
+@pytest.fixture(scope="module")
+def env():
+    return make_env(_config())
+
+
+def test_gymnasium_and_sb3_env_checks(env):
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    check_env(env, skip_render_check=True)
+    sb3_check_env(env, warn=True)
+
+
+def test_registered_id_builds_the_env():
+    e = gym.make(ENV_ID, config=_config())
+    obs, info = e.reset(seed=0)
+    assert obs.shape == (202,)
+
+
+def test_seeded_resets_and_steps_repeat_exactly(env):
+    actions = np.random.default_rng(1).uniform(-1, 1, (20, 13)).astype(np.float32)
+
+    def rollout():
+        obs, info = env.reset(seed=7)
+        out = [obs]
+        for a in actions:
+            obs, reward, terminated, truncated, info = env.step(a)
+            out.append(np.r_[obs, reward])
+            if terminated or truncated:
+                break
+        return np.concatenate(out), dict(env.task.draw)
+
+    (a, draw_a), (b, draw_b) = rollout(), rollout()
+    np.testing.assert_array_equal(a, b)
+    assert draw_a == draw_b
+    obs_other, _ = env.reset(seed=8)
+    assert not np.array_equal(obs_other, a[:202])
+
+
+def test_observation_layout_and_privileged_part(env):
+    obs, info = env.reset(seed=3)
+    assert env.actor_size == actor_observation_size(env.config) == 4 * 48
+    s = obs[:48]
+    np.testing.assert_allclose(s[24 + 3:24 + 6], [0, 0, -1], atol=0.05)  # gravity in B, standing level
+    np.testing.assert_allclose(s[30:33], info["command"] * [2.0, 2.0, 0.25], atol=1e-6)
+    np.testing.assert_allclose(obs[48:96], s, atol=1e-6)  # every EMA starts at s_0
+    d = env.task.draw
+    np.testing.assert_allclose(obs[-7:], [d["friction"], d["added_mass_kg"], d["payload_kg"], d["payload_x_m"],
+                                          d["payload_y_m"], d["payload_z_m"], d["latency_sec"]], rtol=1e-6)
+    no_prior = _config()
+    no_prior.locomotion.prior = "none"
+    assert make_env(no_prior).observation_space.shape == (4 * 45 + 10,)
+
+
+def test_reward_terms_are_weighted_and_logged(env):
+    env.reset(seed=0)
+    obs, reward, terminated, truncated, info = env.step(np.zeros(13, np.float32))
+    terms = info["reward_terms"]
+    assert set(terms) == set(TERMS)
+    w = reward_weights("low_speed", 1)
+    assert w["tracking_lin_vel_var"] == 1.0 and w["slip"] == -0.1 and w["feet_contact_count_gt"] == 0.0
+    assert reward_weights("low_speed", 2)["feet_contact_count_gt"] == -5.0
+    assert reward == pytest.approx(max(sum(terms.values()), 0.0), abs=1e-9)
+
+
+def test_randomization_reaches_the_plant(env):
+    env.reset(seed=11)
+    d = env.task.draw
+    h = env.handles
+    pc = h.plant_context(env.context)
+    m = h.go2.base.CalcSpatialInertiaInBodyFrame(pc).get_mass()
+    assert m == pytest.approx(env.task.base_inertia.get_mass() + d["added_mass_kg"] + d["payload_kg"])
+    inspector = h.go2.scene_graph.get_query_output_port().Eval(
+        h.go2.scene_graph.GetMyContextFromRoot(env.context)).inspector()
+    ground = h.plant.GetCollisionGeometriesForBody(h.plant.GetBodyByName("ground"))[0]
+    mu = inspector.GetProximityProperties(ground).GetProperty("material", "coulomb_friction")
+    assert mu.static_friction() == pytest.approx(d["friction"])
+    assert h.latency.delay(h.latency.GetMyContextFromRoot(env.context)) == pytest.approx(d["latency_sec"])
+    assert 0.015 <= d["latency_sec"] <= 0.035 and 0.05 <= d["friction"] <= 1.5
+
+
+def test_action_latency_delays_by_the_parameter():
+    builder = DiagramBuilder()
+    source = builder.AddSystem(ConstantVectorSource([0.0]))
+    latency = builder.AddSystem(ActionLatency(1, period_sec=0.02, max_delay_sec=0.035))
+    builder.Connect(source.get_output_port(), latency.get_action_input_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    lc = latency.GetMyMutableContextFromRoot(context)
+    latency.set_delay(lc, 0.025)
+    sc = source.GetMyMutableContextFromRoot(context)
+    out = latency.get_delayed_action_output_port()
+    values = []
+    for k in range(6):  # the action is k at t = 0.02 k
+        source.get_mutable_source_value(sc).SetFromVector([float(k)])
+        for j in range(4):
+            simulator.AdvanceTo(0.02 * k + 0.005 * j + 0.0025)
+            values.append(out.Eval(lc)[0])
+    # at t the robot sees the action chosen at the last t_j <= t - 0.025
+    times = 0.005 * np.arange(24) + 0.0025  # between plant-step instants
+    expected = [np.floor((t - 0.025) / 0.02) if t >= 0.025 else 0.0 for t in times]
+    np.testing.assert_allclose(values, expected)
+
+
+def test_asymmetric_actor_ignores_privileged_entries():
+    import torch
+    from stable_baselines3 import PPO
+
+    from leglab.training.asymmetric_policy import AsymmetricActorCriticPolicy
+
+    torch.manual_seed(0)
+    obs_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float32)
+    act_space = gym.spaces.Box(-1, 1, (2,), np.float32)
+
+    class Dummy(gym.Env):
+        observation_space, action_space = obs_space, act_space
+
+        def reset(self, *, seed=None, options=None):
+            return np.zeros(10, np.float32), {}
+
+        def step(self, a):
+            return np.zeros(10, np.float32), 0.0, False, False, {}
+
+    model = PPO(AsymmetricActorCriticPolicy, Dummy(), n_steps=8, batch_size=8, device="cpu",
+                policy_kwargs=dict(actor_size=6, net_arch=dict(pi=[16], vf=[16])))
+    policy = model.policy
+    x = torch.randn(5, 10)
+    y = x.clone()
+    y[:, 6:] += 10.0  # only the privileged part differs
+    with torch.no_grad():
+        assert torch.allclose(policy.get_distribution(x).distribution.mean, policy.get_distribution(y).distribution.mean)
+        assert not torch.allclose(policy.predict_values(x), policy.predict_values(y))
+    np.testing.assert_allclose(policy.act_inference(x[:, :6].numpy()),
+                               policy.get_distribution(x).distribution.mean.detach().numpy(), atol=1e-6)
+
+
+@pytest.mark.slow
+def test_ppo_trains_saves_and_loads(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from leglab.training.tasks.go2 import Go2TaskConfig, make_ppo
+
+    config = Go2TaskConfig()
+    config.env = _config()
+    config.train = dataclasses.replace(config.train, n_steps=64, batch_size=32, n_epochs=1, envs=1)
+    venv = DummyVecEnv([lambda: make_env(config.env)])
+    model = make_ppo(config, venv, None)
+    model.learn(128)
+    path = str(tmp_path / "go2.zip")
+    model.save(path)
+    loaded = PPO.load(path, device="cpu")
+    obs = venv.reset()
+    np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
