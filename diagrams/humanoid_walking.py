@@ -34,7 +34,8 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, ValueProducer
 from pydrake.systems.primitives import Demultiplexer
 
-from leglab.errors import UsageError, check_range
+from leglab.config import Check, validate_config
+from leglab.errors import ConfigError, check_range
 from leglab.models.g1 import (SOLE_CENTER_F, SOLE_HALF_LENGTH, SOLE_HALF_WIDTH, SOLE_POINTS_F, G1Handles,
                               G1PlantConfig, make_g1_plant)
 from leglab.systems.controllers.inverse_dynamics_qp import ContactFoot, InverseDynamicsQp, InverseDynamicsQpConfig
@@ -105,11 +106,11 @@ class HumanoidWalkingConfig:
     """Swing targets and CoM height follow the measured support-sole height and tilt (the controllers'
     only knowledge of the ground); False uses the plan's z = 0 and flat feet."""
 
-
-def validate(config: HumanoidWalkingConfig) -> None:
-    if abs(config.mpc.dt - config.planner.update_period) > 1e-12 and config.planner.update_period > config.mpc.dt:
-        raise UsageError(f"planner.update_period={config.planner.update_period} must be <= mpc.dt={config.mpc.dt}")
-    check_range("mpc.h", config.mpc.h, 0.45, 0.75)
+    def validate(self, check: Check) -> None:
+        if abs(self.mpc.dt - self.planner.update_period) > 1e-12 and self.planner.update_period > self.mpc.dt:
+            key = check.key("planner") + ".update_period"
+            raise ConfigError(key, f"{key}={self.planner.update_period} must be <= mpc.dt={self.mpc.dt}")
+        Check(self.mpc, check.key("mpc") + ".").range("h", 0.45, 0.75)  # the G1's reachable CoM heights
 
 
 class WalkingReference(LeafSystem):
@@ -361,7 +362,7 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
         ``handles.loggers[name]``.
     """
     config = config or HumanoidWalkingConfig()
-    validate(config)
+    validate_config(config)
     builder = DiagramBuilder()
     g1 = make_g1_plant(builder, config.g1)
     plant = g1.plant

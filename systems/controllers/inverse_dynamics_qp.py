@@ -58,7 +58,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from leglab.errors import check_choice, check_range
+from leglab.config import Check, validate_config
 
 STATUS_OK = 0
 STATUS_COM_UNACHIEVED = 1
@@ -145,15 +145,16 @@ class InverseDynamicsQpConfig:
     """QP solver: "daqp" (dual active-set, dense; default, the faster where the solutions agree) or "osqp"
     (persistent ADMM with in-place updates and warm start)."""
 
+    def validate(self, check: Check) -> None:
+        check.range("period_sec", 1e-4, 0.1)
+        check.range("friction", 0.01, 3.0)
+        for name in ("w_com", "w_foot", "w_torso", "w_posture", "com_kp", "com_kd", "foot_kp", "foot_kd",
+                     "torso_kp", "torso_kd", "posture_kp", "posture_kd"):
+            check.range(name, 0.0)
+        check.range("w_regularization", 1e-12)
+        check.choice("solver", QP_SOLVERS)
 
-def validate(config: InverseDynamicsQpConfig) -> None:
-    check_range("id_qp.period_sec", config.period_sec, 1e-4, 0.1)
-    check_range("id_qp.friction", config.friction, 0.01, 3.0)
-    for name in ("w_com", "w_foot", "w_torso", "w_posture", "com_kp", "com_kd", "foot_kp", "foot_kd",
-                 "torso_kp", "torso_kd", "posture_kp", "posture_kd"):
-        check_range(f"id_qp.{name}", getattr(config, name), 0.0)
-    check_range("id_qp.w_regularization", config.w_regularization, 1e-12)
-    check_choice("id_qp.solver", config.solver, QP_SOLVERS)
+
 
 
 @dataclass
@@ -184,7 +185,7 @@ class InverseDynamicsQp(LeafSystem):
                  config: InverseDynamicsQpConfig | None = None):
         super().__init__()
         self._config = config = config or InverseDynamicsQpConfig()
-        validate(config)
+        validate_config(config)
         self._plant = plant
         self._ctx = plant.CreateDefaultContext()
         self._feet = feet

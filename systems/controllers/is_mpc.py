@@ -95,7 +95,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolutionResult, SolverOptions
 from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
-from leglab.errors import UsageError, check_choice, check_range
+from leglab.config import Check, validate_config
+from leglab.errors import UsageError
 from leglab.systems.controllers.lip import GRAVITY, lip_closed_form, lip_discrete_matrices, lip_eta, stability_weights
 from leglab.systems.planners.footstep_plan import LEFT, SINGLE_SUPPORT, FootstepPlan
 
@@ -129,6 +130,10 @@ class OsqpSettings:
     check_termination: int = 10
     """Check termination every this many iterations."""
 
+    def validate(self, check: Check) -> None:
+        check.range("max_iter", 1, None)
+        check.range("check_termination", 1, None)
+
 
 @dataclass
 class FootstepAdaptationConfig:
@@ -149,6 +154,14 @@ class FootstepAdaptationConfig:
     freeze_time: float = 0.15
     """The swing target is frozen for the last this many seconds of a single support, s."""
 
+    def validate(self, check: Check) -> None:
+        check.range("max_footsteps", 1, 20)
+        check.range("box_forward", 0.0, 1.0)
+        check.range("box_lateral", 0.0, 1.0)
+        check.range("min_lateral_separation", 0.0, 1.0)
+        check.range("weight_deviation", 0.0, None)
+        check.range("freeze_time", 0.0, 10.0)
+
 
 @dataclass
 class StepTimingConfig:
@@ -162,6 +175,10 @@ class StepTimingConfig:
     """Candidate shortenings of the current single support, in the order tried, s."""
     min_remaining: float = 0.05
     """Least single-support time left after a shortening, s."""
+
+    def validate(self, check: Check) -> None:
+        check.range("reductions", 1e-4, 10.0)
+        check.range("min_remaining", 0.0, 10.0)
 
 
 @dataclass
@@ -217,42 +234,31 @@ class IsMpcConfig:
     step_timing: StepTimingConfig = field(default_factory=StepTimingConfig)
     """Step timing adaptation on infeasibility."""
 
+    def validate(self, check: Check) -> None:
+        check.range("h", 0.05, 5.0)
+        check.range("g", 0.1, 100.0)
+        check.range("dt", 1e-4, 0.5)
+        check.range("horizon", 2, 2000)
+        check.range("zmp_half_length", 0.0, 1.0)
+        check.range("zmp_half_width", 0.0, 1.0)
+        check.choice("tail", ("truncated", "periodic", "anticipative"))
+        check.range("anticipative_tail_samples", 0, 100000)
+        check.range("weight_zmp_velocity", 1e-9, None)
+        check.range("weight_zmp_tracking", 0.0, None)
+        check.choice("solver", ("osqp_persistent", "drake_osqp"))
+        check.choice("state_feedback", ("closed_loop", "open_loop"))
+        check.choice("on_infeasible", ("soften", "hold_zmp"))
+        check.range("stability_slack_weight", 1e-6, None)
+        check.choice("zmp_feedback", ("previous_command", "input"))
+        check.choice("footsteps", ("fixed", "adaptive"))
+        if self.footsteps == "adaptive" and (self.solver != "osqp_persistent" or self.move_blocks):
+            check.fail("footsteps", f"needs solver=osqp_persistent and no move_blocks (solver={self.solver!r}, "
+                                    f"move_blocks={self.move_blocks!r}); allowed: fixed, or adaptive with those")
+        if self.move_blocks:
+            if any(int(b) != b or b < 1 for b in self.move_blocks) or sum(self.move_blocks) != self.horizon:
+                check.fail("move_blocks", f"expected positive integers summing to horizon={self.horizon}")
 
-def validate(config: IsMpcConfig) -> None:
-    check_range("is_mpc.h", config.h, 0.05, 5.0)
-    check_range("is_mpc.g", config.g, 0.1, 100.0)
-    check_range("is_mpc.dt", config.dt, 1e-4, 0.5)
-    check_range("is_mpc.horizon", config.horizon, 2, 2000)
-    check_range("is_mpc.zmp_half_length", config.zmp_half_length, 0.0, 1.0)
-    check_range("is_mpc.zmp_half_width", config.zmp_half_width, 0.0, 1.0)
-    check_choice("is_mpc.tail", config.tail, ("truncated", "periodic", "anticipative"))
-    check_range("is_mpc.anticipative_tail_samples", config.anticipative_tail_samples, 0, 100000)
-    check_range("is_mpc.weight_zmp_velocity", config.weight_zmp_velocity, 1e-9, None)
-    check_range("is_mpc.weight_zmp_tracking", config.weight_zmp_tracking, 0.0, None)
-    check_choice("is_mpc.solver", config.solver, ("osqp_persistent", "drake_osqp"))
-    check_choice("is_mpc.state_feedback", config.state_feedback, ("closed_loop", "open_loop"))
-    check_choice("is_mpc.on_infeasible", config.on_infeasible, ("soften", "hold_zmp"))
-    check_range("is_mpc.stability_slack_weight", config.stability_slack_weight, 1e-6, None)
-    check_choice("is_mpc.zmp_feedback", config.zmp_feedback, ("previous_command", "input"))
-    check_range("is_mpc.osqp.max_iter", config.osqp.max_iter, 1, None)
-    check_choice("is_mpc.footsteps", config.footsteps, ("fixed", "adaptive"))
-    a = config.adaptation
-    check_range("is_mpc.adaptation.max_footsteps", a.max_footsteps, 1, 20)
-    check_range("is_mpc.adaptation.box_forward", a.box_forward, 0.0, 1.0)
-    check_range("is_mpc.adaptation.box_lateral", a.box_lateral, 0.0, 1.0)
-    check_range("is_mpc.adaptation.min_lateral_separation", a.min_lateral_separation, 0.0, 1.0)
-    check_range("is_mpc.adaptation.weight_deviation", a.weight_deviation, 0.0, None)
-    check_range("is_mpc.adaptation.freeze_time", a.freeze_time, 0.0, 10.0)
-    check_range("is_mpc.step_timing.min_remaining", config.step_timing.min_remaining, 0.0, 10.0)
-    for r in config.step_timing.reductions:
-        check_range("is_mpc.step_timing.reductions entry", r, 1e-4, 10.0)
-    if config.footsteps == "adaptive" and (config.solver != "osqp_persistent" or config.move_blocks):
-        raise UsageError("is_mpc.footsteps=adaptive needs is_mpc.solver=osqp_persistent and no is_mpc.move_blocks; "
-                         f"got solver={config.solver!r}, move_blocks={config.move_blocks!r}")
-    if config.move_blocks:
-        if any(int(b) != b or b < 1 for b in config.move_blocks) or sum(config.move_blocks) != config.horizon:
-            raise UsageError(f"is_mpc.move_blocks={config.move_blocks!r}: expected positive integers summing to "
-                             f"horizon={config.horizon}")
+
 
 
 def geometric_blocks(horizon: int, first: int = 10, growth: float = 1.25, max_block: int = 10) -> list[int]:
@@ -338,7 +344,7 @@ class IsMpcProblem:
 
     def __init__(self, config: IsMpcConfig | None = None):
         self.config = config = config or IsMpcConfig()
-        validate(config)
+        validate_config(config)
         self.eta = lip_eta(config.h, config.g)
         self.N = N = int(config.horizon)
         dt = config.dt
@@ -677,7 +683,7 @@ class AdaptiveIsMpcProblem:
 
     def __init__(self, config: IsMpcConfig | None = None):
         self.config = config = config or IsMpcConfig(footsteps="adaptive")
-        validate(config)
+        validate_config(config)
         if config.footsteps != "adaptive":
             raise UsageError(f"AdaptiveIsMpcProblem needs is_mpc.footsteps=adaptive, got {config.footsteps!r}")
         # constants of the fixed-footstep QP (Hessian of the ZMP knots, z0 terms, stability row, tails)

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from leglab.errors import check_range
+from leglab.config import Check, validate_config
 from leglab.systems.controllers.inverse_dynamics_qp import STATUS_COM_UNACHIEVED, STATUS_SOLVER_FAILED
 
 NONE, FALL, FEET_COLLISION, MPC_FAILURE, ID_INFEASIBLE, PLAN_FINISHED = range(6)
@@ -82,14 +82,15 @@ class WalkingMonitorConfig:
     """Standing: the two soles' heights differ by less than this (both feet down; 0.03 leaves room for soles side
     by side across a 5 deg slope), m."""
 
+    def validate(self, check: Check) -> None:
+        check.range("period_sec", 1e-4, 1.0)
+        check.range("min_com_height", 0.0)
+        check.range("max_torso_tilt", 0.0, np.pi)
+        check.range("id_unachieved_duration", 0.0)
+        check.range("stand_max_com_speed", 0.0)
+        check.range("stand_max_height_difference", 0.0)
 
-def validate(config: WalkingMonitorConfig) -> None:
-    check_range("monitor.period_sec", config.period_sec, 1e-4, 1.0)
-    check_range("monitor.min_com_height", config.min_com_height, 0.0)
-    check_range("monitor.max_torso_tilt", config.max_torso_tilt, 0.0, np.pi)
-    check_range("monitor.id_unachieved_duration", config.id_unachieved_duration, 0.0)
-    check_range("monitor.stand_max_com_speed", config.stand_max_com_speed, 0.0)
-    check_range("monitor.stand_max_height_difference", config.stand_max_height_difference, 0.0)
+
 
 
 def sole_corners(pose: np.ndarray, half_length: float, half_width: float, offset: float = 0.0) -> np.ndarray:
@@ -121,7 +122,7 @@ class WalkingMonitor(LeafSystem):
     def __init__(self, config: WalkingMonitorConfig | None = None):
         super().__init__()
         self._config = config = config or WalkingMonitorConfig()
-        validate(config)
+        validate_config(config)
         self._com_port = self.DeclareVectorInputPort("com", 6)
         self._feet_port = self.DeclareVectorInputPort("feet_poses", 8)
         self._up_port = self.DeclareVectorInputPort("torso_up", 3)

@@ -44,7 +44,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from leglab.errors import UsageError, check_choice, check_range
+from leglab.config import Check, validate_config
 from leglab.systems.planners.footstep_plan import LEFT, RIGHT, FootstepPlan, wrap_angle
 
 
@@ -84,27 +84,28 @@ class FootstepPlannerConfig:
     t_start: float = 0.0
     """Absolute time at which the plan starts, s."""
 
+    def validate(self, check: Check) -> None:
+        check.range("ss_duration", 0.05, 10.0)
+        check.range("ds_duration", 0.0, 10.0)
+        check.range("initial_ds_duration", 0.0, 60.0)
+        check.range("final_ds_duration", 0.0, 60.0)
+        check.choice("first_swing", ("left", "right"))
+        check.choice("mode", ("velocity", "explicit"))
+        check.choice("commit", ("touchdown", "accumulate"))
+        check.range("num_displaced", 1, 1000)
+        check.range("update_period", 1e-4, 1.0)
+        check.range("lateral_offset", 0.0, 1.0)
+        for name in ("initial_left", "initial_right"):
+            if len(getattr(self, name)) != 3:
+                check.fail(name, "expected [x, y, theta]")
+        for seg in self.velocity_segments:
+            if len(seg) != 4 or seg[0] < 0:
+                check.fail("velocity_segments", f"entry {seg!r}: expected [duration >= 0, vx, vy, omega]")
+        for fs in self.explicit_footsteps:
+            if len(fs) != 3:
+                check.fail("explicit_footsteps", f"entry {fs!r}: expected [x, y, theta]")
 
-def validate(config: FootstepPlannerConfig) -> None:
-    check_range("planner.ss_duration", config.ss_duration, 0.05, 10.0)
-    check_range("planner.ds_duration", config.ds_duration, 0.0, 10.0)
-    check_range("planner.initial_ds_duration", config.initial_ds_duration, 0.0, 60.0)
-    check_range("planner.final_ds_duration", config.final_ds_duration, 0.0, 60.0)
-    check_choice("planner.first_swing", config.first_swing, ("left", "right"))
-    check_choice("planner.mode", config.mode, ("velocity", "explicit"))
-    check_choice("planner.commit", config.commit, ("touchdown", "accumulate"))
-    check_range("planner.num_displaced", config.num_displaced, 1, 1000)
-    check_range("planner.update_period", config.update_period, 1e-4, 1.0)
-    check_range("planner.lateral_offset", config.lateral_offset, 0.0, 1.0)
-    for name in ("initial_left", "initial_right"):
-        if len(getattr(config, name)) != 3:
-            raise UsageError(f"planner.{name}={getattr(config, name)!r}: expected [x, y, theta]")
-    for seg in config.velocity_segments:
-        if len(seg) != 4 or seg[0] < 0:
-            raise UsageError(f"planner.velocity_segments entry {seg!r}: expected [duration >= 0, vx, vy, omega]")
-    for fs in config.explicit_footsteps:
-        if len(fs) != 3:
-            raise UsageError(f"planner.explicit_footsteps entry {fs!r}: expected [x, y, theta]")
+
 
 
 def _offset_pose(x: float, y: float, theta: float, lateral: float) -> np.ndarray:
@@ -113,7 +114,7 @@ def _offset_pose(x: float, y: float, theta: float, lateral: float) -> np.ndarray
 
 def plan_footsteps(config: FootstepPlannerConfig) -> FootstepPlan:
     """The nominal plan of a config (footsteps F_0..F_{M-1}, feet and timing)."""
-    validate(config)
+    validate_config(config)
     left = np.array([config.initial_left[0], config.initial_left[1], 0.0, config.initial_left[2]])
     right = np.array([config.initial_right[0], config.initial_right[1], 0.0, config.initial_right[2]])
     first = RIGHT if config.first_swing == "right" else LEFT

@@ -36,7 +36,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from leglab.errors import check_choice, check_range
+from leglab.config import Check, validate_config
 from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT, LEFT, RIGHT, FootstepPlan, wrap_angle
 
 
@@ -53,11 +53,12 @@ class SwingFootConfig:
     """Bump: "sextic" 64 h tau^3 (1-tau)^3 (zero end velocity and acceleration) or "quartic"
     16 h tau^2 (1-tau)^2 (zero end velocity)."""
 
+    def validate(self, check: Check) -> None:
+        check.range("step_height", 0.0, 0.5)
+        check.choice("horizontal_profile", ("quintic", "cubic"))
+        check.choice("height_profile", ("sextic", "quartic"))
 
-def validate(config: SwingFootConfig) -> None:
-    check_range("swing.step_height", config.step_height, 0.0, 0.5)
-    check_choice("swing.horizontal_profile", config.horizontal_profile, ("quintic", "cubic"))
-    check_choice("swing.height_profile", config.height_profile, ("sextic", "quartic"))
+
 
 
 def _time_law(tau: float, kind: str) -> tuple[float, float, float]:
@@ -137,7 +138,7 @@ class SwingFootTrajectory(LeafSystem):
     def __init__(self, config: SwingFootConfig | None = None):
         super().__init__()
         self._config = config or SwingFootConfig()
-        validate(self._config)
+        validate_config(self._config)
         self._plan_port = self.DeclareAbstractInputPort("footstep_plan", AbstractValue.Make(FootstepPlan()))
         # The law is evaluated once per (plan, time) in a cache entry that every output reads.
         self._cache = self.DeclareCacheEntry(
