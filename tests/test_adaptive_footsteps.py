@@ -186,3 +186,25 @@ def test_is_mpc_outputs_the_footsteps_it_chose():
     np.testing.assert_allclose(chosen[0], walked.footsteps[j])
     assert abs(walked.footsteps[j, 1] - plan.footsteps[j, 1]) > 0.01
     np.testing.assert_array_equal(walked.footsteps[:j], plan.footsteps[:j])
+
+
+@pytest.mark.slow
+def test_fixed_footsteps_closed_loop_is_bit_identical_to_the_recording():
+    """4 s of the default G1 walk with fixed footsteps and the ID QP on OSQP (the controller before footstep
+    adaptation, DAQP, the cached references, the monitor pre-check and the plan reuse existed): the same plant
+    state to the last bit (tests/data/walk_fixed_osqp_state_4s.npy, recorded before those changes)."""
+    import dataclasses
+
+    from pydrake.systems.analysis import Simulator
+
+    from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
+
+    config = HumanoidWalkingConfig()
+    config = dataclasses.replace(config, id_qp=dataclasses.replace(config.id_qp, solver="osqp"))
+    handles = make_humanoid_walking(config)
+    simulator = Simulator(handles.diagram)
+    handles.set_initial_state(simulator.get_mutable_context())
+    simulator.Initialize()
+    simulator.AdvanceTo(4.0)
+    state = handles.output("plant_state", simulator.get_context())
+    np.testing.assert_array_equal(state, np.load(os.path.join(DATA, "walk_fixed_osqp_state_4s.npy")))
