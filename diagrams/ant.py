@@ -19,7 +19,7 @@ Exported ports:
 
 IMUs: Drake's ``Accelerometer`` reads the proper acceleration R_SW (a_WS - g) (at rest +9.81 m/s^2 along the
 sensor's up axis) and ``Gyroscope`` w_WS expressed in S. With a discrete plant the body accelerations are
-those of the last step (they lag the state by one plant step, 5 ms by default).
+those of the last step (they lag the state by one plant step, 10 ms by default).
 Frames: W world, B torso, S an IMU frame (axes of the body it is fixed to).
 """
 
@@ -95,6 +95,9 @@ class AntConfig:
     """The noise sample is drawn anew every this long [s] (one agent step)."""
     joint_friction_Nm: float = 0.0
     """Default Coulomb friction loss of each actuated joint [N m] (randomized per episode by the task)."""
+    randomizable: bool = True
+    """Add the systems domain randomization needs (JointFriction, StiffnessOffset: two Python systems evaluated
+    every plant step, ~9 % of a step); without them joint friction is 0 and the servo stiffness is kp."""
 
     def validate(self, check) -> None:
         check.choice("sensors", tuple(CONFIGURATIONS))
@@ -109,9 +112,10 @@ class AntDiagram:
     diagram: Diagram
     ant: AntPlant
     noise: SensorNoise
-    joint_friction: JointFriction
+    joint_friction: JointFriction | None
+    """Joint friction loss (None unless ``config.randomizable``)."""
     stiffness_offset: StiffnessOffset | None
-    """Servo stiffness change for domain randomization (position mode only)."""
+    """Servo stiffness change for domain randomization (position mode and ``config.randomizable`` only)."""
     config: AntConfig
     action_port: str = "action"
     observation_port: str = "observation"
@@ -157,19 +161,21 @@ def make_ant(config: AntConfig | None = None, *, seed: int = 0) -> AntDiagram:
         torque = builder.AddNamedSystem("motor_gear", Gain(gear))
         builder.Connect(torque.get_output_port(), plant.get_actuation_input_port(model))
         builder.ExportInput(torque.get_input_port(), "action")
-    friction = builder.AddNamedSystem("joint_friction", JointFriction(plant, joints, config.joint_friction_Nm))
-    builder.Connect(plant.get_state_output_port(), friction.get_state_input_port())
-    stiffness = None
-    if config.model.actuation == "position":
-        stiffness = builder.AddNamedSystem("stiffness_offset", StiffnessOffset(plant, joints))
-        builder.Connect(plant.get_state_output_port(), stiffness.get_state_input_port())
-        builder.Connect(targets.get_output_port(), stiffness.get_desired_state_input_port())
-        forces = builder.AddNamedSystem("joint_torque_sum", Adder(2, plant.num_velocities()))
-        builder.Connect(friction.get_generalized_force_output_port(), forces.get_input_port(0))
-        builder.Connect(stiffness.get_generalized_force_output_port(), forces.get_input_port(1))
-        builder.Connect(forces.get_output_port(), plant.get_applied_generalized_force_input_port())
-    else:
-        builder.Connect(friction.get_generalized_force_output_port(), plant.get_applied_generalized_force_input_port())
+    friction = stiffness = None
+    if config.randomizable:
+        friction = builder.AddNamedSystem("joint_friction", JointFriction(plant, joints, config.joint_friction_Nm))
+        builder.Connect(plant.get_state_output_port(), friction.get_state_input_port())
+        if config.model.actuation == "position":
+            stiffness = builder.AddNamedSystem("stiffness_offset", StiffnessOffset(plant, joints))
+            builder.Connect(plant.get_state_output_port(), stiffness.get_state_input_port())
+            builder.Connect(targets.get_output_port(), stiffness.get_desired_state_input_port())
+            forces = builder.AddNamedSystem("joint_torque_sum", Adder(2, plant.num_velocities()))
+            builder.Connect(friction.get_generalized_force_output_port(), forces.get_input_port(0))
+            builder.Connect(stiffness.get_generalized_force_output_port(), forces.get_input_port(1))
+            builder.Connect(forces.get_output_port(), plant.get_applied_generalized_force_input_port())
+        else:
+            builder.Connect(friction.get_generalized_force_output_port(),
+                            plant.get_applied_generalized_force_input_port())
 
     # --- sensors
     torso = plant.GetBodyByName(TORSO_BODY, model)

@@ -136,11 +136,11 @@ def load_grid(path: str) -> list[Run]:
     return runs
 
 
-def train_run(run: Run, runs_dir: str, *, progress: bool = False, eval_episodes: int = 3,
+def train_run(run: Run, runs_dir: str, *, progress: bool = False, eval_episodes: int = 3, upto: int | None = None,
               env_changes: dict | None = None, train_changes: dict | None = None) -> str:
-    """Trains (or resumes) one run into ``runs_dir/run.name`` and writes its metrics.json (``eval_episodes``
-    deterministic episodes); returns the folder. ``env_changes`` / ``train_changes`` replace AntEnvConfig /
-    TrainConfig fields (short test runs)."""
+    """Trains (or resumes) one run into ``runs_dir/run.name``, up to ``upto`` env steps (default: the run's own
+    steps); at the run's end writes its metrics.json (``eval_episodes`` deterministic episodes). Returns the folder.
+    ``env_changes`` / ``train_changes`` replace AntEnvConfig / TrainConfig fields (short test runs)."""
     import dataclasses
 
     from leglab.config import resolve_annotations
@@ -150,22 +150,46 @@ def train_run(run: Run, runs_dir: str, *, progress: bool = False, eval_episodes:
     resolve_annotations(task.AntTaskConfig)  # Drake's YAML dump of the run's config needs real types
     out = os.path.join(runs_dir, run.name)
     os.makedirs(out, exist_ok=True)
-    if os.path.isfile(os.path.join(out, "metrics.json")) and os.path.isfile(os.path.join(out, "final.zip")):
+    if is_finished(out):
         return out
-    resume = _has_checkpoint(out)
+    done = checkpoint_steps(out)
     log = os.path.join(out, "episodes.csv")
-    if not resume and os.path.isfile(log):
+    if done is None and os.path.isfile(log):
         os.remove(log)  # a fresh start: the old curve belongs to nothing
+    target = run.steps if upto is None else min(run.steps, upto)
+    if done is not None and done >= target and target < run.steps:
+        return out  # this slice is done already
     env = task.AntEnvConfig(sensors=run.sensors, randomize=run.randomize, episode_log=os.path.abspath(log),
-                            **(env_changes or {}))
-    config = task.AntTaskConfig(train=task.train_config(run.algo, total_steps=run.steps, seed=run.seed, out=out,
+                            episode_log_start_steps=done or 0, **(env_changes or {}))
+    config = task.AntTaskConfig(train=task.train_config(run.algo, total_steps=target, seed=run.seed, out=out,
                                                         progress=progress, **(train_changes or {})), env=env)
+    # The replay buffer is sized for the whole run, not the slice.
+    if "buffer_size" in task.ALGO_SETTINGS[run.algo] and not (train_changes or {}).get("buffer_size"):
+        config.train.buffer_size = min(task.ALGO_SETTINGS[run.algo]["buffer_size"], max(run.steps, 1000))
     t0 = time.time()
-    final = sb3_runner.train(config.train, task.ENV_ID, env_kwargs={"config": config.env}, resume=resume,
+    before = float((_read_json(os.path.join(out, "wall.json")) or {}).get("train_wall_s", 0.0))
+    final = sb3_runner.train(config.train, task.ENV_ID, env_kwargs={"config": config.env}, resume=done is not None,
                              task_config=config,
                              eval_env_kwargs={"config": dataclasses.replace(config.env, episode_log="")})
-    write_metrics(out, final, run, episodes=eval_episodes, seed=0, wall_s=time.time() - t0, env_changes=env_changes)
+    wall = before + time.time() - t0
+    with open(os.path.join(out, "wall.json"), "w") as f:
+        json.dump({"train_wall_s": round(wall, 1)}, f)
+    if target >= run.steps:
+        write_metrics(out, final, run, episodes=eval_episodes, seed=0, wall_s=wall, env_changes=env_changes,
+                      finished=True)
     return out
+
+
+def is_finished(out: str) -> bool:
+    """A run is finished when its metrics.json (written at its last step) exists."""
+    return os.path.isfile(os.path.join(out, "metrics.json")) and os.path.isfile(os.path.join(out, "final.zip"))
+
+
+def checkpoint_steps(out: str) -> int | None:
+    """Env steps of the newest checkpoint of a run folder (None: no checkpoint)."""
+    steps = [int((_read_json(m) or {}).get("timesteps", 0))
+             for m in glob.glob(os.path.join(out, "checkpoints", "step_*", "manifest.json"))]
+    return max(steps) if steps else None
 
 
 def _has_checkpoint(out: str) -> bool:
@@ -174,22 +198,22 @@ def _has_checkpoint(out: str) -> bool:
 
 
 def newest_policy(out: str) -> tuple[str | None, int | None, bool]:
-    """(policy zip, its env steps, final?) of a run folder: final.zip, else the newest checkpoint's model."""
+    """(policy zip, its env steps, finished?) of a run folder: final.zip of a finished run, else the newest of
+    final.zip (the end of the last slice) and the checkpoints' models."""
     final = os.path.join(out, "final.zip")
-    meta = _read_json(os.path.join(out, "metrics.json"))
-    if os.path.isfile(final):
-        steps = meta.get("timesteps") if meta else None
-        return final, steps, True
-    best: tuple[int, str] | None = None
+    if is_finished(out):
+        return final, (_read_json(os.path.join(out, "metrics.json")) or {}).get("timesteps"), True
+    candidates: list[tuple[int, str]] = []
     for manifest in glob.glob(os.path.join(out, "checkpoints", "step_*", "manifest.json")):
-        m = _read_json(manifest) or {}
         model = os.path.join(os.path.dirname(manifest), "model.zip")
-        if os.path.isfile(model) and (best is None or int(m.get("timesteps", 0)) > best[0]):
-            best = (int(m.get("timesteps", 0)), model)
-    legacy = os.path.join(out, "checkpoint.zip")
-    if best is None and os.path.isfile(legacy):
-        best = (int((_read_json(os.path.join(out, "checkpoint.json")) or {}).get("timesteps", 0)), legacy)
-    return (best[1], best[0], False) if best else (None, None, False)
+        if os.path.isfile(model):
+            candidates.append((int((_read_json(manifest) or {}).get("timesteps", 0)), model))
+    if not candidates and os.path.isfile(final):
+        candidates.append((0, final))
+    if not candidates:
+        return None, None, False
+    steps, path = max(candidates)
+    return path, steps, False
 
 
 def _read_json(path: str) -> dict | None:
@@ -200,8 +224,9 @@ def _read_json(path: str) -> dict | None:
 
 
 def write_metrics(out: str, policy_path: str, run: Run, *, episodes: int, seed: int, wall_s: float | None = None,
-                  timesteps: int | None = None, env_changes: dict | None = None) -> dict:
-    """Evaluates ``policy_path`` (deterministic) and writes ``out/metrics.json``."""
+                  timesteps: int | None = None, env_changes: dict | None = None, finished: bool = False) -> dict:
+    """Evaluates ``policy_path`` (deterministic); a finished run's metrics go to ``out/metrics.json``, an
+    unfinished run's to ``out/partial_metrics.json`` (with the steps they belong to)."""
     import torch
 
     from leglab.training import sb3_runner
@@ -216,9 +241,8 @@ def write_metrics(out: str, policy_path: str, run: Run, *, episodes: int, seed: 
                    eval_seed=seed)
     if wall_s is not None:
         metrics["train_wall_s"] = round(wall_s, 1)
-    if os.path.basename(policy_path) == "final.zip":
-        with open(os.path.join(out, "metrics.json"), "w") as f:
-            json.dump(metrics, f, indent=2)
+    with open(os.path.join(out, "metrics.json" if finished else "partial_metrics.json"), "w") as f:
+        json.dump(metrics, f, indent=2)
     return metrics
 
 
@@ -250,12 +274,16 @@ class AntStudyConfig:
     """Report folder of ``eval`` (report.md and the curve PNGs)."""
     episodes: int = 3
     """Deterministic evaluation episodes of 1000 steps per policy."""
+    slice_steps: int = 0
+    """Round robin: train every selected run this many env steps at a time, in turn, until all are done
+    (0: one run after the other). Gives comparable partial results when time runs out."""
     seed: int = 0
     """Evaluation episode i is reset with seed + i."""
 
     def validate(self, check) -> None:
         check.range("episodes", 1, 1000)
         check.range("seed", 0, 2**31 - 1)
+        check.range("slice_steps", 0, None)
 
 
 def _study_flags(parser, *, train: bool) -> None:
@@ -271,6 +299,8 @@ def _study_flags(parser, *, train: bool) -> None:
         add_config_flag(parser, "--grid", to_sets=lambda v: [f"grid={v}"], example=FULL_GRID, metavar="FILE.yaml",
                         help="grid file (grid; default examples/ant_study_reduced.yaml; the full protocol: "
                              "examples/ant_study_full.yaml)")
+        add_config_flag(parser, "--slice", to_sets=lambda v: [f"slice_steps={v}"], example="50000", type=int,
+                        metavar="STEPS", help="round robin over the runs, this many env steps at a time (slice_steps)")
         add_config_flag(parser, "--only", to_sets=lambda v, c: [f"only={json.dumps(list(c.only) + [v])}"],
                         example="ppo_v2_dr0_s0", metavar="NAME",
                         help="train only this run of the grid (only; repeatable), e.g. ppo_v2_dr0_s0")
@@ -302,13 +332,22 @@ def train(args) -> int:
             print(f"{r.name:22s} leglab train ant {sets}")
         print(f"{len(runs)} runs, {sum(r.steps for r in runs):,} env steps")
         return 0
-    for i, r in enumerate(runs):
-        print(f"[{i + 1}/{len(runs)}] {r.name} ({r.steps:,} steps)", flush=True)
-        t0 = time.time()
-        out = train_run(r, config.runs, progress=getattr(args, "progress", False), eval_episodes=config.episodes)
-        m = _read_json(os.path.join(out, "metrics.json")) or {}
-        print(f"    {time.time() - t0:.0f} s  vx {m.get('vx', float('nan')):.3f}  return {m.get('return', float('nan')):.1f}",
-              flush=True)
+    slice_steps = config.slice_steps or max(r.steps for r in runs)
+    upto = slice_steps
+    while True:
+        pending = [r for r in runs if not is_finished(os.path.join(config.runs, r.name))]
+        if not pending:
+            break
+        for i, r in enumerate(pending):
+            target = min(r.steps, upto)
+            print(f"[{i + 1}/{len(pending)}] {r.name} to {target:,} of {r.steps:,} steps", flush=True)
+            t0 = time.time()
+            out = train_run(r, config.runs, progress=getattr(args, "progress", False), eval_episodes=config.episodes,
+                            upto=target)
+            m = _read_json(os.path.join(out, "metrics.json")) or {}
+            print(f"    {time.time() - t0:.0f} s" + (f"  finished: vx {m['vx']:.3f}  return {m['return']:.1f}" if m else ""),
+                  flush=True)
+        upto += slice_steps
     return 0
 
 
@@ -330,7 +369,14 @@ def collect(runs_dir: str, episodes: int, seed: int) -> list[dict]:
         policy, steps, final = newest_policy(out)
         metrics = _read_json(os.path.join(out, "metrics.json")) if final else None
         if metrics is None and policy is not None:
-            metrics = write_metrics(out, policy, run, episodes=episodes, seed=seed, timesteps=steps)
+            cached = _read_json(os.path.join(out, "partial_metrics.json"))
+            same = cached and cached.get("timesteps") == steps and cached.get("episodes") == episodes and \
+                cached.get("eval_seed") == seed
+            metrics = cached if same else write_metrics(out, policy, run, episodes=episodes, seed=seed,
+                                                        timesteps=steps)
+        if metrics is not None:
+            metrics["train_wall_s"] = (_read_json(os.path.join(out, "wall.json")) or {}).get(
+                "train_wall_s", metrics.get("train_wall_s", 0.0))
         if metrics is None:
             metrics = dict(run=name, algo=algo, sensors=sensors, randomize=run.randomize, seed=run.seed, timesteps=0)
         metrics["final"] = final
@@ -507,3 +553,39 @@ def _smooth(y: np.ndarray, window: int = 10) -> np.ndarray:
     kernel = np.ones(window) / window
     padded = np.r_[np.full(window - 1, y[0]), y]
     return np.convolve(padded, kernel, mode="valid")
+
+
+# --- leglab bench ant ------------------------------------------------------------------------------------
+def bench(quick: bool = False) -> list:
+    """Agent steps/s of leglab/AntSensors-v0 (random actions, seeded), per configuration, with and without DR,
+    and the cost of a reset; one process, no learning."""
+    from leglab.bench import BenchResult
+    from leglab.training.tasks.ant_sensors import make_env
+
+    steps = 300 if quick else 2000
+    results = []
+    base = None
+    for sensors, randomize in (("v2", False), ("v6", False), ("v6", True)):
+        env = make_env(sensors=sensors, randomize=randomize)
+        env.reset(seed=0)
+        rng = np.random.default_rng(0)
+        n, t0 = 0, time.perf_counter()
+        while n < steps:
+            _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 8).astype(np.float32))
+            n += 1
+            if term or trunc:
+                env.reset(seed=n)
+        rate = n / (time.perf_counter() - t0)
+        base = base or rate
+        results.append(BenchResult(f"AntSensors-v0 {sensors}{' DR' if randomize else ''} agent steps/s", rate, "/s",
+                                   ratio=rate / base, baseline="v2" if base != rate else "",
+                                   note="50 ms agent step = 5 SAP steps of 10 ms, random actions"))
+        if randomize:
+            times = []
+            for k in range(10 if quick else 50):
+                t = time.perf_counter()
+                env.reset(seed=k)
+                times.append(time.perf_counter() - t)
+            results.append(BenchResult("AntSensors-v0 reset with DR", 1e3 * float(np.median(times)), "ms",
+                                       p95=1e3 * float(np.percentile(times, 95))))
+    return results

@@ -81,8 +81,8 @@ PARSER_WARNINGS = ("option timestep/integrator", "texture", "light", "camera", "
 class AntModelConfig:
     """The Ant plant: time step, actuation and the MJCF fixes (each can be turned off to show the bug)."""
 
-    time_step_sec: float = 0.005
-    """Discrete MultibodyPlant step [s] (SAP contact)."""
+    time_step_sec: float = 0.01
+    """Discrete MultibodyPlant step [s] (SAP contact); ant.xml's own MuJoCo timestep is 0.01 s."""
     actuation: str = "position"
     """"position" (SAP implicit PD on target positions) or "torque" (MuJoCo's motors, u times the gear)."""
     kp_Nm_per_rad: float = 100.0

@@ -82,15 +82,19 @@ def test_report_without_runs_folder_is_a_usage_error(tmp_path):
 def test_train_one_tiny_run_and_report_it(tmp_path):
     """End to end: a short SAC run of the study (100-step episodes), its metrics and the report."""
     runs = tmp_path / "runs"
-    folder = ant_study.train_run(Run("sac", "v1", False, 0, 300), str(runs), eval_episodes=1,
-                                 env_changes={"episode_steps": 100},
-                                 train_changes={"train_freq": 100, "gradient_steps": 20, "batch_size": 64})
+    run = Run("sac", "v1", False, 0, 300)
+    kw = dict(eval_episodes=1, env_changes={"episode_steps": 100},
+              train_changes={"train_freq": 100, "gradient_steps": 20, "batch_size": 64})
+    folder = ant_study.train_run(run, str(runs), upto=200, **kw)  # a first slice, then resumed to the end
+    assert not ant_study.is_finished(folder) and ant_study.checkpoint_steps(folder) == 200
+    ant_study.train_run(run, str(runs), **kw)
     metrics = json.loads((tmp_path / "runs" / "sac_v1_dr0_s0" / "metrics.json").read_text())
     # SAC collects whole train_freq rounds (100 steps, here one short episode) and updates after each.
     assert metrics["timesteps"] == 300 and metrics["episodes"] == 1
     assert np.isfinite(metrics["vx"]) and 0 < metrics["quaternion_rmsd"] < 1 and metrics["length"] <= 100
     rows = (runs / "sac_v1_dr0_s0" / "episodes.csv").read_text().strip().splitlines()
     assert rows[0].startswith("env_steps") and len(rows) == 1 + 3  # 3 training episodes of 100 steps
+    assert [int(r.split(",")[0]) for r in rows[1:]] == [100, 200, 300]  # the curve continues across the resume
     assert os.path.isfile(os.path.join(folder, "final.zip"))
     report = AntStudyConfig(runs=str(runs), report=str(tmp_path / "report"), episodes=1, seed=0)
     assert ant_study.evaluate(report) == 0

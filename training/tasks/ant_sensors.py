@@ -3,7 +3,7 @@
 Env (``make_env``): the diagram of ``leglab.diagrams.ant`` (gymnasium's ant.xml with the three MJCF fixes,
 SAP position servos, noisy sensors). Observation: configuration ``sensors`` = v0 ... v6 of the paper's Table 1
 (sizes 4, 12, 20, 28, 32, 59, 86; float32, SI units). Action: 8 target positions in [-1, 1] (mapped onto each
-joint's range). Agent step 50 ms (10 plant steps of 5 ms), episodes of 1000 steps (50 s).
+joint's range). Agent step 50 ms (5 plant steps of 10 ms, ant.xml's own timestep), episodes of 1000 steps (50 s).
 
 Reward (the paper's eq. 14 with its Table 2 weights), from the ground-truth state after the step::
 
@@ -125,6 +125,8 @@ class AntEnvConfig:
     episode_log: str = ""
     """If set, a CSV file that gets one row per finished episode (env steps so far, return, length, reason,
     mean v_x): the learning curve of a training run (the study sets it for the training env only)."""
+    episode_log_start_steps: int = 0
+    """Env steps taken before this env was built (a resumed run): where the episode log's step count starts."""
 
     def validate(self, check) -> None:
         check.choice("sensors", tuple(CONFIGURATIONS))
@@ -136,6 +138,7 @@ class AntEnvConfig:
         check.range("flip_tilt_deg", 1.0, 180.0)
         check.range("reset_noise_rad", 0.0, 1.0)
         check.range("initial_height_m", 0.1, 2.0)
+        check.range("episode_log_start_steps", 0, None)
 
 
 def reward_terms(action: np.ndarray, joint_rates: np.ndarray, v_WB_W: np.ndarray, quaternion: np.ndarray,
@@ -189,7 +192,7 @@ class AntTask:
         self.episode_return = 0.0
         self.episode_length = 0
         self.episode_vx_sum = 0.0
-        self.total_steps = 0
+        self.total_steps = int(config.episode_log_start_steps)
 
     # --- state access -----------------------------------------------------------------------------------
     def _plant_context(self, context):
@@ -205,7 +208,8 @@ class AntTask:
                 "rates": rates, "up_z": float(X_WB.rotation().matrix()[2, 2])}
 
     def flipped(self, context) -> bool:
-        return self.measure(context)["up_z"] < self.cos_flip
+        X_WB = self.plant.EvalBodyPoseInWorld(self._plant_context(context), self.torso)
+        return float(X_WB.rotation().matrix()[2, 2]) < self.cos_flip
 
     # --- DrakeEnv hooks ---------------------------------------------------------------------------------
     def reward(self, diagram, context) -> float:
@@ -321,7 +325,7 @@ def make_env(config: AntEnvConfig | None = None, *, render_mode: str | None = No
     config = _overrides(config or AntEnvConfig(), overrides)
     validate_config(config, "env.")
     diagram_config = AntConfig(model=config.model, sensors=config.sensors, noise=config.noise,
-                               noise_period_sec=config.agent_step_sec)
+                               noise_period_sec=config.agent_step_sec, randomizable=config.randomize)
     handles = make_ant(diagram_config)
     task = AntTask(handles, config)
     repeat = int(round(config.agent_step_sec / config.model.time_step_sec))
