@@ -41,5 +41,6 @@ BENCHES: dict[str, Entry] = {
     "walking": Entry("IS-MPC solve, inverse-dynamics QP, closed-loop real-time factor", "leglab.diagrams.bench_walking"),
     "footstep": Entry("humanoid footstep agent env steps/s, single and vectorized", "leglab.training.tasks.bench_footstep"),
     "biped3": Entry("three-link biped simulation rate", "leglab.examples.bench_biped3"),
+    "ant": Entry("Ant sensor env agent steps/s per configuration, with and without domain randomization", "leglab.examples.ant_study"),
     "go2": Entry("Go2 env agent steps/s (5 and 10 ms plant steps), 2 workers, PPO with updates", "leglab.training.tasks.bench_go2"),
 }
