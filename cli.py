@@ -10,7 +10,7 @@ import importlib
 import re
 import sys
 from types import ModuleType
-from typing import Sequence
+from typing import Callable, Sequence
 
 from leglab.config import ConfigPrinted, add_config_arguments
 from leglab.errors import UsageError
@@ -76,6 +76,29 @@ def _bench(argv: Sequence[str]) -> int:
     return 0
 
 
+def verb_parser(verb: str, name: str, rest: Sequence[str] = ()) -> tuple[argparse.ArgumentParser, Callable]:
+    """The argument parser of ``leglab VERB NAME`` (run, train or eval) and the function that runs the parsed
+    arguments. ``rest`` (the remaining command line) picks the training backend."""
+    table = RUNS if verb == "run" else TASKS
+    module = _module("diagram" if verb == "run" else "task", name, table)
+    parser = _Parser(prog=f"leglab {verb} {name}", description=table[name].summary)
+    add_config_arguments(parser)
+    if verb == "run":
+        module.add_run_arguments(parser)
+        return parser, module.run
+    if verb == "train":
+        from leglab.training import rllib_runner  # light; Ray itself is imported by --backend rllib only
+
+        rllib_runner.add_backend_argument(parser)
+        module.add_train_arguments(parser)
+        if rllib_runner.backend_of(rest) == "rllib":
+            rllib_runner.add_rllib_arguments(parser)
+            return parser, lambda args: rllib_runner.train_task(module, args)
+        return parser, module.train
+    module.add_eval_arguments(parser)
+    return parser, module.evaluate
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
@@ -95,24 +118,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         kind = "diagram" if verb == "run" else "task"
         if not rest or rest[0].startswith("-"):
             raise UsageError(f"leglab {verb} needs a {kind} name; allowed: {', '.join(table)}")
-        name, rest = rest[0], rest[1:]
-        module = _module(kind, name, table)
-        parser = _Parser(prog=f"leglab {verb} {name}", description=table[name].summary)
-        add_config_arguments(parser)
-        if verb == "run":
-            module.add_run_arguments(parser)
-            return int(module.run(parser.parse_args(rest)) or 0)
-        if verb == "train":
-            from leglab.training import rllib_runner  # light; Ray itself is imported by --backend rllib only
-
-            rllib_runner.add_backend_argument(parser)
-            module.add_train_arguments(parser)
-            if rllib_runner.backend_of(rest) == "rllib":
-                rllib_runner.add_rllib_arguments(parser)
-                return int(rllib_runner.train_task(module, parser.parse_args(rest)) or 0)
-            return int(module.train(parser.parse_args(rest)) or 0)
-        module.add_eval_arguments(parser)
-        return int(module.evaluate(parser.parse_args(rest)) or 0)
+        parser, handler = verb_parser(verb, rest[0], rest[1:])
+        return int(handler(parser.parse_args(rest[1:])) or 0)
     except ConfigPrinted:
         return 0
     except UsageError as e:

@@ -259,7 +259,14 @@ def config_yaml(config: Any) -> str:
 
 # --- the command line ----------------------------------------------------------------------------
 class ConfigPrinted(Exception):
-    """``--print-config``: the resolved config was printed; the command stops (exit code 0)."""
+    """``--print-config``: the resolved config was printed; the command stops (exit code 0).
+
+    ``text`` is the YAML printed; ``assignments`` the ``--set`` items the flags and ``--set`` expanded to,
+    in the order they were applied."""
+
+    def __init__(self, text: str, assignments: list[str]):
+        super().__init__("config printed")
+        self.text, self.assignments = text, assignments
 
 
 ToSets = Callable[..., list[str]]
@@ -360,6 +367,7 @@ def resolve_config(cls: type[T], args: argparse.Namespace, *, base: T | None = N
     resolve_annotations(cls)
     config = base if base is not None else cls()
     sources: list[tuple[str, list[str]]] = []
+    expanded: list[str] = []
     for path in getattr(args, "config_files", None) or []:
         config = _load_file(cls, path, config)
         sources.append((f"--config {path}", _file_keys(path)))
@@ -368,8 +376,10 @@ def resolve_config(cls: type[T], args: argparse.Namespace, *, base: T | None = N
             key, tree = parse_set(cls, item, where)
             config = _load_yaml(cls, data=yaml.safe_dump(tree), defaults=config, where=where)
             sources.append((where, [key]))
+            expanded.append(item)
     _validate_naming_sources(config, sources)
     if getattr(args, "print_config", False):
-        print(config_yaml(config), end="")
-        raise ConfigPrinted()
+        text = config_yaml(config)
+        print(text, end="")
+        raise ConfigPrinted(text, expanded)
     return config

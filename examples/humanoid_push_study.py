@@ -1,9 +1,12 @@
 """Push-recovery and disturbance study of the G1 walking stack (IS-MPC + inverse-dynamics QP, no agent).
 
-    python -m leglab.examples.humanoid_push_study --pushes --seeds 20 --out out/push_study
-    leglab run humanoid-push-study --pushes --seeds 20          # same, once registered in registry.RUNS
-    python -m leglab.examples.humanoid_push_study --pushes              # push table only
-    python -m leglab.examples.humanoid_push_study --seeds 20 --scenario straight
+    leglab run humanoid-push-study --pushes --seeds 20 --out out/push_study
+    leglab run humanoid-push-study --pushes                      # push table only
+    leglab run humanoid-push-study --seeds 20 --scenario straight --set mpc.tail=anticipative
+
+The walking config is the scenario (``--scenario``; the push table always walks the straight one), then each
+``--config``, then ``--set`` in order; the study then sets only what its protocol varies (the push walk's
+velocity profile, the pushes, the random forces, slope and seed of each run).
 
 Push table: the largest 0.1 s torso push (body ``torso_link``, world-frame force, applied at the torso origin)
 that the robot recovers from, found by bisection per direction, applied at mid single support of step
@@ -11,8 +14,8 @@ that the robot recovers from, found by bisection per direction, applied at mid s
 walked without a termination. Directions: lateral (+y, towards the swing foot side depends on the step;
 both signs are tried), forward (+x) and backward (-x).
 
-Seed study: success rate over ``--seeds`` seeds of a scenario under (a) the seed-000 random-force
-protocol on flat ground, (b) the (3, 1) deg slope alone, (c) random forces on the slope; failures counted by
+Seed study: success rate over ``--seeds`` seeds of a scenario under (a) the random-force protocol of the
+Sapienza RL-augmented IS-MPC report on flat ground, (b) the (3, 1) deg slope alone, (c) random forces on the slope; failures counted by
 cause (termination reason).
 
 Writes ``push_study.md`` and ``push_study.json`` into ``--out`` and prints the tables.
@@ -20,17 +23,19 @@ Writes ``push_study.md`` and ``push_study.json`` into ``--out`` and prints the t
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
-import sys
 import time
 from collections import Counter
 
 import numpy as np
 
-from leglab.errors import UsageError
+from leglab.config import resolve_config
+from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig
+from leglab.errors import UsageError, check_output_dir, check_range
+from leglab.examples.humanoid_walk import load_scenario, mid_single_support_time, run_episode, with_disturbances
+from leglab.systems.disturbances.scheduled_push import Push
 
 DIRECTIONS = {"lateral +y": (0.0, 1.0, 0.0), "lateral -y": (0.0, -1.0, 0.0), "forward +x": (1.0, 0.0, 0.0),
               "backward -x": (-1.0, 0.0, 0.0)}
@@ -43,18 +48,7 @@ def _push_config(base, steps: int):
     return dataclasses.replace(base, planner=planner)
 
 
-def push_time(config, step: int) -> float:
-    """Mid single support of step ``step`` (s)."""
-    from leglab.systems.planners.footstep_planner import plan_footsteps
-
-    plan = plan_footsteps(config.planner)
-    return plan.step_start_time(step) + 0.5 * plan.ss_duration
-
-
 def recovers(config, direction, magnitude: float, t_push: float, duration: float = 0.1) -> tuple[bool, str]:
-    from leglab.examples.humanoid_walk import run_episode, with_disturbances
-    from leglab.systems.disturbances.scheduled_push import Push
-
     push = Push(start_sec=t_push, body_name="torso_link", force_W=list(magnitude * np.asarray(direction)),
                 duration_sec=duration)
     outcome = run_episode(with_disturbances(config, pushes=[push]))
@@ -81,8 +75,6 @@ def bisect_push(config, direction, t_push: float, low: float = 0.0, high: float 
 
 
 def seed_study(config, seeds: int, *, forces: bool, slope_deg, log=print) -> dict:
-    from leglab.examples.humanoid_walk import run_episode, with_disturbances
-
     causes = Counter()
     steps = []
     n = seeds if forces else 1  # without random forces the run is deterministic
@@ -109,20 +101,23 @@ def add_run_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    check_range("--seeds", args.seeds, 0, 100_000)
+    check_range("--push-steps", args.push_steps, 3, 1000)
+    check_range("--push-step", args.push_step, 1, args.push_steps - 2)
+    check_range("--max-force", args.max_force, 0.0, 1e5)
+    check_range("--iterations", args.iterations, 0, 50)
+    push_base = resolve_config(HumanoidWalkingConfig, args, base=load_scenario("straight")) if args.pushes else None
+    seed_base = resolve_config(HumanoidWalkingConfig, args, base=load_scenario(args.scenario)) \
+        if args.seeds or not args.pushes else None
     if not args.pushes and args.seeds <= 0:
         raise UsageError("nothing to do: give --pushes and/or --seeds N")
-    if args.push_steps < args.push_step + 2 or args.push_step < 1:
-        raise UsageError(f"--push-step {args.push_step} needs 1 <= push-step <= push-steps - 2 "
-                         f"(push-steps={args.push_steps})")
-    from leglab.examples.humanoid_walk import load_scenario
-
-    os.makedirs(args.out, exist_ok=True)
+    check_output_dir("--out", args.out)
     results: dict = {}
     lines: list[str] = []
     t0 = time.perf_counter()
     if args.pushes:
-        config = _push_config(load_scenario("straight"), args.push_steps)
-        t_push = push_time(config, args.push_step)
+        config = _push_config(push_base, args.push_steps)
+        t_push = mid_single_support_time(config, args.push_step)
         print(f"push table: {args.push_steps}-step straight walk at 0.2 m/s, 0.1 s torso push at t = {t_push:.2f} s "
               f"(mid single support of step {args.push_step})", flush=True)
         table = {}
@@ -142,7 +137,7 @@ def run(args) -> int:
             lines.append(f"| {name} | {r['recovered_N']:.1f} | {failed} | {r['failure'] or '-'} |")
         lines.append("")
     if args.seeds > 0:
-        config = load_scenario(args.scenario)
+        config = seed_base
         rows = {}
         for label, forces, slope in (("random forces, flat", True, (0.0, 0.0)), ("slope (3, 1) deg", False, (3.0, 1.0)),
                                      ("random forces + slope (3, 1) deg", True, (3.0, 1.0))):
@@ -165,18 +160,3 @@ def run(args) -> int:
         f.write("\n".join(lines))
     print("\n".join(lines))
     return 0
-
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m leglab.examples.humanoid_push_study", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_run_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except UsageError as e:
-        print(f"humanoid_push_study: error: {e}", file=sys.stderr)
-        sys.exit(2)

@@ -27,6 +27,7 @@ from leglab.config import add_config_flag, load_config, resolve_config
 from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
 from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
 from leglab.errors import UsageError, check_output_dir, check_output_file, check_range
+from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.estimators.walking_monitor import NONE, REASON_NAMES
 from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT
 from leglab.systems.planners.footstep_planner import plan_footsteps
@@ -259,9 +260,9 @@ def mid_single_support_time(config, step: int = PUSHED_STEP) -> float:
 
 def _push_sets(force: tuple, config, args) -> list[str]:
     start = args.push_time if args.push_time is not None else mid_single_support_time(config)
-    push = {"start_sec": float(start), "body_name": args.push_body, "force_W": [float(f) for f in force],
-            "duration_sec": float(args.push_duration)}
-    pushes = [dataclasses.asdict(p) for p in config.pushes] + [push]
+    push = Push(start_sec=float(start), body_name=args.push_body, force_W=[float(f) for f in force],
+                duration_sec=float(args.push_duration))
+    pushes = [dataclasses.asdict(p) for p in [*config.pushes, push]]
     return [f"pushes={yaml.safe_dump(pushes, default_flow_style=True).strip()}"]
 
 
