@@ -148,9 +148,11 @@ class Go2EnvConfig:
     randomization: Go2RandomizationConfig = field(default_factory=Go2RandomizationConfig)
     """Domain randomization."""
     terminate_on_fall: bool = True
-    """End the episode when the fall detector fires (the paper's locomotion policies do not)."""
+    """End the episode when the fall detector fires (the paper's locomotion policies do not; never for the
+    stationary policy, which starts fallen)."""
     terminate_on_base_contact: bool = True
-    """End the episode when the base touches the ground (legged_gym's Go2 config)."""
+    """End the episode when the base touches the ground (legged_gym's Go2 config; never for the stationary
+    policy)."""
     initial_joint_noise_rad: float = 0.05
     """Uniform noise on the nominal joint angles at reset, rad (walking policies)."""
     idle_probability: float = 0.0
@@ -342,7 +344,9 @@ class Go2Task:
     def termination(self, diagram, context) -> str | None:
         c = self.config
         reason = None
-        if c.terminate_on_fall and self._fallen_port.Eval(context)[0] > 0.5:
+        if c.policy == "stationary":  # it starts fallen: only stood_up (Go2Env.step) or the time limit end it
+            pass
+        elif c.terminate_on_fall and self._fallen_port.Eval(context)[0] > 0.5:
             reason = "fall"
         elif c.terminate_on_base_contact and self._terms_port.Eval(context)[TERM_INDEX["base_contact"]] > 0.5:
             reason = "base_contact"
