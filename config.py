@@ -183,6 +183,8 @@ def _load_yaml(cls: type[T], *, defaults: T, where: str, filename: str | None = 
         mark = getattr(e, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
         raise UsageError(f"{where}: not valid YAML{at} ({getattr(e, 'problem', None) or type(e).__name__})") from None
+    except KeyError as e:
+        raise UsageError(f"{where}: missing key {e}") from None
     except (RuntimeError, ValueError, TypeError, AssertionError, AttributeError) as e:
         # Drake's message names the key and the expected type; keep its first line only.
         lines = str(e).strip().splitlines()
