@@ -20,10 +20,10 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, SceneGraph
-from pydrake.math import RigidTransform
+from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet, SceneGraph
+from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 from pydrake.systems.framework import DiagramBuilder
 
@@ -62,6 +62,25 @@ CALF_LENGTH = 0.213
 
 
 @dataclass
+class TerrainBox:
+    """A box welded to the world (steps, obstacles): rough terrain built from boxes, since a non-convex mesh
+    ground acts as its convex hull in Drake."""
+
+    center_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Box centre in W, m."""
+    size_m: list[float] = field(default_factory=lambda: [1.0, 1.0, 0.05])
+    """Box side lengths along its own x, y, z, m."""
+    yaw_rad: float = 0.0
+    """Rotation about W's z axis, rad."""
+
+    def validate(self, check) -> None:
+        check.range("center_m", -1000.0, 1000.0)
+        check.range("size_m", 1e-4, 1000.0)
+        if len(self.center_m) != 3 or len(self.size_m) != 3:
+            check.fail("center_m", "center_m and size_m need three values each")
+
+
+@dataclass
 class Go2PlantConfig:
     """How the Go2 plant is built."""
 
@@ -76,6 +95,8 @@ class Go2PlantConfig:
     combines two coefficients as 2 a b / (a + b)."""
     self_collisions: bool = False
     """Whether the robot's own geometries collide with each other (off: only robot-world contact)."""
+    terrain_boxes: list[TerrainBox] = field(default_factory=list)
+    """Boxes welded to the world on top of the ground plane (friction as the ground)."""
 
     def validate(self, check) -> None:
         check.range("time_step", 1e-4, 0.02)
@@ -127,6 +148,12 @@ def make_go2_plant(builder: DiagramBuilder, config: Go2PlantConfig | None = None
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     (model,) = Parser(plant).AddModels(URDF)
     add_ground(plant, friction=config.ground_friction)
+    for i, box in enumerate(config.terrain_boxes):
+        X_WT = RigidTransform(RollPitchYaw(0.0, 0.0, box.yaw_rad), np.asarray(box.center_m, float))
+        plant.RegisterCollisionGeometry(plant.world_body(), X_WT, Box(*box.size_m), f"terrain_box_{i}",
+                                        CoulombFriction(config.ground_friction, config.ground_friction))
+        plant.RegisterVisualGeometry(plant.world_body(), X_WT, Box(*box.size_m), f"terrain_box_{i}_visual",
+                                     np.array([0.5, 0.45, 0.4, 1.0]))
     actuators = [plant.GetJointActuatorByName(j.replace("_joint", "_motor"), model) for j in JOINTS]
     if [a.index() for a in actuators] != sorted(a.index() for a in actuators):
         raise RuntimeError("Go2 actuators are not in JOINTS order (models/go2/go2.urdf changed?)")

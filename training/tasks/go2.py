@@ -43,6 +43,7 @@ from leglab.config import Check, add_config_flag, resolve_config
 from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, make_go2_locomotion
 from leglab.errors import UsageError
 from leglab.models.go2 import standing_positions
+from leglab.models.terrain import set_ground_pose
 from leglab.systems.quadruped.reward_terms import TERM_INDEX, TERMS
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
@@ -121,6 +122,67 @@ class Go2RandomizationConfig:
         check.range("payload_position_m", 0.0, 0.5)
 
 
+TERRAINS = ("flat", "slope", "steps", "obstacles")
+
+
+@dataclass
+class Go2TerrainConfig:
+    """Terrain built from boxes and a tilted ground plane (one layout per built env; slopes drawn per episode)."""
+
+    kind: str = "flat"
+    """flat, slope (the ground plane tilted per episode), steps (stairs of boxes ahead of and behind the start,
+    up then down), obstacles (a grid of boxes of random height around the start)."""
+    slope_deg: list[float] = field(default_factory=lambda: [0.0, 10.0])
+    """Range of the slope magnitude, deg (slope: uphill direction random per episode)."""
+    step_height_m: float = 0.05
+    """Riser of each stair step, or the largest obstacle height, m."""
+    step_depth_m: float = 0.3
+    """Tread of each stair step, or the side of each obstacle cell, m."""
+    steps: int = 4
+    """Stair steps up (then as many down) on each side of the start."""
+    extent_m: float = 4.0
+    """Obstacles cover +-extent_m around the start (a clear 0.6 m square stays at the start), m."""
+    layout_seed: int = 0
+    """Seed of the obstacle heights (the layout is fixed per built env)."""
+
+    def validate(self, check: Check) -> None:
+        check.choice("kind", TERRAINS)
+        check.range("slope_deg", 0.0, 30.0)
+        check.range("step_height_m", 0.0, 0.3)
+        check.range("step_depth_m", 0.05, 2.0)
+        check.range("steps", 1, 50)
+        check.range("extent_m", 0.5, 50.0)
+        check.range("layout_seed", 0, 2**32 - 1)
+
+
+def terrain_boxes(config: Go2TerrainConfig) -> list:
+    """The TerrainBox list of a steps or obstacles terrain (empty for flat and slope)."""
+    from leglab.models.go2 import TerrainBox
+
+    boxes = []
+    h, d = config.step_height_m, config.step_depth_m
+    if config.kind == "steps" and h > 0:
+        for sign in (1.0, -1.0):  # stairs ahead (+x) and behind (-x): up `steps`, then down
+            for k in range(config.steps):
+                height = h * (k + 1)
+                x_up = sign * (0.5 + d * (k + 0.5))
+                boxes.append(TerrainBox(center_m=[x_up, 0.0, height / 2], size_m=[d, 3.0, height]))
+                x_down = sign * (0.5 + d * (2 * config.steps - k - 0.5))
+                boxes.append(TerrainBox(center_m=[x_down, 0.0, height / 2], size_m=[d, 3.0, height]))
+    elif config.kind == "obstacles" and h > 0:
+        rng = np.random.default_rng(config.layout_seed)
+        n = int(np.ceil(config.extent_m / d))
+        for i in range(-n, n):
+            for j in range(-n, n):
+                cx, cy = (i + 0.5) * d, (j + 0.5) * d
+                if abs(cx) < 0.3 + d / 2 and abs(cy) < 0.3 + d / 2:
+                    continue
+                height = rng.uniform(0.0, h)
+                if height > 0.005:
+                    boxes.append(TerrainBox(center_m=[cx, cy, height / 2], size_m=[d, d, height]))
+    return boxes
+
+
 @dataclass
 class Go2EnvConfig:
     """The Go2 velocity-command env."""
@@ -147,6 +209,8 @@ class Go2EnvConfig:
     """Probability that a drawn command is zero (standing or trotting in place)."""
     randomization: Go2RandomizationConfig = field(default_factory=Go2RandomizationConfig)
     """Domain randomization."""
+    terrain: Go2TerrainConfig = field(default_factory=Go2TerrainConfig)
+    """Flat ground, slopes, box steps or obstacles."""
     terminate_on_fall: bool = True
     """End the episode when the fall detector fires (the paper's locomotion policies do not; never for the
     stationary policy, which starts fallen)."""
@@ -212,6 +276,7 @@ def _friction_geometries(handles: Go2LocomotionHandles) -> list:
     for body_index in plant.GetBodyIndices(handles.go2.model):
         ids += plant.GetCollisionGeometriesForBody(plant.get_body(body_index))
     ids += plant.GetCollisionGeometriesForBody(plant.GetBodyByName("ground"))
+    ids += plant.GetCollisionGeometriesForBody(plant.world_body())  # terrain boxes
     return ids
 
 
@@ -278,10 +343,19 @@ class Go2Task:
         h.latency.set_delay(h.latency.GetMyMutableContextFromRoot(context), draw["latency_sec"])
         h.set_privileged(context, [draw["friction"], draw["added_mass_kg"], draw["payload_kg"], draw["payload_x_m"],
                                    draw["payload_y_m"], draw["payload_z_m"], draw["latency_sec"]])
+        # terrain: the ground plane tilted per episode (a Context parameter of the plant)
+        t = c.terrain
+        if t.kind == "slope":
+            slope = np.deg2rad(rng.uniform(*t.slope_deg))
+            direction = rng.uniform(0, 2 * np.pi)
+            set_ground_pose(plant, pc, slope_x_rad=-slope * np.sin(direction), slope_y_rad=slope * np.cos(direction))
+            draw["slope_rad"], draw["slope_direction_rad"] = slope, direction
         # commands
         h.set_command(context, self.draw_commands(rng))
         # initial state
         q = self._initial_positions(rng)
+        if "slope_rad" in draw:  # clear the tilted plane under every foot (feet within 0.3 m of the base origin)
+            q[6] += 0.3 * np.tan(draw["slope_rad"]) + 0.01
         plant.SetPositions(pc, q)
         plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
         if h.tg is not None:
@@ -424,6 +498,10 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
     if config.pushes_per_episode > 0 and loco.push_slots < config.pushes_per_episode:
         loco = dataclasses.replace(loco, push_slots=config.pushes_per_episode)
         config = dataclasses.replace(config, locomotion=loco)
+    boxes = terrain_boxes(config.terrain)
+    if boxes:
+        plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + boxes)
+        config = dataclasses.replace(config, locomotion=dataclasses.replace(loco, plant=plant))
     handles = make_go2_locomotion(config.locomotion, meshcat=meshcat)
     task = Go2Task(config, handles)
     return Go2Env(config, handles, task, render_mode=render_mode)
