@@ -177,3 +177,22 @@ def test_ppo_trains_saves_and_loads(tmp_path):
     loaded = PPO.load(path, device="cpu")
     obs = venv.reset()
     np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+
+
+def test_terrain_from_boxes_and_per_episode_slopes():
+    from leglab.models.terrain import ground_pose_in_context
+    from leglab.training.tasks.go2 import Go2TerrainConfig, terrain_boxes
+
+    steps = terrain_boxes(Go2TerrainConfig(kind="steps", steps=3, step_height_m=0.05))
+    assert len(steps) == 12 and max(b.size_m[2] for b in steps) == pytest.approx(0.15)
+    obstacles = terrain_boxes(Go2TerrainConfig(kind="obstacles", extent_m=1.0, step_depth_m=0.4))
+    assert obstacles and all(b.size_m[2] <= 0.05 for b in obstacles)
+    assert terrain_boxes(Go2TerrainConfig(kind="flat")) == []
+    e = make_env(_config(terrain=Go2TerrainConfig(kind="slope", slope_deg=[10.0, 10.0])))
+    e.reset(seed=0)
+    X_WG = ground_pose_in_context(e.handles.plant, e.handles.plant_context(e.context))
+    tilt = np.arccos(X_WG.rotation().matrix()[2, 2])
+    assert tilt == pytest.approx(np.deg2rad(10.0), abs=1e-6)
+    e_steps = make_env(_config(terrain=Go2TerrainConfig(kind="steps", steps=2)))
+    world = e_steps.handles.plant.world_body()
+    assert len(e_steps.handles.plant.GetCollisionGeometriesForBody(world)) == 8
