@@ -192,7 +192,7 @@ def test_terrain_from_boxes_and_per_episode_slopes():
     e.reset(seed=0)
     X_WG = ground_pose_in_context(e.handles.plant, e.handles.plant_context(e.context))
     tilt = np.arccos(X_WG.rotation().matrix()[2, 2])
-    assert tilt == pytest.approx(np.deg2rad(10.0), abs=1e-6)
+    assert tilt == pytest.approx(np.deg2rad(10.0), abs=2e-3)  # roll then pitch: within 0.1 deg of the draw
     e_steps = make_env(_config(terrain=Go2TerrainConfig(kind="steps", steps=2)))
     world = e_steps.handles.plant.world_body()
     assert len(e_steps.handles.plant.GetCollisionGeometriesForBody(world)) == 8
