@@ -3,6 +3,7 @@
     leglab run humanoid-push-study --pushes --seeds 20 --out out/push_study
     leglab run humanoid-push-study --pushes                      # push table only
     leglab run humanoid-push-study --seeds 20 --scenario straight --set mpc.tail=anticipative
+    leglab run humanoid-push-study --battery --strong-pushes 50  # IS-MPC fixed / adaptive / + timing (push_battery.py)
 
 The walking config is the scenario (``--scenario``; the push table always walks the straight one), then each
 ``--config``, then ``--set`` in order; the study then sets only what its protocol varies (the push walk's
@@ -35,6 +36,7 @@ from leglab.config import resolve_config
 from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig
 from leglab.errors import UsageError, check_output_dir, check_range
 from leglab.examples.humanoid_walk import load_scenario, mid_single_support_time, run_episode, with_disturbances
+from leglab.examples.push_battery import add_battery_arguments, run_battery_args
 from leglab.systems.disturbances.scheduled_push import Push
 
 DIRECTIONS = {"lateral +y": (0.0, 1.0, 0.0), "lateral -y": (0.0, -1.0, 0.0), "forward +x": (1.0, 0.0, 0.0),
@@ -98,6 +100,7 @@ def add_run_arguments(parser) -> None:
     parser.add_argument("--seeds", type=int, default=0, help="seed-study runs per condition (0: skip)")
     parser.add_argument("--scenario", default="straight", help="scenario of the seed study (default straight)")
     parser.add_argument("--out", default=os.path.join("out", "push_study"), help="output folder")
+    add_battery_arguments(parser)  # --battery, --strong-pushes and their options (examples/push_battery.py)
 
 
 def run(args) -> int:
@@ -109,8 +112,8 @@ def run(args) -> int:
     push_base = resolve_config(HumanoidWalkingConfig, args, base=load_scenario("straight")) if args.pushes else None
     seed_base = resolve_config(HumanoidWalkingConfig, args, base=load_scenario(args.scenario)) \
         if args.seeds or not args.pushes else None
-    if not args.pushes and args.seeds <= 0:
-        raise UsageError("nothing to do: give --pushes and/or --seeds N")
+    if not args.pushes and args.seeds <= 0 and not args.battery and args.strong_pushes <= 0:
+        raise UsageError("nothing to do: give --pushes, --seeds N, --battery and/or --strong-pushes N")
     check_output_dir("--out", args.out)
     results: dict = {}
     lines: list[str] = []
@@ -153,6 +156,9 @@ def run(args) -> int:
             lines.append(f"| {label} | {r['runs']} | {r['success']} | {fails} | "
                          f"{r['mean_steps']:.1f}/{r['steps_planned']} |")
         lines.append("")
+    if args.battery or args.strong_pushes > 0:  # files of their own in --out (push_battery.md, strong_pushes.md)
+        battery_base = resolve_config(HumanoidWalkingConfig, args, base=load_scenario("straight"))
+        lines += run_battery_args(args, battery_base, args.out, log=lambda m: print(m, flush=True))
     results["wall_time_sec"] = time.perf_counter() - t0
     with open(os.path.join(args.out, "push_study.json"), "w") as f:
         json.dump(results, f, indent=2)

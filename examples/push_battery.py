@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-from leglab.errors import UsageError
+from leglab.errors import UsageError, check_range
 
 CONTROLLERS = ("fixed", "adaptive", "adaptive+timing")
 """IS-MPC variants compared: footsteps fixed; adaptive; adaptive with step timing adaptation."""
@@ -317,6 +317,7 @@ def _directions(text: str) -> tuple[int, ...]:
 def run_battery_args(args, base, out: str, log=print) -> list[str]:
     """Runs what ``--battery`` / ``--strong-pushes`` ask for; writes the files; returns the markdown lines."""
     controllers = _list(args.controllers, CONTROLLERS, "--controllers")
+    check_range("--strong-pushes", args.strong_pushes, 0, 100_000)
     os.makedirs(out, exist_ok=True)
     lines: list[str] = []
     if args.battery:
