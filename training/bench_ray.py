@@ -1,0 +1,94 @@
+"""`leglab bench ray`: cart-pole env steps/s through RLlib env runners (1 and 2) against SB3 SubprocVecEnv
+(1 and 2 workers), measured in one run on a local Ray.
+
+RLlib: ``EnvRunner.sample(num_timesteps=T, random_actions=True)`` on every remote env runner at once (the
+connector pipeline and episode bookkeeping included, no policy forward pass), timed around the parallel calls;
+SB3: ``SubprocVecEnv.step`` with zero actions. Both step ``leglab/CartPole-v0`` (10 ms agent step, 2 ms plant
+step), each process built from the registered id. The cart-pole is the cheapest leglab env (about 3000 agent
+steps/s in one process), so the figures bound the per-step overhead of each backend from above; for the G1
+footstep env (about 25-55 agent steps/s per core) the same overhead is a small fraction of a step.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from leglab.bench import BenchResult
+
+ENV_ID = "leglab/CartPole-v0"
+
+
+def _sb3_rate(n_envs: int, steps: int) -> float:
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from leglab.training.sb3_runner import EnvFactory
+
+    venv = SubprocVecEnv([EnvFactory(ENV_ID, {}) for _ in range(n_envs)])
+    try:
+        venv.seed(0)
+        venv.reset()
+        actions = np.zeros((n_envs, 1), dtype=np.float32)
+        for _ in range(50):
+            venv.step(actions)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            venv.step(actions)
+        return n_envs * steps / (time.perf_counter() - t0)
+    finally:
+        venv.close()
+
+
+def _rllib_rate(n_runners: int, steps: int, repeats: int) -> float:
+    """Median over ``repeats`` of env steps/s of ``n_runners`` env runners sampling ``steps`` each at once."""
+    from leglab.training import rllib_runner
+    from leglab.training.sb3_runner import TrainConfig
+    from leglab.training.tasks.cartpole import CartPoleEnvConfig
+
+    train = TrainConfig(algo="ppo", n_steps=steps, batch_size=64, net_arch=[64, 64], seed=0)
+    cluster = rllib_runner.ClusterConfig(workers=n_runners)
+    algo = rllib_runner.algorithm_config(train, ENV_ID, {"config": CartPoleEnvConfig()}, cluster).build_algo()
+    try:
+        group = algo.env_runner_group
+
+        def sample(runner):
+            runner.sample(num_timesteps=steps, random_actions=True)
+            return steps
+
+        group.foreach_env_runner(sample, local_env_runner=False)  # warm-up: first reset, lazy imports
+        rates = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            done = sum(group.foreach_env_runner(sample, local_env_runner=False))
+            rates.append(done / (time.perf_counter() - t0))
+        return float(np.median(rates))
+    finally:
+        algo.stop()
+
+
+def bench(quick: bool) -> list[BenchResult]:
+    import ray
+
+    from leglab.training import rllib_runner
+
+    steps, repeats = (500, 3) if quick else (2000, 5)
+    sb3_one = _sb3_rate(1, steps)
+    sb3_two = _sb3_rate(2, steps)
+    started = rllib_runner.init_ray(rllib_runner.ClusterConfig(workers=2))
+    try:
+        ray_one = _rllib_rate(1, steps, repeats)
+        ray_two = _rllib_rate(2, steps, repeats)
+    finally:
+        if started:
+            ray.shutdown()
+    note = "2 CPU cores shared with other jobs"
+    return [
+        BenchResult("ray: SB3 SubprocVecEnv 1 worker, env steps/s", sb3_one, "/s", note="zero actions"),
+        BenchResult("ray: SB3 SubprocVecEnv 2 workers, env steps/s", sb3_two, "/s", ratio=sb3_two / sb3_one,
+                    baseline="1 worker", note=note),
+        BenchResult("ray: RLlib 1 env runner, env steps/s", ray_one, "/s", ratio=ray_one / sb3_one,
+                    baseline="SubprocVecEnv 1 worker", note=f"random actions, {steps} steps per sample call"),
+        BenchResult("ray: RLlib 2 env runners, env steps/s", ray_two, "/s", ratio=ray_two / ray_one,
+                    baseline="1 env runner", note=f"{ray_two / sb3_two:.2f}x SubprocVecEnv 2 workers; {note}"),
+    ]
