@@ -29,7 +29,8 @@ from pydrake.multibody.plant import (
 from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex
 from pydrake.systems.framework import DiagramBuilder
 
-from leglab.errors import UsageError, check_choice, check_range
+from leglab.config import Check, validate_config
+from leglab.errors import check_choice
 from leglab.models.terrain import add_ground
 
 G1_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "g1")
@@ -82,6 +83,19 @@ class G1PlantConfig:
     pd_kd: float = 0.0
     """Damping of the plant's implicit joint PD, N*m*s/rad."""
 
+    def validate(self, check: Check) -> None:
+        check.choice("variant", URDF)
+        check.choice("discrete_contact_approximation", ("sap", "lagged", "similar"))
+        check.range("time_step", 1e-4, 0.02)
+        check.range("ground_friction", 0.05, 3.0)
+        check.range("slope_x_rad", -0.3, 0.3)
+        check.range("slope_y_rad", -0.3, 0.3)
+        check.range("joint_damping", 0.0, 1e4)
+        check.range("pd_kp", 0.0, 1e5)
+        check.range("pd_kd", 0.0, 1e4)
+        if (self.pd_kp > 0 or self.pd_kd > 0) and self.discrete_contact_approximation != "sap":
+            check.fail("pd_kp", "the implicit PD (pd_kp, pd_kd > 0) needs discrete_contact_approximation='sap'")
+
 
 @dataclass
 class G1Handles:
@@ -99,20 +113,6 @@ class G1Handles:
     """Standing configuration (plant positions), feet flat on z = 0."""
 
 
-def validate(config: G1PlantConfig) -> None:
-    check_choice("g1.variant", config.variant, URDF)
-    check_choice("g1.discrete_contact_approximation", config.discrete_contact_approximation,
-                 ("sap", "lagged", "similar"))
-    check_range("g1.time_step", config.time_step, 1e-4, 0.02)
-    check_range("g1.ground_friction", config.ground_friction, 0.05, 3.0)
-    check_range("g1.slope_x_rad", config.slope_x_rad, -0.3, 0.3)
-    check_range("g1.slope_y_rad", config.slope_y_rad, -0.3, 0.3)
-    check_range("g1.pd_kp", config.pd_kp, 0.0)
-    check_range("g1.pd_kd", config.pd_kd, 0.0)
-    if (config.pd_kp > 0 or config.pd_kd > 0) and config.discrete_contact_approximation != "sap":
-        raise UsageError("g1.pd_kp/pd_kd need g1.discrete_contact_approximation='sap'")
-
-
 def add_g1(plant: MultibodyPlant, variant: str = "legs") -> ModelInstanceIndex:
     """Adds the prepared G1 URDF to an unfinalized plant."""
     check_choice("g1.variant", variant, URDF)
@@ -123,7 +123,7 @@ def add_g1(plant: MultibodyPlant, variant: str = "legs") -> ModelInstanceIndex:
 def make_g1_plant(builder: DiagramBuilder, config: G1PlantConfig | None = None) -> G1Handles:
     """Adds a finalized G1 plant + scene graph + ground to ``builder``; returns named handles."""
     config = config or G1PlantConfig()
-    validate(config)
+    validate_config(config)
     plant_config = MultibodyPlantConfig(time_step=config.time_step,
                                         discrete_contact_approximation=config.discrete_contact_approximation)
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
