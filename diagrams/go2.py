@@ -12,8 +12,10 @@ Exported ports (names are the contract of ``leglab/Go2Velocity-v0``):
 
 | port | size | what |
 |---|---|---|
-| ``action`` (input) | 12 or 13 | residual joint targets in [-1, 1] (x action_scale rad); + frequency offset (x frequency_scale_hz) with the prior |
-| ``observation`` | actor + 10 | [actor (4 x 45 or 4 x 48, see Go2Observation), base velocity in B x 2 (3), friction, added mass (kg), payload (kg), payload position (3, m), latency (s)] |
+| ``action`` (input) | 12 or 13 | residual joint targets in [-1, 1] (x action_scale rad); with the prior + the   |
+|                    |          | frequency offset (x frequency_scale_hz)                                       |
+| ``observation`` | actor + 10 | [actor (4 x 45 or 4 x 48, see Go2Observation), base velocity in B x 2 (3),     |
+|                 |            | friction, added mass (kg), payload (kg), payload position (3, m), latency (s)] |
 | ``reward_terms`` | len(TERMS) | Go2RewardTerms, unweighted |
 | ``fallen`` | 1 | FallDetector (tilt > fall_tilt_deg for fall_hold_sec) |
 | ``tilt`` | 1 | base tilt, rad |
@@ -165,7 +167,8 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     builder.Connect(split.get_output_port(0), residual.get_input_port())
     tg = None
     if config.prior == "tg":
-        tg = builder.AddNamedSystem("trotting_generator", TrottingGenerator(config.tg, period_sec=config.plant.time_step))
+        tg = builder.AddNamedSystem("trotting_generator",
+                                    TrottingGenerator(config.tg, period_sec=config.plant.time_step))
         builder.Connect(command.get_output_port(), tg.get_command_input_port())
         freq = builder.AddNamedSystem("frequency_scale", Gain(config.frequency_scale_hz, 1))
         builder.Connect(split.get_output_port(1), freq.get_input_port())
@@ -241,6 +244,7 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     diagram = builder.Build()
     diagram.set_name("go2_locomotion")
     return Go2LocomotionHandles(diagram=diagram, go2=go2, config=config, command=command, privileged=privileged,
-                                latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg, pushes=pushes,
+                                latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg,
+                                pushes=pushes,
                                 meshcat=meshcat, visualizer=visualizer, actor_size=observation.size)
 

@@ -17,22 +17,13 @@ import torch
 from leglab.config import add_config_flag, resolve_config
 from leglab.errors import UsageError, check_output_dir, check_output_file
 from leglab.training import sb3_runner
-from leglab.training.tasks.go2 import Go2TaskConfig, _vecnormalize_path, make_env, write_plots
-
-
-def _command(text: str) -> list[float]:
-    try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise UsageError(f"--command {text!r}: needs vx,vy,wz (m/s, m/s, rad/s), e.g. 0.5,0,0") from None
-    if len(values) != 3 or not all(np.isfinite(values)):
-        raise UsageError(f"--command {text!r}: needs three finite numbers vx,vy,wz")
-    return values
+from leglab.training.tasks.go2 import Go2TaskConfig, _vecnormalize_path, make_env, parse_command, write_plots
 
 
 def add_run_arguments(parser) -> None:
     parser.add_argument("--policy", metavar="PATH|prior", default="prior",
-                        help="'prior' (the trotting generator alone, zero action; default) or an SB3 zip of leglab train go2")
+                        help="'prior' (the trotting generator alone, zero action; default) or an SB3 zip of "
+                             "leglab train go2")
     parser.add_argument("--command", default="0.5,0,0", metavar="VX,VY,WZ", help="velocity command (default 0.5,0,0)")
     parser.add_argument("--record", metavar="FILE.html", nargs="?", const=os.path.join("out", "go2_walk.html"),
                         help="write an HTML replay (default file out/go2_walk.html)")
@@ -50,7 +41,7 @@ def run(args) -> int:
     base = Go2TaskConfig()
     base.env.episode_time_sec = 10.0
     config = resolve_config(Go2TaskConfig, args, base=base).env
-    cmd = _command(args.command)
+    cmd = parse_command(args.command)
     if args.record:
         check_output_file("--record", args.record, ".html")
     if args.plots:

@@ -153,7 +153,8 @@ def test_asymmetric_actor_ignores_privileged_entries():
     y = x.clone()
     y[:, 6:] += 10.0  # only the privileged part differs
     with torch.no_grad():
-        assert torch.allclose(policy.get_distribution(x).distribution.mean, policy.get_distribution(y).distribution.mean)
+        mean = policy.get_distribution(x).distribution.mean
+        assert torch.allclose(mean, policy.get_distribution(y).distribution.mean)
         assert not torch.allclose(policy.predict_values(x), policy.predict_values(y))
     np.testing.assert_allclose(policy.act_inference(x[:, :6].numpy()),
                                policy.get_distribution(x).distribution.mean.detach().numpy(), atol=1e-6)

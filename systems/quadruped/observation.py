@@ -110,7 +110,7 @@ class Go2Observation(LeafSystem):
 
     def reset(self, context) -> None:
         """Sets every EMA to s_t of the current state (previous action zero): call after setting the state."""
-        n, m = self.single_size, len(self.alphas)
+        m = len(self.alphas)
         s = self.current(context, np.zeros(self.action_size))
         context.SetDiscreteState(self._memory, np.concatenate([np.tile(s, m), np.zeros(self.action_size)]))
 

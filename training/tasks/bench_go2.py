@@ -70,7 +70,8 @@ def _ppo(steps: int, time_step: float, n_envs: int = 2) -> float:
     config = Go2TaskConfig()
     config.env = _config(time_step)
     n_steps = max(steps // n_envs, 64)
-    config.train = dataclasses.replace(config.train, envs=n_envs, n_steps=n_steps, batch_size=min(512, n_steps * n_envs))
+    config.train = dataclasses.replace(config.train, envs=n_envs, n_steps=n_steps,
+                                       batch_size=min(512, n_steps * n_envs))
     venv = normalized_vec_env(config.train, make_vec_env(ENV_ID, n_envs, 0, {"config": config.env}))
     try:
         model = make_ppo(config, venv, None)
@@ -86,7 +87,8 @@ def bench(quick: bool) -> list[BenchResult]:
     out = []
     wall5, core5 = _single(steps, 0.005)
     out.append(BenchResult("go2 env, 5 ms plant, prior: agent steps/s", wall5, "/s",
-                           note=f"per core {core5:.0f}/s (CPU time); {steps} steps, real-time factor {wall5 * 0.02:.1f}"))
+                           note=f"per core {core5:.0f}/s (CPU time); {steps} steps, "
+                                f"real-time factor {wall5 * 0.02:.1f}"))
     wall10, core10 = _single(steps, 0.01)
     out.append(BenchResult("go2 env, 10 ms plant, prior: agent steps/s", wall10, "/s", ratio=wall10 / wall5,
                            baseline="5 ms", note=f"per core {core10:.0f}/s (CPU time)"))

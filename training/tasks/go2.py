@@ -14,7 +14,8 @@ Every weighted term is in ``info["reward_terms"]`` and logged as ``reward/<term>
 
 Domain randomization per episode (the paper's Table 5): added base mass [-1, 5] kg, friction [0.05, 1.5] (every
 robot and ground geometry, combined friction = the draw), payload [0, 1] kg within +-0.1 m of the base origin,
-torque multiplier [0.95, 1.05] (second stage only; not implemented yet), latency [15, 35] ms; soft joint-position limit 0.9 (reward).
+torque multiplier [0.95, 1.05] (second stage only; not implemented yet), latency [15, 35] ms; soft joint-position
+limit 0.9 (reward).
 
 Ends: ``fall`` (tilt > 60 deg for 1 s, the paper's detector) and ``base_contact`` (legged_gym's Go2 config)
 terminate, where the paper's locomotion policies run to the time limit: with three orders of magnitude fewer
@@ -39,11 +40,12 @@ from pydrake.geometry import RoleAssign
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
-from leglab.config import Check, add_config_flag, resolve_config
+from leglab.config import Check, add_config_flag, resolve_config, validate_config
 from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, make_go2_locomotion
 from leglab.errors import UsageError
 from leglab.models.go2 import standing_positions
 from leglab.models.terrain import set_ground_pose
+from leglab.systems.quadruped.observation import rotation_wb
 from leglab.systems.quadruped.reward_terms import TERM_INDEX, TERMS
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
@@ -328,7 +330,8 @@ class Go2Task:
         self.draw = draw
         # base mass: scaled base inertia (same centre of mass) plus the payload point mass
         m0 = self.base_inertia.get_mass()
-        M = SpatialInertia(m0 + draw["added_mass_kg"], self.base_inertia.get_com(), self.base_inertia.get_unit_inertia())
+        M = SpatialInertia(m0 + draw["added_mass_kg"], self.base_inertia.get_com(),
+                           self.base_inertia.get_unit_inertia())
         if draw["payload_kg"] > 0:
             p = np.array([draw["payload_x_m"], draw["payload_y_m"], draw["payload_z_m"]])
             M += SpatialInertia(draw["payload_kg"], p, UnitInertia.PointMass(p))
@@ -434,7 +437,8 @@ class Go2Task:
         if self.config.only_positive_rewards:
             total = max(total, 0.0)
         if self.config.policy == "stationary":
-            standing = terms[TERM_INDEX["feet_contact"]] > 0.13 and terms[TERM_INDEX["body_pose"]] > np.cos(np.deg2rad(15))
+            level = terms[TERM_INDEX["body_pose"]] > np.cos(np.deg2rad(15))
+            standing = terms[TERM_INDEX["feet_contact"]] > 0.13 and level
             self.stand_time = self.stand_time + self.dt if standing else 0.0
         if self.last_reason and self.w_termination:
             total += self.w_termination
@@ -447,8 +451,6 @@ class Go2Task:
     def info(self, diagram, context) -> dict:
         h = self.handles
         x = h.plant.GetPositionsAndVelocities(h.plant_context(context))
-        from leglab.systems.quadruped.observation import rotation_wb
-
         R = rotation_wb(x[0:4])
         nq = h.plant.num_positions()
         return {"reward_terms": dict(zip(TERMS, self.last_weighted.tolist())),
@@ -490,8 +492,6 @@ class Go2Env(DrakeEnv):
 
 def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: str | None = None) -> Go2Env:
     """Builds the Go2 env from a config (validated)."""
-    from leglab.config import validate_config
-
     config = config or Go2EnvConfig()
     validate_config(config, "env.")
     loco = config.locomotion
@@ -580,7 +580,8 @@ def make_ppo(config: Go2TaskConfig, venv, tensorboard_log: str | None):
 
     t, p = config.train, config.policy
     actor_size = actor_observation_size(config.env)
-    kwargs = dict(actor_size=actor_size, net_arch=dict(pi=[int(n) for n in t.net_arch], vf=[int(n) for n in p.critic_arch]),
+    arch = dict(pi=[int(n) for n in t.net_arch], vf=[int(n) for n in p.critic_arch])
+    kwargs = dict(actor_size=actor_size, net_arch=arch,
                   activation_fn=torch.nn.ELU if p.activation == "elu" else torch.nn.Tanh, log_std_init=p.log_std_init)
     return PPO(AsymmetricActorCriticPolicy, venv, n_steps=t.n_steps, batch_size=t.batch_size, n_epochs=t.n_epochs,
                ent_coef=0.0 if t.ent_coef is None else float(t.ent_coef), learning_rate=t.learning_rate,
@@ -676,15 +677,32 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--episode-sec", type=float, default=10.0, help="episode length, s (default 10)")
     parser.add_argument("--pushes", type=int, default=0, help="random 0.1 s pushes of 50 N per episode (default 0)")
     parser.add_argument("--plots", metavar="DIR", help="write commanded vs measured velocity plots of episode 0")
+    parser.add_argument("--command", metavar="VX,VY,WZ", help="one fixed command for every episode (default: drawn "
+                                                              "per episode over the goal's ranges)")
     _env_flags(parser)
 
 
-def evaluation_env_config(config: Go2EnvConfig, episode_sec: float, pushes: int) -> Go2EnvConfig:
-    """The goal's evaluation: vx in [-1, 1], vy in [-0.5, 0.5], wz in [-1, 1], one command per episode, no
-    fall termination by base contact (falls are counted by the detector), randomization as trained."""
+def parse_command(text: str) -> list[float]:
+    """"vx,vy,wz" (m/s, m/s, rad/s) -> three floats; UsageError otherwise."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--command {text!r}: needs vx,vy,wz (m/s, m/s, rad/s), e.g. 0.5,0,0") from None
+    if len(values) != 3 or not all(np.isfinite(values)):
+        raise UsageError(f"--command {text!r}: needs three finite numbers vx,vy,wz")
+    return values
+
+
+def evaluation_env_config(config: Go2EnvConfig, episode_sec: float, pushes: int,
+                          command: list[float] | None = None) -> Go2EnvConfig:
+    """The goal's evaluation: vx in [-1, 1], vy in [-0.5, 0.5], wz in [-1, 1] (or one fixed ``command``), one
+    command per episode, randomization as trained; a fall or base contact ends an episode and counts as a fall."""
     loco = dataclasses.replace(config.locomotion, command_count=1, push_slots=max(pushes, 0))
-    return dataclasses.replace(config, locomotion=loco, episode_time_sec=episode_sec, command_vy=[-0.5, 0.5],
-                               zero_command_probability=0.0, idle_probability=0.0, pushes_per_episode=pushes)
+    ranges = dict(command_vy=[-0.5, 0.5])
+    if command is not None:
+        ranges = dict(command_vx=[command[0]] * 2, command_vy=[command[1]] * 2, command_wz=[command[2]] * 2)
+    return dataclasses.replace(config, locomotion=loco, episode_time_sec=episode_sec, zero_command_probability=0.0,
+                               idle_probability=0.0, pushes_per_episode=pushes, **ranges)
 
 
 def evaluate(args) -> int:
@@ -704,7 +722,8 @@ def evaluate(args) -> int:
             env_config = load_config(Go2TaskConfig, saved).env
     if args.episodes < 1 or args.episode_sec <= 0 or args.pushes < 0:
         raise UsageError("--episodes >= 1, --episode-sec > 0 and --pushes >= 0 are required")
-    env_config = evaluation_env_config(env_config, args.episode_sec, args.pushes)
+    command = parse_command(args.command) if args.command else None
+    env_config = evaluation_env_config(env_config, args.episode_sec, args.pushes, command)
     env = make_env(env_config)
     if prior_only:
         if env_config.locomotion.prior != "tg":
