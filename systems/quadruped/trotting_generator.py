@@ -26,6 +26,9 @@ Ports:
   output joint_targets      12  rad, leglab.models.go2.JOINTS order
   output phase               2  [sin phi, cos phi]
 
+The targets are computed in the periodic update (from the inputs at that instant) and held in discrete state:
+``joint_targets`` is a state output port, so the plant reads it without calling Python.
+
 Usage::
 
     tg = builder.AddNamedSystem("tg", TrottingGenerator(TrottingGeneratorConfig(), period_sec=0.005))
@@ -135,8 +138,12 @@ class TrottingGenerator(LeafSystem):
         self._frequency_offset = self.DeclareVectorInputPort("frequency_offset", 1)
         self._base_velocity = self.DeclareVectorInputPort("base_velocity", 3)
         self._phase_state = self.DeclareDiscreteState(1)
+        # the targets are computed in the update and held as state: one Python call per period, and the output
+        # is a state output port (no Python at the plant's reads)
+        self._target_state = self.DeclareDiscreteState(self._targets_at(0.0, np.zeros(3), self.config.base_frequency_hz,
+                                                                        None))
         self.DeclarePeriodicDiscreteUpdateEvent(self.period_sec, 0.0, self._advance)
-        self._targets = self.DeclareVectorOutputPort("joint_targets", 12, self._calc_targets)
+        self._targets = self.DeclareStateOutputPort("joint_targets", self._target_state)
         self._phase_out = self.DeclareVectorOutputPort("phase", 2, self._calc_phase)
 
     # --- ports ---
@@ -157,8 +164,11 @@ class TrottingGenerator(LeafSystem):
 
     # --- state ---
     def set_phase(self, context, phi: float) -> None:
-        """Sets phi (rad) in this system's context."""
-        context.get_mutable_discrete_state(self._phase_state).SetAtIndex(0, float(phi) % (2 * np.pi))
+        """Sets phi (rad) in this system's context and the held targets to those of phi with the current inputs
+        (call after the command and the plant state are set)."""
+        phi = float(phi) % (2 * np.pi)
+        context.get_mutable_discrete_state(self._phase_state).SetAtIndex(0, phi)
+        context.get_mutable_discrete_state(self._target_state).SetFromVector(self._targets_from_inputs(context, phi))
 
     def frequency_hz(self, context) -> float:
         """The gait frequency after the offset and clipping, Hz."""
@@ -168,8 +178,9 @@ class TrottingGenerator(LeafSystem):
 
     def _advance(self, context, discrete_state) -> None:
         phi = context.get_discrete_state(self._phase_state).GetAtIndex(0)
-        phi += 2 * np.pi * self.frequency_hz(context) * self.period_sec
-        discrete_state.get_mutable_vector(self._phase_state).SetAtIndex(0, phi % (2 * np.pi))
+        phi = (phi + 2 * np.pi * self.frequency_hz(context) * self.period_sec) % (2 * np.pi)
+        discrete_state.get_mutable_vector(self._phase_state).SetAtIndex(0, phi)
+        discrete_state.get_mutable_vector(self._target_state).SetFromVector(self._targets_from_inputs(context, phi))
 
     def foot_targets(self, phi: float, command, frequency_hz: float,
                      base_velocity=None) -> tuple[list[list[float]], list[bool]]:
@@ -212,12 +223,14 @@ class TrottingGenerator(LeafSystem):
         m = self.config.max_half_step_m
         return (x * m / n, y * m / n) if n > m else (x, y)
 
-    def _calc_targets(self, context, output: BasicVector) -> None:
-        phi = context.get_discrete_state(self._phase_state).GetAtIndex(0)
+    def _targets_from_inputs(self, context, phi: float) -> np.ndarray:
         f = self.frequency_hz(context)
-        phi += 2 * math.pi * f * self.config.phase_lead_sec
         v = self._base_velocity.Eval(context) if self.config.velocity_gain_sec > 0 else None
-        feet, stance = self.foot_targets(phi, self._command.Eval(context), f, v)
+        return self._targets_at(phi + 2 * math.pi * f * self.config.phase_lead_sec, self._command.Eval(context), f, v)
+
+    def _targets_at(self, phi: float, command, f: float, v) -> np.ndarray:
+        """Joint targets (12, rad) at phase phi."""
+        feet, stance = self.foot_targets(phi, command, f, v)
         c = self.config
         load = c.stance_load_kg * GRAVITY / max(4.0 * c.duty_factor, 1.0)  # N per stance leg
         q = np.empty(12)
@@ -226,7 +239,7 @@ class TrottingGenerator(LeafSystem):
             if down and load > 0:
                 q_leg -= foot_jacobian(q_leg, sign)[2, :] * (load / c.stance_kp)  # -J^T [0, 0, F] / kp
             q[3 * i:3 * i + 3] = q_leg
-        output.SetFromVector(q)
+        return q
 
     def _calc_phase(self, context, output: BasicVector) -> None:
         phi = context.get_discrete_state(self._phase_state).GetAtIndex(0)
