@@ -14,11 +14,13 @@ and likewise for the swing sole pose and the torso orientation. Point forces >= 
 keep the centre of pressure inside each sole. J_com and Jdot_com v are rows 3:6 of the mass matrix
 and of the bias term divided by the mass (valid for Drake's world-frame floating-base velocity).
 
-The problem is built once as a persistent ``osqp`` solver with a fixed sparsity pattern; contact-mode
-changes only change bounds and weights; each tick updates the matrices in place and warm-starts (chosen over
-MathematicalProgram + Drake's OsqpSolver, which sets OSQP up anew on every Solve). Solver failure
-is reported on ``status`` and never raised; on failure the last good torque is held (or, before any
-success, a joint PD to the standing posture).
+Two solvers (config ``solver``): "daqp" (default), the dual active-set solver DAQP (PyPI ``daqp``, MIT) on the
+dense problem, with the bound rows as simple bounds: about 3x faster here and at the exact optimum (torques within
+3e-3 N m of a tightly converged OSQP on recorded QPs, where OSQP at its 1e-5 tolerance is off by up to 5 N m);
+"osqp", a persistent ``osqp`` solver with a fixed sparsity pattern, each tick updating the matrices in place and
+warm-starting (chosen over MathematicalProgram + Drake's OsqpSolver, which sets OSQP up anew on every Solve).
+Contact-mode changes only change bounds and weights. Solver failure is reported on ``status`` and never raised;
+on failure the last good torque is held (or, before any success, a joint PD to the standing posture).
 
 Frames: W world, S sole frame of a foot (origin at the sole centre ``SOLE_CENTER_F``, axes of the foot
 body), T torso body, Com centre of mass.
