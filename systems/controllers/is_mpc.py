@@ -24,6 +24,19 @@ If that QP is infeasible (e.g. a push or a footstep out of reach), the status sa
 ``stability_slack_weight s^2``, and that best-effort plan (ZMP still in the boxes) is used; with "hold_zmp" the
 ZMP velocity is zero. A failure is never an exception.
 
+Footsteps (config ``footsteps``): "fixed" (the planner's; the QP above) or "adaptive" (`AdaptiveIsMpcProblem`,
+Scianca et al., Humanoids 2016 / T-RO 2020): the xy positions of the next ``adaptation.max_footsteps`` footsteps
+not landed yet are decision variables of the same QP, with their orientations fixed from the planner; each in a
+kinematic box around its nominal placement in the previous footstep's frame, with a minimum lateral separation,
+a cost on the deviation from the planner's footstep, and the ZMP boxes following the decision footsteps. The
+chosen footsteps are kept in the Context (landed ones stay where they landed); the swing target is frozen in the
+last ``adaptation.freeze_time`` of a single support. The ``footstep_plan`` output is the plan IS-MPC walks (the
+swing-foot trajectory follows it, so the swing re-targets to the chosen footstep every tick).
+
+Step timing (config ``step_timing``, Scianca et al., RA-L 2021): when the QP is infeasible in a single support,
+the current single support is shortened by the first of ``step_timing.reductions`` that makes it feasible; the
+whole rest of the timeline moves earlier by as much (``time_shift`` output; the walked plan carries it).
+
 Tails: "truncated" (zdot = 0 after the horizon), "periodic" (the horizon's zdot repeats: the horizon sum is
 divided by 1 - e^{-eta N dt}; the default, as in the authors' public code), "anticipative" (after the horizon the ZMP moves like the
 plan's reference r, previewed for ``anticipative_tail_samples``).
@@ -60,6 +73,9 @@ Ports:
   output solve_time                1        wall time of the last MPC tick (update + solve), s
   output solver_iterations         1        OSQP iterations of the last solve
   output predicted_zmp             2N       [x_1..x_N, y_1..y_N] predicted ZMP over the horizon, m
+  output footstep_plan             abstract `FootstepPlan` walked: chosen footsteps and adapted timing
+  output chosen_footsteps          4F       [x, y, z, theta] of the decision footsteps, m, rad
+  output time_shift                1        s the timeline moved earlier (step timing adaptation)
 
 Timing: a periodic discrete update every ``dt`` (and an initialization event at Simulator.Initialize(), and a
 forced update for tests) solves the QP from the inputs at t_k and stores the LIP state at t_k and the first
