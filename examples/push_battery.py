@@ -168,6 +168,45 @@ def battery_markdown(results: dict, *, high: float, iterations: int) -> list[str
     return lines
 
 
+def comparison_markdown(results: dict) -> list[str]:
+    """One table with the controllers side by side: a row per (walk, phase, direction) cell measured for all of
+    them, then the weakest cell of each controller."""
+    controllers = list(results)
+    lines = ["| walk | phase | direction | " + " | ".join(controllers) + " |", "|---|---|---|" + "---|" * len(controllers)]
+    weakest = {c: (np.inf, "") for c in controllers}
+    first = results[controllers[0]]
+    for scenario, by_phase in first.items():
+        for phase, row in by_phase.items():
+            for angle in row:
+                try:
+                    cells = [results[c][scenario][phase][angle] for c in controllers]
+                except KeyError:
+                    continue
+                text = []
+                for c, r in zip(controllers, cells):
+                    text.append(f"{r['recovered_N']:.1f}" + ("" if r["failure"] is None else f" ({_short(r['failure'])})"))
+                    if r["recovered_N"] < weakest[c][0]:
+                        weakest[c] = (r["recovered_N"], f"{scenario} {phase} {angle} deg")
+                lines.append(f"| {scenario} | {phase} | {angle} deg | " + " | ".join(text) + " |")
+    lines.append("| **weakest cell** | | | " + " | ".join(f"**{weakest[c][0]:.1f}** ({weakest[c][1]})"
+                                                        for c in controllers) + " |")
+    return lines + [""]
+
+
+def merge_results(paths: list[str]) -> dict:
+    """Battery results of several runs (JSON files, partial ones too) merged into one nested dict."""
+    merged: dict = {}
+    for path in paths:
+        with open(path) as f:
+            data = json.load(f)
+        for c, by_s in data.items():
+            for sc, by_p in by_s.items():
+                for ph, row in by_p.items():
+                    if row:
+                        merged.setdefault(c, {}).setdefault(sc, {}).setdefault(ph, {}).update(row)
+    return merged
+
+
 def _short(reason: str) -> str:
     return {"mpc_failure": "mpc", "id_infeasible": "id", "feet_collision": "feet"}.get(reason, reason)
 
@@ -180,25 +219,32 @@ def polar_plots(results: dict, folder: str) -> list[str]:
     import matplotlib.pyplot as plt
 
     paths = []
-    scenarios = list(next(iter(results.values())).keys())
+    scenarios = list(dict.fromkeys(s for by_s in results.values() for s in by_s))
     for scenario in scenarios:
-        phases = list(next(iter(results.values()))[scenario].keys())
+        phases = list(dict.fromkeys(p for by_s in results.values() for p, row in by_s.get(scenario, {}).items()
+                                    if row))
         fig, axes = plt.subplots(1, len(phases), subplot_kw={"projection": "polar"}, figsize=(4 * len(phases), 4.2))
         axes = np.atleast_1d(axes)
+        top = 1.1 * max([r["recovered_N"] for by_s in results.values() for row in by_s.get(scenario, {}).values()
+                         for r in row.values()] + [1.0])
         for ax, phase in zip(axes, phases):
             for controller, by_scenario in results.items():
-                row = by_scenario[scenario][phase]
+                row = by_scenario.get(scenario, {}).get(phase)
+                if not row:
+                    continue
                 angles = np.radians([float(a) for a in row])
                 values = np.array([row[a]["recovered_N"] for a in row])
                 order = np.argsort(angles)
                 a, v = angles[order], values[order]
                 if len(a) > 2:
                     a, v = np.append(a, a[0]), np.append(v, v[0])
-                ax.plot(a, v, marker="o", label=controller)
-            ax.set_title(f"{scenario}, {phase}", fontsize=10)
+                ax.plot(a, v, marker="o", linestyle="-" if len(a) > 2 else "none", label=controller)
+            ax.set_rlim(0.0, top)
+            ax.set_title(f"{scenario}, {phase}", fontsize=10, pad=14)
             ax.set_theta_zero_location("N")  # forward up, left to the left
         axes[0].legend(loc="lower left", fontsize=7, bbox_to_anchor=(-0.1, -0.15))
-        fig.suptitle("largest recovered 0.1 s torso push [N] vs direction (support sole frame)", fontsize=10)
+        fig.suptitle("largest recovered 0.1 s torso push [N] vs direction (support sole frame, 90 = left)", fontsize=10,
+                     y=1.06)
         path = os.path.join(folder, f"push_battery_{scenario}.png")
         fig.savefig(path, dpi=100, bbox_inches="tight")
         plt.close(fig)
@@ -359,7 +405,19 @@ def main(argv=None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_battery_arguments(parser)
     parser.add_argument("--out", default=os.path.join("out", "push_battery"), help="output folder")
+    parser.add_argument("--merge", nargs="+", metavar="JSON", help="merge battery JSON files (e.g. of reduced or "
+                        "interrupted runs) into one comparison table and polar plots in --out; runs nothing")
     args = parser.parse_args(argv)
+    if args.merge:
+        results = merge_results(args.merge)
+        os.makedirs(args.out, exist_ok=True)
+        lines = comparison_markdown(results)
+        with open(os.path.join(args.out, "push_battery_comparison.md"), "w") as f:
+            f.write("\n".join(lines))
+        for path in polar_plots(results, args.out):
+            print(f"plot: {path}")
+        print("\n".join(lines))
+        return 0
     if not args.battery and args.strong_pushes <= 0:
         raise UsageError("nothing to do: give --battery and/or --strong-pushes SEEDS")
     lines = run_battery_args(args, load_scenario("straight"), args.out, log=lambda m: print(m, flush=True))
