@@ -238,7 +238,9 @@ def polar_plots(results: dict, folder: str) -> list[str]:
                 a, v = angles[order], values[order]
                 if len(a) > 2:
                     a, v = np.append(a, a[0]), np.append(v, v[0])
-                ax.plot(a, v, marker="o", linestyle="-" if len(a) > 2 else "none", label=controller)
+                k = list(results).index(controller)  # distinct markers, larger first, so equal values stay visible
+                ax.plot(a, v, marker="os^D"[k % 4], markersize=10 - 2.5 * k, linestyle="-" if len(a) > 2 else "none",
+                        label=controller)
             ax.set_rlim(0.0, top)
             ax.set_title(f"{scenario}, {phase}", fontsize=10, pad=14)
             ax.set_theta_zero_location("N")  # forward up, left to the left
