@@ -223,8 +223,8 @@ class Go2EnvConfig:
     """Uniform noise on the nominal joint angles at reset, rad (walking policies)."""
     idle_probability: float = 0.0
     """The paper's idle-period trick: with this probability a reset first runs an idle period (the paper: 0.05
-    for the low-speed policy); the idle controller here holds the nominal pose (zero action), since no trained
-    stationary policy exists yet."""
+    for the low-speed policy, under its trained stationary policy). No stationary policy is trained here yet, so
+    the idle controller is the zero action: the trotting prior alone with --prior tg, the nominal pose without."""
     idle_max_sec: float = 2.0
     """Longest idle period, s (uniform in [0, idle_max_sec])."""
     stand_up_hold_sec: float = 1.5
@@ -368,6 +368,7 @@ class Go2Task:
         h.observation.reset(h.observation.GetMyMutableContextFromRoot(context))
         h.rewards.reset(h.rewards.GetMyMutableContextFromRoot(context))
         self.last_reason = ""
+        self.last_weighted = np.zeros(len(TERMS))
         self.stand_time = 0.0
         if c.idle_probability > 0 and rng.uniform() < c.idle_probability:
             idle = rng.uniform(0.0, c.idle_max_sec)
