@@ -86,7 +86,8 @@ class SweepConfig:
     sets: list[str] = field(default_factory=list)
     """Overrides of every trial, spelled as ``--set`` (e.g. "train.n_steps=512")."""
     grid: dict[str, list[str]] = field(default_factory=dict)
-    """Grid search: dotted key -> values (each spelled as after ``--set KEY=``)."""
+    """Grid search: dotted key -> values (each spelled as after ``--set KEY=``); keys combine in alphabetical
+    order (Drake's YAML loader sorts them), values in the file's order."""
     random: dict[str, RandomAxis] = field(default_factory=dict)
     """Random search: dotted key -> how to draw it."""
     num_samples: int = 4
@@ -251,6 +252,8 @@ def collect(result_grid, metric: str) -> list[CellResult]:
     """One CellResult per cell from a Tune ResultGrid, cells in the order of the grid."""
     by_cell: dict[str, CellResult] = {}
     for result in result_grid:
+        if result.config is None:  # a trial that never started (the sweep was interrupted)
+            continue
         cell = Cell(result.config["cell"]["algo"], tuple(result.config["cell"]["sets"])).name
         seed = int(result.config["seed"])
         entry = by_cell.setdefault(cell, CellResult(cell, {}, {}))
@@ -363,6 +366,8 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", help="sweep directory (default runs/sweep_TASK)")
     parser.add_argument("--address", metavar="ADDR", help="Ray cluster to run on (default: a local Ray)")
     parser.add_argument("--resume", action="store_true", help="continue the interrupted sweep in --out")
+    parser.add_argument("--verbose", type=int, choices=(0, 1, 2), default=1,
+                        help="Tune's progress output: 0 none, 1 trial table (default), 2 every result")
 
 
 def sweep(task: str, config: SweepConfig, out: str, *, base_config: str | None = None, address: str | None = None,
@@ -403,11 +408,17 @@ def sweep(task: str, config: SweepConfig, out: str, *, base_config: str | None =
 
             ray.shutdown()
     errors = [str(r.error).splitlines()[0] for r in grid if r.error is not None]
-    results = collect(grid, config.metric)
+    order = {cell.name: i for i, cell in enumerate(cells)}
+    results = sorted(collect(grid, config.metric), key=lambda c: order.get(c.cell, len(order)))
     for path in write_results(results, out, config.metric, config.budget_steps):
         print(f"wrote {path}")
     if errors:
         print(f"{len(errors)} trial(s) failed; first: {errors[0]}", file=sys.stderr)
+    finished = grid.num_terminated
+    if finished + len(errors) < len(cells) * len(config.seeds):
+        print(f"sweep interrupted: {finished} of {len(cells) * len(config.seeds)} trials finished; continue it with "
+              f"the same command and --resume", file=sys.stderr)
+        raise KeyboardInterrupt
     return results
 
 
@@ -420,6 +431,7 @@ def main(argv: Sequence[str]) -> int:
         raise UsageError(f"--grid {args.grid!r}: no such file")
     config = load_sweep_config(args.grid)
     out = args.out or os.path.join("runs", f"sweep_{args.task.replace('-', '_')}")
-    results = sweep(args.task, config, out, base_config=args.config, address=args.address, resume=args.resume)
+    results = sweep(args.task, config, out, base_config=args.config, address=args.address, resume=args.resume,
+                    verbose=args.verbose)
     print(results_table(results, config.metric, config.budget_steps))
     return 0
