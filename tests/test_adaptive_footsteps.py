@@ -208,3 +208,22 @@ def test_fixed_footsteps_closed_loop_is_bit_identical_to_the_recording():
     simulator.AdvanceTo(4.0)
     state = handles.output("plant_state", simulator.get_context())
     np.testing.assert_array_equal(state, np.load(os.path.join(DATA, "walk_fixed_osqp_state_4s.npy")))
+
+
+@pytest.mark.slow
+def test_g1_adaptive_footsteps_recover_a_push_that_fixed_footsteps_do_not():
+    """A 40 N, 0.1 s torso push to the left (towards the stance foot) at mid single support of step 3 of the
+    straight walk: fixed footsteps give up (mpc_failure, recovered up to 25 N in the battery), adaptive ones step
+    and walk the plan to its end."""
+    from leglab.examples.humanoid_walk import load_scenario
+    from leglab.examples.push_battery import controller_config, push_time, recovers, scenario_config
+    from leglab.systems.planners.footstep_planner import plan_footsteps
+
+    base = scenario_config(load_scenario("straight"), "straight")
+    outcomes = {}
+    for controller in ("fixed", "adaptive"):
+        config = controller_config(base, controller)
+        plan = plan_footsteps(config.planner)
+        outcomes[controller] = recovers(config, plan, push_time(plan, 3, "mid"), 90.0, 40.0)
+    assert outcomes["fixed"] == (False, "mpc_failure")
+    assert outcomes["adaptive"] == (True, "plan_finished")
