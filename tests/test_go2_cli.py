@@ -1,0 +1,42 @@
+"""`leglab eval go2`, `leglab run go2-walk` and `leglab train go2` end to end (short)."""
+
+import os
+
+import pytest
+
+from leglab.cli import main
+
+
+def test_eval_prior_prints_bins_and_plots(tmp_path, capsys):
+    rc = main(["eval", "go2", "--policy-file", "prior", "--episodes", "2", "--episode-sec", "1.5", "--seed", "3",
+               "--pushes", "1", "--plots", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "overall" in out and "RMSE v_xy" in out and "pushes 2" in out
+    assert os.path.isfile(tmp_path / "go2_velocity_tracking.png")
+
+
+def test_bad_command_is_a_usage_error(capsys):
+    assert main(["eval", "go2", "--policy-file", "prior", "--command", "1,2"]) == 2
+    assert "vx,vy,wz" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_walk_records_html(tmp_path, capsys):
+    path = tmp_path / "walk.html"
+    assert main(["run", "go2-walk", "--duration", "1", "--record", str(path), "--no-randomization"]) == 0
+    assert path.stat().st_size > 1_000_000
+    assert "measured (mean after 1 s)" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_train_then_resume(tmp_path, capsys):
+    out = str(tmp_path / "run")
+    args = ["train", "go2", "--steps", "128", "--envs", "1", "--out", out, "--no-progress",
+            "--set", "train.n_steps=64", "--set", "train.batch_size=32", "--set", "env.episode_time_sec=0.5",
+            "--checkpoint-every", "64"]
+    assert main(args) == 0
+    assert main(["train", "go2", "--steps", "192", "--out", out, "--no-progress", "--resume"]) == 0
+    with open(os.path.join(out, "learning_curve.csv")) as f:
+        rows = f.read().strip().splitlines()
+    assert rows[0].startswith("timesteps") and rows[-1].startswith("192,")
