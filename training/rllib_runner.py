@@ -612,9 +612,23 @@ def load_task(module: ModuleType, args) -> Any:
     return config
 
 
+def training_module(module: ModuleType) -> ModuleType:
+    """The module that defines the task's env id and config: ``module`` itself, or the module its ``train``
+    comes from when the registered module re-exports it (e.g. leglab.examples.g1_one_leg)."""
+    if getattr(module, "ENV_ID", None) is not None:
+        return module
+    origin = getattr(getattr(module, "train", None), "__module__", None)
+    if origin and origin != module.__name__:
+        import importlib
+
+        return importlib.import_module(origin)
+    return module
+
+
 def train_task(module: ModuleType, args) -> int:
     """``leglab train TASK --backend rllib``: the task's config, env id and reward, trained by RLlib."""
     require_ray()
+    module = training_module(module)
     config = load_task(module, args)
     env_id = getattr(module, "ENV_ID", None)
     if env_id is None:
