@@ -440,9 +440,10 @@ def evaluate(args) -> int:
     c = config.eval
     for name in names:
         controller = Controller(name, config, args.policy)
+        sets = " ".join(str(where) for where, *_ in getattr(args, "config_assignments", None) or [])
         lines = [f"# g1-one-leg eval, controller {name}", "",
-                 f"`leglab eval g1-one-leg --controller {name} --seed {args.seed} --seeds {c.seeds} --part {args.part}`"
-                 + (f" `--policy {args.policy}`" if name == "sac" else ""), ""]
+                 f"`leglab eval g1-one-leg --controller {name} --seed {args.seed} --part {args.part} {sets}"
+                 + (f" --policy {args.policy}" if name == "sac" else "") + "`", ""]
         wall = time.perf_counter()
         first: Trace | None = None
         if args.part in ("all", "seeds"):
