@@ -209,7 +209,8 @@ class OneLegObservation(LeafSystem):
       output ``observation``       14 + 2 n_a.
     """
 
-    def __init__(self, plant: MultibodyPlant, q_index, v_index, q_low, q_high, v_range, config: OneLegObservationConfig):
+    def __init__(self, plant: MultibodyPlant, q_index, v_index, q_low, q_high, v_range,
+                 config: OneLegObservationConfig):
         super().__init__()
         self._iq = np.asarray(q_index, int)
         self._iv = np.asarray(v_index, int)
@@ -359,7 +360,8 @@ class G1OneLegHandles:
         plant.SetPositions(pc, q)
         plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
         if self.command is not None:
-            iq = np.array([plant.get_joint_actuator(i).joint().position_start() for i in plant.GetJointActuatorIndices()])
+            iq = np.array([plant.get_joint_actuator(i).joint().position_start()
+                           for i in plant.GetJointActuatorIndices()])
             self.command.set_targets(self.command.GetMyMutableContextFromRoot(root_context), q[iq])
         if self.random_pushes is not None:
             self.random_pushes.reset(self.random_pushes.GetMyMutableContextFromRoot(root_context), rng)
@@ -382,7 +384,8 @@ def _add_common(builder: DiagramBuilder, g1_config: G1PlantConfig, support_foot:
     g1 = make_g1_plant(builder, g1_config)
     plant = g1.plant
     plant.set_name("plant")
-    sensors = builder.AddNamedSystem("sole_sensors", SoleForceSensors(plant, g1.scene_graph, g1.foot_bodies, SOLE_POINTS_F))
+    sensors = builder.AddNamedSystem("sole_sensors",
+                                     SoleForceSensors(plant, g1.scene_graph, g1.foot_bodies, SOLE_POINTS_F))
     builder.Connect(plant.get_contact_results_output_port(), sensors.get_contact_results_input_port())
     features = builder.AddNamedSystem("features", OneLegBalanceFeatures(
         plant, g1.foot_bodies, SOLE_POINTS_F, SOLE_CENTER_F, g1.torso, support_foot=support_foot,

@@ -324,7 +324,8 @@ def write_plots(traces: dict[str, Trace], path: str, config: OneLegEvalConfig) -
         axes[1].plot(tr.times, 100 * f[:, FEATURE["com_distance"]], label=name)
         axes[2].plot(tr.times, np.degrees(np.arccos(np.clip(f[:, FEATURE["torso_cos_tilt"]], -1, 1))), label=name)
         axes[3].plot(tr.times, tr.sole_forces.sum(axis=1), label=f"{name} total")
-    lo, hi = 100 * (config.foot_target_m - config.foot_tolerance_m), 100 * (config.foot_target_m + config.foot_tolerance_m)
+    lo = 100 * (config.foot_target_m - config.foot_tolerance_m)
+    hi = 100 * (config.foot_target_m + config.foot_tolerance_m)
     axes[0].axhspan(lo, hi, color="g", alpha=0.15)
     axes[0].set_ylabel("lifted sole [cm]")
     axes[1].set_ylabel("CoM to support\ncentre [cm]")
@@ -347,7 +348,8 @@ def _add_common_arguments(parser) -> None:
                         help="SB3 zip for --controller sac (default: training/policies/g1_one_leg/policy.zip)")
     parser.add_argument("--seed", type=int, default=0, help="initial-state seed (eval: episode i uses seed + i)")
     add_config_flag(parser, "--duration", type=float, metavar="SEC", example="5.0",
-                    to_sets=lambda v, _c: [f"eval.duration_sec={v!r}"], help="episode cap (eval.duration_sec; default 60)")
+                    to_sets=lambda v, _c: [f"eval.duration_sec={v!r}"],
+                    help="episode cap (eval.duration_sec; default 60)")
 
 
 def _parse_vector(text: str) -> list[float]:
@@ -363,7 +365,8 @@ def _parse_vector(text: str) -> list[float]:
 def add_run_arguments(parser) -> None:
     parser.add_argument("--controller", choices=CONTROLLERS, default="qp", help="qp (model), sac (policy) or residual")
     _add_common_arguments(parser)
-    parser.add_argument("--push", metavar="FX,FY,FZ", help="one push on the torso, N in W (eval.push_duration_sec long)")
+    parser.add_argument("--push", metavar="FX,FY,FZ",
+                        help="one push on the torso, N in W (eval.push_duration_sec long)")
     add_config_flag(parser, "--push-time", type=float, metavar="SEC", example="5.0",
                     to_sets=lambda v, _c: [f"eval.push_time_sec={v!r}"], help="push start (eval.push_time_sec)")
     parser.add_argument("--record", metavar="FILE.html", default=os.path.join("out", "g1_one_leg.html"),
@@ -392,8 +395,8 @@ def run(args) -> int:
     if record:
         print(f"recorded {record}")
     if args.plots:
-        print("plots", write_plots({args.controller: trace}, os.path.join(args.plots, f"g1_one_leg_{args.controller}.png"),
-                                   config.eval))
+        path = os.path.join(args.plots, f"g1_one_leg_{args.controller}.png")
+        print("plots", write_plots({args.controller: trace}, path, config.eval))
     return 0
 
 
@@ -416,13 +419,14 @@ def _seed_lines(name: str, metrics: list[EpisodeMetrics], config: OneLegEvalConf
     for m in metrics:
         ends[m.reason] = ends.get(m.reason, 0) + 1
     band = np.array([m.in_band for m in metrics])
-    lines = [f"| controller | episodes | survived [s] mean (min) | one-leg time [s] mean (min) | foot in 5+-1 cm after "
-             f"reaching it (mean share) | held 60 s at 5+-1 cm | ends |",
+    lines = ["| controller | episodes | survived [s] mean (min) | one-leg time [s] mean (min) | foot in 5+-1 cm after "
+             f"reaching it (mean share) | held {config.duration_sec:g} s at 5+-1 cm | ends |",
              "|---|---|---|---|---|---|---|",
              f"| {name} | {len(metrics)} | {survived.mean():.2f} ({survived.min():.2f}) | {one_leg.mean():.2f} "
              f"({one_leg.min():.2f}) | {100 * np.nanmean(band) if np.any(np.isfinite(band)) else 0.0:.1f} % | "
              f"{held}/{len(metrics)} | {', '.join(f'{k}: {v}' for k, v in sorted(ends.items()))} |", "",
-             "| seed | end | survived [s] | one leg [s] | reached 5+-1 cm at [s] | in band | foot mean [cm] | min | max |",
+             "| seed | end | survived [s] | one leg [s] | reached 5+-1 cm at [s] | in band | foot mean [cm] | min "
+             "| max |",
              "|---|---|---|---|---|---|---|---|---|"]
     for m in metrics:
         lines.append(f"| {m.seed} | {m.reason} | {m.survived_sec:.2f} | {m.one_leg_sec:.2f} | {m.reached_sec:.2f} | "
@@ -465,7 +469,7 @@ def evaluate(args) -> int:
             for label, direction in DIRECTIONS.items():
                 print(f"  {name} push {label}", flush=True)
                 r = bisect_push(controller, direction, args.seed)
-                fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+                fmt = lambda v: "-" if v is None else f"{v:.1f}"
                 lines.append(f"| {label} | {fmt(r['survived_N'])} | {fmt(r['failed_N'])} | {r['failure'] or '-'} |")
         lines += ["", f"wall {time.perf_counter() - wall:.0f} s"]
         text = "\n".join(lines)
@@ -474,5 +478,6 @@ def evaluate(args) -> int:
             with open(os.path.join(args.report, f"report_{name}_{args.part}_seed{args.seed}.md"), "w") as f:
                 f.write(text + "\n")
             if first is not None:
-                print("plots", write_plots({name: first}, os.path.join(args.report, f"g1_one_leg_{name}_seed{args.seed}.png"), c))
+                path = os.path.join(args.report, f"g1_one_leg_{name}_seed{args.seed}.png")
+                print("plots", write_plots({name: first}, path, c))
     return 0

@@ -118,13 +118,14 @@ class OneLegBalanceController(LeafSystem):
         deps = {self.time_ticket()}
         self._com_port = self.DeclareVectorOutputPort("com_desired", 9, self._calc_com, prerequisites_of_calc=deps)
         self._foot_ports = [
-            self.DeclareVectorOutputPort(f"{side}_foot_desired", 18, lambda ctx_, out, i=i: self._calc_foot(ctx_, out, i),
+            self.DeclareVectorOutputPort(f"{side}_foot_desired", 18,
+                                         lambda ctx_, out, i=i: self._calc_foot(ctx_, out, i),
                                          prerequisites_of_calc=deps)
             for i, side in enumerate(SIDES)]
         self._contact_port = self.DeclareVectorOutputPort("contact_mode", 2, self._calc_contact,
                                                           prerequisites_of_calc=deps)
-        self._torso_port = self.DeclareVectorOutputPort("torso_desired", 3, lambda ctx_, out: out.SetFromVector(np.zeros(3)),
-                                                        prerequisites_of_calc=deps)
+        self._torso_port = self.DeclareVectorOutputPort(
+            "torso_desired", 3, lambda ctx_, out: out.SetFromVector(np.zeros(3)), prerequisites_of_calc=deps)
         self._phase_port = self.DeclareVectorOutputPort(
             "phase", 1, lambda ctx_, out: out.SetAtIndex(0, float(self.phase_at(ctx_.get_time()))),
             prerequisites_of_calc=deps)

@@ -16,7 +16,7 @@ Ports:
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -52,7 +52,8 @@ class SoleForceSensors(LeafSystem):
                 if d[j] < MATCH_TOLERANCE_M:
                     self._sensor_of_geometry[gid] = i * self._k + j
         if len(self._sensor_of_geometry) != self._n:
-            raise ValueError(f"SoleForceSensors: found {len(self._sensor_of_geometry)} sole spheres, expected {self._n}")
+            raise ValueError(f"SoleForceSensors: found {len(self._sensor_of_geometry)} sole spheres, "
+                             f"expected {self._n}")
         self._contact_port = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
         self._forces_port = self.DeclareVectorOutputPort("sole_forces", self._n, self._calc)
 
