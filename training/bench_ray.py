@@ -20,7 +20,17 @@ from leglab.bench import BenchResult
 ENV_ID = "leglab/CartPole-v0"
 
 
-def _sb3_rate(n_envs: int, steps: int) -> float:
+def _cpu_sec(pid: int) -> float:
+    """User + system CPU time of a process [s] (from /proc)."""
+    import os
+
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _sb3_rate(n_envs: int, steps: int) -> tuple[float, float]:
+    """(env steps/s, worker CPU microseconds per env step) of SubprocVecEnv stepping ``steps`` times."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     from leglab.training.sb3_runner import EnvFactory
@@ -32,16 +42,21 @@ def _sb3_rate(n_envs: int, steps: int) -> float:
         actions = np.zeros((n_envs, 1), dtype=np.float32)
         for _ in range(50):
             venv.step(actions)
+        pids = [p.pid for p in venv.processes]
+        cpu0 = sum(_cpu_sec(pid) for pid in pids)
         t0 = time.perf_counter()
         for _ in range(steps):
             venv.step(actions)
-        return n_envs * steps / (time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        cpu = sum(_cpu_sec(pid) for pid in pids) - cpu0
+        return n_envs * steps / wall, 1e6 * cpu / (n_envs * steps)
     finally:
         venv.close()
 
 
-def _rllib_rate(n_runners: int, steps: int, repeats: int) -> float:
-    """Median over ``repeats`` of env steps/s of ``n_runners`` env runners sampling ``steps`` each at once."""
+def _rllib_rate(n_runners: int, steps: int, repeats: int) -> tuple[float, float]:
+    """(median env steps/s, median runner CPU microseconds per env step) over ``repeats`` rounds of
+    ``n_runners`` env runners sampling ``steps`` each at once."""
     from leglab.training import rllib_runner
     from leglab.training.sb3_runner import TrainConfig
     from leglab.training.tasks.cartpole import CartPoleEnvConfig
@@ -53,16 +68,20 @@ def _rllib_rate(n_runners: int, steps: int, repeats: int) -> float:
         group = algo.env_runner_group
 
         def sample(runner):
+            cpu0 = time.process_time()
             runner.sample(num_timesteps=steps, random_actions=True)
-            return steps
+            return steps, time.process_time() - cpu0
 
         group.foreach_env_runner(sample, local_env_runner=False)  # warm-up: first reset, lazy imports
-        rates = []
+        rates, cpu_per_step = [], []
         for _ in range(repeats):
             t0 = time.perf_counter()
-            done = sum(group.foreach_env_runner(sample, local_env_runner=False))
-            rates.append(done / (time.perf_counter() - t0))
-        return float(np.median(rates))
+            done = group.foreach_env_runner(sample, local_env_runner=False)
+            wall = time.perf_counter() - t0
+            n = sum(d[0] for d in done)
+            rates.append(n / wall)
+            cpu_per_step.append(1e6 * sum(d[1] for d in done) / n)
+        return float(np.median(rates)), float(np.median(cpu_per_step))
     finally:
         algo.stop()
 
@@ -73,12 +92,12 @@ def bench(quick: bool) -> list[BenchResult]:
     from leglab.training import rllib_runner
 
     steps, repeats = (500, 3) if quick else (2000, 5)
-    sb3_one = _sb3_rate(1, steps)
-    sb3_two = _sb3_rate(2, steps)
+    sb3_one, sb3_one_cpu = _sb3_rate(1, steps)
+    sb3_two, sb3_two_cpu = _sb3_rate(2, steps)
     started = rllib_runner.init_ray(rllib_runner.ClusterConfig(workers=2))
     try:
-        ray_one = _rllib_rate(1, steps, repeats)
-        ray_two = _rllib_rate(2, steps, repeats)
+        ray_one, ray_one_cpu = _rllib_rate(1, steps, repeats)
+        ray_two, ray_two_cpu = _rllib_rate(2, steps, repeats)
     finally:
         if started:
             ray.shutdown()
@@ -91,4 +110,9 @@ def bench(quick: bool) -> list[BenchResult]:
                     baseline="SubprocVecEnv 1 worker", note=f"random actions, {steps} steps per sample call"),
         BenchResult("ray: RLlib 2 env runners, env steps/s", ray_two, "/s", ratio=ray_two / ray_one,
                     baseline="1 env runner", note=f"{ray_two / sb3_two:.2f}x SubprocVecEnv 2 workers; {note}"),
+        BenchResult("ray: SB3 worker CPU per env step (1 / 2 workers)", sb3_one_cpu, "us",
+                    note=f"2 workers: {sb3_two_cpu:.0f} us; CPU time is what a dedicated core spends"),
+        BenchResult("ray: RLlib runner CPU per env step (1 / 2 runners)", ray_one_cpu, "us",
+                    ratio=ray_one_cpu / sb3_one_cpu, baseline="SB3 worker, 1 worker",
+                    note=f"2 runners: {ray_two_cpu:.0f} us; env + connectors + episode bookkeeping"),
     ]
