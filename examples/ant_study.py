@@ -429,9 +429,9 @@ def report_markdown(rows: list[dict], figures: list[str], args) -> str:
     agg = aggregate(rows)
     lines = ["# PPO vs TD3 vs SAC on the Ant over sensor configurations (Mock and Muknahallipatna 2023, in Drake)", ""]
     done = [r for r in rows if r.get("final")]
-    wall = sum(float(r.get("train_wall_s", 0.0)) for r in done)
-    lines += [f"Runs found in `{args.runs}`: {len(rows)} ({len(done)} finished, training wall time of the finished "
-              f"ones {wall / 3600:.2f} h). Command: `leglab eval ant-study --report {args.report} --runs {args.runs} "
+    wall = sum(float(r.get("train_wall_s", 0.0) or 0.0) for r in rows)
+    lines += [f"Runs found in `{args.runs}`: {len(rows)} ({len(done)} finished); training wall time of all of them "
+              f"{wall / 3600:.2f} h (one process each, 1 torch thread, niced, on a shared machine). Command: `leglab eval ant-study --report {args.report} --runs {args.runs} "
               f"--episodes {args.episodes} --seed {args.seed}`.", "",
               "**Reduction.** The paper trains 3 M steps x 5 repeats for every cell. Here each cell is the number of "
               "repeats (n) and env steps shown beside it; unfinished runs are evaluated at their newest checkpoint "
@@ -476,28 +476,41 @@ def claims(agg: dict) -> list[str]:
         v = vx(algo, s, dr)
         return None if v is None else v > WALKING_VX
 
+    def listing(algo, configs, dr=False):
+        return ", ".join(f"{s} {vx(algo, s, dr):.2f}" for s in configs if vx(algo, s, dr) is not None)
+
     out = []
-    best = {a: [s for s in SENSORS if vx(a, s) is not None] for a in ALGOS}
     text = []
     for a in ALGOS:
-        if len(best[a]) >= 2:
-            top = max(best[a], key=lambda s: -abs(0.5 - vx(a, s)))
-            text.append(f"{a.upper()}: closest to 0.5 m/s on {top} of {', '.join(best[a])}")
+        have = [s for s in SENSORS if vx(a, s) is not None]
+        if len(have) < 2:
+            continue
+        walkers = [s for s in have if walks(a, s)]
+        if not walkers:
+            text.append(f"{a.upper()} (v_x [m/s]: {listing(a, have)}): no configuration walks yet, so no ranking")
+        else:
+            best = min(walkers, key=lambda s: abs(0.5 - vx(a, s)))
+            verdict = "holds" if best in ("v2", "v3", "v4") else "does not hold"
+            text.append(f"{a.upper()} (v_x [m/s]: {listing(a, have)}): best {best}, the claim {verdict}")
     out.append("1. *v2-v4 best for all three algorithms.* " + ("; ".join(text) + "." if text else
                "Not testable: fewer than two configurations per algorithm."))
-    imu = {(a, s): walks(a, s) for a in ALGOS for s in ("v5", "v6") if walks(a, s) is not None}
+    imu = [(a, s) for a in ALGOS for s in ("v5", "v6") if walks(a, s) is not None]
     if imu:
-        out.append("2. *Only SAC walks with IMU inputs (v5, v6).* " + ", ".join(
-            f"{a.upper()} {s}: {'walks' if w else 'does not walk'} (v_x {vx(a, s):.2f} m/s)" for (a, s), w in imu.items())
-            + f". Walking = average v_x > {WALKING_VX} m/s.")
+        line = ", ".join(f"{a.upper()} {s}: {'walks' if walks(a, s) else 'does not walk'} (v_x {vx(a, s):.2f} m/s)"
+                         for a, s in imu)
+        missing = [a.upper() for a in ALGOS if not any(k == a for k, _ in imu)]
+        out.append(f"2. *Only SAC walks with IMU inputs (v5, v6).* {line}; walking = average v_x > {WALKING_VX} m/s."
+                   + (f" No v5/v6 runs of {', '.join(missing)}: the comparison is incomplete." if missing else ""))
     else:
         out.append("2. *Only SAC walks with IMU inputs.* Not testable: no v5/v6 runs.")
-    low = {(a, s): vx(a, s) for a in ALGOS for s in ("v0", "v1") if vx(a, s) is not None}
-    out.append("3. *PPO best on v0/v1.* " + (", ".join(f"{a.upper()} {s}: v_x {v:.2f}" for (a, s), v in low.items())
-                                              if low else "Not testable: no v0/v1 runs.")
-               + ("" if {a for a, _ in low} - {"ppo"} else " (no other algorithm on v0/v1 to compare: not testable)."))
-    out.append("4. *TD3 slowest to converge.* See the learning curves: " +
-               ("TD3 has runs." if any(k[0] == "td3" for k in agg) else "not testable, no TD3 runs."))
+    low_algos = {a for a in ALGOS for s in ("v0", "v1") if vx(a, s) is not None}
+    if len(low_algos) >= 2:
+        out.append("3. *PPO best on v0/v1.* " + "; ".join(f"{a.upper()}: {listing(a, ('v0', 'v1'))}"
+                                                          for a in ALGOS if a in low_algos) + " (v_x [m/s]).")
+    else:
+        out.append("3. *PPO best on v0/v1.* Not testable: v0/v1 runs of fewer than two algorithms.")
+    out.append("4. *TD3 slowest to converge.* " + ("Compare the learning curves." if any(k[0] == "td3" for k in agg)
+                                                  else "Not testable: no TD3 runs."))
     dr = [(a, s) for (a, r, s) in agg if r and (a, False, s) in agg]
     out.append("5. *DR lowers the maximum reward and slows PPO by about 300 k steps.* " + (", ".join(
         f"{a.upper()} {s}: return {agg[(a, False, s)]['return']:.0f} without, {agg[(a, True, s)]['return']:.0f} with DR"
@@ -569,17 +582,20 @@ def bench(quick: bool = False) -> list:
         env = make_env(sensors=sensors, randomize=randomize)
         env.reset(seed=0)
         rng = np.random.default_rng(0)
-        n, t0 = 0, time.perf_counter()
+        n, t0, c0 = 0, time.perf_counter(), time.process_time()
         while n < steps:
             _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 8).astype(np.float32))
             n += 1
             if term or trunc:
                 env.reset(seed=n)
-        rate = n / (time.perf_counter() - t0)
+        rate, cpu_rate = n / (time.perf_counter() - t0), n / (time.process_time() - c0)
         base = base or rate
-        results.append(BenchResult(f"AntSensors-v0 {sensors}{' DR' if randomize else ''} agent steps/s", rate, "/s",
-                                   ratio=rate / base, baseline="v2" if base != rate else "",
+        name = f"AntSensors-v0 {sensors}{' DR' if randomize else ''}"
+        results.append(BenchResult(f"{name} agent steps/s", rate, "/s", ratio=rate / base,
+                                   baseline="v2" if base != rate else "",
                                    note="50 ms agent step = 5 SAP steps of 10 ms, random actions"))
+        results.append(BenchResult(f"{name} agent steps per CPU s", cpu_rate, "/s",
+                                   note="process CPU time: less sensitive to a shared machine's load"))
         if randomize:
             times = []
             for k in range(10 if quick else 50):
