@@ -409,6 +409,9 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--part", choices=("all", "seeds", "pushes"), default="all",
                         help="the seeded episodes, the push table, or both (default)")
     parser.add_argument("--report", metavar="DIR", help="write DIR/report_<controller>.md and plots of the first seed")
+    parser.add_argument("--curve", metavar="RUN_DIR",
+                        help="instead: print the learning curve (episode length) of a training run from its TensorBoard "
+                             "logs (with --report: also DIR/learning_curve.png)")
 
 
 def _seed_lines(name: str, metrics: list[EpisodeMetrics], config: OneLegEvalConfig) -> list[str]:
@@ -435,11 +438,63 @@ def _seed_lines(name: str, metrics: list[EpisodeMetrics], config: OneLegEvalConf
     return lines
 
 
+def learning_curve(run_dir: str, points: int = 12) -> list[tuple[int, float, float]]:
+    """(agent steps, mean episode length [steps], mean episode time [s]) at about ``points`` evenly spaced log
+    entries of a run's TensorBoard logs (SB3's ``rollout/ep_len_mean``, a mean over the last 100 episodes)."""
+    import glob
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    files = sorted(glob.glob(os.path.join(run_dir, "tb", "*", "events.out.tfevents.*")))
+    if not files:
+        raise UsageError(f"--curve {run_dir!r}: no TensorBoard logs under {os.path.join(run_dir, 'tb')}")
+    rows: dict[int, float] = {}
+    for path in files:  # a resumed run logs into a new folder
+        acc = EventAccumulator(path)
+        acc.Reload()
+        if "rollout/ep_len_mean" in acc.Tags()["scalars"]:
+            rows.update({e.step: e.value for e in acc.Scalars("rollout/ep_len_mean")})
+    steps = sorted(rows)
+    if not steps:
+        raise UsageError(f"--curve {run_dir!r}: no rollout/ep_len_mean logged yet")
+    pick = sorted({steps[int(round(i))] for i in np.linspace(0, len(steps) - 1, min(points, len(steps)))})
+    step_sec = G1OneLegTaskEnvConfig().agent_step_sec  # the default env's agent step (0.02 s)
+    return [(k, rows[k], rows[k] * step_sec) for k in pick]
+
+
+def _print_curve(args) -> int:
+    rows = learning_curve(args.curve)
+    print(f"learning curve of {args.curve} (rollout/ep_len_mean: mean of the last 100 episodes)")
+    print("| agent steps | episode length [steps] | episode time [s] |\n|---|---|---|")
+    for k, n, sec in rows:
+        print(f"| {k} | {n:.1f} | {sec:.2f} |")
+    if args.report:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        full = learning_curve(args.curve, points=10_000)
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        ax.plot([r[0] for r in full], [r[2] for r in full])
+        ax.set_xlabel("agent steps")
+        ax.set_ylabel("episode time [s]\n(mean of last 100)")
+        ax.grid(True, alpha=0.3)
+        fig.tight_layout()
+        path = os.path.join(args.report, "learning_curve.png")
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        print("plot", path)
+    return 0
+
+
 def evaluate(args) -> int:
     config = resolve_config(G1OneLegRunConfig, args)
     check_range("--seed", args.seed, 0, MAX_SEED)
     if args.report:
         check_output_dir("--report", args.report)
+    if args.curve:
+        return _print_curve(args)
     names = ("qp", "sac") if args.controller == "both" else (args.controller,)
     c = config.eval
     for name in names:

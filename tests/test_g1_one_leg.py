@@ -14,7 +14,7 @@ import leglab  # noqa: F401  registers the env ids
 from leglab import cli
 from leglab.diagrams.g1_one_leg import (TERM_NAMES, G1OneLegQpConfig, OneLegRewardConfig, failure_reason,
                                         foot_height_reward, make_g1_one_leg_qp, reward, reward_terms)
-from leglab.examples.g1_one_leg import OneLegEvalConfig, Trace, episode_metrics, run_qp_episode
+from leglab.examples.g1_one_leg import OneLegEvalConfig, Trace, episode_metrics, learning_curve, run_qp_episode
 from leglab.models.g1 import SOLE_CENTER_F, SOLE_POINTS_F
 from leglab.systems.controllers.joint_velocity_command import JointVelocityCommand, remap_action
 from leglab.systems.controllers.one_leg_balance import OneLegBalanceConfig, quintic
@@ -219,3 +219,16 @@ def test_cli_rejects_bad_input(capsys):
     assert cli.main(["eval", "g1-one-leg", "--set", "eval.seeds=0"]) == 2
     err = capsys.readouterr().err
     assert "residual" in err and "--push" in err and "eval.seeds=0" in err
+
+
+def test_learning_curve_reads_the_episode_length_from_tensorboard(tmp_path):
+    from torch.utils.tensorboard import SummaryWriter
+
+    for run, steps in (("run_1", range(0, 50, 10)), ("run_2", range(50, 100, 10))):  # a resumed run: two folders
+        writer = SummaryWriter(str(tmp_path / "tb" / run))
+        for k in steps:
+            writer.add_scalar("rollout/ep_len_mean", 20.0 + k, k)
+        writer.close()
+    rows = learning_curve(str(tmp_path), points=4)
+    assert rows[0] == (0, 20.0, pytest.approx(0.4)) and rows[-1][:2] == (90, 110.0)
+    assert len(rows) == 4
