@@ -232,3 +232,13 @@ def test_learning_curve_reads_the_episode_length_from_tensorboard(tmp_path):
     rows = learning_curve(str(tmp_path), points=4)
     assert rows[0] == (0, 20.0, pytest.approx(0.4)) and rows[-1][:2] == (90, 110.0)
     assert len(rows) == 4
+
+
+def test_shoulders_option_gives_the_thesis_14_joint_action_space():
+    env = make_env(shoulders=True, episode_time_sec=0.1)
+    assert env.action_space.shape == (14,) and env.observation_space.shape == (42,)
+    assert env.handles.action_joints[-4:] == ("left_shoulder_pitch_joint", "left_shoulder_roll_joint",
+                                              "right_shoulder_pitch_joint", "right_shoulder_roll_joint")
+    env.reset(seed=0)
+    obs, *_ = env.step(np.zeros(14))
+    assert np.all(np.abs(obs) <= 1.0)
