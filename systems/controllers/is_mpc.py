@@ -164,9 +164,14 @@ class FootstepAdaptationConfig:
     """Half extent of the kinematic box along the previous sole's y axis, around the nominal placement, m."""
     min_lateral_separation: float = 0.12
     """Least distance of a footstep from the previous one along the previous sole's y axis (to its own side), m."""
-    weight_deviation: float = 1e5
-    """Cost weight on the squared distance of each decision footstep from the planner's, m^-2 (large: the
-    footsteps move when the constraints need it, not to smooth the ZMP; 1e3 moves them ~6 cm inwards)."""
+    deviation: str = "relative"
+    """Deviation cost: "relative" (each step, from wherever the previous footstep is, against the planner's step:
+    after a push the walk goes on from where it is) or "absolute" (each footstep against the planner's position)."""
+    weight_deviation: float = 1e4
+    """Cost weight on the squared deviation of each decision footstep, m^-2. Measured on the G1 (straight walk,
+    push at mid single support): 1e5 moves the footsteps only as far as the LIP needs, with no margin, and
+    pushes the model recovers are then lost a step later (30 N right, 40 N left failed while 50 N passed);
+    1e4 recovered all of them."""
     freeze_time: float = 0.15
     """The swing target is frozen for the last this many seconds of a single support, s."""
 
@@ -176,6 +181,7 @@ class FootstepAdaptationConfig:
         check.range("box_lateral", 0.0, 1.0)
         check.range("min_lateral_separation", 0.0, 1.0)
         check.range("weight_deviation", 0.0, None)
+        check.choice("deviation", ("absolute", "relative"))
         check.range("freeze_time", 0.0, 10.0)
 
 
@@ -758,10 +764,12 @@ class AdaptiveIsMpcProblem:
         vals = np.concatenate([c, s, -s, c, -cB, -sB, sB, -cB, cp, sp_, -sp_, cp, -pc, -ps, ps, -pc, self._A_const])
         return vals[self._A_perm]
 
-    def _P_values(self, B) -> np.ndarray:
+    def _P_values(self, B, L=None) -> np.ndarray:
+        """Hessian values in pattern order (B (N, F); L (F, F): the deviation cost's Hessian / (2 w_f), I when
+        None)."""
         wz, wf = self.config.weight_zmp_tracking, self.config.adaptation.weight_deviation
         ZF = (-2.0 * wz * B).ravel()
-        FF = 2.0 * wz * (B.T @ B) + 2.0 * wf * np.eye(self.nF)
+        FF = 2.0 * wz * (B.T @ B) + 2.0 * wf * (np.eye(self.nF) if L is None else L)
         FF = FF[self._triu]
         vals = np.concatenate([self._H1_vals, self._H1_vals, ZF, ZF, FF, FF, [self._slack_P, self._slack_P]])
         return vals[self._P_perm]
@@ -843,8 +851,26 @@ class AdaptiveIsMpcProblem:
         c, s = np.cos(theta), np.sin(theta)
         z0x, z0y = x0x[2], x0y[2]
         wz, wf = cfg.weight_zmp_tracking, ad.weight_deviation
-        nom = np.zeros((nF, 2))
-        nom[valid] = nominal[slots[valid], :2]
+        first = int(slots[0])
+        if ad.deviation == "relative":
+            # w_f |F_i - F_{i-1} - (F_i^plan - F_{i-1}^plan)|^2: the planner's step from wherever the previous
+            # footstep is (F_{-1}: the last landed one); a rotation keeps the norm, so x and y stay uncoupled
+            Dm, nom = np.zeros((nF, nF)), np.zeros((nF, 2))
+            for i in range(nF):
+                if not valid[i]:
+                    Dm[i, i] = 1.0  # pinned to 0 by its kinematic rows anyway
+                    continue
+                j = int(slots[i])
+                Dm[i, i] = 1.0
+                nom[i] = nominal[j, :2] - nominal[j - 1, :2]
+                if i == 0:
+                    nom[i] += current[first - 1, :2]
+                else:
+                    Dm[i, i - 1] = -1.0
+            L, nom = Dm.T @ Dm, Dm.T @ nom
+        else:
+            L, nom = None, np.zeros((nF, 2))
+            nom[valid] = nominal[slots[valid], :2]
         q = np.concatenate([self.base.q_z0 * z0x - 2.0 * wz * r_fix[:, 0], self.base.q_z0 * z0y - 2.0 * wz * r_fix[:, 1],
                             [0.0, 0.0], 2.0 * wz * B.T @ r_fix[:, 0] - 2.0 * wf * nom[:, 0],
                             2.0 * wz * B.T @ r_fix[:, 1] - 2.0 * wf * nom[:, 1]])
@@ -852,7 +878,6 @@ class AdaptiveIsMpcProblem:
         centre[0::2] = c * r_fix[:, 0] + s * r_fix[:, 1]
         centre[1::2] = -s * r_fix[:, 0] + c * r_fix[:, 1]
         # kinematic boxes in the previous footstep's frame
-        first = int(slots[0])
         prev_idx = slots - 1
         th_prev = np.where(valid, nominal[np.minimum(prev_idx, M - 1), 3], 0.0)
         cp, spv = np.cos(th_prev), np.sin(th_prev)
@@ -886,7 +911,7 @@ class AdaptiveIsMpcProblem:
         l = np.concatenate([centre - self._half, lo, beq, [0.0, 0.0]])
         u = np.concatenate([centre + self._half, hi, beq, [0.0, 0.0]])
         Ax = self._A_values(c, s, B, cp, spv, prev)
-        Px = self._P_values(B)
+        Px = self._P_values(B, L)
         r_out = np.column_stack([r_all[:, :2], r_all[:, 2], theta])
         return dict(q=q, l=l, u=u, Ax=Ax, Px=Px, B=B, r_fix=r_fix, slots=slots, valid=valid, current=current,
                     r=r_out)
