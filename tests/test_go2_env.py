@@ -80,7 +80,7 @@ def test_reward_terms_are_weighted_and_logged(env):
     env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(np.zeros(13, np.float32))
     terms = info["reward_terms"]
-    assert set(terms) == set(TERMS)
+    assert set(terms) == set(TERMS) | {"termination"}
     w = reward_weights("low_speed", 1)
     assert w["tracking_lin_vel_var"] == 1.0 and w["slip"] == -0.1 and w["feet_contact_count_gt"] == 0.0
     assert reward_weights("low_speed", 2)["feet_contact_count_gt"] == -5.0

@@ -454,7 +454,9 @@ class Go2Task:
         x = h.plant.GetPositionsAndVelocities(h.plant_context(context))
         R = rotation_wb(x[0:4])
         nq = h.plant.num_positions()
-        return {"reward_terms": dict(zip(TERMS, self.last_weighted.tolist())),
+        terms = dict(zip(TERMS, self.last_weighted.tolist()))
+        terms["termination"] = self.w_termination if self.last_reason else 0.0
+        return {"reward_terms": terms,
                 "command": h.get_command(context).copy(),
                 "base_velocity_B": R.T @ x[nq + 3:nq + 6], "yaw_rate": float((R.T @ x[nq:nq + 3])[2]),
                 "base_position": x[4:7].copy()}
@@ -511,7 +513,7 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
 # --- CLI task: leglab train|eval go2 ----------------------------------------------------------
 def _default_train() -> TrainConfig:
     return TrainConfig(algo="ppo", total_steps=1_000_000, envs=2, out="runs/go2", eval_every=0,
-                       checkpoint_every=20_000, net_arch=[128, 256, 128], learning_rate=3e-4, gamma=0.99,
+                       checkpoint_every=20_000, net_arch=[128, 256, 128], learning_rate=1e-4, gamma=0.99,
                        batch_size=512, n_steps=1024, n_epochs=5, ent_coef=0.0, normalize_observations=True)
 
 
@@ -525,8 +527,12 @@ class Go2PolicyConfig:
     """Initial log standard deviation of the Gaussian actions (std 0.37 in normalized action units)."""
     activation: str = "elu"
     """Hidden activation: elu (legged_gym) or tanh."""
+    target_kl: float = 0.02
+    """PPO stops an update's epochs once the approximate KL exceeds 1.5 x this (legged_gym adapts the learning
+    rate to a KL of 0.01 instead); 0 = no limit."""
 
     def validate(self, check: Check) -> None:
+        check.range("target_kl", 0.0, 1.0)
         check.range("critic_arch", 1, 65_536)
         check.range("log_std_init", -5.0, 2.0)
         check.choice("activation", ("elu", "tanh"))
@@ -535,6 +541,9 @@ class Go2PolicyConfig:
 def _default_env() -> Go2EnvConfig:
     env = Go2EnvConfig()
     env.locomotion.plant.time_step = 0.01  # passes the 5 ms tests too (tests/test_go2_model.py, test_go2_prior.py)
+    # Falls end episodes here (the paper's locomotion policies run on): a fall costs 1 (Table 4: 0), else lying
+    # down and falling early both earn the clipped 0 and the few samples of this budget teach nothing about it.
+    env.reward_weights = {"termination": -1.0}
     return env
 
 
@@ -587,6 +596,7 @@ def make_ppo(config: Go2TaskConfig, venv, tensorboard_log: str | None):
     return PPO(AsymmetricActorCriticPolicy, venv, n_steps=t.n_steps, batch_size=t.batch_size, n_epochs=t.n_epochs,
                ent_coef=0.0 if t.ent_coef is None else float(t.ent_coef), learning_rate=t.learning_rate,
                gamma=t.gamma, gae_lambda=0.95, clip_range=0.2, max_grad_norm=1.0, seed=t.seed,
+               target_kl=p.target_kl if p.target_kl > 0 else None,
                tensorboard_log=tensorboard_log, verbose=0, device="cpu", policy_kwargs=kwargs)
 
 
