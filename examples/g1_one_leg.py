@@ -37,7 +37,7 @@ from leglab.diagrams.g1_one_leg import (G1OneLegQpConfig, OneLegRewardConfig, fa
 from leglab.errors import UsageError, check_output_dir, check_output_file, check_range
 from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.estimators.one_leg_balance_features import FEATURE
-from leglab.training import sb3_runner
+from leglab.training import rllib_runner, sb3_runner
 from leglab.training.sb3_runner import MAX_SEED
 from leglab.training.tasks.g1_one_leg import POLICY_DIR, G1OneLegTaskEnvConfig, add_train_arguments, make_env, train
 
@@ -261,7 +261,11 @@ class Controller:
 
 
 def load_policy(path: str, env_config: G1OneLegTaskEnvConfig):
-    """obs -> action of an SB3 policy zip (with its run's vecnormalize.pkl when there is one)."""
+    """obs -> action of an SB3 policy zip (with its run's vecnormalize.pkl when there is one) or of an RLlib run."""
+    if rllib_runner.is_rllib_checkpoint(path):  # a `leglab train g1-one-leg --backend rllib` run
+        spaces = make_env(dataclasses.replace(env_config, episode_time_sec=1.0))
+        return rllib_runner.load_policy_fn(path, observation_space=spaces.observation_space,
+                                           action_space=spaces.action_space)
     if not os.path.isfile(path):
         raise UsageError(f"--policy {path!r}: no such file (train one with `leglab train g1-one-leg`)")
     import torch

@@ -418,7 +418,7 @@ def evaluate(args) -> int:
     import torch
 
     from leglab.config import resolve_config
-    from leglab.training import sb3_runner
+    from leglab.training import rllib_runner, sb3_runner
 
     torch.set_num_threads(1)
     env_config = resolve_config(AntTaskConfig, args).env
@@ -426,7 +426,12 @@ def evaluate(args) -> int:
         raise UsageError("leglab eval ant needs --policy PATH (an SB3 zip of a leglab/AntSensors-v0 run); "
                          "none ships: train one with `leglab train ant`")
     env = make_env(env_config)
-    model = sb3_runner.load_model(args.policy, observation_space=env.observation_space, action_space=env.action_space)
+    if rllib_runner.is_rllib_checkpoint(args.policy):  # a `leglab train ant --backend rllib` run
+        model = rllib_runner.load_policy_fn(args.policy, observation_space=env.observation_space,
+                                            action_space=env.action_space)
+    else:
+        model = sb3_runner.load_model(args.policy, observation_space=env.observation_space,
+                                      action_space=env.action_space)
     metrics = gait_metrics(model, env, args.episodes, seed=args.seed)
     print(f"{ENV_ID} sensors={env_config.sensors} randomize={env_config.randomize} {args.policy}")
     print("  ".join(f"{k} {v:.5f}" for k, v in metrics.items() if isinstance(v, float)))
