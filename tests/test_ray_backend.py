@@ -81,7 +81,8 @@ def test_grid_file_takes_plain_yaml_numbers(tmp_path):
     from leglab.examples.sweep import cells_of, load_sweep_config
 
     path = tmp_path / "g.yaml"
-    path.write_text("seeds: [0, 1]\ngrid:\n  train.learning_rate: [0.001, 0.0003]\n  train.normalize_observations: [true]\n")
+    path.write_text("seeds: [0, 1]\ngrid:\n  train.learning_rate: [0.001, 0.0003]\n"
+                    "  train.normalize_observations: [true]\n")
     cells = cells_of(load_sweep_config(str(path)))
     assert [c.sets for c in cells] == [("train.learning_rate=0.001", "train.normalize_observations=true"),
                                       ("train.learning_rate=0.0003", "train.normalize_observations=true")]

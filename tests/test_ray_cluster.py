@@ -1,10 +1,11 @@
 """RLlib backend on a two-node Ray cluster on this machine, started by the test itself.
 
 ``ray.cluster_utils.Cluster`` starts a head node and a second node (each its own raylet with 1 CPU) on this
-machine's address (Ray rewrites a 127.0.0.1 bootstrap address to the node's own IP, so nodes bound to
-127.0.0.1 only cannot be joined by a driver: the nodes take the default address); ``leglab train cartpole --backend rllib --address ... --workers 2`` must place one env runner on
-each node, checkpoint, resume from the checkpoint, and ``leglab eval`` must load the result. After the
-cluster is shut down no Ray process of its session may be left.
+machine's address (Ray rewrites a 127.0.0.1 bootstrap address to the node's own IP, so nodes bound to 127.0.0.1
+only cannot be joined by a driver: the nodes take the default address). ``leglab train cartpole --backend rllib
+--address ... --workers 2`` must place one env runner on each node (torch at one thread in each), checkpoint,
+resume from the checkpoint, and ``leglab eval`` must load the result. After the cluster is shut down no Ray
+process of its session may be left.
 """
 
 from __future__ import annotations
@@ -85,6 +86,7 @@ def test_two_node_cluster_training_checkpoint_resume_eval(tmp_path, capsys):
         assert meta["backend"] == "rllib" and meta["algo"] == "ppo"
         assert meta["timesteps"] >= 1024
         assert sorted(meta["env_runner_nodes"]) == sorted(nodes), "one env runner on each node"
+        assert meta["env_runner_torch_threads"] == [1, 1]
         first_steps = meta["timesteps"]
 
         assert cli.main(common + ["--steps", "2048", "--resume"]) == 0

@@ -237,6 +237,15 @@ def env_runner_nodes(algo) -> list[str]:
                                          local_env_runner=False))
 
 
+def env_runner_torch_threads(algo) -> list[int]:
+    """``torch.get_num_threads()`` in every remote env runner of ``algo`` (empty when there are none)."""
+    group = algo.env_runner_group
+    if group.num_remote_env_runners() == 0:
+        return []
+    return list(group.foreach_env_runner(lambda runner: __import__("torch").get_num_threads(),
+                                         local_env_runner=False))
+
+
 # --- training --------------------------------------------------------------------------------------
 @dataclass
 class TrainResult:
@@ -376,7 +385,8 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None,
         next_ckpt = steps + config.checkpoint_every if config.checkpoint_every else None
         next_eval = steps + config.eval_every if config.eval_every else None
         base = None
-        extra = {"env_id": env_id, "env_runner_nodes": nodes, "workers": cluster.workers,
+        extra = {"env_id": env_id, "env_runner_nodes": nodes,
+                 "env_runner_torch_threads": env_runner_torch_threads(algo), "workers": cluster.workers,
                  "envs_per_worker": cluster.envs_per_worker, "address": cluster.address}
         t_iter = time.time()
         while steps < config.total_steps:
@@ -512,7 +522,8 @@ def policy_from_algorithm(algo, *, deterministic: bool = True) -> Callable:
     """obs -> action of a live Algorithm (its RLModule and observation filter, as its env runners see)."""
     module = algo.get_module()
     runner = algo.env_runner
-    obs_filter = _filter_from_pipeline(getattr(runner, "_env_to_module", None) or getattr(runner, "env_to_module", None))
+    pipeline = getattr(runner, "_env_to_module", None) or getattr(runner, "env_to_module", None)
+    obs_filter = _filter_from_pipeline(pipeline)
     return _act_fn(module, obs_filter, deterministic)
 
 
