@@ -79,7 +79,8 @@ def test_set_options_from_the_command_line_config():
 
 def test_table3_settings():
     ppo, td3, sac = (train_config(a) for a in ("ppo", "td3", "sac"))
-    assert (ppo.net_arch, ppo.learning_rate, ppo.n_steps, ppo.batch_size, ppo.n_epochs) == ([64, 64], 3e-4, 2048, 64, 10)
+    assert (ppo.net_arch, ppo.learning_rate, ppo.n_steps, ppo.batch_size, ppo.n_epochs) == \
+        ([64, 64], 3e-4, 2048, 64, 10)
     assert (td3.net_arch, td3.learning_rate, td3.batch_size, td3.action_noise) == ([256, 256], 1e-3, 100, 0.1)
     assert (sac.net_arch, sac.learning_rate, sac.batch_size, sac.ent_coef) == ([256, 256], 3e-4, 256, None)
     for off in (td3, sac):  # updates once per (full) episode
@@ -93,7 +94,8 @@ def test_flip_ends_the_episode():
 
     plant = env.task.plant
     pc = plant.GetMyMutableContextFromRoot(env.context)
-    plant.SetFreeBodyPose(pc, plant.GetBodyByName(TORSO_BODY), RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0, 0, 0.5]))
+    upside_down = RigidTransform(RotationMatrix.MakeXRotation(np.pi), [0, 0, 0.5])
+    plant.SetFreeBodyPose(pc, plant.GetBodyByName(TORSO_BODY), upside_down)
     obs, reward, terminated, truncated, info = env.step(np.zeros(8, np.float32))
     assert terminated and not truncated and info["reason"] == "flip"
     assert info["reward_terms"]["alive"] == 0.0

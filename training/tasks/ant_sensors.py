@@ -32,7 +32,7 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.geometry import ProximityProperties, Role, RoleAssign
+from pydrake.geometry import ProximityProperties, RoleAssign
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.multibody.tree import SpatialInertia
 
