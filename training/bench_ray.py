@@ -3,7 +3,7 @@
 
 RLlib: ``EnvRunner.sample(num_timesteps=T, random_actions=True)`` on every remote env runner at once (the
 connector pipeline and episode bookkeeping included, no policy forward pass), timed around the parallel calls;
-SB3: ``SubprocVecEnv.step`` with zero actions. Both step ``leglab/CartPole-v0`` (10 ms agent step, 2 ms plant
+SB3: ``SubprocVecEnv.step`` with the same kind of uniform random actions (seeded). Both step ``leglab/CartPole-v0`` (10 ms agent step, 2 ms plant
 step), each process built from the registered id. The cart-pole is the cheapest leglab env (about 3000 agent
 steps/s in one process), so the figures bound the per-step overhead of each backend from above; for the G1
 footstep env (about 25-55 agent steps/s per core) the same overhead is a small fraction of a step.
@@ -29,24 +29,26 @@ def _cpu_sec(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def _sb3_rate(n_envs: int, steps: int) -> tuple[float, float]:
+def _sb3_rate(n_envs: int, steps: int, env_id: str = ENV_ID) -> tuple[float, float]:
     """(env steps/s, worker CPU microseconds per env step) of SubprocVecEnv stepping ``steps`` times."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     from leglab.training.sb3_runner import EnvFactory
 
-    venv = SubprocVecEnv([EnvFactory(ENV_ID, {}) for _ in range(n_envs)])
+    venv = SubprocVecEnv([EnvFactory(env_id, {}) for _ in range(n_envs)])
     try:
         venv.seed(0)
         venv.reset()
-        actions = np.zeros((n_envs, 1), dtype=np.float32)
-        for _ in range(50):
-            venv.step(actions)
+        rng = np.random.default_rng(0)  # uniform random actions, as RLlib's random_actions=True samples
+        shape = (n_envs,) + venv.action_space.shape
+        actions = [rng.uniform(-1.0, 1.0, shape).astype(np.float32) for _ in range(steps + 50)]
+        for a in actions[:50]:
+            venv.step(a)
         pids = [p.pid for p in venv.processes]
         cpu0 = sum(_cpu_sec(pid) for pid in pids)
         t0 = time.perf_counter()
-        for _ in range(steps):
-            venv.step(actions)
+        for a in actions[50:]:
+            venv.step(a)
         wall = time.perf_counter() - t0
         cpu = sum(_cpu_sec(pid) for pid in pids) - cpu0
         return n_envs * steps / wall, 1e6 * cpu / (n_envs * steps)
@@ -54,16 +56,15 @@ def _sb3_rate(n_envs: int, steps: int) -> tuple[float, float]:
         venv.close()
 
 
-def _rllib_rate(n_runners: int, steps: int, repeats: int) -> tuple[float, float]:
+def _rllib_rate(n_runners: int, steps: int, repeats: int, env_id: str = ENV_ID) -> tuple[float, float]:
     """(median env steps/s, median runner CPU microseconds per env step) over ``repeats`` rounds of
-    ``n_runners`` env runners sampling ``steps`` each at once."""
+    ``n_runners`` env runners sampling ``steps`` each at once (the env's default config)."""
     from leglab.training import rllib_runner
     from leglab.training.sb3_runner import TrainConfig
-    from leglab.training.tasks.cartpole import CartPoleEnvConfig
 
     train = TrainConfig(algo="ppo", n_steps=steps, batch_size=64, net_arch=[64, 64], seed=0)
     cluster = rllib_runner.ClusterConfig(workers=n_runners)
-    algo = rllib_runner.algorithm_config(train, ENV_ID, {"config": CartPoleEnvConfig()}, cluster).build_algo()
+    algo = rllib_runner.algorithm_config(train, env_id, {}, cluster).build_algo()
     try:
         group = algo.env_runner_group
 
@@ -103,7 +104,7 @@ def bench(quick: bool) -> list[BenchResult]:
             ray.shutdown()
     note = "2 CPU cores shared with other jobs"
     return [
-        BenchResult("ray: SB3 SubprocVecEnv 1 worker, env steps/s", sb3_one, "/s", note="zero actions"),
+        BenchResult("ray: SB3 SubprocVecEnv 1 worker, env steps/s", sb3_one, "/s", note="random actions"),
         BenchResult("ray: SB3 SubprocVecEnv 2 workers, env steps/s", sb3_two, "/s", ratio=sb3_two / sb3_one,
                     baseline="1 worker", note=note),
         BenchResult("ray: RLlib 1 env runner, env steps/s", ray_one, "/s", ratio=ray_one / sb3_one,

@@ -130,11 +130,8 @@ def algorithm_config(train: TrainConfig, env_id: str, env_kwargs: dict | None, c
 
     env_config: dict[str, Any] = dict(env_kwargs or {})
     if train.normalize_rewards:
-        import gymnasium
-
-        # gymnasium.make_vec(id, wrappers=...) wraps each sub-env; RLlib passes env_config to make_vec.
+        # gymnasium.make_vec(id, wrappers=...) wraps each sub-env; RLlib passes env_config on to make_vec.
         env_config["wrappers"] = [_RewardNormalizer(train.gamma)]
-        del gymnasium
     arch = [int(n) for n in train.net_arch]
     runners = max(cluster.workers, 1)
     if train.algo == "ppo":
@@ -233,8 +230,21 @@ def env_runner_nodes(algo) -> list[str]:
     group = algo.env_runner_group
     if group.num_remote_env_runners() == 0:
         return [ray.get_runtime_context().get_node_id()]
-    return list(group.foreach_env_runner(lambda runner: __import__("ray").get_runtime_context().get_node_id(),
-                                         local_env_runner=False))
+    return list(group.foreach_env_runner(_node_id, local_env_runner=False))
+
+
+def _node_id(runner) -> str:
+    """The Ray node id of the process ``runner`` lives in (run inside each env runner)."""
+    import ray
+
+    return ray.get_runtime_context().get_node_id()
+
+
+def _torch_threads(runner) -> int:
+    """torch's intra-op thread count in the process ``runner`` lives in (run inside each env runner)."""
+    import torch
+
+    return torch.get_num_threads()
 
 
 def env_runner_torch_threads(algo) -> list[int]:
@@ -242,8 +252,7 @@ def env_runner_torch_threads(algo) -> list[int]:
     group = algo.env_runner_group
     if group.num_remote_env_runners() == 0:
         return []
-    return list(group.foreach_env_runner(lambda runner: __import__("torch").get_num_threads(),
-                                         local_env_runner=False))
+    return list(group.foreach_env_runner(_torch_threads, local_env_runner=False))
 
 
 # --- training --------------------------------------------------------------------------------------
@@ -440,7 +449,7 @@ def _next_tb_dir(root: str) -> str:
 
 
 class _Evaluator:
-    """Periodic deterministic evaluation in the driver (the SB3 backend's eval/*), best checkpoint kept."""
+    """Periodic deterministic evaluation in the driver (eval/* in TensorBoard, a line in the log)."""
 
     def __init__(self, config: TrainConfig, env_id: str, env_kwargs: dict | None,
                  success_reasons: tuple[str, ...], out: str):
