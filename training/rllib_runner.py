@@ -49,7 +49,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from leglab.config import config_yaml, validate_config
+from leglab.config import Check, config_yaml, validate_config
 from leglab.errors import UsageError
 from leglab.training import sb3_runner
 from leglab.training.sb3_runner import TrainConfig
@@ -82,13 +82,12 @@ class ClusterConfig:
     sample_timeout_sec: float = 600.0
     """Seconds an iteration waits for an env runner's samples before failing [s]."""
 
-    def validate(self) -> None:
-        if self.workers < 0 or self.workers > 100_000:
-            raise UsageError(f"--workers {self.workers} is out of range; allowed: [0, 100000]")
-        if self.envs_per_worker < 1:
-            raise UsageError(f"envs per worker {self.envs_per_worker} is out of range; allowed: >= 1")
+    def validate(self, check: Check) -> None:
+        check.range("workers", 0, 100_000)
+        check.range("envs_per_worker", 1, 1024)
         if not self.cpus_per_worker > 0:
-            raise UsageError(f"cpus per worker {self.cpus_per_worker} is out of range; allowed: > 0")
+            check.fail("cpus_per_worker", f"cpus_per_worker={self.cpus_per_worker} is out of range; allowed: > 0")
+        check.range("sample_timeout_sec", 1.0, None)
 
 
 def require_ray() -> ModuleType:
@@ -125,7 +124,7 @@ def algorithm_config(train: TrainConfig, env_id: str, env_kwargs: dict | None, c
     if train.algo not in RLLIB_ALGOS:
         raise UsageError(f"train.algo={train.algo!r} is not on RLlib's new API stack here; allowed with "
                          f"--backend rllib: {', '.join(RLLIB_ALGOS)} (td3/ddpg: use --backend sb3)")
-    cluster.validate()
+    validate_config(cluster)
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
     env_config: dict[str, Any] = dict(env_kwargs or {})
