@@ -12,6 +12,14 @@ class UsageError(ValueError):
     """Bad input from the user: names the bad value and what is allowed."""
 
 
+NON_FINITE_MESSAGE = "non-finite state (NaN or inf)"
+"""Message of a simulation failure caused by a NaN/inf state (reported as ``sim_failure``)."""
+
+
+class SimulationFailure(RuntimeError):
+    """A simulation reached a state it cannot go on from (e.g. NaN): reported as ``sim_failure``, never a hang."""
+
+
 class ConfigError(UsageError):
     """A bad config value; ``key`` is its dotted path in the config the user typed (e.g. ``mpc.horizon``)."""
 

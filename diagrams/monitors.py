@@ -7,8 +7,9 @@ from typing import Callable
 import numpy as np
 from pydrake.systems.framework import EventStatus
 
-NON_FINITE_MESSAGE = "non-finite state (NaN or inf)"
-"""Message of a simulation failure caused by a NaN/inf state (reported as ``sim_failure``)."""
+from leglab.errors import NON_FINITE_MESSAGE
+
+__all__ = ["NON_FINITE_MESSAGE", "finite_state_monitor"]
 
 
 def finite_state_monitor(system, monitor: Callable | None = None) -> Callable:

@@ -100,3 +100,10 @@ def test_impact_loss_figure(tmp_path):
 
     path = impact_loss_figure(Biped3Config(), str(tmp_path / "loss.png"))
     assert os.path.getsize(path) > 5_000
+
+
+def test_a_nan_state_ends_the_walk_as_a_sim_failure_not_a_hang():
+    """Past validation (here: a NaN initial velocity), the error-controlled integrator must not spin forever."""
+    handles = make_biped3(Biped3Config())
+    result = simulate_walk(handles, 5, dq0=[float("nan"), 0.0, 0.0])
+    assert result.reason.startswith("sim_failure") and "non-finite" in result.reason

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 import leglab  # noqa: F401  registers leglab/... ids
 from leglab.training.drake_env import DrakeEnv
@@ -188,3 +188,17 @@ def test_sb3_subproc_vec_env():
         assert all(i.get("TimeLimit.truncated") for i in infos)
     finally:
         venv.close()
+
+
+def test_a_non_finite_observation_is_a_sim_failure():
+    """A NaN state reached past every config check ends the episode as truncated "sim_failure"."""
+    from leglab.diagrams.monitors import NON_FINITE_MESSAGE
+    from leglab.training.tasks.cartpole import make_env
+
+    env = make_env()
+    env.reset(seed=0)
+    state = env.context.get_mutable_discrete_state_vector()
+    state.SetFromVector(np.full(state.size(), np.nan))
+    obs, reward, terminated, truncated, info = env.step(np.zeros(1))
+    assert truncated and not terminated and info["reason"] == "sim_failure"
+    assert NON_FINITE_MESSAGE in info.get("message", "") or "NaN" in info.get("message", "")

@@ -116,3 +116,11 @@ def test_far_apart_feet_skip_the_collision_test_without_changing_the_answer():
         gap = rectangle_gap(*(sole_corners(f, c.sole_half_length, c.sole_half_width) for f in feet.reshape(2, 4)))
         expected = FEET_COLLISION if gap < c.feet_margin else NONE
         assert _tick(m, _context(m, feet=feet)) == expected
+
+
+def test_a_non_finite_state_is_a_sim_failure_not_a_fall():
+    from leglab.systems.estimators.walking_monitor import SIM_FAILURE
+
+    for kwargs in (dict(com=(0.0, 0.0, float("nan"), 0, 0, 0)), dict(up=(0.0, float("inf"), 1.0))):
+        m = WalkingMonitor()
+        assert _tick(m, _context(m, **kwargs)) == SIM_FAILURE

@@ -41,9 +41,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from leglab.config import Check, validate_config
+from leglab.systems.estimators.walking_monitor import FALL, FEET_COLLISION, ID_INFEASIBLE, MPC_FAILURE, SIM_FAILURE
 
 # termination reason codes (leglab.systems.estimators.walking_monitor)
-_NONE, _FALL, _FEET_COLLISION, _MPC_FAILURE, _ID_INFEASIBLE, _PLAN_FINISHED = range(6)
 # IS-MPC status codes (leglab.systems.controllers.is_mpc.MpcStatus)
 MPC_INACCURATE, MPC_MAX_ITERATIONS = 1, 2
 
@@ -108,13 +108,13 @@ def kernel(e, w: float, sigma: float) -> float:
 def state_reward(reason: int, mpc_status: float, c: FootstepRewardConfig) -> float:
     """r_state from the termination reason code and the current IS-MPC status."""
     reason = int(reason)
-    if reason == _FEET_COLLISION:
+    if reason == FEET_COLLISION:
         return 5.0 * c.penalty
-    if reason == _ID_INFEASIBLE:
+    if reason == ID_INFEASIBLE:
         return 3.0 * c.penalty
-    if reason == _MPC_FAILURE:
+    if reason == MPC_FAILURE:
         return c.penalty
-    if reason == _FALL:
+    if reason in (FALL, SIM_FAILURE):  # a NaN state counts as the fall it almost always is
         return c.fall_factor * c.penalty
     status = int(round(float(mpc_status)))
     if status == MPC_INACCURATE:

@@ -42,6 +42,7 @@ from pydrake.systems.framework import (BasicVector, LeafSystem, UnrestrictedUpda
                                        WitnessFunctionDirection)
 
 from leglab.config import Check, validate_config
+from leglab.errors import NON_FINITE_MESSAGE, SimulationFailure
 from leglab.models.biped3 import Biped3Params, forward_dynamics, impact_map, kinetic_energy, potential_energy
 
 # Discrete ("hybrid") state layout.
@@ -143,6 +144,9 @@ class Biped3Walker(LeafSystem):
         x = context.get_continuous_state_vector().CopyToVector()
         u, f = self._inputs(context)
         ddq = forward_dynamics(x[:3], x[3:], u, self.params, f)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(ddq))):
+            # an error-controlled integrator would shrink its step forever on NaN: stop the simulation instead
+            raise SimulationFailure(NON_FINITE_MESSAGE)
         derivatives.get_mutable_vector().SetFromVector(np.array([x[3], x[4], x[5], ddq[0], ddq[1], ddq[2]]))
 
     def DoGetWitnessFunctions(self, context):  # noqa: N802 (Drake override)

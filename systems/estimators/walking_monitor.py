@@ -41,10 +41,10 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from leglab.config import Check, validate_config
 from leglab.systems.controllers.inverse_dynamics_qp import STATUS_COM_UNACHIEVED, STATUS_SOLVER_FAILED
 
-NONE, FALL, FEET_COLLISION, MPC_FAILURE, ID_INFEASIBLE, PLAN_FINISHED = range(6)
+NONE, FALL, FEET_COLLISION, MPC_FAILURE, ID_INFEASIBLE, PLAN_FINISHED, SIM_FAILURE = range(7)
 REASON_NAMES = {NONE: "none", FALL: "fall", FEET_COLLISION: "feet_collision", MPC_FAILURE: "mpc_failure",
-                ID_INFEASIBLE: "id_infeasible", PLAN_FINISHED: "plan_finished"}
-FAILURES = (FALL, FEET_COLLISION, MPC_FAILURE, ID_INFEASIBLE)
+                ID_INFEASIBLE: "id_infeasible", PLAN_FINISHED: "plan_finished", SIM_FAILURE: "sim_failure"}
+FAILURES = (FALL, FEET_COLLISION, MPC_FAILURE, ID_INFEASIBLE, SIM_FAILURE)
 
 
 @dataclass
@@ -172,9 +172,11 @@ class WalkingMonitor(LeafSystem):
         com = self._com_port.Eval(context)
         feet = np.asarray(self._feet_port.Eval(context)).reshape(2, 4)
         up = np.asarray(self._up_port.Eval(context), float)
+        if not (np.all(np.isfinite(com)) and np.all(np.isfinite(feet)) and np.all(np.isfinite(up))):
+            return SIM_FAILURE, unachieved_time, mpc_failed_time  # a NaN/inf state: never a hang, never a "fall"
         low = float(min(feet[:, 2]))
         tilt = float(np.arccos(np.clip(up[2] / (np.linalg.norm(up) + 1e-12), -1.0, 1.0)))
-        if not np.all(np.isfinite(com)) or com[2] - low < c.min_com_height or tilt > c.max_torso_tilt:
+        if com[2] - low < c.min_com_height or tilt > c.max_torso_tilt:
             return FALL, unachieved_time, mpc_failed_time
         # the rectangles can only touch when the sole centres are closer than their half diagonals plus the margin
         reach = 2.0 * np.hypot(c.sole_half_length + abs(c.sole_center_offset), c.sole_half_width) + c.feet_margin

@@ -54,6 +54,8 @@ OBSERVATION_NAMES = (
      "nom_x", "nom_y", "nom_cos", "nom_sin"])
 """Names of the 25 base entries (see the module docstring)."""
 E_L_NAMES = ["e_L_x", "e_L_y"]
+E_L = slice(len(OBSERVATION_NAMES), len(OBSERVATION_NAMES) + len(E_L_NAMES))
+"""Where e_L sits in the observation (with an angular-momentum reference)."""
 
 _VECTOR_INPUTS = (("support_foot", 1), ("remaining_swing_time", 1), ("com", 6), ("support_sole_pose", 4), ("zmp", 3),
                   ("desired_com_velocity", 3), ("desired_zmp_position", 3), ("angular_momentum_support", 3))

@@ -53,7 +53,9 @@ from stable_baselines3 import PPO
 
 from leglab.config import Check, add_config_flag, load_config, resolve_config, validate_config
 from leglab.errors import UsageError, check_choice, check_output_dir, check_range
-from leglab.training import sb3_runner
+from leglab.systems.estimators.walking_monitor import NONE, PLAN_FINISHED
+from leglab.systems.policies.footstep_observation import E_L
+from leglab.training import rllib_runner, sb3_runner
 from leglab.training.policies import shipped_policy_dir
 from leglab.training.sb3_runner import MAX_SEED, TrainConfig, positive_int
 from leglab.training.footstep_reward import (CurriculumConfig, FootstepRewardConfig, RewardInputs, SlopeCurriculum,
@@ -340,20 +342,20 @@ class _PlanEnv:
 
     def _termination(self, diagram, context):
         code = int(self.wval("termination_reason", context)[0])
-        return None if code == 0 else self.reason_names[code]
+        return None if code == NONE else self.reason_names[code]
 
     def _reward(self, diagram, context) -> float:
         c = self.config
         code = int(self.wval("termination_reason", context)[0])
         landed = self.landed_count(context)
-        finished = bool(self.wval("plan_finished", context)[0] > 0.5) or code == 5
+        finished = bool(self.wval("plan_finished", context)[0] > 0.5) or code == PLAN_FINISHED
         R = _R_SW(float(self.wval("support_sole_pose", context)[3]))
         v_ref = R @ self.wval("desired_com_velocity", context)
         com_S = self.wval("com_in_support", context)
         a = np.asarray(self._action_port.Eval(context), float)
         e_L = None
         if c.learned_angular_momentum:
-            e_L = np.asarray(self.env.observation_port.Eval(context))[25:27]
+            e_L = np.asarray(self.env.observation_port.Eval(context))[E_L]
         x = RewardInputs(reason=code, mpc_status=float(self.wval("mpc_status", context)[0]),
                          single_support=bool(self.wval("phase", context)[0] < 0.5), com_z_in_support=float(com_S[2]),
                          remaining_swing_time=float(self.wval("remaining_swing_time", context)[0]), action=a,
@@ -773,6 +775,9 @@ def evaluate(args) -> int:
     if constant:
         model, act = None, _constant_policy(constant, base)
         label = f"constant action [{constant}]"
+    elif rllib_runner.is_rllib_checkpoint(args.policy):  # a `leglab train humanoid-footstep --backend rllib` run
+        model, act = None, rllib_runner.load_policy_fn(args.policy, deterministic=not args.stochastic)
+        label = args.policy
     else:
         model = load_policy(args.policy)
         act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)),
