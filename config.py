@@ -67,6 +67,11 @@ class Check:
             label = self.key(name) if values is not value else f"{self.key(name)}[{i}]"
             self._wrap(name, lambda v=v, label=label: check_range(label, v, low, high))
 
+    def bounded(self, *names: str, limit: float = 1e6) -> None:
+        """Fields with no natural range (weights, gains, offsets) are still finite and within +-limit."""
+        for name in names:
+            self.range(name, -limit, limit)
+
     def choice(self, name: str, allowed: Sequence | set | dict) -> None:
         """Field ``name`` (or each entry of a list) is one of ``allowed``."""
         value = getattr(self.config, name)
@@ -266,9 +271,9 @@ class ConfigPrinted(Exception):
     ``text`` is the YAML printed; ``assignments`` the ``--set`` items the flags and ``--set`` expanded to,
     in the order they were applied."""
 
-    def __init__(self, text: str, assignments: list[str]):
+    def __init__(self, text: str, assignments: list[str], config: Any = None):
         super().__init__("config printed")
-        self.text, self.assignments = text, assignments
+        self.text, self.assignments, self.config = text, assignments, config
 
 
 ToSets = Callable[..., list[str]]
@@ -383,5 +388,5 @@ def resolve_config(cls: type[T], args: argparse.Namespace, *, base: T | None = N
     if getattr(args, "print_config", False):
         text = config_yaml(config)
         print(text, end="")
-        raise ConfigPrinted(text, expanded)
+        raise ConfigPrinted(text, expanded, config)
     return config

@@ -83,6 +83,7 @@ class CartPoleConfig:
         check.range("push_period_sec", 1e-3, 1e4)
         check.range("push_duration_sec", 0.0, 1e4)
         check.range("max_pushes", 0, 100000)
+        check.bounded("alive_bonus", "com_weight", "x_weight", "fail_penalty")
 
 
 class CartPoleReward(LeafSystem):

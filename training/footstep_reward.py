@@ -94,6 +94,9 @@ class FootstepRewardConfig:
     """Width of Ker_L, kg m^2/s (L about the support sole reaches ~8 kg m^2/s in nominal walking)."""
 
     def validate(self, check: Check) -> None:
+        check.bounded("alive_bonus", "checkpoint_bonus", "end_bonus", "fall_factor", "w_L", "w_a_ds", "w_a_swing",
+                      "w_f1", "w_f2", "w_h", "w_vx", "w_vy")
+        check.range("com_height", 0.0, 5.0)
         check.range("penalty", -1e6, 0.0)
         check.range("checkpoint_every", 1, 1000)
         for name in ("sigma_vx", "sigma_vy", "sigma_f1", "sigma_f2", "sigma_L"):

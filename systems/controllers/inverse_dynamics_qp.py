@@ -148,6 +148,13 @@ class InverseDynamicsQpConfig:
     (persistent ADMM with in-place updates and warm start)."""
 
     def validate(self, check: Check) -> None:
+        check.range("com_residual_tolerance", 0.0, 1e3)
+        check.range("fallback_kp", 0.0, 1e6)
+        check.range("fallback_kd", 0.0, 1e5)
+        check.range("stance_kd", 0.0, 1e5)
+        check.range("max_normal_force", 0.0, 1e6)
+        check.range("osqp_eps", 1e-12, 1.0)
+        check.range("osqp_max_iter", 1, 1_000_000)
         check.range("period_sec", 1e-4, 0.1)
         check.range("friction", 0.01, 3.0)
         for name in ("w_com", "w_foot", "w_torso", "w_posture", "com_kp", "com_kd", "foot_kp", "foot_kd",

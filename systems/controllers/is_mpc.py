@@ -147,8 +147,11 @@ class OsqpSettings:
     """Check termination every this many iterations."""
 
     def validate(self, check: Check) -> None:
-        check.range("max_iter", 1, None)
-        check.range("check_termination", 1, None)
+        check.range("eps_abs", 1e-12, 1.0)
+        check.range("eps_rel", 1e-12, 1.0)
+        check.range("rho", 1e-9, 1e6)
+        check.range("max_iter", 1, 1_000_000)
+        check.range("check_termination", 1, 1_000_000)
 
 
 @dataclass
@@ -257,6 +260,7 @@ class IsMpcConfig:
     """Step timing adaptation on infeasibility."""
 
     def validate(self, check: Check) -> None:
+        check.range("reference_lookahead", 0.0, 1.0)
         check.range("h", 0.05, 5.0)
         check.range("g", 0.1, 100.0)
         check.range("dt", 1e-4, 0.5)

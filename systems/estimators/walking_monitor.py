@@ -84,7 +84,14 @@ class WalkingMonitorConfig:
 
     def validate(self, check: Check) -> None:
         check.range("period_sec", 1e-4, 1.0)
-        check.range("min_com_height", 0.0)
+        check.range("feet_collision_height", 0.0, 1.0)
+        check.range("feet_margin", -1.0, 1.0)
+        check.range("mpc_failure_duration", 0.0, 100.0)
+        check.range("mpc_failure_status", 0, 100)
+        check.range("sole_center_offset", -1.0, 1.0)
+        check.range("sole_half_length", 0.0, 1.0)
+        check.range("sole_half_width", 0.0, 1.0)
+        check.range("min_com_height", 0.0, 10.0)
         check.range("max_torso_tilt", 0.0, np.pi)
         check.range("id_unachieved_duration", 0.0)
         check.range("stand_max_com_speed", 0.0)

@@ -85,6 +85,7 @@ class FootstepPlannerConfig:
     """Absolute time at which the plan starts, s."""
 
     def validate(self, check: Check) -> None:
+        check.range("t_start", 0.0, 1e5)
         check.range("ss_duration", 0.05, 10.0)
         check.range("ds_duration", 0.0, 10.0)
         check.range("initial_ds_duration", 0.0, 60.0)

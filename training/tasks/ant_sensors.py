@@ -67,6 +67,10 @@ class AntRewardConfig:
     w_quaternion: float = -0.5
     """w_TQ: weight of sum |q_target - q| (q_target = [1, 0, 0, 0])."""
 
+    def validate(self, check) -> None:
+        check.range("target_vx", -10.0, 10.0)
+        check.bounded("alive", "w_action", "w_velocity", "w_target_velocity", "w_drift", "w_quaternion")
+
 
 @dataclass
 class RandomizationConfig:

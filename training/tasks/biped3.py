@@ -80,6 +80,13 @@ class Biped3RewardConfig:
     w_mimic: float = 0.0
     """Weight of p_mimic [1/(N m)] (seed eq. 18: 0.002)."""
 
+    def validate(self, check: Check) -> None:
+        check.range("max_speed", 0.0, 100.0)
+        check.range("torso_target", -math.pi, math.pi)
+        check.range("z_target", 0.0, 10.0)
+        check.bounded("w_speed", "survival", "w_torso", "w_hip_height", "w_swing_height", "w_symmetry", "w_effort",
+                      "w_step", "w_impact", "w_mimic")
+
 
 @dataclass
 class Biped3EnvConfig:
@@ -307,6 +314,10 @@ class Biped3TaskConfig:
     """Warm start: behaviour-clone the actor on this many noisy PD episodes before TD3/DDPG (0 = off)."""
     bc_epochs: int = 60
     """Epochs of the behaviour-cloning regression (Adam, MSE on the tanh actions)."""
+
+    def validate(self, check: Check) -> None:
+        check.range("bc_init_episodes", 0, 100_000)
+        check.range("bc_epochs", 1, 100_000)
 
 
 def add_train_arguments(parser) -> None:

@@ -136,6 +136,12 @@ class HumanoidFootstepEnvConfig:
     """Time limit = end of the plan + this, s."""
 
     def validate(self, check: Check) -> None:
+        check.range("control_period_sec", 1e-3, 1.0)
+        check.range("energy_gain", 0.0, 1e6)
+        check.range("energy_threshold", 0.0, 1e6)
+        check.range("energy_hold_sec", 0.0, 100.0)
+        check.range("initial_ds_duration", 0.0, 100.0)
+        check.range("extra_time_sec", 0.0, 1000.0)
         check.choice("plans", tuple(PLANS))
         if not self.plans:
             check.fail("plans", "is empty; allowed: names of " + ", ".join(PLANS))
@@ -511,6 +517,10 @@ class HumanoidFootstepTaskConfig:
     noise; -1 (std 0.37) was measured to fail most training episodes once the slope curriculum started), -."""
     act_logit_init: float = -1.0
     """Hybrid policy: initial logit of the act probability, -."""
+
+    def validate(self, check: Check) -> None:
+        check.range("log_std_init", -20.0, 5.0)
+        check.range("act_logit_init", -50.0, 50.0)
 
 
 def _add_env_flags(parser) -> None:
