@@ -242,3 +242,14 @@ def test_shoulders_option_gives_the_thesis_14_joint_action_space():
     env.reset(seed=0)
     obs, *_ = env.step(np.zeros(14))
     assert np.all(np.abs(obs) <= 1.0)
+
+
+def test_run_and_eval_commands_write_their_outputs(tmp_path, capsys):
+    assert cli.main(["run", "g1-one-leg", "--controller", "qp", "--duration", "0.5", "--record", "none",
+                     "--plots", str(tmp_path)]) == 0
+    assert (tmp_path / "g1_one_leg_qp.png").is_file()
+    assert cli.main(["eval", "g1-one-leg", "--controller", "qp", "--seeds", "2", "--duration", "0.3", "--part", "seeds",
+                     "--report", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "| qp | 2 | 0.30 (0.30) |" in out and "time_limit: 2" in out
+    assert (tmp_path / "report_qp_seeds_seed0.md").is_file()
