@@ -6,6 +6,7 @@
     leglab train g1-one-leg --out runs/g1_one_leg                # SAC, the RoboCup one-leg thesis's defaults
     leglab eval g1-one-leg --controller qp --seed 0              # 20 seeds of 60 s + the push table
     leglab eval g1-one-leg --controller sac --policy P --part seeds --report out/g1_one_leg_eval
+    leglab eval g1-one-leg --curve runs/g1_one_leg                  # the run's episode-length learning curve
 
 Per controller, ``eval`` measures over ``eval.seeds`` seeded episodes (seed S + i: the initial joint noise)
 of up to ``eval.duration_sec``:
@@ -413,6 +414,8 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--part", choices=("all", "seeds", "pushes"), default="all",
                         help="the seeded episodes, the push table, or both (default)")
     parser.add_argument("--report", metavar="DIR", help="write DIR/report_<controller>.md and plots of the first seed")
+    parser.add_argument("--record", metavar="FILE.html",
+                        help="also record the first seed's episode of each controller (FILE_<controller>.html)")
     parser.add_argument("--curve", metavar="RUN_DIR",
                         help="instead: print the learning curve (episode length) of a training run from its TensorBoard "
                              "logs (with --report: also DIR/learning_curve.png)")
@@ -499,6 +502,8 @@ def evaluate(args) -> int:
         check_output_dir("--report", args.report)
     if args.curve:
         return _print_curve(args)
+    if args.record:
+        check_output_file("--record", args.record, ".html")
     names = ("qp", "sac") if args.controller == "both" else (args.controller,)
     c = config.eval
     for name in names:
@@ -531,6 +536,10 @@ def evaluate(args) -> int:
                 fmt = lambda v: "-" if v is None else f"{v:.1f}"
                 lines.append(f"| {label} | {fmt(r['survived_N'])} | {fmt(r['failed_N'])} | {r['failure'] or '-'} |")
         lines += ["", f"wall {time.perf_counter() - wall:.0f} s"]
+        if args.record:
+            path = f"{args.record[:-len('.html')]}_{name}.html"
+            controller.episode(args.seed, [], c.duration_sec, record=path)
+            lines.append(f"recorded {path} (seed {args.seed})")
         text = "\n".join(lines)
         print(text)
         if args.report:
