@@ -21,7 +21,8 @@ pytest.importorskip("ray.rllib")
 from leglab import cli  # noqa: E402
 
 PPO_SHORT = ["--set", "train.algo=ppo", "--set", "train.n_steps=256", "--set", "train.batch_size=128",
-             "--set", "train.n_epochs=2", "--eval-every", "0", "--checkpoint-every", "0", "--no-progress"]
+             "--set", "train.n_epochs=2", "--set", "train.normalize_observations=true",
+             "--set", "train.normalize_rewards=true", "--eval-every", "0", "--checkpoint-every", "0", "--no-progress"]
 
 
 def _descendants(pid: int) -> set[int]:
@@ -100,6 +101,13 @@ def test_two_node_cluster_training_checkpoint_resume_eval(tmp_path, capsys):
 
         assert cli.main(["eval", "cartpole", "--policy", out, "--episodes", "2"]) == 0
         assert "episodes 2" in capsys.readouterr().out
+        from ray.rllib.connectors.env_to_module import EnvToModulePipeline
+
+        from leglab.training import rllib_runner
+
+        connector = os.path.join(out, rllib_runner.CHECKPOINT_DIR, rllib_runner.CONNECTOR_PATH)
+        pipeline = EnvToModulePipeline.from_checkpoint(connector)
+        assert rllib_runner._filter_from_pipeline(pipeline) is not None, "the observation filter is checkpointed"
     finally:
         if ray.is_initialized():
             ray.shutdown()
