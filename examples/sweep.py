@@ -414,7 +414,8 @@ def sweep(task: str, config: SweepConfig, out: str, *, base_config: str | None =
         print(f"wrote {path}")
     if errors:
         print(f"{len(errors)} trial(s) failed; first: {errors[0]}", file=sys.stderr)
-    finished = grid.num_terminated
+    # A trial is done when it reached its budget (Tune marks trials stopped by Ctrl-C as terminated too).
+    finished = sum(1 for r in grid if r.error is None and (r.metrics or {}).get(STEPS_KEY, 0) >= config.budget_steps)
     if finished + len(errors) < len(cells) * len(config.seeds):
         print(f"sweep interrupted: {finished} of {len(cells) * len(config.seeds)} trials finished; continue it with "
               f"the same command and --resume", file=sys.stderr)
