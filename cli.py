@@ -12,6 +12,7 @@ import sys
 from types import ModuleType
 from typing import Callable, Sequence
 
+from leglab.bench import format_results
 from leglab.config import ConfigPrinted, add_config_arguments
 from leglab.errors import UsageError
 from leglab.registry import BENCHES, RUNS, TASKS, Entry
@@ -62,8 +63,6 @@ def _list(argv: Sequence[str]) -> int:
 
 
 def _bench(argv: Sequence[str]) -> int:
-    from leglab.bench import format_results
-
     parser = _Parser(prog="leglab bench", description="Measure speed; prints medians and ratios.")
     parser.add_argument("names", nargs="*", help=f"benchmarks to run (default all): {', '.join(BENCHES)}")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 from typing import Any
 
 
@@ -53,8 +54,6 @@ def check_choice(name: str, value: object, allowed: list | tuple | set | dict) -
 def check_output_dir(name: str, path: str) -> str:
     """Creates directory ``path`` if needed; UsageError naming the flag unless it is writable. Call it before
     any work, so that a run never fails at its end on a path."""
-    import os
-
     try:
         os.makedirs(path, exist_ok=True)
     except OSError as e:
@@ -67,8 +66,6 @@ def check_output_dir(name: str, path: str) -> str:
 def check_output_file(name: str, path: str, suffix: str | None = None) -> str:
     """UsageError naming the flag unless ``path`` (with ``suffix``, e.g. ".html") can be written: its folder
     is created if needed and must be writable, and an existing ``path`` must be a writable file."""
-    import os
-
     if suffix is not None and not path.endswith(suffix):
         raise UsageError(f"{name} {path!r}: expected a {suffix} file name")
     folder = os.path.dirname(os.path.abspath(path))

@@ -18,7 +18,7 @@ class Entry:
 
 
 RUNS: dict[str, Entry] = {
-    "cartpole": Entry("Drake cart-pole balanced by a trained policy (seed 004 validation task)", "leglab.examples.cart_pole"),
+    "cartpole": Entry("Drake cart-pole balanced by a trained policy (RoboCup one-leg thesis validation task)", "leglab.examples.cart_pole"),
     "humanoid-walk": Entry("G1 humanoid walking under IS-MPC + inverse-dynamics QP, with pushes and slope", "leglab.examples.humanoid_walk"),
     "humanoid-push-study": Entry("G1 walking: largest recovered push (bisection) and success over seeds/slope", "leglab.examples.humanoid_push_study"),
     "biped3": Entry("three-link planar biped under virtual-constraint PD control or a trained agent", "leglab.examples.biped3"),
@@ -37,11 +37,11 @@ TASKS: dict[str, Entry] = {
 }
 
 BENCHES: dict[str, Entry] = {
-    "adapter": Entry("gym adapter vs pydrake.gym.DrakeGymEnv, reset cost, vector scaling", "leglab.training.bench_adapter"),
+    "adapter": Entry("gym adapter vs pydrake.gym.DrakeGymEnv, reset cost, vector scaling", "leglab.examples.bench_adapter"),
     "walking": Entry("IS-MPC solve, inverse-dynamics QP, closed-loop real-time factor", "leglab.diagrams.bench_walking"),
-    "footstep": Entry("humanoid footstep agent env steps/s, single and vectorized", "leglab.training.tasks.bench_footstep"),
+    "footstep": Entry("humanoid footstep agent env steps/s, single and vectorized", "leglab.examples.bench_footstep"),
     "biped3": Entry("three-link biped simulation rate", "leglab.examples.bench_biped3"),
     "ant": Entry("Ant sensor env agent steps/s per configuration, with and without domain randomization", "leglab.examples.ant_study"),
     "go2": Entry("Go2 env agent steps/s (5 and 10 ms plant steps), 2 workers, PPO with updates", "leglab.training.tasks.bench_go2"),
-    "ray": Entry("cart-pole env steps/s: RLlib with 1 and 2 env runners vs SB3 SubprocVecEnv", "leglab.training.bench_ray"),
+    "ray": Entry("cart-pole env steps/s: RLlib with 1 and 2 env runners vs SB3 SubprocVecEnv", "leglab.examples.bench_ray"),
 }

@@ -25,8 +25,20 @@ esac
 if [ ! -x .venv/bin/python ]; then
   "$(pick_python)" -m venv .venv
 fi
-.venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet -e ".[test]"
+# Install (editable, with the test extras) only when the packaging files changed since the last install:
+# code changes need no reinstall, so a second run starts at once.
+stamp=.venv/.leglab-install-stamp
+want=$(cat pyproject.toml setup.py | sha256sum | cut -d' ' -f1)
+if [ ! -x .venv/bin/leglab ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  echo "setup.sh: installing leglab and its dependencies into .venv (a few minutes on a fresh machine)" >&2
+  .venv/bin/python -m pip install --quiet --upgrade pip
+  log=$(mktemp)
+  if ! .venv/bin/python -m pip install --quiet -e ".[test]" >"$log" 2>&1; then
+    cat "$log" >&2; rm -f "$log"; exit 1
+  fi
+  rm -f "$log"
+  echo "$want" > "$stamp"
+fi
 
 if [ "$mode" = demo ]; then
   exec .venv/bin/leglab run humanoid-walk "$@"

@@ -1,4 +1,4 @@
-"""Builders and a step-counting simulation loop for the three-link biped (seed 001).
+"""Builders and a step-counting simulation loop for the three-link biped (the three-link biped study).
 
 ``make_biped3(config, controller="pd"|"agent", actor=None, meshcat=None) -> Biped3Handles`` wires
 
@@ -21,15 +21,20 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.geometry import SceneGraph
 from pydrake.systems.analysis import ApplySimulatorConfig, GetIntegrationSchemes, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from leglab.config import Check, validate_config
 from leglab.diagrams.monitors import NON_FINITE_MESSAGE
+from leglab.diagrams.recording import add_meshcat, start_recording
 from leglab.errors import UsageError, check_choice, check_range
 from leglab.systems.biped3.pd_controller import VirtualConstraintPD, VirtualConstraintPDConfig
+from leglab.systems.biped3.policy import MlpPolicy
 from leglab.systems.biped3.state_noise import StateNoise
+from leglab.systems.biped3.visual_pose import Biped3VisualPose, make_biped3_visual_plant
 from leglab.systems.biped3.walker import Biped3Walker, Biped3WalkerConfig
 
 
@@ -116,7 +121,6 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
     else:
         if actor is None:
             raise UsageError("controller 'agent' needs a policy (--policy FILE.zip)")
-        from leglab.systems.biped3.policy import MlpPolicy
 
         ctrl = builder.AddNamedSystem("controller", MlpPolicy(actor, torque_limit=config.pd.torque_limit,
                                                               period_sec=config.control_period_sec))
@@ -150,12 +154,6 @@ def add_biped3_visualizer(builder, walker, biped, meshcat):
 
     Returns (meshcat, visualizer) from ``leglab.diagrams.recording.add_meshcat``.
     """
-    from pydrake.geometry import SceneGraph
-    from pydrake.systems.rendering import MultibodyPositionToGeometryPose
-
-    from leglab.diagrams.recording import add_meshcat
-    from leglab.systems.biped3.visual_pose import Biped3VisualPose, make_biped3_visual_plant
-
     scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
     vis_plant, index = make_biped3_visual_plant(biped, scene_graph)
     pose = builder.AddNamedSystem("visual_pose", Biped3VisualPose(biped, index))
@@ -261,8 +259,6 @@ def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, pu
 
     simulator.set_monitor(monitor)
     if meshcat_record and handles.visualizer is not None:
-        from leglab.diagrams.recording import start_recording
-
         start_recording(handles.visualizer)
     t_max = max_time_sec if max_time_sec is not None else 3.0 * n_steps + 10.0
     wall0 = time.perf_counter()

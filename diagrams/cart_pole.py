@@ -1,4 +1,4 @@
-"""Drake's cart-pole as the seed-004 balance task: velocity-commanded cart, pole upright.
+"""Drake's cart-pole as the balance task of the RoboCup one-leg thesis: velocity-commanded cart, pole upright.
 
 Model: ``package://drake/examples/multibody/cart_pole/cart_pole.sdf`` (ships in the drake wheel):
 a 10 kg cart on the prismatic joint ``CartSlider`` (x along W_x) and a 1 kg point mass at the end
@@ -13,7 +13,7 @@ Diagram (``make_cart_pole``), exported ports:
                              velocity servo f = velocity_gain (v_desired - xdot) [N] on the cart)
   output ``observation``  4  [x (m), phi (rad), xdot (m/s), phidot (rad/s)], phi = theta - pi:
                              the pole angle from upright (not wrapped: episodes end at 12 deg)
-  output ``reward``       1  seed-004 reward (see ``CartPoleReward``)
+  output ``reward``       1  the RoboCup one-leg thesis reward (see ``CartPoleReward``)
   output ``state``        4  plant state [x, theta, xdot, thetadot]
 With ``config.pushes``: a ``PolePushSource`` applies horizontal pushes at the pole's point mass.
 """
@@ -32,6 +32,7 @@ from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, Leaf
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, MatrixGain
 
 from leglab.config import Check, validate_config
+from leglab.diagrams.recording import add_meshcat
 
 CART_POLE_URL = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
 POLE_LENGTH_M = 0.5  # pin to point mass (cart_pole.sdf)
@@ -39,36 +40,36 @@ POLE_LENGTH_M = 0.5  # pin to point mass (cart_pole.sdf)
 
 @dataclass
 class CartPoleConfig:
-    """Cart-pole balance task (seed 004, section 3.4)."""
+    """Cart-pole balance task (RoboCup one-leg thesis, section 3.4)."""
 
     plant_time_step_sec: float = 0.002
     """Discrete MultibodyPlant step [s]."""
     max_cart_speed: float = 5.0
-    """Cart speed for action = +-1 [m/s] (seed: maximum cart velocity 5 m/s)."""
+    """Cart speed for action = +-1 [m/s] (the thesis: maximum cart velocity 5 m/s)."""
     velocity_gain: float = 300.0
     """Velocity-servo gain of the cart actuator [N/(m/s)] (explicit; 10 kg cart)."""
     max_pole_angle_deg: float = 12.0
-    """The pole has fallen beyond this angle from upright [deg] (seed: 12 deg)."""
+    """The pole has fallen beyond this angle from upright [deg] (the thesis: 12 deg)."""
     max_cart_position: float = 0.4
-    """The cart has left its track beyond |x| > this [m] (seed: 0.4 m)."""
+    """The cart has left its track beyond |x| > this [m] (the thesis: 0.4 m)."""
     com_weight: float = 10.0
-    """Multiplier of the pole-COM horizontal offset from the pin [1/m] (seed: 10)."""
+    """Multiplier of the pole-COM horizontal offset from the pin [1/m] (the thesis: 10)."""
     x_weight: float = 1.0
-    """Multiplier of the cart's distance from the origin [1/m] (seed final run: 1)."""
+    """Multiplier of the cart's distance from the origin [1/m] (the thesis's final run: 1)."""
     alive_bonus: float = 1.0
     """Constant reward per step while balanced (ours: keeps per-step reward positive)."""
     fail_penalty: float = -10.0
-    """Reward of the step on which the pole falls or the cart leaves the track (seed P_fail)."""
+    """Reward of the step on which the pole falls or the cart leaves the track (the thesis's P_fail)."""
     initial_state_range: float = 0.05
     """Initial x [m], phi [rad], xdot [m/s], phidot [rad/s] uniform in +-this (reset)."""
     pushes: bool = False
-    """Apply horizontal pushes at the pole's point mass (seed 004, section 4.2.2)."""
+    """Apply horizontal pushes at the pole's point mass (RoboCup one-leg thesis, section 4.2.2)."""
     push_force_N: float = 25.0
     """Push force uniform in [-push_force_N, push_force_N] [N]."""
     push_period_sec: float = 1.0
     """One push every push_period_sec, first at t = push_period_sec [s]."""
     push_duration_sec: float = 0.01
-    """Each push lasts this long [s] (seed: one time step; here one 10 ms control period)."""
+    """Each push lasts this long [s] (the thesis: one time step; here one 10 ms control period)."""
     max_pushes: int = 60
     """Push slots sampled at reset (pushes after the last slot are zero)."""
 
@@ -87,7 +88,7 @@ class CartPoleConfig:
 
 
 class CartPoleReward(LeafSystem):
-    """Seed-004 cart-pole reward (section 3.3/3.4.2).
+    """The RoboCup one-leg thesis's cart-pole reward (section 3.3/3.4.2).
 
     r = alive_bonus - com_weight * |p_PinPcm_x| - x_weight * |x| while balanced, where
     |p_PinPcm_x| = L |sin(phi)| is the horizontal offset of the pole's centre of mass from the pin;
@@ -223,8 +224,6 @@ def make_cart_pole(config: CartPoleConfig, *, meshcat=None) -> CartPoleHandles:
 
     visualizer = None
     if meshcat is not None:
-        from leglab.diagrams.recording import add_meshcat
-
         meshcat, visualizer = add_meshcat(builder, scene_graph, meshcat)
     diagram = builder.Build()
     diagram.set_name("cart_pole")

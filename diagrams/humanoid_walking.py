@@ -55,7 +55,7 @@ STANDING_SOLE_Y = 0.1185
 """Sole-centre |y| of the standing pose, m."""
 
 PUSH_BODIES = ["torso_link", "pelvis", "left_ankle_roll_link", "right_ankle_roll_link"]
-"""Bodies the random-force protocol pushes (seed 000: torso, body, feet)."""
+"""Bodies the random-force protocol pushes (IS-MPC report: torso, body, feet)."""
 
 
 def _default_planner() -> FootstepPlannerConfig:
@@ -97,7 +97,7 @@ class HumanoidWalkingConfig:
     monitor: WalkingMonitorConfig = field(default_factory=WalkingMonitorConfig)
     """Termination checks."""
     random_forces_enabled: bool = False
-    """Apply the seed-000 random-force protocol (``random_forces``)."""
+    """Apply the IS-MPC report's random-force protocol (``random_forces``)."""
     random_forces: ExternalForceConfig = field(default_factory=_default_random_forces)
     """Random forces (bodies, probability per period, magnitudes, seed)."""
     pushes: list[Push] = field(default_factory=list)

@@ -9,14 +9,15 @@ from __future__ import annotations
 
 import time
 
+import gymnasium as gym
 import numpy as np
 
 from leglab.bench import BenchResult
+from leglab.diagrams.biped3 import Biped3Config, make_biped3, simulate_walk
+from leglab.systems.biped3.pd_controller import virtual_constraint_torques
 
 
 def _sim_rate(accuracy: float, log: bool, steps: int, repeats: int) -> list[float]:
-    from leglab.diagrams.biped3 import Biped3Config, make_biped3, simulate_walk
-
     config = Biped3Config()
     config.sim.accuracy = accuracy
     if not log:
@@ -39,10 +40,8 @@ def bench(quick: bool) -> list[BenchResult]:
                                value=float(np.median(rates)), unit="x", p95=float(np.percentile(rates, 5)),
                                note=f"simulated s per wall s, {steps} steps x {repeats} (p95 column: 5th percentile)"))
 
-    import gymnasium as gym
 
     import leglab  # noqa: F401
-    from leglab.systems.biped3.pd_controller import virtual_constraint_torques
 
     env = gym.make("leglab/Biped3Link-v0").unwrapped
     pd = env.biped_config.model.pd

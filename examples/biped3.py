@@ -18,7 +18,7 @@ from leglab.config import resolve_config
 from leglab.diagrams.biped3 import Biped3Config, Push, make_biped3, simulate_walk
 from leglab.diagrams.recording import make_meshcat, save_recording
 from leglab.errors import check_output_dir, check_output_file, check_range
-from leglab.systems.biped3.experiments import gait_figure
+from leglab.examples.biped3_report import gait_figure
 from leglab.systems.biped3.gait_metrics import summarize
 from leglab.systems.biped3.policy import MlpActor
 

@@ -27,8 +27,9 @@ from leglab.config import add_config_flag, load_config, resolve_config
 from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
 from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
 from leglab.errors import UsageError, check_output_dir, check_output_file, check_range
+from leglab.models.g1 import SOLE_HALF_LENGTH, SOLE_HALF_WIDTH
 from leglab.systems.disturbances.scheduled_push import Push
-from leglab.systems.estimators.walking_monitor import NONE, REASON_NAMES
+from leglab.systems.estimators.walking_monitor import NONE, REASON_NAMES, sole_corners
 from leglab.systems.planners.footstep_plan import DOUBLE_SUPPORT
 from leglab.systems.planners.footstep_planner import plan_footsteps
 
@@ -153,9 +154,6 @@ def write_plots(outcome: WalkOutcome, config, folder: str) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Polygon
-
-    from leglab.models.g1 import SOLE_HALF_LENGTH, SOLE_HALF_WIDTH
-    from leglab.systems.estimators.walking_monitor import sole_corners
 
     os.makedirs(folder, exist_ok=True)
     L = outcome.logs

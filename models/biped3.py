@@ -1,4 +1,4 @@
-"""Three-link planar biped (seed 001): closed-form dynamics, impact map and a MultibodyPlant twin.
+"""Three-link planar biped (the three-link biped study): closed-form dynamics, impact map and a MultibodyPlant twin.
 
 Model: two legs and a torso meeting at the hip, three point masses (m1 at the middle of the stance
 leg, m2 at the middle of the swing leg, m3 at the middle of the torso), point feet, walking in the
@@ -27,7 +27,7 @@ momentum about the impact point; then the legs are relabelled, (q1, q2, q3)+ = (
 eq. 10), and the stance foot moves to the old swing foot. The kinetic energy lost equals
 1/2 (qe'- - qe'+)^T De (qe'- - qe'+) (Carnot).
 
-Default parameters: the EPFL MICRO-507 three-link biped used by seed 001 (m1 = m2 = 7 kg,
+Default parameters: the EPFL MICRO-507 three-link biped used by the three-link biped study (m1 = m2 = 7 kg,
 m3 = 17 kg, l1 = l2 = 0.5 m, l3 = 0.35 m, g = 9.81 m/s^2).
 
 Frames: W world, St stance foot, Hip hip joint, Sw swing foot.
@@ -39,6 +39,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import FixedOffsetFrame, PrismaticJoint, RevoluteJoint, RotationalInertia, SpatialInertia
 
 from leglab.config import Check
 
@@ -48,7 +51,7 @@ B_MATRIX = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])
 
 @dataclass
 class Biped3Params:
-    """Physical parameters of the three-link biped (seed 001 / EPFL MICRO-507 values)."""
+    """Physical parameters of the three-link biped (three-link biped study / EPFL MICRO-507 values)."""
 
     m1: float = 7.0
     """Point mass at the middle of the stance leg [kg]."""
@@ -238,7 +241,7 @@ def swing_foot_jacobian_extended(q, p: Biped3Params) -> np.ndarray:
 
 
 RELABEL = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-"""(q1, q2, q3)+ = RELABEL (q1, q2, q3)- (seed eq. 10)."""
+"""(q1, q2, q3)+ = RELABEL (q1, q2, q3)- (the study's eq. 10)."""
 
 
 @dataclass
@@ -284,7 +287,7 @@ def impact_velocity_extended(q, dq, p: Biped3Params) -> tuple[np.ndarray, np.nda
 
 
 def impact_map(q, dq, p: Biped3Params) -> ImpactResult:
-    """Heel strike: plastic impact at the swing foot, then relabelling (seed eq. 10)."""
+    """Heel strike: plastic impact at the swing foot, then relabelling (the study's eq. 10)."""
     q = np.asarray(q, dtype=float)
     dq = np.asarray(dq, dtype=float)
     ve_plus, impulse = impact_velocity_extended(q, dq, p)
@@ -314,10 +317,6 @@ def make_biped3_multibody(params: Biped3Params | None = None, *, floating: bool 
     q2 - q1)``. Returns the finalized plant (or the given ``plant``, finalized) and the map
     ``T`` with v_plant = T v_ours (ours: (q', x_St', z_St') when floating).
     """
-    from pydrake.math import RigidTransform
-    from pydrake.multibody.plant import MultibodyPlant
-    from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, SpatialInertia
-
     p = params or Biped3Params()
     plant = plant if plant is not None else MultibodyPlant(0.0)
     y = np.array([0.0, 1.0, 0.0])
@@ -352,13 +351,9 @@ def make_biped3_multibody(params: Biped3Params | None = None, *, floating: bool 
 
 
 def _fixed_frame(name, parent, X_PF):
-    from pydrake.multibody.tree import FixedOffsetFrame
-
     return FixedOffsetFrame(name, parent, X_PF)
 
 
 def _point_mass(mass: float, p_BoBcm_B):
     """Spatial inertia of a point mass at p_BoBcm_B (zero rotational inertia about its CoM)."""
-    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
-
     return SpatialInertia.MakeFromCentralInertia(mass, np.asarray(p_BoBcm_B, dtype=float), RotationalInertia(0.0, 0.0, 0.0))

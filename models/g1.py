@@ -19,14 +19,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import SceneGraph
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
     MultibodyPlant,
     MultibodyPlantConfig,
 )
-from pydrake.multibody.tree import JointActuatorIndex, ModelInstanceIndex
+from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex, ModelInstanceIndex, PdControllerGains
 from pydrake.systems.framework import DiagramBuilder
 
 from leglab.config import Check, validate_config
@@ -134,8 +134,6 @@ def make_g1_plant(builder: DiagramBuilder, config: G1PlantConfig | None = None) 
             joint = plant.get_joint_actuator(JointActuatorIndex(i)).joint()
             joint.set_default_damping(config.joint_damping)
     if config.pd_kp > 0 or config.pd_kd > 0:
-        from pydrake.multibody.tree import PdControllerGains
-
         for i in range(plant.num_actuators()):
             plant.get_mutable_joint_actuator(JointActuatorIndex(i)).set_controller_gains(PdControllerGains(p=config.pd_kp, d=config.pd_kd))
     plant.Finalize()
@@ -184,9 +182,6 @@ def standing_positions_on_ground(plant: MultibodyPlant, X_WG: RigidTransform, q_
 
     The sole targets are the flat-ground sole poses rotated with the ground about the world origin.
     """
-    from pydrake.math import RotationMatrix
-    from pydrake.multibody.tree import JacobianWrtVariable
-
     ctx = plant.CreateDefaultContext()
     plant.SetPositions(ctx, q_start)
     W = plant.world_frame()

@@ -16,8 +16,10 @@ This script
 from __future__ import annotations
 
 import copy
+import glob
 import os
 import shutil
+import site
 import sys
 import xml.etree.ElementTree as ET
 
@@ -32,8 +34,6 @@ LEG_JOINT_SUFFIXES = ("hip_pitch_joint", "hip_roll_joint", "hip_yaw_joint", "kne
 
 def example_robot_data_dir() -> str:
     """The ``share/example-robot-data`` folder of the installed example-robot-data wheel."""
-    import site
-
     candidates = []
     for base in site.getsitepackages() + [site.getusersitepackages()]:
         candidates.append(os.path.join(base, "cmeel.prefix", "share", "example-robot-data"))
@@ -159,7 +159,6 @@ def prepare(out_dir: str) -> None:
                   "6.0.0 g1_29dof_rev_1_0.urdf (BSD-3-Clause, see LICENSE). Do not edit. -->\n")
         with open(os.path.join(out_dir, f"{variant}.urdf"), "w") as f:
             f.write(header + ET.tostring(r, encoding="unicode") + "\n")
-    import glob
 
     site_packages = os.path.dirname(os.path.dirname(os.path.dirname(erd)))
     hits = glob.glob(os.path.join(site_packages, "example_robot_data-*.dist-info", "licenses", "LICENSE"))

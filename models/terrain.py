@@ -12,7 +12,7 @@ x axis by ``slope_x_rad``, then about the world y axis by ``slope_y_rad``; its s
 plane z_G = 0 through [0, 0, height_m] with normal n = R_WG e_z. Signs (right-hand rule):
 a positive ``slope_x_rad`` makes the ground rise along +y; a positive ``slope_y_rad`` makes it
 fall along +x (downhill is the horizontal part of n). Model-based controllers keep assuming a
-level ground with world z up: the slope is a disturbance (seed 000 uses 3 deg and 1 deg).
+level ground with world z up: the slope is a disturbance (the IS-MPC report uses 3 deg and 1 deg).
 
 Frames: W world, G ground (z_G is the surface normal).
 

@@ -77,7 +77,7 @@ def test_visual_pose_keeps_leg_identity():
 
 
 def test_tuning_objective():
-    from leglab.systems.biped3.tuning import evaluate_params
+    from leglab.examples.biped3_tuning import evaluate_params
 
     c = Biped3Config()
     good, summary = evaluate_params([c.pd.alpha, c.pd.step_angle, c.pd.k1p, c.pd.k2p, c.pd.k2d, 1.23], c, 0.8,
@@ -88,7 +88,7 @@ def test_tuning_objective():
 
 
 def test_bisect_survival_brackets_the_threshold():
-    from leglab.systems.biped3.experiments import bisect_survival
+    from leglab.examples.biped3_report import bisect_survival
 
     ok, bad = bisect_survival(lambda x: x <= 37.3, 0.0, 100.0, 10)
     assert ok <= 37.3 < bad and bad - ok < 0.1
@@ -96,7 +96,7 @@ def test_bisect_survival_brackets_the_threshold():
 
 
 def test_impact_loss_figure(tmp_path):
-    from leglab.systems.biped3.experiments import impact_loss_figure
+    from leglab.examples.biped3_report import impact_loss_figure
 
     path = impact_loss_figure(Biped3Config(), str(tmp_path / "loss.png"))
     assert os.path.getsize(path) > 5_000

@@ -1,4 +1,4 @@
-"""Cart-pole balance task (seed 004): diagram, reward, termination, pushes, CLI train/eval/run."""
+"""Cart-pole balance task (RoboCup one-leg thesis): diagram, reward, termination, pushes, CLI train/eval/run."""
 
 from __future__ import annotations
 

@@ -10,7 +10,7 @@ from leglab.config import validate_config
 from leglab.errors import UsageError
 from leglab.systems.planners.footstep_planner import FootstepPlannerConfig, plan_footsteps
 from leglab.systems.policies.footstep_displacement import (FootstepDisplacement, FootstepDisplacementConfig,
-                                                           first_unlanded, saturate_next, weights)
+                                                           saturate_next, weights)
 
 K = 4
 
@@ -68,7 +68,7 @@ def test_touchdown_commits_and_shifts(approach):
     base0 = sys.base_index(ctx)
     t_touch = plan.step_start_time(1) + plan.ss_duration  # F_2 lands
     sim.AdvanceTo(t_touch + 0.005)
-    assert sys.base_index(ctx) == base0 + 1 == first_unlanded(plan, ctx.get_time())
+    assert sys.base_index(ctx) == base0 + 1 == plan.first_unlanded(ctx.get_time())
     sys.get_action_input_port().FixValue(ctx, [0.0, 0.0, 0.0])
     O = _offsets(sys, ctx)
     expected = {1: [0, 0, 0, 0], 2: [0.05] * 4, 3: list(0.05 * 0.9 ** np.arange(1, K + 1))}[approach]

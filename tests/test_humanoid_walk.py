@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 
 import numpy as np
 import pytest
 
+from leglab import cli
 from leglab.diagrams.humanoid_walking import EXPORTED_OUTPUTS, HumanoidWalkingConfig, make_humanoid_walking
 from leglab.errors import UsageError
 from leglab.examples import humanoid_walk
@@ -22,10 +22,7 @@ def test_scenarios_have_at_least_20_steps(name):
 
 
 def _args(**kw):
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--config")
-    parser.add_argument("--set", dest="sets", action="append", default=[])
-    humanoid_walk.add_run_arguments(parser)
+    parser, _ = cli.verb_parser("run", "humanoid-walk")
     argv = []
     for k, v in kw.items():
         argv += [f"--{k.replace('_', '-')}", str(v)]
@@ -38,9 +35,11 @@ def test_command_line_to_config():
     assert np.isclose(config.g1.slope_x_rad, np.deg2rad(3)) and np.isclose(config.g1.slope_y_rad, np.deg2rad(1))
     assert config.planner.velocity_segments[0][1] == pytest.approx(0.3)
     assert config.pushes[-1].force_W == [0.0, 40.0, 0.0] and config.pushes[-1].body_name == "torso_link"
-    for bad in (dict(slope="3"), dict(scenario="moon"), dict(speed=2.0)):
+    for bad in (dict(scenario="moon"), dict(speed=2.0)):
         with pytest.raises(UsageError):
             humanoid_walk.config_from_args(_args(**bad))
+    with pytest.raises(SystemExit):  # one line from the argument parser, exit code 2
+        _args(slope="3")
 
 
 def test_exported_ports_and_initial_state_on_slope():
@@ -65,7 +64,6 @@ def test_com_height_reference_is_continuous_across_a_support_change_on_a_slope()
     """Both soles flat on a 4 deg / 2 deg slope: the CoM height reference is h above the ground plane under the
     CoM, the same whichever sole is the support (no step at support changes), with z velocity and
     acceleration following the plane."""
-    from pydrake.math import RigidTransform
 
     from leglab.models.g1 import standing_positions_on_ground
     from leglab.models.terrain import ground_pose

@@ -54,6 +54,7 @@ from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import Context, Diagram, PortDataType
 
 from leglab.diagrams.monitors import NON_FINITE_MESSAGE, finite_state_monitor
+from leglab.diagrams.recording import save_recording, start_recording
 
 RewardFn = Callable[[Diagram, Context], float]
 TerminationFn = Callable[[Diagram, Context], "str | None"]
@@ -247,7 +248,6 @@ class DrakeEnv(gym.Env):
         """Starts a fresh Meshcat recording (needs ``visualizer``); call after ``reset``."""
         if self.visualizer is None:
             raise RuntimeError("this env was built without a MeshcatVisualizer (pass visualizer=...)")
-        from leglab.diagrams.recording import start_recording
 
         start_recording(self.visualizer)
         self.diagram.ForcedPublish(self.context)
@@ -256,7 +256,6 @@ class DrakeEnv(gym.Env):
         """Publishes the recording and writes a self-contained HTML replay to ``path``."""
         if self.visualizer is None or self.meshcat is None:
             raise RuntimeError("this env was built without Meshcat (pass meshcat=..., visualizer=...)")
-        from leglab.diagrams.recording import save_recording
 
         return save_recording(self.meshcat, self.visualizer, path)
 

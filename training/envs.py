@@ -14,6 +14,8 @@ Each entry point is a task module's ``make_env(**kwargs) -> DrakeEnv``; keyword 
 
 from __future__ import annotations
 
+import gymnasium
+
 ENV_IDS = {
     "leglab/CartPole-v0": "leglab.training.tasks.cartpole:make_env",
     "leglab/HumanoidFootstep-v0": "leglab.training.tasks.humanoid_footstep:make_env",
@@ -35,8 +37,6 @@ ENV_IDS_BY_POLICY_FOLDER = {
 
 def register_envs() -> None:
     """Registers every id in ENV_IDS with gymnasium (idempotent)."""
-    import gymnasium
-
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point=entry_point, disable_env_checker=True)

@@ -1,4 +1,4 @@
-r"""Reward and curriculum of the footstep-displacement agent (seed 000, "Rewards", "Curriculum Learning").
+r"""Reward and curriculum of the footstep-displacement agent (IS-MPC report, "Rewards", "Curriculum Learning").
 
 Reward of one agent step (all terms pure functions of the quantities named below)::
 
@@ -221,7 +221,7 @@ def reward_terms(x: RewardInputs, c: FootstepRewardConfig) -> dict[str, float]:
 # --- curriculum --------------------------------------------------------------------------------------
 @dataclass
 class CurriculumConfig:
-    """Slope curriculum of seed 000."""
+    """Slope curriculum of the IS-MPC report."""
 
     enabled: bool = True
     """Use the curriculum (False: level fixed at initial_level)."""

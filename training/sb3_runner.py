@@ -41,20 +41,25 @@ VecNormalize statistics, and trains up to ``total_steps``.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import os
 import pickle
 import time
+import zipfile
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
+from pydrake.common.yaml import yaml_dump_typed
 
 from leglab.config import Check, add_config_flag, load_config, resolve_config, validate_config
 from leglab.errors import UsageError
+from leglab.provenance import git_sha
 from leglab.training import checkpoints
+from leglab.training.envs import ENV_IDS_BY_POLICY_FOLDER
 
 ALGOS = ("sac", "ppo", "td3", "ddpg")
 OFF_POLICY = ("sac", "td3", "ddpg")
@@ -250,8 +255,6 @@ def make_model(config: TrainConfig, venv, tensorboard_log: str | None):
 
 def _read_zip_data(path: str) -> dict:
     """The "data" JSON of an SB3 zip; UsageError naming the file if it is not one."""
-    import zipfile
-
     if not os.path.isfile(path):
         raise UsageError(f"policy {path!r}: no such file")
     try:
@@ -280,7 +283,6 @@ def trained_for(path: str) -> str | None:
             for line in f:
                 if line.startswith("# ") and "env_id:" in line:
                     return line.split("env_id:", 1)[1].split()[0]
-    from leglab.training.envs import ENV_IDS_BY_POLICY_FOLDER
 
     parts = os.path.normpath(folder).split(os.sep)
     if "policies" in parts:
@@ -383,28 +385,6 @@ def evaluate(policy, env: gym.Env, episodes: int, seed: int = 0, *, deterministi
 
 
 # --- files -----------------------------------------------------------------------------------
-def git_sha() -> str | None:
-    """The repository's HEAD commit, read from .git (no subprocess); None if unavailable."""
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    head = os.path.join(root, ".git", "HEAD")
-    try:
-        with open(head) as f:
-            ref = f.read().strip()
-        if not ref.startswith("ref: "):
-            return ref
-        ref_path = os.path.join(root, ".git", ref[5:])
-        if os.path.isfile(ref_path):
-            with open(ref_path) as f:
-                return f.read().strip()
-        with open(os.path.join(root, ".git", "packed-refs")) as f:
-            for line in f:
-                if line.strip().endswith(ref[5:]):
-                    return line.split()[0]
-    except OSError:
-        return None
-    return None
-
-
 def _atomic(path: str, write: Callable[[str], None], suffix: str = "") -> None:
     """write(tmp_path) then os.replace(tmp_path, path); the file gets the user's umask like any output."""
     folder = os.path.dirname(os.path.abspath(path))
@@ -648,8 +628,6 @@ def _check_writable_dir(path: str, name: str) -> None:
 
 
 def _config_yaml(config: TrainConfig, task_config: Any, env_id: str) -> str:
-    from pydrake.common.yaml import yaml_dump_typed
-
     if task_config is not None and dataclasses.is_dataclass(task_config):
         text = yaml_dump_typed(task_config)
     else:
@@ -683,8 +661,6 @@ def add_train_arguments(parser, *, default_out: str = "runs/default") -> None:
 
 
 def positive_int(text: str) -> int:
-    import argparse
-
     try:
         value = int(text)
     except ValueError:

@@ -1,4 +1,4 @@
-"""Gait metrics of seed 001 as pure functions on sampled trajectories and per-step records.
+"""Gait metrics of the three-link biped study as pure functions on sampled trajectories and per-step records.
 
 Inputs are plain arrays: times t (N,) [s], hip position/velocity (N, 2) [m, m/s], torques u (N, 2)
 [N m], joint state x (N, 6) [rad, rad/s], and heel-strike records (times [s], step lengths [m]).

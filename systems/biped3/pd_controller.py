@@ -1,4 +1,4 @@
-"""VirtualConstraintPD: the virtual-constraint PD walking controller of seed 001 (eqs. 11-12).
+"""VirtualConstraintPD: the virtual-constraint PD walking controller of the three-link biped study (eqs. 11-12).
 
 Two outputs ("virtual constraints") are driven to zero by PD feedback:
 
@@ -9,13 +9,13 @@ Two outputs ("virtual constraints") are driven to zero by PD feedback:
   ``q1 = a`` (step length ``2 l sin a``): with straight legs, exact symmetry ``q2 = -q1`` would keep
   the swing foot on the ground all step long.
 
-Torques (seed eqs. 11-12, signs chosen so positive gains stabilize)::
+Torques (the study's eqs. 11-12, signs chosen so positive gains stabilize)::
 
     u2 = -(k2P y2 + k2D y2')                 acts on the swing leg (and -u2 on the torso)
     u1 =   k1P y1 + k1D y1' - c u2           the torso feels -(u1 + u2) = -(k1P y1 + k1D y1')
                                              when c = 1 (``decouple_torso``)
 
-each saturated at +-``torque_limit`` (seed: U_max = 30 N m).
+each saturated at +-``torque_limit`` (the study: U_max = 30 N m).
 
 Ports:
   input   state  (6)  [rad, rad/s]  q1, q2, q3, q1', q2', q3'
@@ -57,7 +57,7 @@ class VirtualConstraintPDConfig:
     decouple_torso: bool = True
     """Subtract u2 from u1 so that the torso sees a pure PD on y1."""
     torque_limit: float = 30.0
-    """Saturation of each torque [N m] (seed: U_max = 30 N m)."""
+    """Saturation of each torque [N m] (the study: U_max = 30 N m)."""
 
     def validate(self, check: Check) -> None:
         check.range("alpha", -1.5, 1.5)

@@ -10,8 +10,12 @@ Ports:
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
+
+from leglab.errors import UsageError
 
 
 class MlpActor:
@@ -38,9 +42,6 @@ class MlpActor:
     @classmethod
     def load(cls, path: str) -> "MlpActor":
         """Loads an SB3 DDPG/TD3 checkpoint (.zip) on the CPU."""
-        from leglab.errors import UsageError
-        import os
-
         if not os.path.isfile(path):
             raise UsageError(f"--policy {path!r}: no such file")
         from stable_baselines3 import DDPG, TD3

@@ -1,4 +1,4 @@
-"""StateNoise: zero-mean Gaussian noise on each coordinate of the measured state (seed 001, 2.3.2).
+"""StateNoise: zero-mean Gaussian noise on each coordinate of the measured state (the three-link biped study, 2.3.2).
 
 The sample is held for ``period_sec`` and lives in discrete state, updated by a periodic event:
 sample k is ``sigma * N(0, 1)`` drawn from ``np.random.default_rng([seed, k])``, so the sequence is

@@ -15,6 +15,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pydrake.geometry import Box, Cylinder, Sphere
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, SpatialInertia
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from leglab.models.biped3 import Biped3Params
@@ -25,11 +29,6 @@ def make_biped3_visual_plant(params: Biped3Params, scene_graph):
 
     ``index`` maps names "x", "z", "torso", "leg_a", "leg_b" to position indices.
     """
-    from pydrake.geometry import Box, Cylinder, Sphere
-    from pydrake.math import RigidTransform
-    from pydrake.multibody.plant import MultibodyPlant
-    from pydrake.multibody.tree import PrismaticJoint, RevoluteJoint, SpatialInertia
-
     plant = MultibodyPlant(0.0)
     plant.RegisterAsSourceForSceneGraph(scene_graph)
     y = [0.0, 1.0, 0.0]

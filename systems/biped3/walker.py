@@ -1,4 +1,4 @@
-"""Biped3Walker: the hybrid three-link planar biped (seed 001) as a Drake LeafSystem.
+"""Biped3Walker: the hybrid three-link planar biped (the three-link biped study) as a Drake LeafSystem.
 
 Continuous swing phase ``M(q) q'' + C q' + G = B u + J_Hip^T F_Hip_W`` (closed forms in
 ``leglab.models.biped3``), heel strike detected by a witness function on the swing-foot height and

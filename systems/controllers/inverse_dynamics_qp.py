@@ -100,7 +100,7 @@ class InverseDynamicsQpConfig:
     """Weights, gains and limits of the whole-body QP."""
 
     period_sec: float = 0.01
-    """Control period, s (the QP runs as a periodic discrete update; 100 Hz as the seed's sampling time)."""
+    """Control period, s (the QP runs as a periodic discrete update; 100 Hz as the report's sampling time)."""
     friction: float = 0.6
     """Friction coefficient used in the pyramid (below the true ground value), dimensionless."""
     max_normal_force: float = 1000.0

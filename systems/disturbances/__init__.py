@@ -1,6 +1,6 @@
 """leglab.systems.disturbances: external forces, sensor noise and latency fed into a plant's diagram.
 
-- ExternalForceSource (external_force_source): seeded random pushes, seed-000 protocol.
+- ExternalForceSource (external_force_source): seeded random pushes, the IS-MPC report protocol.
 - ScheduledPushSource, Push (scheduled_push): pushes at exact times.
 - SpatialForceConcatenator (concatenator): several force lists -> one plant port.
 - SensorNoise (sensor_noise): held Gaussian measurement noise.

@@ -1,6 +1,6 @@
-"""Random external pushes on configured bodies (the humanoid protocol of seed 000).
+"""Random external pushes on configured bodies (the humanoid protocol of the IS-MPC report).
 
-Protocol (seed 000, "Disturbances / Setup"): at every control period (default 0.01 s), with
+Protocol (IS-MPC report, "Disturbances / Setup"): at every control period (default 0.01 s), with
 probability ``probability_per_period`` (default 3 %), a force starts on a body drawn uniformly
 from the configured list; its magnitude is uniform in [``magnitude_min_N``, ``magnitude_max_N``]
 (default [30, 87] N) and its direction uniform on the unit sphere (or on the horizontal unit
@@ -62,7 +62,7 @@ _STATE_SIZE = 5
 
 @dataclass
 class ExternalForceConfig:
-    """Random external forces (defaults: seed 000's humanoid protocol)."""
+    """Random external forces (defaults: the IS-MPC report's humanoid protocol)."""
 
     body_names: list[str] = field(default_factory=list)
     """Names of the bodies that may be pushed (each drawn with equal probability)."""

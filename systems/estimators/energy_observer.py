@@ -1,6 +1,6 @@
 r"""Energy observer of the linear inverted pendulum (LIP): a residual that reacts to external power.
 
-Derivation (seed 000, "Energy Observer Derivation", corrected)
+Derivation (IS-MPC report, "Energy Observer Derivation", corrected)
 --------------------------------------------------------------
 LIP with constant CoM height h, eta = sqrt(g / h), horizontal CoM p = [x_c, y_c], ZMP p_z, and
 an unmodelled horizontal force f on a robot of mass m:

@@ -100,13 +100,20 @@ class FootstepPlannerConfig:
             if len(getattr(self, name)) != 3:
                 check.fail(name, "expected [x, y, theta]")
         for seg in self.velocity_segments:
-            if len(seg) != 4 or seg[0] < 0:
-                check.fail("velocity_segments", f"entry {seg!r}: expected [duration >= 0, vx, vy, omega]")
+            if len(seg) != 4 or not 0 <= seg[0] <= 1e4:
+                check.fail("velocity_segments", f"entry {seg!r}: expected [duration in [0, 1e4] s, vx, vy, omega]")
+            if not (abs(seg[1]) <= MAX_SPEED and abs(seg[2]) <= MAX_SPEED and abs(seg[3]) <= MAX_TURN_RATE):
+                check.fail("velocity_segments", f"entry {seg!r}: allowed |vx|, |vy| <= {MAX_SPEED} m/s and "
+                                                f"|omega| <= {MAX_TURN_RATE} rad/s")
         for fs in self.explicit_footsteps:
             if len(fs) != 3:
                 check.fail("explicit_footsteps", f"entry {fs!r}: expected [x, y, theta]")
 
 
+MAX_SPEED = 0.5
+"""Largest planned walking speed along either axis, m/s (a 0.8 s step then spans 0.4 m: the G1's reach)."""
+MAX_TURN_RATE = 1.0
+"""Largest planned turning rate, rad/s."""
 
 
 def _offset_pose(x: float, y: float, theta: float, lateral: float) -> np.ndarray:
@@ -187,7 +194,7 @@ class FootstepPlanner(LeafSystem):
         self._K = int(self._config.num_displaced)
         M = self._nominal.num_footsteps
         # discrete state: committed footsteps (M x 4, row-major) then [index of the first footstep not landed]
-        x0 = np.concatenate([self._nominal.footsteps.ravel(), [float(_first_unlanded(self._nominal, 0.0))]])
+        x0 = np.concatenate([self._nominal.footsteps.ravel(), [float(self._nominal.first_unlanded(0.0))]])
         self._state = self.DeclareDiscreteState(x0)
         self._M = M
         self._disp_port = self.DeclareVectorInputPort("footstep_displacements", 3 * self._K)
@@ -301,7 +308,7 @@ class FootstepPlanner(LeafSystem):
     def _update(self, context, discrete_state) -> EventStatus:
         x = context.get_discrete_state(self._state).get_value().copy()
         old = int(round(x[4 * self._M]))
-        new = _first_unlanded(self._nominal, context.get_time())
+        new = self._nominal.first_unlanded(context.get_time())
         if new > old:
             # touchdown of F_old: freeze its offset (or all K offsets when accumulating)
             count = self._K if self._config.commit == "accumulate" else 1
@@ -311,10 +318,6 @@ class FootstepPlanner(LeafSystem):
         discrete_state.get_mutable_vector(self._state).SetFromVector(x)
         return EventStatus.Succeeded()
 
-
-def _first_unlanded(plan: FootstepPlan, t: float) -> int:
-    """Index of the first footstep that has not touched down at time t (`FootstepPlan.first_unlanded`)."""
-    return plan.first_unlanded(t)
 
 
 class PlanPhase(LeafSystem):

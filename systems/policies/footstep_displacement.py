@@ -1,6 +1,6 @@
 r"""`FootstepDisplacement`: the footstep agent's normalized action -> offsets of the upcoming footsteps.
 
-Seed 000 ("Different approaches to footstep displacement"). The agent's action ``a`` in [-1, 1] is scaled
+The IS-MPC report ("Different approaches to footstep displacement"). The agent's action ``a`` in [-1, 1] is scaled
 to a displacement Delta = [a_0 max_dx, a_1 max_dy, a_2 max_dtheta] (m, m, rad, world frame W) and spread
 over the next K footsteps (index i = 1..K; i = 1 is the next footstep not landed yet) with weights w_i:
 
@@ -26,7 +26,7 @@ With approach 1, D stays zero.
 
 Saturations (on the target; the rate limit moves S towards a saturated target, so S satisfies them too
 whenever its path does, and the collision limits, convex in the stance frame, always hold):
-  * |xy offset of the next footstep| <= ``max_next_offset`` (0.2 m, seed 000), |theta| <= ``max_next_dtheta``;
+  * |xy offset of the next footstep| <= ``max_next_offset`` (0.2 m, the IS-MPC report), |theta| <= ``max_next_dtheta``;
     later footsteps: |xy| <= ``max_later_offset``, |theta| <= ``max_next_dtheta``;
   * no feet collision: the next footstep, expressed in the frame of the sole it will be placed beside
     (the measured sole of the foot of footstep i = 0, i.e. the stance foot when it lands), keeps its lateral
@@ -89,7 +89,7 @@ class FootstepDisplacementConfig:
     max_dtheta: float = 0.3
     """Action scale of dtheta, rad."""
     max_next_offset: float = 0.2
-    """Saturation of the total xy offset of the next footstep from its nominal, m (seed 000: 0.2)."""
+    """Saturation of the total xy offset of the next footstep from its nominal, m (IS-MPC report: 0.2)."""
     max_later_offset: float = 0.3
     """Saturation of the xy offset of later footsteps, m."""
     max_next_dtheta: float = 0.3
@@ -131,12 +131,6 @@ class FootstepDisplacementConfig:
     @property
     def action_size(self) -> int:
         return 4 if self.learn_xi else 3
-
-
-def first_unlanded(plan: FootstepPlan, t: float) -> int:
-    """Index of the first footstep not landed at time t (same rule as the FootstepPlanner)."""
-    info = plan.phase_at(t)
-    return info.step_index + 1 + (1 if info.phase == DOUBLE_SUPPORT else 0)
 
 
 def weights(approach: int, xi: float, K: int) -> np.ndarray:
@@ -205,7 +199,7 @@ class FootstepDisplacement(LeafSystem):
             f = int(self._plan.feet[i])
             feet0[4 * f: 4 * f + 4] = self._F[i]
         x0[self._iF] = feet0
-        x0[-1] = first_unlanded(self._plan, self._plan.t_start)
+        x0[-1] = self._plan.first_unlanded(self._plan.t_start)
         self._state = self.DeclareDiscreteState(x0)
         self._action_port = self.DeclareVectorInputPort("action", c.action_size)
         self._feet_port = self.DeclareVectorInputPort("feet_poses", 8)
@@ -297,7 +291,7 @@ class FootstepDisplacement(LeafSystem):
         tail = x[self._iT]
         old = int(round(x[-1]))
         t = context.get_time()
-        new = first_unlanded(self._plan, t)
+        new = self._plan.first_unlanded(t)
         xi = self.xi(context)
         delta = self.delta(context)
         if new > old:

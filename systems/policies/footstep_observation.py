@@ -1,4 +1,4 @@
-r"""`FootstepObservation`: the footstep agent's observation (seed 000, "Observations"), in the support-sole frame.
+r"""`FootstepObservation`: the footstep agent's observation (IS-MPC report, "Observations"), in the support-sole frame.
 
     S = [sigma_k, dt_r, p_c, pdot_c, p_z, pdot_c^r, p_z^r, L, sigma_{k+1}, sigma_{k+1}^r] (+ e_L)
 
@@ -46,7 +46,6 @@ from pydrake.systems.framework import LeafSystem
 
 from leglab.errors import UsageError
 from leglab.systems.planners.footstep_plan import LEFT, FootstepPlan
-from leglab.systems.policies.footstep_displacement import first_unlanded
 
 OBSERVATION_NAMES = (
     ["sigma", "dt_r", "p_c_x", "p_c_y", "p_c_z", "v_c_x", "v_c_y", "v_c_z", "p_z_x", "p_z_y", "v_ref_x", "v_ref_y",
@@ -97,7 +96,7 @@ def support_frame_observation(values: dict, nominal_next_W: np.ndarray, L_des_S:
 
 
 class FootstepObservation(LeafSystem):
-    """The seed-000 observation in the support-sole frame (see the module docstring).
+    """The IS-MPC report observation in the support-sole frame (see the module docstring).
 
     :param nominal_plan: the nominal FootstepPlan (the nominal next footstep is looked up by time).
     :param num_displaced: K of the planner's ``upcoming_footsteps`` (4K).
@@ -141,7 +140,7 @@ class FootstepObservation(LeafSystem):
 
     def nominal_next(self, t: float) -> np.ndarray:
         """Nominal pose [x, y, z, theta] (W) of the first footstep not landed at time t."""
-        return self._F[min(first_unlanded(self._plan, t), self._F.shape[0] - 1)]
+        return self._F[min(self._plan.first_unlanded(t), self._F.shape[0] - 1)]
 
     def L_des(self, t: float) -> np.ndarray | None:
         if self._L_ref is None:

@@ -1,4 +1,4 @@
-r"""Hybrid Gaussian-Bernoulli policy for SB3 PPO (seed 000, "Hybrid Policy").
+r"""Hybrid Gaussian-Bernoulli policy for SB3 PPO (IS-MPC report, "Hybrid Policy").
 
 The agent decides *whether* to act and *how much*:
 

@@ -1,8 +1,8 @@
-"""leglab/Biped3Link-v0: DDPG/TD3 torques for the three-link biped (seed 001, section 2.2), and its CLI task.
+"""leglab/Biped3Link-v0: DDPG/TD3 torques for the three-link biped (the three-link biped study, section 2.2), and its CLI task.
 
 Env: observation (q1, q2, q3, q1', q2', q3') [rad, rad/s] (float32); action the two torques in
 [-1, 1], scaled by ``torque_limit`` [N m] inside the diagram; one agent step = one control period
-(10 ms) with the action held. Reward (seed eq. 14 and its optional terms eqs. 15-18)::
+(10 ms) with the action held. Reward (the study's eq. 14 and its optional terms eqs. 15-18)::
 
     Q = r_sp - p_t + r_su - p_zh - p_zswf - p_q1q2  [- p_effort + r_stl - p_imp - p_mimic]
 
@@ -31,18 +31,26 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import time
 from dataclasses import dataclass, field
 
+import gymnasium as gym
 import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, SimulatorConfig
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Gain
 
+from leglab.config import Check, resolve_config, validate_config
+from leglab.diagrams.biped3 import (Biped3Config, Biped3Handles, add_biped3_visualizer, fall_reason, make_biped3,
+                                    simulate_walk)
+from leglab.errors import check_output_dir, check_range
+from leglab.examples.biped3_report import run_report
+from leglab.systems.biped3.pd_controller import virtual_constraint_torques
+from leglab.systems.biped3.walker import Biped3Walker
 from leglab.training import sb3_runner
+from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
 from leglab.training.sb3_runner import MAX_SEED, TrainConfig
-from leglab.diagrams.biped3 import (Biped3Config, add_biped3_visualizer, fall_reason, make_biped3,
-                                    simulate_walk)
-from leglab.config import Check, resolve_config, validate_config
-from leglab.errors import check_output_dir, check_range
-from leglab.systems.biped3.pd_controller import virtual_constraint_torques
 
 ENV_ID = "leglab/Biped3Link-v0"
 POLICY_DIR = shipped_policy_dir("biped3")
@@ -51,7 +59,7 @@ DEFAULT_POLICY = os.path.join(POLICY_DIR, "policy.zip")
 
 @dataclass
 class Biped3RewardConfig:
-    """Weights of seed eq. 14 (defaults: the seed's standard reward) and the optional terms."""
+    """Weights of the study's eq. 14 (defaults: the study's standard reward) and the optional terms."""
 
     max_speed: float = 1.0
     """Cap of the speed reward r_sp [m/s]."""
@@ -72,13 +80,13 @@ class Biped3RewardConfig:
     w_symmetry: float = 4.0
     """Weight of p_q1q2 [1/rad]."""
     w_effort: float = 0.0
-    """Weight of p_effort [1/(N m)^2] (seed eq. 15: 0.002)."""
+    """Weight of p_effort [1/(N m)^2] (the study's eq. 15: 0.002)."""
     w_step: float = 0.0
-    """Weight of r_stl [1/m] (seed eq. 16: 25)."""
+    """Weight of r_stl [1/m] (the study's eq. 16: 25)."""
     w_impact: float = 0.0
-    """Weight of p_imp [-] (seed eq. 17: 0.5)."""
+    """Weight of p_imp [-] (the study's eq. 17: 0.5)."""
     w_mimic: float = 0.0
-    """Weight of p_mimic [1/(N m)] (seed eq. 18: 0.002)."""
+    """Weight of p_mimic [1/(N m)] (the study's eq. 18: 0.002)."""
 
     def validate(self, check: Check) -> None:
         check.range("max_speed", 0.0, 100.0)
@@ -213,15 +221,11 @@ def pd_limit_cycle(config: Biped3Config, *, warmup_steps: int = 8, samples: int 
 
 def apply_sim_config(simulator, sc) -> None:
     """Error-controlled integrator of Biped3SimConfig ``sc`` (replaces the integrator)."""
-    from pydrake.systems.analysis import ApplySimulatorConfig, SimulatorConfig
-
     ApplySimulatorConfig(SimulatorConfig(integration_scheme=sc.integration_scheme, accuracy=sc.accuracy,
                                          max_step_size=sc.max_step_size, use_error_control=True), simulator)
 
 
 def _make_env_class():
-    from leglab.training.drake_env import DrakeEnv
-
     class Biped3Env(DrakeEnv):
         """DrakeEnv whose "success" ending is a truncation (the critic bootstraps through it)."""
 
@@ -237,10 +241,6 @@ def _make_env_class():
 def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode: str | None = None, **overrides):
     """Builds a Biped3Link DrakeEnv. ``overrides`` replace Biped3EnvConfig or Biped3RewardConfig
     fields by name (e.g. ``make_env(w_mimic=0.05, success_steps=0)``)."""
-    import gymnasium as gym
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import Gain
-
     config = config or Biped3EnvConfig()
     env_fields = {f.name for f in dataclasses.fields(Biped3EnvConfig)}
     reward_fields = {f.name for f in dataclasses.fields(Biped3RewardConfig)}
@@ -254,9 +254,6 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
     cycle = pd_limit_cycle(model) if config.reset_on_limit_cycle else np.zeros((0, 6))
 
     # walker + action scaling; the "controller" of the handles is the Gain (port "u")
-    from leglab.diagrams.biped3 import Biped3Handles
-    from leglab.systems.biped3.walker import Biped3Walker
-
     builder = DiagramBuilder()
     walker = builder.AddNamedSystem("walker", Biped3Walker(model.walker))
     gain = builder.AddNamedSystem("action_scale", Gain(model.pd.torque_limit, 2))
@@ -297,8 +294,8 @@ def _default_train():
 
 
 def _default_train_env():
-    # Training env: the seed's standard reward plus the mimic-PD term (eq. 18) with a weight that
-    # matters (the seed's 0.002 is negligible against r_su = 0.5 with torques in N m).
+    # Training env: the study's standard reward plus the mimic-PD term (eq. 18) with a weight that
+    # matters (the study's 0.002 is negligible against r_su = 0.5 with torques in N m).
     return Biped3EnvConfig(reward=Biped3RewardConfig(w_mimic=0.02))
 
 
@@ -325,8 +322,6 @@ def add_train_arguments(parser) -> None:
 
 
 def train(args) -> int:
-    import time
-
     config = sb3_runner.load_task_config(Biped3TaskConfig, args)
     t0 = time.time()
     factory = None
@@ -352,8 +347,6 @@ def add_eval_arguments(parser) -> None:
 
 
 def evaluate(args) -> int:
-    from leglab.systems.biped3.experiments import run_report
-
     config = resolve_config(Biped3TaskConfig, args)
     check_range("--seed", args.seed, 0, MAX_SEED)
     check_output_dir("--report", args.report)
@@ -409,8 +402,6 @@ def behaviour_clone(model, obs, act, *, epochs: int = 60, lr: float = 1e-3, batc
 
 def behaviour_cloned_model(config: Biped3TaskConfig, venv, tensorboard_log: str | None):
     """A fresh TD3/DDPG model whose actor is behaviour-cloned on noisy PD episodes (the warm start)."""
-    import time
-
     t0 = time.time()
     model = sb3_runner.make_model(config.train, venv, tensorboard_log)
     obs, act = pd_demonstrations(config.env, config.bc_init_episodes, seed=config.train.seed)

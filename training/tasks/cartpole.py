@@ -1,4 +1,4 @@
-"""leglab/CartPole-v0: seed 004's cart-pole balance task on Drake's cart-pole, and its CLI task.
+"""leglab/CartPole-v0: the RoboCup one-leg thesis's cart-pole balance task on Drake's cart-pole, and its CLI task.
 
 Episode: 10 s of 10 ms agent steps (1000 steps); the pole fails past 12 deg, the cart past 0.4 m
 (``terminated``, ``info["reason"]`` = ``"fall"`` / ``"cart_limit"``); 10 s reached ->
@@ -18,10 +18,11 @@ from dataclasses import dataclass, field
 
 from leglab.config import Check, add_config_flag, resolve_config, validate_config
 from leglab.diagrams.cart_pole import CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole
+from leglab.diagrams.recording import make_meshcat
 from leglab.errors import check_output_file, check_range
-from leglab.training.policies import shipped_policy_dir
+from leglab.training import rllib_runner, sb3_runner
 from leglab.training.drake_env import DrakeEnv
-from leglab.training import rllib_runner, sb3_runner  # light: SB3/torch/Ray are imported lazily
+from leglab.training.policies import shipped_policy_dir
 from leglab.training.sb3_runner import MAX_SEED, TrainConfig, positive_int
 
 ENV_ID = "leglab/CartPole-v0"
@@ -149,8 +150,6 @@ def evaluate(args) -> int:
 
 def record_episode(act, config: CartPoleEnvConfig, path: str, seed: int = 0, on_step=None) -> str:
     """Runs one episode with Meshcat (headless) and writes the HTML replay to ``path``."""
-    from leglab.diagrams.recording import make_meshcat
-
     env = make_env(config, meshcat=make_meshcat())
     obs, info = env.reset(seed=seed)
     env.start_recording()

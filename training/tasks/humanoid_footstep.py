@@ -1,11 +1,11 @@
-r"""leglab/HumanoidFootstep-v0: a PPO agent displaces IS-MPC footsteps to reject forces and slope (seed 000).
+r"""leglab/HumanoidFootstep-v0: a PPO agent displaces IS-MPC footsteps to reject forces and slope (IS-MPC report).
 
 The env wraps the G1 walking diagram (``leglab.diagrams.humanoid_walking.make_humanoid_walking``) in an
 outer diagram::
 
     action [-1, 1]^n -> (ResidualGate: hybrid b / energy residual) -> FootstepDisplacement
         -> walking.footstep_displacements                 (FootstepPlanner input: next K footsteps)
-    walking outputs -> FootstepObservation -> observation  (seed-000 layout, support-sole frame)
+    walking outputs -> FootstepObservation -> observation  (IS-MPC report layout, support-sole frame)
     walking com/zmp/support_foot -> EnergyObserver -> residual, disturbance_detected
 
 The agent acts every ``action_repeat`` control periods (default 10 x 0.01 s = 0.1 s). Episodes end with
@@ -42,26 +42,47 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import pickle
 import sys
 from collections import deque
 from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
-
+import yaml
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer
 from stable_baselines3 import PPO
 
 from leglab.config import Check, add_config_flag, load_config, resolve_config, validate_config
+from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
 from leglab.errors import UsageError, check_choice, check_output_dir, check_range
-from leglab.systems.estimators.walking_monitor import NONE, PLAN_FINISHED
-from leglab.systems.policies.footstep_observation import E_L
+from leglab.systems.disturbances import external_force_source as efs
+from leglab.systems.disturbances._common import step_rng
+from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
+from leglab.systems.estimators.walking_monitor import NONE, PLAN_FINISHED, REASON_NAMES
+from leglab.systems.policies.footstep_displacement import FootstepDisplacement, FootstepDisplacementConfig
+from leglab.systems.policies.footstep_observation import E_L, FootstepObservation
+from leglab.systems.policies.residual_gate import ResidualGate
 from leglab.training import rllib_runner, sb3_runner
-from leglab.training.policies import shipped_policy_dir
-from leglab.training.sb3_runner import MAX_SEED, TrainConfig, positive_int
+from leglab.training.drake_env import DrakeEnv
 from leglab.training.footstep_reward import (CurriculumConfig, FootstepRewardConfig, RewardInputs, SlopeCurriculum,
                                              reward_terms, sample_slope)
+from leglab.training.policies import shipped_policy_dir
+from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
+from leglab.training.sb3_runner import MAX_SEED, TrainConfig, positive_int
 
 ENV_ID = "leglab/HumanoidFootstep-v0"
+SCENARIO_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "examples")
+"""Where the walking scenarios live (examples/*.yaml): the validation route is defined there once."""
+
+
+def _scenario_segments(name: str) -> list[list[float]]:
+    """planner.velocity_segments of a walking scenario YAML."""
+    with open(os.path.join(SCENARIO_DIR, f"{name}.yaml")) as f:
+        return [[float(v) for v in seg] for seg in yaml.safe_load(f)["planner"]["velocity_segments"]]
+
+
 POLICY_DIR = shipped_policy_dir("humanoid_footstep")
 
 PLANS: dict[str, list[list[float]]] = {
@@ -72,8 +93,7 @@ PLANS: dict[str, list[list[float]]] = {
     "right": [[6.4, 0.0, -0.06, 0.0]],
     "turn_left": [[6.4, 0.15, 0.0, 0.2]],
     "turn_right": [[6.4, 0.15, 0.0, -0.2]],
-    "validation": [[3.2, 0.2, 0.0, 0.0], [4.0, 0.15, 0.0, 0.2], [4.0, 0.0, 0.06, 0.0], [4.0, 0.15, 0.0, -0.2],
-                   [4.0, 0.2, 0.0, 0.0]],
+    "validation": _scenario_segments("validation_route"),
 }
 """Velocity profiles [duration s, vx, vy (m/s), omega (rad/s)] of the plans; 8 steps each for training
 (plus a closing step); "validation" = examples/validation_route.yaml (24 steps), held out. The route turns
@@ -109,17 +129,17 @@ class HumanoidFootstepEnvConfig:
     num_displaced: int = 6
     """K: footsteps the planner lets the agent displace."""
     random_forces: bool = True
-    """Seed-000 random forces (30-87 N, 3 % per period, torso/pelvis/feet)."""
+    """The IS-MPC report random forces (30-87 N, 3 % per period, torso/pelvis/feet)."""
     force_probability: float = 0.03
     """Probability per control period that a force starts, -."""
     slope: str = "curriculum"
-    """"curriculum" (seed 000), "range" (per episode: magnitudes uniform in slope_range_deg about x and y,
+    """"curriculum" (IS-MPC report), "range" (per episode: magnitudes uniform in slope_range_deg about x and y,
     random signs), "fixed" (fixed_slope_deg) or "none"."""
     slope_range_deg: list[float] = field(default_factory=lambda: [3.4, 6.8])
     """[low, high] slope magnitude in deg for slope = "range" (evaluation; default: the curriculum's top level,
-    seed 000's [3.4, 6.8] deg)."""
+    the IS-MPC report's [3.4, 6.8] deg)."""
     fixed_slope_deg: list[float] = field(default_factory=lambda: [1.0, 3.0])
-    """[about x, about y] slope in deg for slope = "fixed" (seed 000 Sim 3: 1 and 3 deg)."""
+    """[about x, about y] slope in deg for slope = "fixed" (IS-MPC report Sim 3: 1 and 3 deg)."""
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     """Slope curriculum."""
     reward: FootstepRewardConfig = field(default_factory=FootstepRewardConfig)
@@ -191,8 +211,6 @@ class FootstepHandles:
 
 def walking_config(config: HumanoidFootstepEnvConfig, plan: str):
     """HumanoidWalkingConfig of a plan (random forces per the env config)."""
-    from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig
-
     base = HumanoidWalkingConfig()
     planner = dataclasses.replace(base.planner, velocity_segments=[list(s) for s in PLANS[plan]],
                                   initial_ds_duration=config.initial_ds_duration,
@@ -205,15 +223,6 @@ def walking_config(config: HumanoidFootstepEnvConfig, plan: str):
 def make_footstep_diagram(config: HumanoidFootstepEnvConfig, plan: str, *, meshcat=None,
                           angular_momentum_reference=None) -> FootstepHandles:
     """Builds the outer diagram of one plan (see the module docstring)."""
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import Demultiplexer
-
-    from leglab.diagrams.humanoid_walking import make_humanoid_walking
-    from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
-    from leglab.systems.policies.footstep_displacement import FootstepDisplacement, FootstepDisplacementConfig
-    from leglab.systems.policies.footstep_observation import FootstepObservation
-    from leglab.systems.policies.residual_gate import ResidualGate
-
     wc = walking_config(config, plan)
     walking = make_humanoid_walking(wc, meshcat=meshcat)
     nominal = walking.planner.nominal_plan
@@ -281,9 +290,6 @@ class _PlanEnv:
     """A DrakeEnv over one plan's diagram plus what the reward and info read from it."""
 
     def __init__(self, config: HumanoidFootstepEnvConfig, plan: str, owner: "HumanoidFootstepEnv", meshcat=None):
-        from leglab.systems.estimators.walking_monitor import REASON_NAMES
-        from leglab.training.drake_env import DrakeEnv
-
         self.config = config
         self.owner = owner
         L_ref = load_angular_momentum_reference(config, plan) if config.learned_angular_momentum else None
@@ -323,9 +329,7 @@ class _PlanEnv:
 
     def landed_count(self, context) -> int:
         """Footsteps of the plan landed so far (touchdowns after the start)."""
-        from leglab.systems.policies.footstep_displacement import first_unlanded
-
-        return max(0, first_unlanded(self.h.nominal_plan, context.get_time()) - 2)
+        return max(0, self.h.nominal_plan.first_unlanded(context.get_time()) - 2)
 
     # DrakeEnv hooks
     def _reset_handler(self, simulator, context, rng: np.random.Generator) -> None:
@@ -567,8 +571,6 @@ def make_ppo(config: HumanoidFootstepTaskConfig, venv, tensorboard_log: str | No
     kwargs = dict(net_arch=dict(pi=arch, vf=arch), activation_fn=torch.nn.Tanh, log_std_init=config.log_std_init)
     policy = "MlpPolicy"
     if config.env.policy_type == "hybrid":
-        from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
-
         policy = HybridActorCriticPolicy
         kwargs["act_logit_init"] = config.act_logit_init
     return PPO(policy, venv, n_steps=t.n_steps, batch_size=t.batch_size, n_epochs=t.n_epochs,
@@ -612,8 +614,6 @@ def _curriculum_callback():
 def train_ppo(config: HumanoidFootstepTaskConfig, *, resume: bool = False) -> str:
     """PPO through the shared runner (vector envs, checkpoints, resume) with this task's policy (Gaussian or
     hybrid Gaussian-Bernoulli) and its curriculum logger. Returns final.zip."""
-    from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
-
     extra = {"env": {"approach": config.env.approach, "learn_xi": config.env.learn_xi,
                      "policy_type": config.env.policy_type}}
     return sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=resume,
@@ -632,7 +632,7 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=1000, help="episode i of every condition uses seed + i")
     parser.add_argument("--plan", default="validation", help=f"plan: {', '.join(PLANS)} (default validation)")
     parser.add_argument("--conditions", default="forces,slope,both", help="comma list of forces, slope, both")
-    parser.add_argument("--plots", metavar="DIR", help="write the seed-000 plots here")
+    parser.add_argument("--plots", metavar="DIR", help="write the IS-MPC report plots here")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
     add_config_flag(parser, "--slope-range", metavar="LO,HI", type=_slope_range, example="1,2",
                     to_sets=lambda v: [f"env.slope_range_deg=[{v[0]!r}, {v[1]!r}]"],
@@ -721,10 +721,7 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
 
 def force_instants(source, context, t_end: float) -> list[float]:
     """Start times (s) of the random forces of an ExternalForceSource up to t_end, replayed from its seed
-    (its documented per-period draw; exact for one-period forces, the seed-000 default)."""
-    from leglab.systems.disturbances import external_force_source as efs
-    from leglab.systems.disturbances._common import step_rng
-
+    (its documented per-period draw; exact for one-period forces, the IS-MPC report default)."""
     c = source.config() if callable(source.config) else source.config
     seed = source.get_seed(context)
     times = []
@@ -842,11 +839,8 @@ def _constant_policy(text: str, config: HumanoidFootstepEnvConfig):
 
 def _act_probability(model, policy_path: str):
     """obs -> p_theta(s) for a hybrid policy, else None."""
-    from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
-
     if model is None or not isinstance(model.policy, HybridActorCriticPolicy):
         return None
-    import pickle
 
     import torch
 
@@ -866,7 +860,7 @@ def _act_probability(model, policy_path: str):
 
 
 def write_plots(traces: dict, folder: str) -> list[str]:
-    """Seed-000 style plots of the first episode of each condition."""
+    """The IS-MPC report style plots of the first episode of each condition."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -1,8 +1,8 @@
-"""Derivative-free tuning of the virtual-constraint PD controller (seed 001, eq. 13).
+"""Derivative-free tuning of the virtual-constraint PD controller (the three-link biped study, eq. 13).
 
     f(p) = w1 |mean hip velocity - target| + w2 CoT
 
-over p = [alpha, step_angle, k1P, k2P, k2D, q1'(0)]: the seed's [q0, q0', alpha, k1P, k2P, k2D]
+over p = [alpha, step_angle, k1P, k2P, k2D, q1'(0)]: the study's [q0, q0', alpha, k1P, k2P, k2D]
 with the initial condition parametrized by the gait itself (q0 = (-a, a, alpha) right after a heel
 strike, q0' = (q1'(0), 0, 0)) and the step angle a of our clearance-shaped leg-symmetry output.
 CoT is the mechanical cost of transport. A walk that falls before ``n_steps`` costs
@@ -11,12 +11,16 @@ CoT is the mechanical cost of transport. A walk that falls before ``n_steps`` co
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import minimize
 
+from leglab.diagrams.biped3 import Biped3Config, make_biped3, simulate_walk
 from leglab.errors import check_choice
+from leglab.systems.biped3.gait_metrics import summarize
 
 PARAM_NAMES = ("alpha", "step_angle", "k1p", "k2p", "k2d", "dq1_0")
 LOWER = np.array([-0.2, 0.1, 20.0, 20.0, 1.0, 0.5])
@@ -49,9 +53,6 @@ def _configs(vector, base_config):
 def evaluate_params(vector, base_config, target_velocity: float, *, n_steps: int = 20, settle: int = 6,
                     w1: float = 1.0, w2: float = 1.0, fail_cost: float = 10.0):
     """(cost, GaitSummary | None) of one walk with the parameter vector (see PARAM_NAMES)."""
-    from leglab.diagrams.biped3 import make_biped3, simulate_walk
-    from leglab.systems.biped3.gait_metrics import summarize
-
     config = _configs(vector, base_config)
     handles = make_biped3(config)
     result = simulate_walk(handles, n_steps)
@@ -69,8 +70,6 @@ def tune_pd(base_config=None, target_velocity: float = 0.8, *, method: str = "cm
             seed: int = 0, n_steps: int = 20, w1: float = 1.0, w2: float = 1.0, x0=None,
             verbose: bool = False) -> TuneResult:
     """Minimizes f(p) from the config's current values; returns the best parameters found."""
-    from leglab.diagrams.biped3 import Biped3Config
-
     check_choice("method", method, ("cma", "nelder-mead"))
     base = base_config or Biped3Config()
     if x0 is None:
@@ -95,8 +94,6 @@ def tune_pd(base_config=None, target_velocity: float = 0.8, *, method: str = "cm
         es.optimize(f)
         z_best = np.asarray(es.result.xbest if es.result.xbest is not None else z0)
     else:
-        from scipy.optimize import minimize
-
         res = minimize(f, np.clip(z0, 0, 1), method="Nelder-Mead", options={"maxfev": max_evals, "xatol": 1e-3})
         z_best = res.x
     x_best = LOWER + np.clip(z_best, 0, 1) * scale
@@ -114,10 +111,8 @@ def tuned_config(base_config, result: TuneResult):
 
 
 def main(argv=None) -> int:
-    """``python -m leglab.systems.biped3.tuning --target 0.8 --evals 80``: prints the tuned values."""
-    import argparse
-
-    parser = argparse.ArgumentParser(description="Tune the biped3 virtual-constraint PD (seed eq. 13)")
+    """``python -m leglab.examples.biped3_tuning --target 0.8 --evals 80``: prints the tuned values."""
+    parser = argparse.ArgumentParser(description="Tune the biped3 virtual-constraint PD (the study's eq. 13)")
     parser.add_argument("--target", type=float, default=0.8, help="target mean hip velocity [m/s]")
     parser.add_argument("--evals", type=int, default=80, help="walk evaluations (CMA-ES budget)")
     parser.add_argument("--method", choices=("cma", "nelder-mead"), default="cma")

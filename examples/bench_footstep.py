@@ -12,11 +12,11 @@ import time
 import numpy as np
 
 from leglab.bench import BenchResult
+from leglab.training.sb3_runner import make_vec_env
+from leglab.training.tasks.humanoid_footstep import ENV_ID, HumanoidFootstepEnvConfig, make_env
 
 
 def _single(steps: int) -> float:
-    from leglab.training.tasks.humanoid_footstep import make_env
-
     env = make_env(plans=["forward"])
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape, np.float32)
@@ -30,9 +30,6 @@ def _single(steps: int) -> float:
 
 
 def _vector(steps: int, n_envs: int = 2) -> float:
-    from leglab.training.sb3_runner import make_vec_env
-    from leglab.training.tasks.humanoid_footstep import ENV_ID, HumanoidFootstepEnvConfig
-
     venv = make_vec_env(ENV_ID, n_envs, 0, {"config": HumanoidFootstepEnvConfig(plans=["forward"])})
     try:
         venv.reset()

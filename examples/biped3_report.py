@@ -1,12 +1,12 @@
-"""Seed 001 experiments on the three-link biped and the markdown/PNG report (``leglab eval biped3``).
+"""The three-link biped study experiments on the three-link biped and the markdown/PNG report (``leglab eval biped3``).
 
 Each experiment runs for the virtual-constraint PD controller and/or a trained agent:
 
-* gait quality (figures like the seed's panels: limit cycles q_j vs q_j', hip velocity, step
+* gait quality (figures like the study's panels: limit cycles q_j vs q_j', hip velocity, step
   length and frequency per step, torques, angles);
 * a 1000-step stability run (seed 2.2.4);
 * steady-state velocity and step length reached for different velocity targets (PD: re-tuned per
-  target with seed eq. 13; agent: its single gait);
+  target with the study's eq. 13; agent: its single gait);
 * an external horizontal push/pull at the hip at the 10th step for 0.2 s, bisected to the largest
   force survived for 20 more steps (seed 2.3.1);
 * Gaussian noise on each measured coordinate, bisected to the largest sigma tolerated for 20 steps
@@ -23,7 +23,11 @@ import time
 import numpy as np
 
 from leglab.diagrams.biped3 import Biped3Config, Push, make_biped3, simulate_walk
+from leglab.errors import UsageError
+from leglab.models.biped3 import impact_map
 from leglab.systems.biped3.gait_metrics import limit_cycle_spread, step_frequencies, summarize
+from leglab.systems.biped3.policy import MlpActor
+from leglab.examples.biped3_tuning import tune_pd, tuned_config
 
 COORDS = ("q1", "q2", "q3", "dq1", "dq2", "dq3")
 
@@ -97,7 +101,6 @@ def velocity_range(config, controller, actor, *, targets, max_evals):
         s = _summary(r, config, settle_steps=10) if r.steps >= 12 else None
         rows.append(("(trained gait)", s, r.success))
         return rows
-    from leglab.systems.biped3.tuning import tune_pd, tuned_config
 
     for target in targets:
         res = tune_pd(config, target, max_evals=max_evals, n_steps=30)
@@ -110,7 +113,7 @@ def velocity_range(config, controller, actor, *, targets, max_evals):
 
 # --- figures ----------------------------------------------------------------------------------
 def gait_figure(result, config, title: str, path: str, *, window_sec: float | None = None) -> str:
-    """3x3 panels like the seed's figures; time-series panels show the last ``window_sec`` only."""
+    """3x3 panels like the study's figures; time-series panels show the last ``window_sec`` only."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -131,20 +134,24 @@ def gait_figure(result, config, title: str, path: str, *, window_sec: float | No
     if len(imp) > 1:
         s = summarize(t, hx[:, :6], result.logs["p_WHip"][1][:, 0], u, imp, 1.0)
         ax[1, 0].axhline(s.mean_velocity, color="k", ls="--", label=f"mean {s.mean_velocity:.2f} m/s")
-    ax[1, 0].set_xlabel("t [s]"); ax[1, 0].set_ylabel("[m/s]"); ax[1, 0].legend(); ax[1, 0].set_title("hip velocity")
+    ax[1, 0].set(xlabel="t [s]", ylabel="[m/s]", title="hip velocity")
+    ax[1, 0].legend()
     ax[1, 1].plot(np.arange(1, len(imp) + 1), imp[:, 4], ".-")
-    ax[1, 1].set_xlabel("step"); ax[1, 1].set_ylabel("[m]"); ax[1, 1].set_title("step length")
+    ax[1, 1].set(xlabel="step", ylabel="[m]", title="step length")
     ax[1, 2].plot(np.arange(2, len(imp) + 1), step_frequencies(imp[:, 0]), ".-")
-    ax[1, 2].set_xlabel("step"); ax[1, 2].set_ylabel("[steps/s]"); ax[1, 2].set_title("step frequency")
-    ax[2, 0].plot(t[ts], u[ts, 0], lw=0.6, label="u1"); ax[2, 0].plot(t[ts], u[ts, 1], lw=0.6, label="u2")
-    ax[2, 0].set_xlabel("t [s]"); ax[2, 0].set_ylabel("[N m]"); ax[2, 0].legend(); ax[2, 0].set_title("torques")
+    ax[1, 2].set(xlabel="step", ylabel="[steps/s]", title="step frequency")
+    ax[2, 0].plot(t[ts], u[ts, 0], lw=0.6, label="u1")
+    ax[2, 0].plot(t[ts], u[ts, 1], lw=0.6, label="u2")
+    ax[2, 0].set(xlabel="t [s]", ylabel="[N m]", title="torques")
+    ax[2, 0].legend()
     for j in range(3):
         ax[2, 1].plot(t[ts], hx[ts, j], lw=0.6, label=f"q{j + 1}")
-    ax[2, 1].set_xlabel("t [s]"); ax[2, 1].set_ylabel("[rad]"); ax[2, 1].legend(); ax[2, 1].set_title("angles")
+    ax[2, 1].set(xlabel="t [s]", ylabel="[rad]", title="angles")
+    ax[2, 1].legend()
     if len(imp) > 1:
         dt = np.diff(imp[:, 0])
         ax[2, 2].plot(np.arange(2, len(imp) + 1), np.diff(imp[:, 5]) / dt, ".-")
-    ax[2, 2].set_xlabel("step"); ax[2, 2].set_ylabel("[m/s]"); ax[2, 2].set_title("mean velocity per step")
+    ax[2, 2].set(xlabel="step", ylabel="[m/s]", title="mean velocity per step")
     for a in ax.flat:
         a.ticklabel_format(useOffset=False, axis="y")
     fig.suptitle(title)
@@ -160,7 +167,6 @@ def impact_loss_figure(config, path: str) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from leglab.models.biped3 import impact_map
 
     p = config.walker.biped
     a = np.linspace(0.01, math.pi / 4, 200)
@@ -190,21 +196,16 @@ def _fmt(v, nd=3):
 def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", policy: str | None = None,
                quick: bool = False, seed: int = 0, log=print) -> str:
     """Runs the experiments and writes ``out_dir/report.md`` plus figures; returns the report path."""
-    from leglab.errors import UsageError
-    from leglab.models.biped3 import impact_map
-
     os.makedirs(out_dir, exist_ok=True)
     controllers = ["pd", "agent"] if controller == "both" else [controller]
     actor = None
     if "agent" in controllers:
-        from leglab.systems.biped3.policy import MlpActor
-
         if policy is None:
             raise UsageError("--controller agent needs --policy")
         actor = MlpActor.load(policy)
     long_steps = 100 if quick else 1000
     t_start = time.time()
-    lines = ["# Three-link biped (seed 001): PD vs trained agent", ""]
+    lines = ["# Three-link biped: PD vs trained agent", ""]
     lines.append(f"Command: `leglab eval biped3 --report {out_dir} --controller {controller}"
                  + (f" --policy {policy}" if actor is not None else "") + (" --quick" if quick else "") + "`")
     lines.append("")
@@ -219,7 +220,7 @@ def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", 
               "| pre-impact state | KE before [J] | KE after [J] | lost |", "|---|---|---|---|",
               f"| q = (pi/6, -pi/6, 0), q' = (1, 0.2, 0) | {r_seed.ke_minus:.3f} | {r_seed.ke_plus:.3f} | {100 * r_seed.ke_loss_fraction:.1f} % |",
               f"| q = (pi/6, -pi/6, pi/10), q' = (1, 0.2, 0) | {r_course.ke_minus:.3f} | {r_course.ke_plus:.3f} | {100 * r_course.ke_loss_fraction:.1f} % |",
-              "", "Seed 001 reports 39.4 %. ![impact loss](impact_energy_loss.png)", ""]
+              "", "The three-link biped study reports 39.4 %. ![impact loss](impact_energy_loss.png)", ""]
     impact_loss_figure(config, os.path.join(out_dir, "impact_energy_loss.png"))
 
     gait_rows, long_rows, vel_rows, push_rows, noise_rows = [], [], [], [], []
@@ -278,7 +279,7 @@ def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", 
     lines += [""] + [f"![{c} long run]({c}_long_run.png)" for c, r, _, _ in long_rows if r.steps > 20] + [""]
 
     lines += ["## Steady-state velocity and step length for different targets", "",
-              "PD: re-tuned per target velocity with seed eq. 13 (CMA-ES, w1 = w2 = 1), then 30 steps; steady state = steps 10-30. "
+              "PD: re-tuned per target velocity with the study's eq. 13 (CMA-ES, w1 = w2 = 1), then 30 steps; steady state = steps 10-30. "
               "A target the search cannot reach keeps the best walk it found, so several targets can share one gait. "
               "Agent: the single trained gait (one reward, one agent).", "",
               "| controller | target [m/s] | outcome | velocity [m/s] | step length [m] | step frequency [steps/s] | CoT | tuned (alpha, a, k1P, k2P, k2D) |",
@@ -306,7 +307,7 @@ def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", 
               "|---|---|---|---|---|"]
     for ctrl, res in push_rows:
         lines.append(f"| {ctrl} | {res['push'][0]:.1f} | {_fmt(res['push'][1], 1)} | {res['pull'][0]:.1f} | {_fmt(res['pull'][1], 1)} |")
-    lines += ["", "Seed 001 (its agents): push 21 N / 102 N, pull -150 N / -250 N.", ""]
+    lines += ["", "The three-link biped study (its agents): push 21 N / 102 N, pull -150 N / -250 N.", ""]
 
     nseeds = 1 if quick else 3
     lines += ["## Measurement noise (Gaussian on one coordinate, held 10 ms, 20 steps)", "",
@@ -314,7 +315,7 @@ def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", 
               "| controller | " + " | ".join(COORDS) + " |", "|---|" + "---|" * 6]
     for ctrl, res in noise_rows:
         lines.append(f"| {ctrl} | " + " | ".join(f"{res[c][0]:.3g}" for c in COORDS) + " |")
-    lines += ["", "Seed 001 (robot 1 / robot 2): q 0.022/0.11, 0.021/0.13, 0.07/0.25; dq 0.35/0.7, 0.5/1.6, 0.35/1.7.", "",
+    lines += ["", "The three-link biped study (robot 1 / robot 2): q 0.022/0.11, 0.021/0.13, 0.07/0.25; dq 0.35/0.7, 0.5/1.6, 0.35/1.7.", "",
               f"Report wall time: {time.time() - t_start:.0f} s.", ""]
     path = os.path.join(out_dir, "report.md")
     with open(path, "w") as f:

@@ -12,22 +12,21 @@ from __future__ import annotations
 
 import time
 
+import gymnasium as gym
 import numpy as np
+from pydrake.gym import DrakeGymEnv
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
 
 from leglab.bench import BenchResult, time_calls
+from leglab.diagrams.cart_pole import CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole
+from leglab.training.sb3_runner import EnvFactory
+from leglab.training.tasks.cartpole import make_env
 
 BALANCE_GAINS = np.array([1.0, -20.0, 1.0, -3.0]) / 5.0
 
 
 def _drake_gym_env(factory: bool = False, monitor: bool = False):
-    import gymnasium as gym
-    from pydrake.gym import DrakeGymEnv
-    from pydrake.systems.analysis import Simulator
-
-    from pydrake.systems.framework import EventStatus
-
-    from leglab.diagrams.cart_pole import CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole
-
     config = CartPoleConfig()
     rng = np.random.default_rng(0)
 
@@ -85,8 +84,6 @@ def _steps_per_sec(envs: list, steps: int, repeats: int) -> list[tuple[float, fl
 
 
 def _vec_rate(n_envs: int, steps: int) -> float:
-    from leglab.training.sb3_runner import EnvFactory
-
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     venv = SubprocVecEnv([EnvFactory("leglab/CartPole-v0", {}) for _ in range(n_envs)])
@@ -105,8 +102,6 @@ def _vec_rate(n_envs: int, steps: int) -> float:
 
 
 def bench(quick: bool) -> list[BenchResult]:
-    from leglab.training.tasks.cartpole import make_env
-
     steps, repeats = (300, 5) if quick else (1000, 15)
     ours = make_env()
     ours_free = make_env()
