@@ -48,8 +48,9 @@ SCENARIOS = {
     "straight": ([[6 * 0.8 + 1e-6, 0.2, 0.0, 0.0]], 3),
     "turning": ([[3.2, 0.2, 0.0, 0.0], [4.0, 0.15, 0.0, 0.2]], 6),
 }
-"""Battery walks: straight 6 steps at 0.2 m/s (push in step 3); the validation route's straight and left-turn
-segments, 9 steps (push in step 6, inside the turn)."""
+"""Battery walks: straight, 6 steps of 0.16 m at 0.2 m/s and a closing step (push in step 3, a left support);
+the validation route's straight and left-turn segments, 9 steps and a closing step (push in step 6, inside the
+turn)."""
 PUSH_DURATION = 0.1
 """Push duration, s."""
 PUSH_BODY = "torso_link"
