@@ -317,15 +317,17 @@ def run_strong_pushes(base, *, controllers, seeds: int, log=print, partial: str 
 
 
 def strong_markdown(results: dict) -> list[str]:
-    lines = ["| IS-MPC | success | 95 % Wilson interval | failures by cause |", "|---|---|---|---|"]
+    lines = ["| IS-MPC | success | 95 % Wilson interval | failures by cause | steps walked (mean, of 25) |",
+             "|---|---|---|---|---|"]
     for controller, r in results.items():
         causes: dict = {}
         for o in r["episodes"]:
             if not o["success"]:
                 causes[o["reason"]] = causes.get(o["reason"], 0) + 1
         fails = ", ".join(f"{k}: {v}" for k, v in causes.items()) or "-"
+        steps = float(np.mean([o["steps"] for o in r["episodes"]])) if r["episodes"] else float("nan")
         lines.append(f"| {controller} | {r['success']}/{r['runs']} = {100 * r['success'] / r['runs']:.0f} % | "
-                     f"[{100 * r['wilson95'][0]:.0f}, {100 * r['wilson95'][1]:.0f}] % | {fails} |")
+                     f"[{100 * r['wilson95'][0]:.0f}, {100 * r['wilson95'][1]:.0f}] % | {fails} | {steps:.1f} |")
     return lines + [""]
 
 
