@@ -227,3 +227,30 @@ def test_g1_adaptive_footsteps_recover_a_push_that_fixed_footsteps_do_not():
         outcomes[controller] = recovers(config, plan, push_time(plan, 3, "mid"), 90.0, 40.0)
     assert outcomes["fixed"] == (False, "mpc_failure")
     assert outcomes["adaptive"] == (True, "plan_finished")
+
+
+@pytest.mark.parametrize("tail", ["truncated", "periodic", "anticipative"])
+def test_adaptive_footsteps_drive_an_exact_lip_through_a_turning_plan(tail):
+    """Closed loop on the exact LIP with every tail: always solved, the ZMP in the boxes of the chosen footsteps,
+    and (nothing pushes it) the chosen footsteps within 3 cm of the plan's."""
+    plan = g1_plan([(3.0, 0.15, 0.0, 0.25), (2.0, 0.1, 0.0, -0.25)])
+    problem = AdaptiveIsMpcProblem(IsMpcConfig(h=0.66, footsteps="adaptive", tail=tail))
+    cfg = problem.config
+    Ad, Bd = lip_discrete_matrices(problem.eta, cfg.dt)
+    mid = 0.5 * (plan.footsteps[0, :2] + plan.footsteps[1, :2])
+    xx, xy = np.array([mid[0], 0.0, mid[0]]), np.array([mid[1], 0.0, mid[1]])
+    warm, chosen, first = (None, None), None, None
+    for k in range(int(plan.t_end / cfg.dt)):
+        t = k * cfg.dt
+        sol = problem.solve(xx, xy, plan, t, *warm, chosen=chosen)
+        assert sol.status == MpcStatus.SOLVED
+        nxt = plan.first_unlanded(t + cfg.dt)
+        warm = problem.shifted_warm_start(sol.primal, sol.dual, 0 if first is None else nxt - first)
+        first, chosen = nxt, sol.footsteps
+        if k % 25 == 0:
+            d = sol.predicted_zmp - sol.zmp_reference[:, :2]
+            c, s = np.cos(sol.zmp_reference[:, 3]), np.sin(sol.zmp_reference[:, 3])
+            assert np.all(np.abs(c * d[:, 0] + s * d[:, 1]) <= cfg.zmp_half_length + TOL)
+            assert np.all(np.abs(-s * d[:, 0] + c * d[:, 1]) <= cfg.zmp_half_width + TOL)
+        xx, xy = Ad @ xx + Bd * sol.zmp_velocity[0], Ad @ xy + Bd * sol.zmp_velocity[1]
+    assert np.abs(chosen[:, :2] - plan.footsteps[:, :2]).max() < 0.03

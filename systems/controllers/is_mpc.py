@@ -843,9 +843,7 @@ class AdaptiveIsMpcProblem:
         current = np.array(chosen, float) if chosen is not None else nominal.copy()
         slots = self.slots(plan, t)
         valid = slots < M
-        n_ref = N + (cfg.anticipative_tail_samples if cfg.tail == "anticipative" else 0)
-        A_ref, theta_all = plan.zmp_reference_weights(t + dt * np.arange(1, n_ref + 1))
-        A_ref, theta = A_ref[:N], theta_all[:N]
+        A_ref, theta = plan.zmp_reference_weights(t + dt * np.arange(1, N + 1))
         B = np.zeros((N, nF))
         B[:, valid] = A_ref[:, slots[valid]]
         r_all = A_ref @ current[:, :3]                      # box centres with the current choice
@@ -911,7 +909,7 @@ class AdaptiveIsMpcProblem:
                 and info.remaining_swing_time < ad.freeze_time):
             R = np.array([[cp[0], spv[0]], [-spv[0], cp[0]]])
             lo[0:2] = hi[0:2] = R @ current[first, :2]
-        beq = _stability_rhs(self.base, x0x, x0y, plan, t, A_ref, theta_all, current)
+        beq = _stability_rhs(self.base, x0x, x0y, plan, t, current)
         l = np.concatenate([centre - self._half, lo, beq, [0.0, 0.0]])
         u = np.concatenate([centre + self._half, hi, beq, [0.0, 0.0]])
         Ax = self._A_values(c, s, B, cp, spv, prev)
@@ -996,17 +994,15 @@ class AdaptiveIsMpcProblem:
         return p, d
 
 
-def _stability_rhs(base: IsMpcProblem, x0x, x0y, plan, t, A_ref, theta_all, current) -> np.ndarray:
+def _stability_rhs(base: IsMpcProblem, x0x, x0y, plan, t, current) -> np.ndarray:
     """Right-hand side of the two stability rows (as `IsMpcProblem.tick_data`; the anticipative tail previews the
     plan with the current footstep choice)."""
     cfg, N = base.config, base.N
     beq = np.empty(2)
-    ref = A_ref_full = None
+    ref = None
     if cfg.tail == "anticipative":
-        dt = cfg.dt
-        A_full, _ = plan.zmp_reference_weights(t + dt * np.arange(1, N + cfg.anticipative_tail_samples + 1))
+        A_full, _ = plan.zmp_reference_weights(t + cfg.dt * np.arange(1, N + cfg.anticipative_tail_samples + 1))
         ref = A_full @ current[:, :3]
-    del A_ref_full
     for a, x0 in enumerate((x0x, x0y)):
         rhs = x0[0] + x0[1] / base.eta - x0[2]
         if cfg.tail == "periodic":
