@@ -17,7 +17,7 @@ from leglab.config import ConfigPrinted, add_config_arguments
 from leglab.errors import UsageError
 from leglab.registry import BENCHES, RUNS, TASKS, Entry
 
-VERBS = ("list", "run", "train", "eval", "bench", "sweep")
+VERBS = ("list", "run", "train", "eval", "bench", "sweep", "report")
 
 
 def _module(kind: str, name: str, table: dict[str, Entry]) -> ModuleType:
@@ -111,6 +111,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _list(rest)
         if verb == "bench":
             return _bench(rest)
+        if verb == "report":
+            return int(importlib.import_module("leglab.examples.report").main(rest) or 0)
         if verb == "sweep":
             return int(importlib.import_module("leglab.examples.sweep").main(rest) or 0)
         table = RUNS if verb == "run" else TASKS

@@ -1,0 +1,185 @@
+"""``leglab report [--quick] [NAME ...]``: re-runs the experiments behind the README's results tables.
+
+Each section runs leglab's own verbs (the command is printed with its table), writes
+``docs/results/<name>.md`` stamped with the commit and date, and copies it verbatim into the README between
+``<!-- report:<name> -->`` and ``<!-- /report:<name> -->``: a figure there is never typed by hand, and
+``tests/test_report.py`` checks that the README holds exactly those files. ``--quick`` runs a small version
+of every section into ``--out`` (default out/report_quick) and leaves docs/ and the README alone; the test
+suite runs it.
+
+    leglab report                      # every section, in full (tens of minutes on 2 cores)
+    leglab report cartpole push-table  # some sections
+    leglab report --quick --out /tmp/r # the smoke test
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import re
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+from leglab import cli
+from leglab.bench import BenchResult
+from leglab.errors import UsageError, check_output_dir
+from leglab.provenance import stamp
+from leglab.registry import BENCHES
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RESULTS_DIR = os.path.join(ROOT, "docs", "results")
+README = os.path.join(ROOT, "README.md")
+
+
+@dataclass(frozen=True)
+class Section:
+    """One results table: how to make it in full and quickly."""
+
+    name: str
+    """File name (docs/results/<name>.md) and README marker."""
+    make: Callable[[bool, str], tuple[list[str], str]]
+    """(quick, scratch folder) -> (the commands run, the markdown table)."""
+
+
+def _leglab(argv: Sequence[str]) -> str:
+    """Runs ``leglab ARGV`` in this process; its stdout. A non-zero exit is an error naming the command."""
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        rc = cli.main(list(argv))
+    if rc not in (0, None):
+        raise UsageError(f"report: `leglab {' '.join(argv)}` exited {rc}")
+    return out.getvalue()
+
+
+def _command(argv: Sequence[str]) -> str:
+    return "`leglab " + " ".join(argv) + "`"
+
+
+def _cartpole(quick: bool, scratch: str) -> tuple[list[str], str]:
+    episodes = "2" if quick else "20"
+    rows, commands = [], []
+    for extra, label in (([], "no pushes"), (["--pushes"], "±25 N on the pole once a second")):
+        argv = ["eval", "cartpole", "--episodes", episodes, "--seed", "0", *extra]
+        commands.append(argv)
+        line = next(x for x in _leglab(argv).splitlines() if x.startswith("episodes "))
+        ret = re.search(r"return (\S+) ± (\S+)", line)
+        succ = re.search(r"success (\d+)%", line)
+        n = int(line.split()[1])
+        rows.append(f"| {_command(argv)} | {label} | {float(ret.group(1)):.1f} ± {float(ret.group(2)):.1f} | "
+                    f"{succ.group(1)} % ({round(int(succ.group(1)) * n / 100)}/{n}) |")
+    table = ["| command | condition | return (mean ± std) | success |", "|---|---|---|---|", *rows]
+    return commands, "\n".join(table)
+
+
+def _push_table(quick: bool, scratch: str) -> tuple[list[str], str]:
+    out = os.path.join(scratch, "push_study")
+    argv = ["run", "humanoid-push-study", "--pushes", "--out", out]
+    if quick:
+        argv += ["--iterations", "1", "--max-force", "20", "--push-steps", "5"]
+    _leglab(argv)
+    with open(os.path.join(out, "push_study.md")) as f:
+        text = f.read().strip()
+    return [argv], re.sub(r"^## .*\n\n", "", text)  # the README gives the heading
+
+
+def _seed_study(quick: bool, scratch: str) -> tuple[list[str], str]:
+    scenarios = ("walk_on_spot",) if quick else ("straight", "walk_on_spot", "validation_route")
+    commands, rows = [], []
+    for scenario in scenarios:
+        out = os.path.join(scratch, f"seed_study_{scenario}")
+        argv = ["run", "humanoid-push-study", "--seeds", "1" if quick else "20", "--scenario", scenario, "--out", out]
+        _leglab(argv)
+        commands.append(argv)
+        with open(os.path.join(out, "push_study.json")) as f:
+            study = json.load(f)["seed_study"]["rows"]
+        cells = []
+        for r in study.values():
+            fails = ", ".join(f"{v} {k}" for k, v in r["causes"].items() if k != "success")
+            det = " (deterministic)" if r["runs"] == 1 and not quick else ""
+            cells.append(f"{r['success']}/{r['runs']}{det}" + (f" ({fails})" if fails else ""))
+        rows.append(f"| {scenario.replace('_', ' ')} | " + " | ".join(cells) + " |")
+    head = "| scenario | " + " | ".join(study) + " |"
+    return commands, "\n".join([head, "|---|" + "---|" * len(study), *rows])
+
+
+def _bench_table(name: str) -> Callable[[bool, str], tuple[list[str], str]]:
+    def make(quick: bool, scratch: str) -> tuple[list[str], str]:
+        module = cli._module("benchmark", name, BENCHES)
+        results: list[BenchResult] = module.bench(quick=quick)
+        lines = ["| benchmark | median | p95 | ratio | note |", "|---|---|---|---|---|"]
+        for r in results:
+            p95 = f"{r.p95:.4g}" if r.p95 is not None else ""
+            ratio = f"{r.ratio:.2f}x" if r.ratio is not None else ""
+            note = (f"vs {r.baseline}; " if r.baseline else "") + r.note
+            lines.append(f"| {r.name} | {r.value:.4g} {r.unit} | {p95} | {ratio} | {note.rstrip('; ')} |")
+        return [["bench", name] + (["--quick"] if quick else [])], "\n".join(lines)
+    return make
+
+
+SECTIONS = {s.name: s for s in (
+    Section("cartpole", _cartpole),
+    Section("push-table", _push_table),
+    Section("seed-study", _seed_study),
+    Section("bench-adapter", _bench_table("adapter")),
+)}
+
+
+def render(section: Section, quick: bool, scratch: str) -> str:
+    """The markdown file of one section: the table, then the commands that made it and the stamp."""
+    t0 = time.perf_counter()
+    commands, table = section.make(quick, scratch)
+    made = ", ".join(_command(c) for c in commands)
+    return (f"{table}\n\n<sub>Made by `leglab report {section.name}` ({made}; {time.perf_counter() - t0:.0f} s), "
+            f"{stamp()}{', QUICK (not the real figures)' if quick else ''}.</sub>\n")
+
+
+def markers(name: str) -> tuple[str, str]:
+    return f"<!-- report:{name} -->", f"<!-- /report:{name} -->"
+
+
+def readme_section(text: str, name: str) -> str | None:
+    """What the README holds between a section's markers (None without them)."""
+    begin, end = markers(name)
+    if begin not in text or end not in text:
+        return None
+    return text.split(begin, 1)[1].split(end, 1)[0].strip("\n") + "\n"
+
+
+def sync_readme(name: str, body: str, path: str = README) -> None:
+    """Replaces the README text between the section's markers by ``body`` (the markers must exist)."""
+    with open(path) as f:
+        text = f.read()
+    begin, end = markers(name)
+    if readme_section(text, name) is None:
+        raise UsageError(f"report: README.md has no {begin} ... {end} markers for section {name!r}")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    with open(path, "w") as f:
+        f.write(f"{head}{begin}\n{body}{end}{tail}")
+
+
+def main(argv: Sequence[str]) -> int:
+    parser = cli._Parser(prog="leglab report", description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help=f"sections (default all): {', '.join(SECTIONS)}")
+    parser.add_argument("--quick", action="store_true", help="small runs into --out; docs/ and README untouched")
+    parser.add_argument("--out", default=os.path.join("out", "report_quick"), help="folder of a --quick report")
+    args = parser.parse_args(argv)
+    for name in args.names:
+        if name not in SECTIONS:
+            raise UsageError(f"unknown report section {name!r}; allowed: {', '.join(SECTIONS)}")
+    folder = check_output_dir("--out", args.out) if args.quick else check_output_dir("docs/results", RESULTS_DIR)
+    scratch = check_output_dir("--out", os.path.join(args.out, "scratch"))
+    for name in args.names or list(SECTIONS):
+        print(f"== report {name}", flush=True)
+        body = render(SECTIONS[name], args.quick, scratch)
+        path = os.path.join(folder, f"{name}.md")
+        with open(path, "w") as f:
+            f.write(body)
+        if not args.quick:
+            sync_readme(name, body)
+        print(body, flush=True)
+        print(f"wrote {path}{'' if args.quick else ' and README.md'}", flush=True)
+    return 0

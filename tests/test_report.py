@@ -1,0 +1,51 @@
+"""`leglab report`: the README's generated tables are exactly the files it wrote; --quick leaves them alone."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+
+import pytest
+
+from leglab import cli
+from leglab.examples import report
+
+
+def test_every_section_has_readme_markers_and_the_readme_holds_its_file_verbatim():
+    text = open(report.README).read()
+    for name in report.SECTIONS:
+        held = report.readme_section(text, name)
+        assert held is not None, f"README.md lacks the markers of report section {name!r}"
+        path = os.path.join(report.RESULTS_DIR, f"{name}.md")
+        if os.path.isfile(path):  # a section not yet run in full shows nothing rather than a stale table
+            assert held == open(path).read(), f"README's {name} table differs from {path}: re-run leglab report {name}"
+            assert "Made by `leglab report" in held and "commit " in held and "QUICK" not in held
+        else:
+            assert held.strip() == "", f"README's {name} table was typed by hand"
+
+
+def test_sync_replaces_only_between_the_markers(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("before\n<!-- report:x -->\nold\n<!-- /report:x -->\nafter\n")
+    report.sync_readme("x", "new table\n", str(readme))
+    assert readme.read_text() == "before\n<!-- report:x -->\nnew table\n<!-- /report:x -->\nafter\n"
+
+
+def test_unknown_section_is_one_line(capsys):
+    assert cli.main(["report", "nope"]) == 2
+    assert "unknown report section 'nope'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_quick_report_writes_stamped_tables_and_leaves_docs_and_readme(tmp_path, capsys):
+    def digest(path):
+        return hashlib.sha256(open(path, "rb").read()).hexdigest() if os.path.isfile(path) else None
+
+    before = {p: digest(p) for p in [report.README] + [os.path.join(report.RESULTS_DIR, f"{n}.md")
+                                                         for n in report.SECTIONS]}
+    assert cli.main(["report", "--quick", "--out", str(tmp_path), "cartpole", "push-table"]) == 0
+    for name in ("cartpole", "push-table"):
+        text = (tmp_path / f"{name}.md").read_text()
+        assert text.startswith("| ") and "QUICK" in text and "commit " in text
+    assert "| lateral +y |" in (tmp_path / "push-table.md").read_text()
+    assert before == {p: digest(p) for p in before}
