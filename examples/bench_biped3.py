@@ -44,7 +44,7 @@ def bench(quick: bool) -> list[BenchResult]:
     import leglab  # noqa: F401
 
     env = gym.make("leglab/Biped3Link-v0").unwrapped
-    pd = env.biped_config.model.pd
+    pd = env.task.config.model.pd
     n_target = 500 if quick else 3000
     rates = []
     for rep in range(repeats):

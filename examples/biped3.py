@@ -21,6 +21,8 @@ from leglab.errors import check_output_dir, check_output_file, check_range
 from leglab.examples.biped3_report import gait_figure
 from leglab.systems.biped3.gait_metrics import summarize
 from leglab.systems.biped3.policy import MlpActor
+from leglab.training.sb3_runner import check_policy_spaces
+from leglab.training.tasks.biped3 import ACTION_SPACE, OBSERVATION_SPACE
 
 
 def add_run_arguments(parser) -> None:
@@ -43,6 +45,8 @@ def run(args) -> int:
         check_output_file("--record", args.record, ".html")
     if args.plots:
         check_output_dir("--plots", args.plots)
+    if args.policy:
+        check_policy_spaces(args.policy, OBSERVATION_SPACE, ACTION_SPACE)
     actor = MlpActor.load(args.policy) if args.policy else None
     meshcat = None
     if args.record:

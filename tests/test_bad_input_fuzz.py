@@ -14,6 +14,7 @@ import pytest
 
 from leglab import cli
 
+CARTPOLE_POLICY = os.path.join(os.path.dirname(cli.__file__), "training", "policies", "cartpole", "policy.zip")
 BIPED_POLICY = os.path.join(os.path.dirname(cli.__file__), "training", "policies", "biped3", "policy.zip")
 UNWRITABLE_DIR = "/proc/leglab-out"  # /proc refuses new entries, even to root
 
@@ -128,6 +129,8 @@ CASES = [
     (["eval", "cartpole", "--set", "env.model.max_pole_angle_deg=nan"], "env.model.max_pole_angle_deg=nan"),
     # biped3 and humanoid-footstep tasks
     (["eval", "biped3", "--seed", "-1"], "--seed=-1"),
+    (["eval", "biped3", "--policy", CARTPOLE_POLICY], "trained for leglab/CartPole-v0"),
+    (["run", "biped3", "--policy", CARTPOLE_POLICY], "trained for leglab/CartPole-v0"),
     (["eval", "biped3", "--report", UNWRITABLE_DIR], "--report"),
     (["train", "biped3", "--set", "env.reset_noise=[1]"], "env.reset_noise"),
     (["train", "humanoid-footstep", "--approach", "4"], "--approach"),

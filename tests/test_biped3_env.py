@@ -41,7 +41,7 @@ def test_seeded_resets_repeat(env):
 
 def test_pd_actions_reach_success_and_random_falls(env):
     obs, info = env.reset(seed=0)
-    pd = env.biped_config.model.pd
+    pd = env.task.config.model.pd
     while True:
         a = np.array(virtual_constraint_torques(obs, pd)) / pd.torque_limit
         obs, r, terminated, truncated, info = env.step(a)

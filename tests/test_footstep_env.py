@@ -156,3 +156,16 @@ def test_constant_action_probe_displaces_the_plan_and_counts_early_failures(caps
     assert out.count("before the first touchdown") == 2
     line = re.search(r"seed 1000 slope \(\+0\.00, \+0\.00\) deg  IS-MPC (\w+) t ([0-9.]+) s landed (\d+)", out)
     assert line and (line.group(1) != "plan_finished" or float(line.group(2)) > 6.0), out
+
+
+def test_frame_stacking_is_gymnasiums_wrapper_oldest_first():
+    from gymnasium.wrappers import FrameStackObservation
+
+    env = make_env(plans=["spot"], frame_stack=2)
+    n = env.unwrapped.observation_space.shape[0]
+    assert env.observation_space.shape == (2 * n,)
+    assert isinstance(env.env, FrameStackObservation)
+    obs0, _ = env.reset(seed=0)
+    assert np.array_equal(obs0[:n], obs0[n:])  # padded with the reset observation
+    obs1, *_ = env.step(np.zeros(env.action_space.shape, np.float32))
+    assert np.array_equal(obs1[:n], obs0[n:]) and not np.array_equal(obs1[n:], obs0[n:])

@@ -79,6 +79,8 @@ class DrakeEnv(gym.Env):
         ``truncated=True`` and ``info["reason"] = "time_limit"``.
     :param termination: ``fn(diagram, context) -> reason | None`` checked after every control
         period; a reason ends the episode (``terminated=True``, ``info["reason"] = reason``).
+    :param truncation_reasons: termination reasons that end the episode as ``truncated`` instead (an
+        ending that is not a terminal state of the MDP, e.g. "success" after N steps: the critic bootstraps).
     :param monitor: optional Drake monitor ``fn(root_context) -> EventStatus`` installed on the
         Simulator; ``ReachedTermination`` ends the episode with its message as the reason.
     :param reset_handler: ``fn(simulator, context, rng)`` that sets the initial state after the
@@ -90,6 +92,8 @@ class DrakeEnv(gym.Env):
         or ``"ansi"`` (text of the observation and time).
     :param visualizer: optional ``MeshcatVisualizer`` in ``diagram``, for recordings.
     :param meshcat: the ``Meshcat`` of ``visualizer``.
+    :param handles: the builder's handles of ``diagram`` (``env.handles``: systems and ports for runs, plots).
+    :param task: the task object whose hooks the env calls (``env.task``: its episode draws, for runs and tests).
     """
 
     metadata = {"render_modes": ["human", "ansi"], "render_fps": 30}
@@ -113,6 +117,9 @@ class DrakeEnv(gym.Env):
         render_mode: str | None = None,
         visualizer: Any = None,
         meshcat: Any = None,
+        truncation_reasons: tuple[str, ...] = (),
+        handles: Any = None,
+        task: Any = None,
     ):
         super().__init__()
         if not control_period_sec > 0:
@@ -131,6 +138,8 @@ class DrakeEnv(gym.Env):
         self.visualizer = visualizer
         self.meshcat = meshcat
         self._termination = termination
+        self._truncation_reasons = tuple(truncation_reasons)
+        self.handles, self.task = handles, task
         self._reset_handler = reset_handler
         self._info_handler = info_handler
 
@@ -217,7 +226,9 @@ class DrakeEnv(gym.Env):
                 if why:
                     terminated, reason = True, str(why)
                     break
-        if not terminated and self.episode_time_sec is not None:
+        if terminated and reason in self._truncation_reasons:
+            terminated, truncated = False, True
+        if not terminated and not truncated and self.episode_time_sec is not None:
             if self._periods * self.control_period_sec >= self.episode_time_sec - 1e-9:
                 truncated, reason = True, "time_limit"
         obs = self._observe()

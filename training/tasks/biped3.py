@@ -53,6 +53,10 @@ from leglab.training.policies import shipped_policy_dir
 from leglab.training.sb3_runner import MAX_SEED, TrainConfig
 
 ENV_ID = "leglab/Biped3Link-v0"
+OBSERVATION_SPACE = gym.spaces.Box(-np.inf, np.inf, (6,), np.float32)
+"""(q, q') of the biped [rad, rad/s]."""
+ACTION_SPACE = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+"""The torques u1 (stance hip) and u2 (swing hip) in [-1, 1], times the torque limit."""
 POLICY_DIR = shipped_policy_dir("biped3")
 DEFAULT_POLICY = os.path.join(POLICY_DIR, "policy.zip")
 
@@ -225,19 +229,6 @@ def apply_sim_config(simulator, sc) -> None:
                                          max_step_size=sc.max_step_size, use_error_control=True), simulator)
 
 
-def _make_env_class():
-    class Biped3Env(DrakeEnv):
-        """DrakeEnv whose "success" ending is a truncation (the critic bootstraps through it)."""
-
-        def step(self, action):
-            obs, reward, terminated, truncated, info = super().step(action)
-            if terminated and info.get("reason") == "success":
-                terminated, truncated = False, True
-            return obs, reward, terminated, truncated, info
-
-    return Biped3Env
-
-
 def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode: str | None = None, **overrides):
     """Builds a Biped3Link DrakeEnv. ``overrides`` replace Biped3EnvConfig or Biped3RewardConfig
     fields by name (e.g. ``make_env(w_mimic=0.05, success_steps=0)``)."""
@@ -271,18 +262,15 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
     handles = Biped3Handles(diagram=diagram, walker=walker, controller=gain, noise=None, loggers={},
                             meshcat=meshcat, visualizer=visualizer, config=model)
     task = Biped3Task(handles, config, cycle)
-    Env = _make_env_class()
-    env = Env(diagram, action_port="action", observation_port="observation", reward=task.reward,
-              control_period_sec=model.control_period_sec, episode_time_sec=config.episode_time_sec,
-              termination=task.termination, reset_handler=task.reset, info_handler=task.info,
-              observation_space=gym.spaces.Box(-np.inf, np.inf, (6,), np.float32),
-              render_mode=render_mode, meshcat=meshcat, visualizer=visualizer)
+    # "success" (N heel strikes) is a truncation: the critic bootstraps through it
+    env = DrakeEnv(diagram, action_port="action", observation_port="observation", reward=task.reward,
+                   control_period_sec=model.control_period_sec, episode_time_sec=config.episode_time_sec,
+                   termination=task.termination, reset_handler=task.reset, info_handler=task.info,
+                   observation_space=OBSERVATION_SPACE, truncation_reasons=("success",),
+                   render_mode=render_mode, meshcat=meshcat, visualizer=visualizer, handles=handles, task=task)
     apply_sim_config(env.simulator, model.sim)
     env.context.SetAccuracy(model.sim.accuracy)
     env.diagram.GetInputPort("F_Hip_W").FixValue(env.context, np.zeros(2))
-    env.task = task
-    env.handles = handles
-    env.biped_config = config
     return env
 
 
@@ -350,6 +338,8 @@ def evaluate(args) -> int:
     config = resolve_config(Biped3TaskConfig, args)
     check_range("--seed", args.seed, 0, MAX_SEED)
     check_output_dir("--report", args.report)
+    if args.controller != "pd":
+        sb3_runner.check_policy_spaces(args.policy, OBSERVATION_SPACE, ACTION_SPACE)
     path = run_report(config.env.model, args.report, controller=args.controller, policy=args.policy,
                       quick=args.quick, seed=args.seed)
     print(f"wrote {path}")

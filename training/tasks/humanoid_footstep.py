@@ -44,10 +44,10 @@ import math
 import os
 import pickle
 import sys
-from collections import deque
 from dataclasses import dataclass, field
 
 import gymnasium as gym
+from gymnasium.wrappers import FlattenObservation, FrameStackObservation
 import numpy as np
 import yaml
 from pydrake.systems.framework import DiagramBuilder
@@ -393,7 +393,8 @@ def _R_SW(yaw: float) -> np.ndarray:
 
 class HumanoidFootstepEnv(gym.Env):
     """Gymnasium env: one plan per episode, one reused DrakeEnv (Simulator) per plan; slope curriculum
-    kept across episodes (``curriculum``); optional frame stacking. See the module docstring."""
+    kept across episodes (``curriculum``). ``make_env`` adds frame stacking (gymnasium's wrappers). See the
+    module docstring."""
 
     metadata = {"render_modes": []}
 
@@ -405,10 +406,8 @@ class HumanoidFootstepEnv(gym.Env):
         self._meshcat = meshcat
         self._envs: dict[str, _PlanEnv] = {}
         first = self.plan_env(config.plans[0])
-        n_obs = first.h.obs_size * config.frame_stack
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (first.h.obs_size,), np.float32)
         self.action_space = first.env.action_space
-        self._stack: deque = deque(maxlen=config.frame_stack)
         self.current: _PlanEnv = first
         self.episodes = 0
 
@@ -417,10 +416,6 @@ class HumanoidFootstepEnv(gym.Env):
             self._envs[plan] = _PlanEnv(self.config, plan, self, meshcat=self._meshcat)
         return self._envs[plan]
 
-    def _stacked(self, obs) -> np.ndarray:
-        self._stack.append(np.asarray(obs, np.float32))
-        return np.concatenate(list(self._stack))
-
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         options = options or {}
@@ -428,11 +423,7 @@ class HumanoidFootstepEnv(gym.Env):
         if plan not in PLANS:
             raise UsageError(f"plan {plan!r}; allowed: {', '.join(PLANS)}")
         self.current = self.plan_env(plan)
-        obs, info = self.current.env.reset(seed=int(self.np_random.integers(2**31 - 1)))
-        self._stack.clear()
-        for _ in range(self.config.frame_stack):
-            self._stack.append(np.asarray(obs, np.float32))
-        return np.concatenate(list(self._stack)), info
+        return self.current.env.reset(seed=int(self.np_random.integers(2**31 - 1)))
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.current.env.step(action)
@@ -444,7 +435,7 @@ class HumanoidFootstepEnv(gym.Env):
             info["curriculum_level"] = self.curriculum.level
             info["curriculum_points"] = self.curriculum.points
             info["success"] = reason == "plan_finished"
-        return self._stacked(obs), reward, terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     @property
     def drake_env(self):
@@ -452,14 +443,21 @@ class HumanoidFootstepEnv(gym.Env):
         return self.current.env
 
 
-def make_env(config: HumanoidFootstepEnvConfig | None = None, *, meshcat=None, **overrides) -> HumanoidFootstepEnv:
-    """Builds the env. ``overrides`` replace HumanoidFootstepEnvConfig fields by name."""
+def make_env(config: HumanoidFootstepEnvConfig | None = None, *, meshcat=None, **overrides) -> gym.Env:
+    """Builds the env. ``overrides`` replace HumanoidFootstepEnvConfig fields by name. With ``frame_stack`` > 1
+    the observation is the last ``frame_stack`` ones, oldest first, concatenated (gymnasium's
+    FrameStackObservation, padded with the reset observation, then FlattenObservation); the footstep env
+    itself is ``env.unwrapped``."""
     config = config or HumanoidFootstepEnvConfig()
     names = {f.name for f in dataclasses.fields(HumanoidFootstepEnvConfig)}
     unknown = set(overrides) - names
     if unknown:
         raise TypeError(f"make_env: unknown keyword(s) {sorted(unknown)}; allowed: {sorted(names)}")
-    return HumanoidFootstepEnv(dataclasses.replace(config, **overrides), meshcat=meshcat)
+    config = dataclasses.replace(config, **overrides)
+    env = HumanoidFootstepEnv(config, meshcat=meshcat)
+    if config.frame_stack > 1:
+        env = FlattenObservation(FrameStackObservation(env, config.frame_stack, padding_type="reset"))
+    return env
 
 
 # --- learned angular momentum: the nominal L_des --------------------------------------------------
@@ -676,7 +674,7 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
                 act_probability=None) -> EpisodeStats:
     """One episode; ``act(obs) -> action`` (None: pure IS-MPC, zero action)."""
     obs, info = env.reset(seed=seed, options={"plan": plan})
-    pe = env.current
+    pe = env.unwrapped.current
     de = pe.env
     zero = np.zeros(env.action_space.shape, np.float32)
     verr = []
@@ -695,8 +693,8 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
             tr["t"].append(info["time"])
             tr["residual"].append(info["residual"])
             tr["xi"].append(info["xi"])
-            o = np.asarray(obs)[-pe.h.obs_size:]
-            tr["e_L"].append(o[25:27].tolist() if pe.h.obs_size > 25 else [])
+            o = np.asarray(obs)[-pe.h.obs_size:]  # the newest frame
+            tr["e_L"].append(o[E_L].tolist() if pe.h.obs_size > E_L.start else [])
             f = 0.0
             if forces is not None:
                 f = float(np.linalg.norm(forces.get_force_output_port().Eval(forces.GetMyContextFromRoot(ctx))))
@@ -796,7 +794,7 @@ def evaluate(args) -> int:
     traces = {}
     for cond in conditions:
         cfg = dataclasses.replace(base, plans=[args.plan], **CONDITIONS[cond])
-        env = HumanoidFootstepEnv(cfg)
+        env = make_env(cfg)
         if model is not None:
             sb3_runner.check_policy_spaces(args.policy, env.observation_space, env.action_space)
         res = {}
