@@ -16,6 +16,7 @@ from leglab.bench import format_results
 from leglab.config import ConfigPrinted, add_config_arguments
 from leglab.errors import UsageError
 from leglab.registry import BENCHES, RUNS, TASKS, Entry
+from leglab.training import rllib_runner  # light: Ray itself is imported by --backend rllib only
 
 VERBS = ("list", "run", "train", "eval", "bench", "sweep", "report")
 
@@ -86,8 +87,6 @@ def verb_parser(verb: str, name: str, rest: Sequence[str] = ()) -> tuple[argpars
         module.add_run_arguments(parser)
         return parser, module.run
     if verb == "train":
-        from leglab.training import rllib_runner  # light; Ray itself is imported by --backend rllib only
-
         rllib_runner.add_backend_argument(parser)
         module.add_train_arguments(parser)
         if rllib_runner.backend_of(rest) == "rllib":

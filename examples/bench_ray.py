@@ -11,19 +11,20 @@ footstep env (about 25-55 agent steps/s per core) the same overhead is a small f
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
 
 from leglab.bench import BenchResult
+from leglab.training import rllib_runner
+from leglab.training.sb3_runner import EnvFactory, TrainConfig
 
 ENV_ID = "leglab/CartPole-v0"
 
 
 def _cpu_sec(pid: int) -> float:
     """User + system CPU time of a process [s] (from /proc)."""
-    import os
-
     with open(f"/proc/{pid}/stat") as f:
         fields = f.read().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
@@ -33,7 +34,6 @@ def _sb3_rate(n_envs: int, steps: int, env_id: str = ENV_ID) -> tuple[float, flo
     """(env steps/s, worker CPU microseconds per env step) of SubprocVecEnv stepping ``steps`` times."""
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    from leglab.training.sb3_runner import EnvFactory
 
     venv = SubprocVecEnv([EnvFactory(env_id, {}) for _ in range(n_envs)])
     try:
@@ -59,9 +59,6 @@ def _sb3_rate(n_envs: int, steps: int, env_id: str = ENV_ID) -> tuple[float, flo
 def _rllib_rate(n_runners: int, steps: int, repeats: int, env_id: str = ENV_ID) -> tuple[float, float]:
     """(median env steps/s, median runner CPU microseconds per env step) over ``repeats`` rounds of
     ``n_runners`` env runners sampling ``steps`` each at once (the env's default config)."""
-    from leglab.training import rllib_runner
-    from leglab.training.sb3_runner import TrainConfig
-
     train = TrainConfig(algo="ppo", n_steps=steps, batch_size=64, net_arch=[64, 64], seed=0)
     cluster = rllib_runner.ClusterConfig(workers=n_runners)
     algo = rllib_runner.algorithm_config(train, env_id, {}, cluster).build_algo()
@@ -90,7 +87,6 @@ def _rllib_rate(n_runners: int, steps: int, repeats: int, env_id: str = ENV_ID) 
 def bench(quick: bool) -> list[BenchResult]:
     import ray
 
-    from leglab.training import rllib_runner
 
     steps, repeats = (500, 3) if quick else (2000, 5)
     sb3_one, sb3_one_cpu = _sb3_rate(1, steps)

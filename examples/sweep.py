@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
+import yaml
 
 from leglab.config import Check, load_config
 from leglab.errors import UsageError
@@ -317,8 +318,6 @@ def write_results(cells: list[CellResult], out: str, metric: str, budget_steps: 
 def load_sweep_config(path: str) -> SweepConfig:
     """A SweepConfig from YAML. Grid and choice values may be written as plain YAML numbers or booleans: they
     are turned into the text ``--set`` would take before Drake's typed loader (which wants strings) reads them."""
-    import yaml
-
     if not os.path.isfile(path):
         raise UsageError(f"--grid {path!r}: no such file")
     with open(path) as f:
@@ -347,8 +346,6 @@ def load_sweep_config(path: str) -> SweepConfig:
 
 def _set_text(value: Any) -> str:
     """A YAML scalar as ``--set`` text (true/false for booleans, YAML flow style for lists)."""
-    import yaml
-
     if isinstance(value, str):
         return value
     return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()

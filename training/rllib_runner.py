@@ -39,7 +39,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import json
+import logging
 import os
 import shutil
 import time
@@ -47,6 +49,7 @@ from dataclasses import dataclass
 from types import ModuleType
 from typing import Any, Callable
 
+import gymnasium
 import numpy as np
 
 from leglab.config import Check, config_yaml, validate_config
@@ -186,16 +189,12 @@ class _RewardNormalizer:
         self.gamma = gamma
 
     def __call__(self, env):
-        import gymnasium
-
         return gymnasium.wrappers.NormalizeReward(env, gamma=self.gamma)
 
 
 # --- Ray start / stop ------------------------------------------------------------------------------
 def quiet_rllib_logs() -> None:
     """RLlib's Python loggers at ERROR (its new-API-stack and deprecation notices are not ours to act on)."""
-    import logging
-
     for name in ("ray.rllib", "ray.tune", "ray.train"):
         logging.getLogger(name).setLevel(logging.ERROR)
 
@@ -457,8 +456,6 @@ class _Evaluator:
         self.env = None
 
     def __call__(self, algo, steps: int, writer, bar) -> None:
-        import gymnasium
-
         import leglab  # noqa: F401  registers the ids in this process
 
         if self.env is None:
@@ -548,7 +545,6 @@ def load_policy_fn(path: str, *, deterministic: bool = True, observation_space=N
     quiet_rllib_logs()
     torch.set_num_threads(1)
     root = _checkpoint_root(path)
-    import logging
 
     logging.disable(logging.WARNING)  # RLlib's own deprecation notice on loading its own checkpoint format
     try:
@@ -638,8 +634,6 @@ def training_module(module: ModuleType) -> ModuleType:
         return module
     origin = getattr(getattr(module, "train", None), "__module__", None)
     if origin and origin != module.__name__:
-        import importlib
-
         return importlib.import_module(origin)
     return module
 
