@@ -34,6 +34,7 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, Gain, Multiplexer
 
+from leglab.diagrams.recording import add_meshcat
 from leglab.models.go2 import P_BH, LEGS, Go2Handles, Go2PlantConfig, make_go2_plant
 from leglab.systems.quadruped.action_latency import ActionLatency
 from leglab.systems.quadruped.base_push import BasePushSource
@@ -238,8 +239,6 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
 
     visualizer = None
     if meshcat is not None:
-        from leglab.diagrams.recording import add_meshcat
-
         meshcat, visualizer = add_meshcat(builder, go2.scene_graph, meshcat)
     diagram = builder.Build()
     diagram.set_name("go2_locomotion")

@@ -16,6 +16,7 @@ import torch
 
 from leglab.config import add_config_flag, resolve_config
 from leglab.errors import UsageError, check_output_dir, check_output_file
+from leglab.diagrams.recording import make_meshcat
 from leglab.training import sb3_runner
 from leglab.training.tasks.go2 import Go2TaskConfig, _vecnormalize_path, make_env, parse_command, write_plots
 
@@ -52,8 +53,6 @@ def run(args) -> int:
                                  terminate_on_base_contact=False)
     meshcat = None
     if args.record:
-        from leglab.diagrams.recording import make_meshcat
-
         meshcat = make_meshcat()
     env = make_env(config, meshcat=meshcat)
     if args.policy == "prior":

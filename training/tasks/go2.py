@@ -40,13 +40,17 @@ from pydrake.geometry import RoleAssign
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
-from leglab.config import Check, add_config_flag, resolve_config, validate_config
+import gymnasium as gym
+
+from leglab.config import Check, add_config_flag, load_config, resolve_config, validate_config
 from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, make_go2_locomotion
 from leglab.errors import UsageError
-from leglab.models.go2 import standing_positions
+from leglab.models.go2 import TerrainBox, standing_positions
 from leglab.models.terrain import set_ground_pose
 from leglab.systems.quadruped.observation import rotation_wb
 from leglab.systems.quadruped.reward_terms import TERM_INDEX, TERMS
+from leglab.training import checkpoints, rllib_runner, sb3_runner
+from leglab.training.asymmetric_policy import AsymmetricActorCriticPolicy
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
 from leglab.training.sb3_runner import TrainConfig
@@ -159,8 +163,6 @@ class Go2TerrainConfig:
 
 def terrain_boxes(config: Go2TerrainConfig) -> list:
     """The TerrainBox list of a steps or obstacles terrain (empty for flat and slope)."""
-    from leglab.models.go2 import TerrainBox
-
     boxes = []
     h, d = config.step_height_m, config.step_depth_m
     if config.kind == "steps" and h > 0:
@@ -466,18 +468,14 @@ class Go2Env(DrakeEnv):
     """DrakeEnv of the Go2 task; adds the stationary policy's ``stood_up`` ending."""
 
     def __init__(self, config: Go2EnvConfig, handles: Go2LocomotionHandles, task: Go2Task, render_mode=None):
-        import gymnasium as gym
-
         self.config = config
-        self.handles = handles
-        self.task = task
         n_act = config.locomotion.action_size
         super().__init__(
             handles.diagram, action_port="action", observation_port="observation", reward=task.reward,
             control_period_sec=config.locomotion.agent_period_sec, episode_time_sec=config.episode_time_sec,
             termination=task.termination, reset_handler=task.reset, info_handler=task.info,
             action_space=gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32), render_mode=render_mode,
-            visualizer=handles.visualizer, meshcat=handles.meshcat)
+            visualizer=handles.visualizer, meshcat=handles.meshcat, handles=handles, task=task)
 
     @property
     def actor_size(self) -> int:
@@ -575,8 +573,6 @@ def _env_flags(parser) -> None:
 
 
 def add_train_arguments(parser) -> None:
-    from leglab.training import sb3_runner
-
     sb3_runner.add_train_arguments(parser, default_out="runs/go2")
     _env_flags(parser)
 
@@ -585,8 +581,6 @@ def make_ppo(config: Go2TaskConfig, venv, tensorboard_log: str | None):
     """PPO with the asymmetric actor-critic (actor: actor_size entries; critic: all)."""
     import torch
     from stable_baselines3 import PPO
-
-    from leglab.training.asymmetric_policy import AsymmetricActorCriticPolicy
 
     t, p = config.train, config.policy
     actor_size = actor_observation_size(config.env)
@@ -659,8 +653,6 @@ def _logger_callback(out: str):
 
 
 def train(args) -> int:
-    from leglab.training import sb3_runner
-
     config = sb3_runner.load_task_config(Go2TaskConfig, args)
     if config.train.algo != "ppo":
         raise UsageError(f"train.algo={config.train.algo!r}: go2 trains PPO only (the asymmetric actor-critic)")
@@ -719,8 +711,6 @@ def evaluation_env_config(config: Go2EnvConfig, episode_sec: float, pushes: int,
 def evaluate(args) -> int:
     import torch
 
-    from leglab.training import sb3_runner
-
     torch.set_num_threads(1)
     task_config = resolve_config(Go2TaskConfig, args)
     prior_only = args.policy_file == "prior"
@@ -728,8 +718,6 @@ def evaluate(args) -> int:
     if not prior_only:
         saved = os.path.join(os.path.dirname(os.path.abspath(args.policy_file)), "config.yaml")
         if os.path.isfile(saved):
-            from leglab.config import load_config
-
             env_config = load_config(Go2TaskConfig, saved).env
     if args.episodes < 1 or args.episode_sec <= 0 or args.pushes < 0:
         raise UsageError("--episodes >= 1, --episode-sec > 0 and --pushes >= 0 are required")
@@ -740,6 +728,9 @@ def evaluate(args) -> int:
         if env_config.locomotion.prior != "tg":
             raise UsageError("--policy-file prior needs the trotting prior (--prior tg)")
         act = lambda obs: np.zeros(env.action_space.shape, np.float32)  # noqa: E731
+    elif rllib_runner.is_rllib_checkpoint(args.policy_file):  # a `leglab train go2 --backend rllib` run
+        act = rllib_runner.load_policy_fn(args.policy_file, observation_space=env.observation_space,
+                                          action_space=env.action_space)
     else:
         model = sb3_runner.load_model(args.policy_file, env)
         act = sb3_runner.policy_fn(model, _vecnormalize_path(args.policy_file), deterministic=True)
@@ -758,8 +749,6 @@ def _vecnormalize_path(policy_path: str) -> str | None:
     direct = os.path.join(folder, "vecnormalize.pkl")
     if os.path.isfile(direct):
         return direct
-    from leglab.training import checkpoints
-
     ckpt = checkpoints.latest(folder)
     return ckpt.file("vecnormalize.pkl") if ckpt is not None else None
 

@@ -8,16 +8,17 @@ without the other jobs of a shared machine); "wall" is elapsed time.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 
 from leglab.bench import BenchResult
+from leglab.training.sb3_runner import make_vec_env, normalized_vec_env
+from leglab.training.tasks.go2 import ENV_ID, Go2EnvConfig, Go2TaskConfig, make_env, make_ppo
 
 
 def _config(time_step: float, prior: str = "tg"):
-    from leglab.training.tasks.go2 import Go2EnvConfig
-
     config = Go2EnvConfig()
     config.locomotion.plant.time_step = time_step
     config.locomotion.prior = prior
@@ -25,8 +26,6 @@ def _config(time_step: float, prior: str = "tg"):
 
 
 def _single(steps: int, time_step: float, prior: str = "tg") -> tuple[float, float]:
-    from leglab.training.tasks.go2 import make_env
-
     env = make_env(_config(time_step, prior))
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape, np.float32)
@@ -42,9 +41,6 @@ def _single(steps: int, time_step: float, prior: str = "tg") -> tuple[float, flo
 
 
 def _vector(steps: int, time_step: float, n_envs: int = 2) -> float:
-    from leglab.training.sb3_runner import make_vec_env
-    from leglab.training.tasks.go2 import ENV_ID
-
     venv = make_vec_env(ENV_ID, n_envs, 0, {"config": _config(time_step)})
     try:
         venv.reset()
@@ -59,12 +55,7 @@ def _vector(steps: int, time_step: float, n_envs: int = 2) -> float:
 
 
 def _ppo(steps: int, time_step: float, n_envs: int = 2) -> float:
-    import dataclasses
-
     import torch
-
-    from leglab.training.sb3_runner import make_vec_env, normalized_vec_env
-    from leglab.training.tasks.go2 import ENV_ID, Go2TaskConfig, make_ppo
 
     torch.set_num_threads(1)
     config = Go2TaskConfig()
