@@ -23,11 +23,15 @@ import gc
 import time
 
 import numpy as np
+import scipy.sparse as sp
+from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
+from pydrake.systems.analysis import Simulator
 
 from leglab.bench import BenchResult
+from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
 from leglab.systems.controllers.is_mpc import (AdaptiveIsMpcProblem, IsMpcConfig, IsMpcProblem, MpcStatus, OsqpSettings,
                                                geometric_blocks)
-from leglab.systems.controllers.lip import lip_discrete_matrices
+from leglab.systems.controllers.lip import lip_discrete_matrices, stability_weights
 from leglab.systems.planners.footstep_planner import FootstepPlannerConfig, plan_footsteps
 
 BASELINE = "is_mpc drake_osqp"
@@ -57,10 +61,6 @@ class SparseUzMpc:
     implementation typically does; otherwise only a linear cost is updated."""
 
     def __init__(self, config: IsMpcConfig, dense_cost_update: bool):
-        from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
-
-        import scipy.sparse as sp
-
         self.config, self.dense = config, dense_cost_update
         self.problem = IsMpcProblem(dataclasses.replace(config, solver="drake_osqp"))  # for tick data only
         N, dt = config.horizon, config.dt
@@ -89,8 +89,6 @@ class SparseUzMpc:
         self.Adyn = Adyn
         self.zmp = prog.AddLinearConstraint(sp.csc_matrix((2 * N, n)) + self._zmp_A(np.zeros(N)), -np.ones(2 * N),
                                             np.ones(2 * N), self.vars)
-        from leglab.systems.controllers.lip import stability_weights
-
         w = stability_weights(self.problem.eta, dt, N)
         Aeq = np.zeros((2, n))
         Aeq[0, 2 * N:3 * N], Aeq[1, 3 * N:] = w, w
@@ -104,8 +102,6 @@ class SparseUzMpc:
         self.guess = np.zeros(n)
 
     def _zmp_A(self, theta):
-        import scipy.sparse as sp
-
         N = self.N
         c, s = np.cos(theta), np.sin(theta)
         k = np.arange(N)
@@ -269,10 +265,6 @@ def _with(config, changes: dict):
 def run_closed_loop(changes: dict, sim_time: float) -> dict:
     """One walk of the G1 default straight scenario with the given config changes: wall and process CPU time,
     logged solve times, step index and termination reason."""
-    from pydrake.systems.analysis import Simulator
-
-    from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
-
     changes = dict(changes)
     freeze = bool(changes.pop(GC_FREEZE, False))
     handles = make_humanoid_walking(_with(HumanoidWalkingConfig(), changes), log_period_sec=0.01)

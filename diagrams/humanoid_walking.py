@@ -32,12 +32,14 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem, ValueProducer
-from pydrake.systems.primitives import Demultiplexer
+from pydrake.systems.primitives import Demultiplexer, LogVectorOutput
 
 from leglab.config import Check, validate_config
 from leglab.errors import ConfigError, check_range
+from leglab.diagrams.recording import add_meshcat
 from leglab.models.g1 import (SOLE_CENTER_F, SOLE_HALF_LENGTH, SOLE_HALF_WIDTH, SOLE_POINTS_F, G1Handles,
-                              G1PlantConfig, make_g1_plant)
+                              G1PlantConfig, make_g1_plant, standing_positions_on_ground)
+from leglab.models.terrain import ground_pose_in_context, set_ground_pose
 from leglab.systems.controllers.inverse_dynamics_qp import ContactFoot, InverseDynamicsQp, InverseDynamicsQpConfig
 from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
 from leglab.systems.disturbances.concatenator import SpatialForceConcatenator
@@ -314,8 +316,6 @@ class HumanoidWalkingHandles:
     def set_ground_slope(self, root_context, slope_x_rad: float, slope_y_rad: float) -> None:
         """Tilts the ground in ``root_context`` (rad, ``models/terrain.py`` convention); call
         ``set_initial_state`` after it to stand on the new ground."""
-        from leglab.models.terrain import set_ground_pose
-
         set_ground_pose(self.plant, self.plant.GetMyMutableContextFromRoot(root_context), slope_x_rad=slope_x_rad,
                         slope_y_rad=slope_y_rad)
 
@@ -324,9 +324,6 @@ class HumanoidWalkingHandles:
         upright and the CoM above the soles' midpoint (an IK from the flat standing pose); reseeds the random
         forces if given.
         """
-        from leglab.models.g1 import standing_positions_on_ground
-        from leglab.models.terrain import ground_pose_in_context
-
         plant = self.plant
         pc = plant.GetMyMutableContextFromRoot(root_context)
         plant.SetPositions(pc, self.g1.q0)
@@ -455,8 +452,6 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
         builder.ExportOutput(systems[key].GetOutputPort(port), name)
     loggers = {}
     if log_period_sec is not None:
-        from pydrake.systems.primitives import LogVectorOutput
-
         check_range("log_period_sec", log_period_sec, 1e-4, 10.0)
         for name in LOGGED_OUTPUTS:
             key, port = EXPORTED_OUTPUTS[name]
@@ -464,8 +459,6 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
 
     visualizer = None
     if meshcat is not None:
-        from leglab.diagrams.recording import add_meshcat
-
         meshcat, visualizer = add_meshcat(builder, g1.scene_graph, meshcat)
     diagram = builder.Build()
     diagram.set_name("humanoid_walking")

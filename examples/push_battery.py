@@ -35,6 +35,9 @@ import time
 import numpy as np
 
 from leglab.errors import UsageError, check_range
+from leglab.examples.humanoid_walk import load_scenario, run_episode, with_disturbances
+from leglab.systems.disturbances.scheduled_push import Push
+from leglab.systems.planners.footstep_planner import plan_footsteps
 
 CONTROLLERS = ("fixed", "adaptive", "adaptive+timing")
 """IS-MPC variants compared: footsteps fixed; adaptive; adaptive with step timing adaptation."""
@@ -87,9 +90,6 @@ def push_force(plan, t: float, angle_deg: float, magnitude: float) -> list[float
 
 
 def recovers(config, plan, t_push: float, angle_deg: float, magnitude: float) -> tuple[bool, str]:
-    from leglab.examples.humanoid_walk import run_episode, with_disturbances
-    from leglab.systems.disturbances.scheduled_push import Push
-
     push = Push(start_sec=t_push, body_name=PUSH_BODY, force_W=push_force(plan, t_push, angle_deg, magnitude),
                 duration_sec=PUSH_DURATION)
     outcome = run_episode(with_disturbances(config, pushes=[push]))
@@ -116,8 +116,6 @@ def run_battery(base, *, controllers, scenarios, phases, directions, high: float
                 partial: str | None = None) -> dict:
     """{controller: {scenario: {phase: {angle: bisect result}}}} (see the module docstring). The controllers are
     the inner loop (an interrupted run has comparable cells); ``partial``: JSON file rewritten after each cell."""
-    from leglab.systems.planners.footstep_planner import plan_footsteps
-
     results: dict = {c: {s: {p: {} for p in phases} for s in scenarios} for c in controllers}
     t0 = time.perf_counter()
     total = len(controllers) * len(scenarios) * len(phases) * len(directions)
@@ -271,8 +269,6 @@ def strong_pushes(plan, seed: int, *, low: float = 20.0, high: float = 80.0, per
                   first: float = 2.5, jitter: float = 0.8):
     """The strong-push schedule of one seed: a 0.1 s torso push every ``period`` s from ``first`` s (+ U(0, jitter)),
     magnitude U(low, high) N, direction U(0, 2 pi), until the plan ends."""
-    from leglab.systems.disturbances.scheduled_push import Push
-
     rng = np.random.default_rng(seed)
     pushes, t = [], first
     while t + jitter < plan.t_end - 0.5:
@@ -288,9 +284,6 @@ def run_strong_pushes(base, *, controllers, seeds: int, log=print, partial: str 
     """{controller: success, runs, Wilson interval, episodes} over ``seeds`` seeds (the same pushes for every
     controller; seeds are the outer loop, so an interrupted run has the same seeds for all; ``partial``: JSON
     rewritten after each seed)."""
-    from leglab.examples.humanoid_walk import load_scenario, run_episode, with_disturbances
-    from leglab.systems.planners.footstep_planner import plan_footsteps
-
     route = load_scenario("validation_route")
     configs = {c: controller_config(dataclasses.replace(base, planner=route.planner), c) for c in controllers}
     plan = plan_footsteps(route.planner)
@@ -404,8 +397,6 @@ def run_battery_args(args, base, out: str, log=print) -> list[str]:
 
 
 def main(argv=None) -> int:
-    from leglab.examples.humanoid_walk import load_scenario
-
     parser = argparse.ArgumentParser(prog="python -m leglab.examples.push_battery", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     add_battery_arguments(parser)

@@ -55,7 +55,7 @@ import daqp
 import numpy as np
 import osqp
 import scipy.sparse as sp
-from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import EventStatus, LeafSystem
@@ -495,6 +495,4 @@ class InverseDynamicsQp(LeafSystem):
 
 
 def _translation(p):
-    from pydrake.math import RigidTransform
-
     return RigidTransform(np.asarray(p, float))

@@ -106,6 +106,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+import osqp
 import scipy.sparse as sp
 from pydrake.common.value import AbstractValue
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolutionResult, SolverOptions
@@ -498,8 +499,6 @@ class IsMpcProblem:
         self.prog = prog
 
     def _setup_osqp(self) -> None:
-        import osqp
-
         P_prog, q_prog, A_prog, l_prog, u_prog = program_matrices(self.prog)
         # the persistent instance keeps our own sparsity pattern (explicit zeros stay structural so that the
         # coefficients can change in place); check that it is the program's QP
@@ -626,8 +625,6 @@ class IsMpcProblem:
         """Forgets solver-internal history (OSQP's adapted rho and its stored iterate), so that a sequence of
         solves started after a reset repeats exactly (the IsMpc system calls it at initialization)."""
         if self._osqp is not None:
-            import osqp
-
             self._osqp = osqp.OSQP()
             self._osqp.setup(*self._setup_copies(), **self._osqp_settings)
             self._theta = self._osqp_theta0.copy()
@@ -805,8 +802,6 @@ class AdaptiveIsMpcProblem:
         self.prog = prog
 
     def _setup_osqp(self) -> None:
-        import osqp
-
         P_prog, _, A_prog, _, _ = program_matrices(self.prog)
         P = sp.csc_matrix((self._P_values(self._B0), self._P_indices, self._P_indptr), shape=(self.num_vars,) * 2)
         A = sp.csc_matrix((self._A_values(self._c0, self._s0, self._B0, self._cp0, self._sp0, self._prev0),
@@ -825,8 +820,6 @@ class AdaptiveIsMpcProblem:
 
     def reset_solver(self) -> None:
         """A fresh OSQP instance (see `IsMpcProblem.reset_solver`)."""
-        import osqp
-
         self._osqp = osqp.OSQP()
         self._osqp.setup(*(a.copy() for a in self._osqp_setup_args), **self._osqp_settings)
 
