@@ -38,7 +38,7 @@ TASKS: dict[str, Entry] = {
 
 BENCHES: dict[str, Entry] = {
     "adapter": Entry("gym adapter vs pydrake.gym.DrakeGymEnv, reset cost, vector scaling", "leglab.examples.bench_adapter"),
-    "walking": Entry("IS-MPC solve, inverse-dynamics QP, closed-loop real-time factor", "leglab.diagrams.bench_walking"),
+    "walking": Entry("IS-MPC solve, inverse-dynamics QP, closed-loop real-time factor", "leglab.examples.bench_walking"),
     "footstep": Entry("humanoid footstep agent env steps/s, single and vectorized", "leglab.examples.bench_footstep"),
     "biped3": Entry("three-link biped simulation rate", "leglab.examples.bench_biped3"),
     "ant": Entry("Ant sensor env agent steps/s per configuration, with and without domain randomization", "leglab.examples.ant_study"),

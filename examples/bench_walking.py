@@ -1,6 +1,6 @@
-"""`leglab bench walking`: IS-MPC solve time per solver variant, then (when ``leglab.diagrams.humanoid_walking``
-exists) the inverse-dynamics QP solve time and the closed-loop walking real-time factor (`_bench_is_mpc`,
-`_bench_closed_loop_and_qp`).
+"""`leglab bench walking`: IS-MPC solve time per solver variant (fixed and adaptive footsteps), then the G1
+walking diagram per closed-loop variant: CPU time per control period, real-time factor, inverse-dynamics QP and
+IS-MPC times (`_bench_is_mpc`, `_bench_closed_loop_and_qp`).
 
 IS-MPC scenario (identical for every variant): N = 150 (1.5 s), dt = 0.01 s, a turning footstep plan
 (vx 0.15 m/s, omega +-0.15 rad/s, so the ZMP-constraint coefficients change as well as the bounds), the MPC in
