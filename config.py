@@ -142,6 +142,15 @@ def _dataclass_of(tp: Any) -> type | None:
     return None
 
 
+def _has_defaults(cls: type) -> bool:
+    return all(f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING
+               for f in dataclasses.fields(cls))
+
+
+def _type_name(tp: Any) -> str:
+    return str(tp).replace("typing.", "")
+
+
 def _nested_set(tree: dict, dotted: str, value: Any, cls: type, where: str) -> None:
     keys = dotted.split(".")
     node, node_cls = tree, cls
@@ -152,8 +161,14 @@ def _nested_set(tree: dict, dotted: str, value: Any, cls: type, where: str) -> N
         if key not in names:
             at = ".".join(keys[:i]) or "the top level"
             raise UsageError(f"{where}: unknown key '{key}' in {at}; allowed: {', '.join(names)}")
-        inner = _dataclass_of(typing.get_type_hints(node_cls)[key])
+        hint = typing.get_type_hints(node_cls)[key]
+        inner = _dataclass_of(hint)
         if i == len(keys) - 1:
+            if typing.get_origin(hint) is list and not isinstance(value, list):
+                current = getattr(node_cls(), key, None) if _has_defaults(node_cls) else None
+                example = f"; now {current!r}" if current is not None else ""
+                raise UsageError(f"{where}: '{dotted}' is a list ({_type_name(hint)}), not {value!r}; "
+                                 f"write it as {dotted}=[...]{example}")
             if inner is not None and not isinstance(value, dict):
                 raise UsageError(f"{where}: '{dotted}' is a group of settings ({inner.__name__}), not a value; "
                                  f"set one of its keys: {', '.join(f'{dotted}.{n}' for n in field_names(inner))}")
@@ -175,8 +190,18 @@ def parse_set(cls: type, item: str, where: str | None = None) -> tuple[str, dict
     except yaml.YAMLError as e:
         raise UsageError(f"{where}: cannot parse value {text!r} as YAML ({getattr(e, 'problem', e)})") from None
     tree: dict = {}
-    _nested_set(tree, key, value, cls, where)
+    _nested_set(tree, key, _spelled_numbers(value), cls, where)
     return key, tree
+
+
+def _spelled_numbers(value: Any) -> Any:
+    """"nan", "inf", "-inf" as typed on a command line (YAML reads them as strings) -> floats, so that the
+    finite-number check names them, also inside lists."""
+    if isinstance(value, str) and value.strip().lower() in ("nan", "inf", "+inf", "-inf", "infinity", "-infinity"):
+        return float(value)
+    if isinstance(value, list):
+        return [_spelled_numbers(v) for v in value]
+    return value
 
 
 def _load_yaml(cls: type[T], *, defaults: T, where: str, filename: str | None = None, data: str | None = None) -> T:
