@@ -13,6 +13,7 @@ steady state, impact energy loss) and how the walk ended.
 from __future__ import annotations
 
 import os
+import time
 
 from leglab.config import resolve_config
 from leglab.diagrams.biped3 import Biped3Config, Push, make_biped3, simulate_walk
@@ -21,8 +22,11 @@ from leglab.errors import check_output_dir, check_output_file, check_range
 from leglab.examples.biped3_report import gait_figure
 from leglab.systems.biped3.gait_metrics import summarize
 from leglab.systems.biped3.policy import MlpActor
-from leglab.training.sb3_runner import check_policy_spaces
-from leglab.training.tasks.biped3 import ACTION_SPACE, OBSERVATION_SPACE
+from leglab.examples.biped3_report import run_report
+from leglab.training import sb3_runner
+from leglab.training.sb3_runner import MAX_SEED, check_policy_spaces
+from leglab.training.tasks.biped3 import (ACTION_SPACE, DEFAULT_POLICY, ENV_ID, OBSERVATION_SPACE, Biped3TaskConfig,
+                                          behaviour_cloned_model)
 
 
 def add_run_arguments(parser) -> None:
@@ -75,4 +79,46 @@ def run(args) -> int:
         print(f"  wrote {path}")
     if meshcat is not None:
         print(f"  recorded {save_recording(meshcat, handles.visualizer, args.record)}")
+    return 0
+
+
+# --- leglab train|eval biped3 ------------------------------------------------------------------
+def add_train_arguments(parser) -> None:
+    sb3_runner.add_train_arguments(parser, default_out="runs/biped3")
+
+
+def train(args) -> int:
+    config = sb3_runner.load_task_config(Biped3TaskConfig, args)
+    t0 = time.time()
+    factory = None
+    if config.bc_init_episodes > 0:
+        def factory(train_config, venv, tensorboard_log):
+            return behaviour_cloned_model(config, venv, tensorboard_log)
+    final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
+                             task_config=config, success_reasons=("success", "time_limit"), model_factory=factory,
+                             extra_meta={"bc_init_episodes": config.bc_init_episodes})
+    print(f"saved {final} ({time.time() - t0:.0f} s wall)")
+    return 0
+
+
+def add_eval_arguments(parser) -> None:
+    parser.add_argument("--report", metavar="DIR", default="out/biped3_report",
+                        help="report directory: report.md + PNG figures (default out/biped3_report)")
+    parser.add_argument("--controller", choices=("pd", "agent", "both"), default="both",
+                        help="which controller the experiments run (default both)")
+    parser.add_argument("--policy", metavar="PATH", default=DEFAULT_POLICY,
+                        help="SB3 TD3/DDPG zip for the agent (default training/policies/biped3/policy.zip)")
+    parser.add_argument("--quick", action="store_true", help="short runs and coarse sweeps (smoke test)")
+    parser.add_argument("--seed", type=int, default=0, help="noise seed")
+
+
+def evaluate(args) -> int:
+    config = resolve_config(Biped3TaskConfig, args)
+    check_range("--seed", args.seed, 0, MAX_SEED)
+    check_output_dir("--report", args.report)
+    if args.controller != "pd":
+        sb3_runner.check_policy_spaces(args.policy, OBSERVATION_SPACE, ACTION_SPACE)
+    path = run_report(config.env.model, args.report, controller=args.controller, policy=args.policy,
+                      quick=args.quick, seed=args.seed)
+    print(f"wrote {path}")
     return 0

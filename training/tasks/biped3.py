@@ -40,17 +40,15 @@ from pydrake.systems.analysis import ApplySimulatorConfig, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Gain
 
-from leglab.config import Check, resolve_config, validate_config
+from leglab.config import Check, validate_config
 from leglab.diagrams.biped3 import (Biped3Config, Biped3Handles, add_biped3_visualizer, fall_reason, make_biped3,
                                     simulate_walk)
-from leglab.errors import check_output_dir, check_range
-from leglab.examples.biped3_report import run_report
 from leglab.systems.biped3.pd_controller import virtual_constraint_torques
 from leglab.systems.biped3.walker import Biped3Walker
 from leglab.training import sb3_runner
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
-from leglab.training.sb3_runner import MAX_SEED, TrainConfig
+from leglab.training.sb3_runner import TrainConfig
 
 ENV_ID = "leglab/Biped3Link-v0"
 OBSERVATION_SPACE = gym.spaces.Box(-np.inf, np.inf, (6,), np.float32)
@@ -303,47 +301,6 @@ class Biped3TaskConfig:
     def validate(self, check: Check) -> None:
         check.range("bc_init_episodes", 0, 100_000)
         check.range("bc_epochs", 1, 100_000)
-
-
-def add_train_arguments(parser) -> None:
-    sb3_runner.add_train_arguments(parser, default_out="runs/biped3")
-
-
-def train(args) -> int:
-    config = sb3_runner.load_task_config(Biped3TaskConfig, args)
-    t0 = time.time()
-    factory = None
-    if config.bc_init_episodes > 0:
-        def factory(train_config, venv, tensorboard_log):
-            return behaviour_cloned_model(config, venv, tensorboard_log)
-    final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
-                             task_config=config, success_reasons=("success", "time_limit"), model_factory=factory,
-                             extra_meta={"bc_init_episodes": config.bc_init_episodes})
-    print(f"saved {final} ({time.time() - t0:.0f} s wall)")
-    return 0
-
-
-def add_eval_arguments(parser) -> None:
-    parser.add_argument("--report", metavar="DIR", default="out/biped3_report",
-                        help="report directory: report.md + PNG figures (default out/biped3_report)")
-    parser.add_argument("--controller", choices=("pd", "agent", "both"), default="both",
-                        help="which controller the experiments run (default both)")
-    parser.add_argument("--policy", metavar="PATH", default=DEFAULT_POLICY,
-                        help="SB3 TD3/DDPG zip for the agent (default training/policies/biped3/policy.zip)")
-    parser.add_argument("--quick", action="store_true", help="short runs and coarse sweeps (smoke test)")
-    parser.add_argument("--seed", type=int, default=0, help="noise seed")
-
-
-def evaluate(args) -> int:
-    config = resolve_config(Biped3TaskConfig, args)
-    check_range("--seed", args.seed, 0, MAX_SEED)
-    check_output_dir("--report", args.report)
-    if args.controller != "pd":
-        sb3_runner.check_policy_spaces(args.policy, OBSERVATION_SPACE, ACTION_SPACE)
-    path = run_report(config.env.model, args.report, controller=args.controller, policy=args.policy,
-                      quick=args.quick, seed=args.seed)
-    print(f"wrote {path}")
-    return 0
 
 
 def pd_demonstrations(config: Biped3EnvConfig, episodes: int, *, action_noise: float = 0.15, seed: int = 0):
