@@ -24,15 +24,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, ExternallyAppliedSpatialForce, MultibodyPlant
-from pydrake.systems.framework import BasicVector, Diagram, DiagramBuilder, LeafSystem
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, MatrixGain
 
 from leglab.config import Check, validate_config
 from leglab.diagrams.recording import add_meshcat
+from leglab.systems.disturbances.pole_push import PolePushSource
+from leglab.systems.rewards.cart_pole_reward import CartPoleReward
 
 CART_POLE_URL = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
 POLE_LENGTH_M = 0.5  # pin to point mass (cart_pole.sdf)
@@ -87,87 +87,6 @@ class CartPoleConfig:
         check.bounded("alive_bonus", "com_weight", "x_weight", "fail_penalty")
 
 
-class CartPoleReward(LeafSystem):
-    """The RoboCup one-leg thesis's cart-pole reward (section 3.3/3.4.2).
-
-    r = alive_bonus - com_weight * |p_PinPcm_x| - x_weight * |x| while balanced, where
-    |p_PinPcm_x| = L |sin(phi)| is the horizontal offset of the pole's centre of mass from the pin;
-    r = fail_penalty when |phi| > max_pole_angle or |x| > max_cart_position.
-
-    Ports:
-      input  ``observation``  4  [x (m), phi (rad), xdot (m/s), phidot (rad/s)], phi from upright
-      output ``reward``       1  [-]
-    """
-
-    def __init__(self, config: CartPoleConfig):
-        super().__init__()
-        self._com_weight = config.com_weight
-        self._x_weight = config.x_weight
-        self._alive = config.alive_bonus
-        self._fail = config.fail_penalty
-        self._max_phi = math.radians(config.max_pole_angle_deg)
-        self._max_x = config.max_cart_position
-        self._obs_port = self.DeclareVectorInputPort("observation", 4)
-        self.DeclareVectorOutputPort("reward", 1, self.CalcReward)
-
-    def get_observation_input_port(self):
-        return self._obs_port
-
-    def CalcReward(self, context, output):
-        x, phi, _, _ = self._obs_port.Eval(context)
-        if abs(phi) > self._max_phi or abs(x) > self._max_x:
-            output.SetAtIndex(0, self._fail)
-            return
-        com_offset = POLE_LENGTH_M * abs(math.sin(phi))
-        output.SetAtIndex(0, self._alive - self._com_weight * com_offset - self._x_weight * abs(x))
-
-
-class PolePushSource(LeafSystem):
-    """Scheduled horizontal pushes at a body point (minimal internal push source).
-
-    Push k (k = 1, 2, ...) starts at t = k * period and lasts ``duration``; its force along W_x is
-    the numeric parameter ``magnitudes[k - 1]`` [N] (set by the reset hook from a seeded
-    generator, so Calc has no randomness).
-
-    Ports:
-      output ``spatial_forces``  abstract  list[ExternallyAppliedSpatialForce] (F_Bq_W at p_BoBq_B = 0)
-    """
-
-    def __init__(self, body_index, *, period_sec: float, duration_sec: float, max_pushes: int):
-        super().__init__()
-        self._body_index = body_index
-        self._period = period_sec
-        self._duration = duration_sec
-        self._n = max_pushes
-        self._param_index = self.DeclareNumericParameter(BasicVector(np.zeros(max(max_pushes, 1))))
-        self.DeclareAbstractOutputPort(
-            "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self.CalcForces)
-
-    def set_magnitudes(self, context, magnitudes) -> None:
-        """Sets the push forces [N] in this system's context."""
-        values = np.zeros(max(self._n, 1))
-        m = np.asarray(magnitudes, dtype=float)[: self._n]
-        values[: len(m)] = m
-        context.get_mutable_numeric_parameter(self._param_index).SetFromVector(values)
-
-    def magnitudes(self, context) -> np.ndarray:
-        return context.get_numeric_parameter(self._param_index).CopyToVector()[: self._n]
-
-    def force_at(self, context) -> float:
-        t = context.get_time()
-        k = int(round(t / self._period))
-        if k < 1 or k > self._n or not (-1e-9 <= t - k * self._period < self._duration - 1e-9):
-            return 0.0
-        return float(context.get_numeric_parameter(self._param_index).GetAtIndex(k - 1))
-
-    def CalcForces(self, context, output):
-        force = ExternallyAppliedSpatialForce()
-        force.body_index = self._body_index
-        force.p_BoBq_B = np.zeros(3)
-        force.F_Bq_W = SpatialForce(np.zeros(3), np.array([self.force_at(context), 0.0, 0.0]))
-        output.set_value([force])
-
-
 @dataclass
 class CartPoleHandles:
     diagram: Diagram
@@ -209,7 +128,10 @@ def make_cart_pole(config: CartPoleConfig, *, meshcat=None) -> CartPoleHandles:
     offset = builder.AddNamedSystem("upright_offset", ConstantVectorSource(np.array([0.0, -math.pi, 0.0, 0.0])))
     builder.Connect(plant.get_state_output_port(model), observation.get_input_port(0))
     builder.Connect(offset.get_output_port(), observation.get_input_port(1))
-    reward = builder.AddNamedSystem("reward", CartPoleReward(config))
+    reward = builder.AddNamedSystem("reward", CartPoleReward(
+        pole_length=POLE_LENGTH_M, alive_bonus=config.alive_bonus, com_weight=config.com_weight,
+        x_weight=config.x_weight, fail_penalty=config.fail_penalty,
+        max_pole_angle_rad=math.radians(config.max_pole_angle_deg), max_cart_position=config.max_cart_position))
     builder.Connect(observation.get_output_port(), reward.get_observation_input_port())
     builder.ExportOutput(observation.get_output_port(), "observation")
     builder.ExportOutput(reward.get_output_port(), "reward")

@@ -1,0 +1,1 @@
+"""Reward LeafSystems of the tasks (an output port ``reward``)."""
