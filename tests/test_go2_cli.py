@@ -40,3 +40,9 @@ def test_train_then_resume(tmp_path, capsys):
     with open(os.path.join(out, "learning_curve.csv")) as f:
         rows = f.read().strip().splitlines()
     assert rows[0].startswith("timesteps") and rows[-1].startswith("192,")
+
+
+def test_shipped_policy_loads_and_acts(capsys):
+    rc = main(["eval", "go2", "--episodes", "1", "--episode-sec", "1", "--command", "0.3,0,0"])
+    assert rc == 0
+    assert "training/policies/go2/low_speed_tg.zip" in capsys.readouterr().out
