@@ -48,6 +48,8 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
+from leglab.config import validate_config
+from leglab.diagrams.recording import add_meshcat
 from leglab.models.g1 import SOLE_CENTER_F, SOLE_POINTS_F, G1Handles, G1PlantConfig, make_g1_plant
 from leglab.systems.controllers.inverse_dynamics_qp import ContactFoot, InverseDynamicsQp, InverseDynamicsQpConfig
 from leglab.systems.controllers.joint_velocity_command import JointVelocityCommand
@@ -416,8 +418,6 @@ def _add_common(builder: DiagramBuilder, g1_config: G1PlantConfig, support_foot:
 def _finish(builder: DiagramBuilder, g1: G1Handles, meshcat, name: str):
     visualizer = None
     if meshcat is not None:
-        from leglab.diagrams.recording import add_meshcat
-
         meshcat, visualizer = add_meshcat(builder, g1.scene_graph, meshcat)
     diagram = builder.Build()
     diagram.set_name(name)
@@ -438,7 +438,6 @@ def action_joint_names(lift_foot: str, shoulders: bool) -> tuple[str, ...]:
 def make_g1_one_leg_env(config: G1OneLegEnvConfig | None = None, *, meshcat=None) -> G1OneLegHandles:
     """Builds the agent's diagram (see the module docstring). Never mutates ``config``."""
     config = config or G1OneLegEnvConfig()
-    from leglab.config import validate_config
 
     validate_config(config)
     support = 1 - SIDES.index(config.lift_foot)
@@ -493,7 +492,6 @@ def make_g1_one_leg_env(config: G1OneLegEnvConfig | None = None, *, meshcat=None
 def make_g1_one_leg_qp(config: G1OneLegQpConfig | None = None, *, meshcat=None) -> G1OneLegHandles:
     """Builds the model-based diagram (see the module docstring). Never mutates ``config``."""
     config = config or G1OneLegQpConfig()
-    from leglab.config import validate_config
 
     validate_config(config)
     support = SIDES.index(config.balance.support_foot)

@@ -25,6 +25,7 @@ implemented.
 from __future__ import annotations
 
 import dataclasses
+import glob
 import os
 import time
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ from pydrake.systems.analysis import Simulator
 from leglab.config import Check, add_config_flag, resolve_config
 from leglab.diagrams.g1_one_leg import (G1OneLegQpConfig, OneLegRewardConfig, failure_reason, make_g1_one_leg_qp,
                                         with_pushes)
+from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
 from leglab.errors import UsageError, check_output_dir, check_output_file, check_range
 from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.estimators.one_leg_balance_features import FEATURE
@@ -133,8 +135,6 @@ def run_qp_episode(config: G1OneLegQpConfig, duration: float, seed: int, sample_
     handles.set_initial_state(context, np.random.default_rng(seed))
     simulator.Initialize()
     if record:
-        from leglab.diagrams.recording import start_recording
-
         start_recording(handles.visualizer)
     features_port = handles.diagram.GetOutputPort("features")
     forces_port = handles.diagram.GetOutputPort("sole_forces")
@@ -158,8 +158,6 @@ def run_qp_episode(config: G1OneLegQpConfig, duration: float, seed: int, sample_
             break
     wall = time.perf_counter() - wall
     if record:
-        from leglab.diagrams.recording import save_recording
-
         save_recording(handles.meshcat, handles.visualizer, record)
     return Trace(np.array(times), np.array(feats).reshape(-1, len(FEATURE)), np.array(forces).reshape(-1, 8),
                  reason, context.get_time(), wall)
@@ -247,8 +245,6 @@ class Controller:
     def episode(self, seed: int, pushes: list[Push], duration: float, *, record: str | None = None) -> Trace:
         meshcat = None
         if record:
-            from leglab.diagrams.recording import make_meshcat
-
             meshcat = make_meshcat()
         if self.name == "qp":
             return run_qp_episode(with_pushes(self.config.qp, pushes), duration, seed,
@@ -275,6 +271,10 @@ def load_policy(path: str, env_config: G1OneLegTaskEnvConfig):
     spaces = make_env(dataclasses.replace(env_config, episode_time_sec=1.0))
     model = sb3_runner.load_model(path, observation_space=spaces.observation_space, action_space=spaces.action_space)
     return sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(path)), "vecnormalize.pkl"))
+
+
+def _newtons(value: float | None) -> str:
+    return "-" if value is None else f"{value:.1f}"
 
 
 def push(config: OneLegEvalConfig, direction, magnitude: float) -> Push:
@@ -448,8 +448,6 @@ def _seed_lines(name: str, metrics: list[EpisodeMetrics], config: OneLegEvalConf
 def learning_curve(run_dir: str, points: int = 12) -> list[tuple[int, float, float]]:
     """(agent steps, mean episode length [steps], mean episode time [s]) at about ``points`` evenly spaced log
     entries of a run's TensorBoard logs (SB3's ``rollout/ep_len_mean``, a mean over the last 100 episodes)."""
-    import glob
-
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     files = sorted(glob.glob(os.path.join(run_dir, "tb", "*", "events.out.tfevents.*")))
@@ -506,8 +504,9 @@ def evaluate(args) -> int:
         check_output_file("--record", args.record, ".html")
     names = ("qp", "sac") if args.controller == "both" else (args.controller,)
     c = config.eval
+    controllers = {name: Controller(name, config, args.policy) for name in names}  # a bad policy: before any work
     for name in names:
-        controller = Controller(name, config, args.policy)
+        controller = controllers[name]
         sets = " ".join(str(where) for where, *_ in getattr(args, "config_assignments", None) or [])
         lines = [f"# g1-one-leg eval, controller {name}", "",
                  f"`leglab eval g1-one-leg --controller {name} --seed {args.seed} --part {args.part} {sets}"
@@ -533,8 +532,8 @@ def evaluate(args) -> int:
             for label, direction in DIRECTIONS.items():
                 print(f"  {name} push {label}", flush=True)
                 r = bisect_push(controller, direction, args.seed)
-                fmt = lambda v: "-" if v is None else f"{v:.1f}"
-                lines.append(f"| {label} | {fmt(r['survived_N'])} | {fmt(r['failed_N'])} | {r['failure'] or '-'} |")
+                lines.append(f"| {label} | {_newtons(r['survived_N'])} | {_newtons(r['failed_N'])} | "
+                             f"{r['failure'] or '-'} |")
         lines += ["", f"wall {time.perf_counter() - wall:.0f} s"]
         if args.record:
             path = f"{args.record[:-len('.html')]}_{name}.html"

@@ -141,6 +141,7 @@ CASES = [
     (["run", "g1-one-leg", "--seed", "-1"], "--seed=-1"),
     (["train", "g1-one-leg", "--set", "train.seed=-1"], "train.seed=-1"),
     (["eval", "ant", "--policy", CARTPOLE_POLICY], "trained for leglab/CartPole-v0"),
+    (["eval", "g1-one-leg", "--controller", "both", "--policy", CARTPOLE_POLICY], "trained for leglab/CartPole-v0"),
     (["run", "humanoid-walk", "--set", "pushes=5"], "'pushes' is a list"),
     (["train", "humanoid-footstep", "--set", "env.xi=2"], "env.xi=2"),
     (["train", "humanoid-footstep", "--frame-stack", "0"], "env.frame_stack=0"),

@@ -25,13 +25,14 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
+import gymnasium as gym
 import numpy as np
 
 from leglab.config import Check, validate_config
 from leglab.diagrams.g1_one_leg import (TERM_NAMES, G1OneLegEnvConfig, G1OneLegHandles, OneLegTermination,
                                         make_g1_one_leg_env)
 from leglab.systems.estimators.one_leg_balance_features import FEATURE_NAMES
-from leglab.training import sb3_runner  # light: SB3/torch are imported lazily
+from leglab.training import sb3_runner
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
 from leglab.training.sb3_runner import TrainConfig
@@ -85,8 +86,6 @@ def make_env(config: G1OneLegTaskEnvConfig | None = None, *, meshcat=None, rende
              **overrides) -> DrakeEnv:
     """Builds a G1 one-leg DrakeEnv. ``overrides`` replace G1OneLegTaskEnvConfig or G1OneLegEnvConfig fields by
     name (e.g. ``make_env(shoulders=True, episode_time_sec=5)``)."""
-    import gymnasium as gym
-
     config = config or G1OneLegTaskEnvConfig()
     env_fields = {f.name for f in dataclasses.fields(G1OneLegTaskEnvConfig)}
     model_fields = {f.name for f in dataclasses.fields(G1OneLegEnvConfig)}
