@@ -26,6 +26,7 @@ curves per algorithm (mean over repeats, band = min-max over repeats) and the pa
 from __future__ import annotations
 
 import csv
+import dataclasses
 import glob
 import itertools
 import json
@@ -36,7 +37,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
+from leglab.bench import BenchResult
+from leglab.config import add_config_flag, resolve_annotations, resolve_config
 from leglab.errors import UsageError
+from leglab.training import sb3_runner
+from leglab.training.tasks import ant_sensors as task
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REDUCED_GRID = os.path.join(HERE, "ant_study_reduced.yaml")
@@ -172,12 +177,6 @@ def train_run(run: Run, runs_dir: str, *, progress: bool = False, eval_episodes:
     """Trains (or resumes) one run into ``runs_dir/run.name``, up to ``upto`` env steps (default: the run's own
     steps); at the run's end writes its metrics.json (``eval_episodes`` deterministic episodes). Returns the folder.
     ``env_changes`` / ``train_changes`` replace AntEnvConfig / TrainConfig fields (short test runs)."""
-    import dataclasses
-
-    from leglab.config import resolve_annotations
-    from leglab.training import sb3_runner
-    from leglab.training.tasks import ant_sensors as task
-
     resolve_annotations(task.AntTaskConfig)  # Drake's YAML dump of the run's config needs real types
     out = os.path.join(runs_dir, run.name)
     os.makedirs(out, exist_ok=True)
@@ -260,9 +259,6 @@ def write_metrics(out: str, policy_path: str, run: Run, *, episodes: int, seed: 
     unfinished run's to ``out/partial_metrics.json`` (with the steps they belong to)."""
     import torch
 
-    from leglab.training import sb3_runner
-    from leglab.training.tasks import ant_sensors as task
-
     torch.set_num_threads(1)
     model = sb3_runner.load_model(policy_path)
     env = task.make_env(sensors=run.sensors, randomize=run.randomize, **(env_changes or {}))
@@ -318,8 +314,6 @@ class AntStudyConfig:
 
 
 def _study_flags(parser, *, train: bool) -> None:
-    from leglab.config import add_config_flag
-
     add_config_flag(parser, "--runs", to_sets=lambda v: [f"runs={v}"], example="runs/x", metavar="DIR",
                     help=f"runs folder (runs; default {DEFAULT_RUNS})")
     add_config_flag(parser, "--seed", to_sets=lambda v: [f"seed={v}"], example="3", type=int,
@@ -348,8 +342,6 @@ def add_train_arguments(parser) -> None:
 
 
 def train(args) -> int:
-    from leglab.config import resolve_config
-
     config = resolve_config(AntStudyConfig, args)
     runs = load_grid(config.grid)
     if config.only:
@@ -418,8 +410,6 @@ def collect(runs_dir: str, episodes: int, seed: int) -> list[dict]:
 
 
 def evaluate(args) -> int:
-    from leglab.config import resolve_config
-
     if not isinstance(args, AntStudyConfig):
         args = resolve_config(AntStudyConfig, args)
     if not os.path.isdir(args.runs):
@@ -605,14 +595,11 @@ def _smooth(y: np.ndarray, window: int = 10) -> np.ndarray:
 def bench(quick: bool = False) -> list:
     """Agent steps/s of leglab/AntSensors-v0 (random actions, seeded), per configuration, with and without DR,
     and the cost of a reset; one process, no learning."""
-    from leglab.bench import BenchResult
-    from leglab.training.tasks.ant_sensors import make_env
-
     steps = 300 if quick else 2000
     results = []
     base = None
     for sensors, randomize in (("v2", False), ("v6", False), ("v6", True)):
-        env = make_env(sensors=sensors, randomize=randomize)
+        env = task.make_env(sensors=sensors, randomize=randomize)
         env.reset(seed=0)
         rng = np.random.default_rng(0)
         n, t0, c0 = 0, time.perf_counter(), time.process_time()

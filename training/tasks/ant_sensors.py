@@ -26,6 +26,7 @@ episode from the env's seeded generator, see ``RandomizationConfig``.
 
 from __future__ import annotations
 
+import argparse
 import csv
 import dataclasses
 import os
@@ -36,11 +37,13 @@ from pydrake.geometry import ProximityProperties, RoleAssign
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.multibody.tree import SpatialInertia
 
+from leglab.config import resolve_config, validate_config
 from leglab.diagrams.ant import CONFIGURATIONS, AntConfig, AntDiagram, make_ant
 from leglab.errors import UsageError
 from leglab.models.ant import ACTUATED_JOINTS, TORSO_BODY, AntModelConfig
 from leglab.systems.sensors.floating_base import canonical_quaternion
 from leglab.systems.sensors.noise_config import SensorNoiseConfig
+from leglab.training import rllib_runner, sb3_runner
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.sb3_runner import TrainConfig, positive_int
 
@@ -324,8 +327,6 @@ class AntSensorsEnv(DrakeEnv):
 def make_env(config: AntEnvConfig | None = None, *, render_mode: str | None = None, **overrides) -> DrakeEnv:
     """Builds leglab/AntSensors-v0. ``overrides`` replace AntEnvConfig fields by name (``sensors="v4"``,
     ``randomize=True``)."""
-    from leglab.config import validate_config
-
     config = _overrides(config or AntEnvConfig(), overrides)
     validate_config(config, "env.")
     diagram_config = AntConfig(model=config.model, sensors=config.sensors, noise=config.noise,
@@ -388,17 +389,10 @@ class AntTaskConfig:
 
 
 def add_train_arguments(parser) -> None:
-    from leglab.training import sb3_runner
-
     sb3_runner.add_train_arguments(parser, default_out="runs/ant")
 
 
 def train(args) -> int:
-    import argparse
-
-    from leglab.config import resolve_config
-    from leglab.training import sb3_runner
-
     if getattr(args, "resume", False):
         config = sb3_runner.load_task_config(AntTaskConfig, args)  # the run's saved config is the base
     else:
@@ -420,9 +414,6 @@ def add_eval_arguments(parser) -> None:
 
 def evaluate(args) -> int:
     import torch
-
-    from leglab.config import resolve_config
-    from leglab.training import rllib_runner, sb3_runner
 
     torch.set_num_threads(1)
     env_config = resolve_config(AntTaskConfig, args).env
