@@ -41,8 +41,6 @@ def bench(quick: bool) -> list[BenchResult]:
                                note=f"simulated s per wall s, {steps} steps x {repeats} (p95 column: 5th percentile)"))
 
 
-    import leglab  # noqa: F401
-
     env = gym.make("leglab/Biped3Link-v0").unwrapped
     pd = env.task.config.model.pd
     n_target = 500 if quick else 3000

@@ -39,8 +39,6 @@ class TuneResult:
 
 
 def _configs(vector, base_config):
-    from leglab.diagrams.biped3 import Biped3Config  # noqa: F401
-
     v = np.clip(np.asarray(vector, float), LOWER, UPPER)
     pd = dataclasses.replace(base_config.pd, alpha=float(v[0]), step_angle=float(v[1]), k1p=float(v[2]),
                              k2p=float(v[3]), k2d=float(v[4]))

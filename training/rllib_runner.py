@@ -456,8 +456,6 @@ class _Evaluator:
         self.env = None
 
     def __call__(self, algo, steps: int, writer, bar) -> None:
-        import leglab  # noqa: F401  registers the ids in this process
-
         if self.env is None:
             self.env = gymnasium.make(self.env_id, **self.env_kwargs)
         act = policy_from_algorithm(algo)

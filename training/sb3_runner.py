@@ -195,8 +195,6 @@ class EvalResult:
 
 # --- env construction (picklable: workers build their own env) -------------------------------
 def _make_one(env_id: str, env_kwargs: dict) -> gym.Env:
-    import leglab  # noqa: F401  registers the leglab/... ids in a fresh worker process
-
     env = gym.make(env_id, **env_kwargs)
     return gym.wrappers.RecordEpisodeStatistics(env)  # info["episode"] = {"r", "l", "t"} for SB3
 
