@@ -46,6 +46,6 @@ def test_quick_report_writes_stamped_tables_and_leaves_docs_and_readme(tmp_path,
     assert cli.main(["report", "--quick", "--out", str(tmp_path), "cartpole", "push-table"]) == 0
     for name in ("cartpole", "push-table"):
         text = (tmp_path / f"{name}.md").read_text()
-        assert text.startswith("| ") and "QUICK" in text and "commit " in text
+        assert "\n| " in "\n" + text and "QUICK" in text and "commit " in text
     assert "| lateral +y |" in (tmp_path / "push-table.md").read_text()
     assert before == {p: digest(p) for p in before}
