@@ -127,13 +127,14 @@ SECTIONS = {s.name: s for s in (
 )}
 
 
-def render(section: Section, quick: bool, scratch: str) -> str:
-    """The markdown file of one section: the table, then the commands that made it and the stamp."""
+def render(section: Section, quick: bool, scratch: str, made_at: str) -> str:
+    """The markdown file of one section: the table, then the commands that made it and ``made_at`` (the commit
+    and date when the report started: the code this process runs)."""
     t0 = time.perf_counter()
     commands, table = section.make(quick, scratch)
     made = ", ".join(_command(c) for c in commands)
     return (f"{table}\n\n<sub>Made by `leglab report {section.name}` ({made}; {time.perf_counter() - t0:.0f} s), "
-            f"{stamp()}{', QUICK (not the real figures)' if quick else ''}.</sub>\n")
+            f"{made_at}{', QUICK (not the real figures)' if quick else ''}.</sub>\n")
 
 
 def markers(name: str) -> tuple[str, str]:
@@ -165,8 +166,11 @@ def main(argv: Sequence[str]) -> int:
     parser = cli._Parser(prog="leglab report", description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help=f"sections (default all): {', '.join(SECTIONS)}")
     parser.add_argument("--quick", action="store_true", help="small runs into --out; docs/ and README untouched")
-    parser.add_argument("--out", default=os.path.join("out", "report_quick"), help="folder of a --quick report")
+    parser.add_argument("--out", help="folder of a --quick report (default out/report_quick) and of the runs' own "
+                                       "outputs (default out/report)")
     args = parser.parse_args(argv)
+    args.out = args.out or os.path.join("out", "report_quick" if args.quick else "report")
+    made_at = stamp()
     for name in args.names:
         if name not in SECTIONS:
             raise UsageError(f"unknown report section {name!r}; allowed: {', '.join(SECTIONS)}")
@@ -174,7 +178,7 @@ def main(argv: Sequence[str]) -> int:
     scratch = check_output_dir("--out", os.path.join(args.out, "scratch"))
     for name in args.names or list(SECTIONS):
         print(f"== report {name}", flush=True)
-        body = render(SECTIONS[name], args.quick, scratch)
+        body = render(SECTIONS[name], args.quick, scratch, made_at)
         path = os.path.join(folder, f"{name}.md")
         with open(path, "w") as f:
             f.write(body)
