@@ -21,9 +21,8 @@ from leglab.diagrams.recording import make_meshcat, save_recording
 from leglab.errors import check_output_dir, check_output_file, check_range
 from leglab.examples.biped3_report import gait_figure
 from leglab.systems.biped3.gait_metrics import summarize
-from leglab.systems.biped3.policy import MlpActor
-from leglab.examples.biped3_report import run_report
-from leglab.training import sb3_runner
+from leglab.examples.biped3_report import load_actor, run_report
+from leglab.training import rllib_runner, sb3_runner
 from leglab.training.sb3_runner import MAX_SEED, check_policy_spaces
 from leglab.training.tasks.biped3 import (ACTION_SPACE, DEFAULT_POLICY, ENV_ID, OBSERVATION_SPACE, Biped3TaskConfig,
                                           behaviour_cloned_model)
@@ -49,9 +48,9 @@ def run(args) -> int:
         check_output_file("--record", args.record, ".html")
     if args.plots:
         check_output_dir("--plots", args.plots)
-    if args.policy:
+    if args.policy and not rllib_runner.is_rllib_checkpoint(args.policy):
         check_policy_spaces(args.policy, OBSERVATION_SPACE, ACTION_SPACE)
-    actor = MlpActor.load(args.policy) if args.policy else None
+    actor = load_actor(args.policy) if args.policy else None
     meshcat = None
     if args.record:
         meshcat = make_meshcat()
@@ -116,7 +115,7 @@ def evaluate(args) -> int:
     config = resolve_config(Biped3TaskConfig, args)
     check_range("--seed", args.seed, 0, MAX_SEED)
     check_output_dir("--report", args.report)
-    if args.controller != "pd":
+    if args.controller != "pd" and not rllib_runner.is_rllib_checkpoint(args.policy):
         sb3_runner.check_policy_spaces(args.policy, OBSERVATION_SPACE, ACTION_SPACE)
     path = run_report(config.env.model, args.report, controller=args.controller, policy=args.policy,
                       quick=args.quick, seed=args.seed)

@@ -27,6 +27,8 @@ from leglab.errors import UsageError
 from leglab.models.biped3 import impact_map
 from leglab.systems.biped3.gait_metrics import limit_cycle_spread, step_frequencies, summarize
 from leglab.systems.biped3.policy import MlpActor
+from leglab.training import rllib_runner
+from leglab.training.tasks.biped3 import ACTION_SPACE, OBSERVATION_SPACE
 from leglab.examples.biped3_tuning import tune_pd, tuned_config
 
 COORDS = ("q1", "q2", "q3", "dq1", "dq2", "dq3")
@@ -193,6 +195,13 @@ def _fmt(v, nd=3):
     return f"{v:.{nd}f}" if isinstance(v, float) else str(v)
 
 
+def load_actor(policy: str):
+    """obs -> normalized torques of a trained agent: an SB3 TD3/DDPG zip (as a numpy MLP) or an RLlib run."""
+    if rllib_runner.is_rllib_checkpoint(policy):  # a `leglab train biped3 --backend rllib` run
+        return rllib_runner.load_policy_fn(policy, observation_space=OBSERVATION_SPACE, action_space=ACTION_SPACE)
+    return MlpActor.load(policy)
+
+
 def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", policy: str | None = None,
                quick: bool = False, seed: int = 0, log=print) -> str:
     """Runs the experiments and writes ``out_dir/report.md`` plus figures; returns the report path."""
@@ -202,7 +211,7 @@ def run_report(config: Biped3Config, out_dir: str, *, controller: str = "both", 
     if "agent" in controllers:
         if policy is None:
             raise UsageError("--controller agent needs --policy")
-        actor = MlpActor.load(policy)
+        actor = load_actor(policy)
     long_steps = 100 if quick else 1000
     t_start = time.time()
     lines = ["# Three-link biped: PD vs trained agent", ""]

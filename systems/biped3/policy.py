@@ -11,6 +11,7 @@ Ports:
 from __future__ import annotations
 
 import os
+from typing import Callable
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -58,7 +59,7 @@ class MlpActor:
 class MlpPolicy(LeafSystem):
     """Sampled actor; see the module docstring for the ports."""
 
-    def __init__(self, actor: MlpActor, *, torque_limit: float = 30.0, period_sec: float = 0.01):
+    def __init__(self, actor: Callable[[np.ndarray], np.ndarray], *, torque_limit: float = 30.0, period_sec: float = 0.01):
         super().__init__()
         self.actor = actor
         self.torque_limit = float(torque_limit)
