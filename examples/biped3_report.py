@@ -29,6 +29,7 @@ from leglab.systems.biped3.gait_metrics import limit_cycle_spread, step_frequenc
 from leglab.systems.biped3.policy import MlpActor
 from leglab.training import rllib_runner
 from leglab.training.tasks.biped3 import ACTION_SPACE, OBSERVATION_SPACE
+from leglab.examples.bisection import largest_passing
 from leglab.examples.biped3_tuning import tune_pd, tuned_config
 
 COORDS = ("q1", "q2", "q3", "dq1", "dq2", "dq3")
@@ -51,17 +52,9 @@ def walks(config: Biped3Config, controller: str, actor, n_steps: int, **kwargs):
 
 
 def bisect_survival(survives, low: float, high: float, iterations: int) -> tuple[float, float]:
-    """Largest x in [low, high] with survives(x) (assumed monotone): (last survived, first failed)."""
-    if survives(high):
-        return high, float("inf")
-    ok, bad = low, high
-    for _ in range(iterations):
-        mid = 0.5 * (ok + bad)
-        if survives(mid):
-            ok = mid
-        else:
-            bad = mid
-    return ok, bad
+    """Largest x in [low, high] with survives(x) (assumed monotone): (last survived, first failed; inf if none)."""
+    r = largest_passing(lambda x: (bool(survives(x)), "failed"), high, iterations, low=low)
+    return r.passed, (float("inf") if r.failed is None else r.failed)
 
 
 def push_limits(config, controller, actor, *, at_step=10, duration=0.2, after_steps=20, max_force=400.0,

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from leglab.examples.bisection import largest_passing
 from leglab.config import Check, add_config_flag, resolve_config
 from leglab.diagrams.g1_one_leg import (G1OneLegQpConfig, OneLegRewardConfig, failure_reason, make_g1_one_leg_qp,
                                         with_pushes)
@@ -294,22 +295,9 @@ def survives_push(controller: Controller, direction, magnitude: float, seed: int
 def bisect_push(controller: Controller, direction, seed: int, log=print) -> dict:
     """Largest survived push magnitude in [0, push_max_N] N (assumes monotonic), with the failure at the bound."""
     c = controller.config.eval
-    ok, why = survives_push(controller, direction, 0.0, seed)
-    if not ok:
-        return {"survived_N": None, "failed_N": 0.0, "failure": why}
-    ok, why = survives_push(controller, direction, c.push_max_N, seed)
-    if ok:
-        return {"survived_N": c.push_max_N, "failed_N": None, "failure": None}
-    low, failed, reason = 0.0, c.push_max_N, why
-    for _ in range(c.push_iterations):
-        mid = 0.5 * (low + failed)
-        ok, why = survives_push(controller, direction, mid, seed)
-        log(f"    {mid:6.1f} N -> {'survived' if ok else why}")
-        if ok:
-            low = mid
-        else:
-            failed, reason = mid, why
-    return {"survived_N": low, "failed_N": failed, "failure": reason}
+    r = largest_passing(lambda m: survives_push(controller, direction, m, seed), c.push_max_N, c.push_iterations,
+                        probe_low=True, log=log)
+    return {"survived_N": r.passed, "failed_N": r.failed, "failure": r.failure}
 
 
 # --- plots ------------------------------------------------------------------------------------------

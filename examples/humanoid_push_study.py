@@ -35,6 +35,7 @@ import numpy as np
 from leglab.config import resolve_config
 from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig
 from leglab.errors import UsageError, check_output_dir, check_range
+from leglab.examples.bisection import largest_passing
 from leglab.examples.humanoid_walk import load_scenario, mid_single_support_time, run_episode, with_disturbances
 from leglab.examples.push_battery import add_battery_arguments, run_battery_args
 from leglab.systems.disturbances.scheduled_push import Push
@@ -57,23 +58,10 @@ def recovers(config, direction, magnitude: float, t_push: float, duration: float
     return outcome.success, outcome.reason
 
 
-def bisect_push(config, direction, t_push: float, low: float = 0.0, high: float = 200.0, iterations: int = 6,
-                log=print) -> dict:
-    """Largest recovered magnitude in [low, high] N (assumes monotonic), with the failure reason at the bound."""
-    ok_high, reason_high = recovers(config, direction, high, t_push)
-    if ok_high:
-        return {"recovered_N": high, "failed_N": None, "failure": None}
-    reason = reason_high
-    failed = high
-    for _ in range(iterations):
-        mid = 0.5 * (low + failed)
-        ok, why = recovers(config, direction, mid, t_push)
-        log(f"    {mid:6.1f} N -> {'recovered' if ok else why}")
-        if ok:
-            low = mid
-        else:
-            failed, reason = mid, why
-    return {"recovered_N": low, "failed_N": failed, "failure": reason}
+def bisect_push(config, direction, t_push: float, high: float = 200.0, iterations: int = 6, log=print) -> dict:
+    """Largest recovered magnitude in [0, high] N (assumes monotonic), with the failure reason at the bound."""
+    r = largest_passing(lambda m: recovers(config, direction, m, t_push), high, iterations, log=log)
+    return {"recovered_N": r.passed, "failed_N": r.failed, "failure": r.failure}
 
 
 def seed_study(config, seeds: int, *, forces: bool, slope_deg, log=print) -> dict:

@@ -34,6 +34,7 @@ import time
 
 import numpy as np
 
+from leglab.examples.bisection import largest_passing
 from leglab.errors import UsageError, check_range
 from leglab.examples.humanoid_walk import load_scenario, run_episode, with_disturbances
 from leglab.systems.disturbances.scheduled_push import Push
@@ -99,17 +100,9 @@ def recovers(config, plan, t_push: float, angle_deg: float, magnitude: float) ->
 def bisect(config, plan, t_push: float, angle_deg: float, high: float, iterations: int) -> dict:
     """Largest recovered magnitude in [0, high] N by bisection (assumes monotonic), with the failure at the bound.
     When every probe recovers, ``failed_N`` is None (the bound itself is not probed)."""
-    low, failed, reason, probes = 0.0, high, None, []
-    for _ in range(iterations):
-        mid = 0.5 * (low + failed)
-        ok, why = recovers(config, plan, t_push, angle_deg, mid)
-        probes.append([mid, why])
-        if ok:
-            low = mid
-        else:
-            failed, reason = mid, why
-    return {"recovered_N": low, "failed_N": failed if reason is not None else None, "failure": reason,
-            "probes": probes}
+    r = largest_passing(lambda m: recovers(config, plan, t_push, angle_deg, m), high, iterations, probe_high=False)
+    return {"recovered_N": r.passed, "failed_N": r.failed, "failure": r.failure,
+            "probes": [[m, why] for m, why in r.probes]}
 
 
 def run_battery(base, *, controllers, scenarios, phases, directions, high: float, iterations: int, log=print,

@@ -107,3 +107,15 @@ def test_a_nan_state_ends_the_walk_as_a_sim_failure_not_a_hang():
     handles = make_biped3(Biped3Config())
     result = simulate_walk(handles, 5, dq0=[float("nan"), 0.0, 0.0])
     assert result.reason.startswith("sim_failure") and "non-finite" in result.reason
+
+
+def test_one_bisection_for_every_push_table():
+    from leglab.examples.bisection import largest_passing
+
+    r = largest_passing(lambda m: (m <= 37.3, "ok" if m <= 37.3 else "fall"), 100.0, 10)
+    assert 37.3 - 100 / 2**10 <= r.passed <= 37.3 < r.failed <= r.passed + 100 / 2**9 and r.failure == "fall"
+    assert largest_passing(lambda m: (True, "ok"), 50.0, 4).passed == 50.0  # the bound itself passes
+    never = largest_passing(lambda m: (True, "ok"), 50.0, 4, probe_high=False)
+    assert never.failed is None and never.passed == 50.0 * (1 - 2**-4) and len(never.probes) == 4
+    weak = largest_passing(lambda m: (False, "fall"), 50.0, 4, probe_low=True)
+    assert weak.passed is None and weak.failed == 0.0 and len(weak.probes) == 1
