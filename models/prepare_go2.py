@@ -25,6 +25,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 from leglab.models.prepare_g1 import example_robot_data_dir
+from leglab.models.urdf_tools import add_transmissions
 
 LEGS = ("FL", "FR", "RL", "RR")
 """Leg prefixes: front-left, front-right, rear-left, rear-right."""
@@ -84,19 +85,6 @@ def _point_visuals(root: ET.Element) -> list[str]:
     return sorted(set(names))
 
 
-def _add_transmissions(root: ET.Element) -> None:
-    for joint in root.findall("joint"):
-        if joint.get("type") != "revolute":
-            continue
-        name = joint.get("name")
-        t = ET.SubElement(root, "transmission", {"name": name.replace("_joint", "_transmission")})
-        ET.SubElement(t, "type").text = "transmission_interface/SimpleTransmission"
-        j = ET.SubElement(t, "joint", {"name": name})
-        ET.SubElement(j, "hardwareInterface").text = "hardware_interface/EffortJointInterface"
-        a = ET.SubElement(t, "actuator", {"name": name.replace("_joint", "_motor")})
-        ET.SubElement(a, "mechanicalReduction").text = "1"
-
-
 def _clean(root: ET.Element) -> None:
     for joint in root.findall("joint"):
         joint.attrib.pop("dont_collapse", None)
@@ -109,7 +97,7 @@ def prepare(out_dir: str) -> None:
     root.set("xmlns:drake", "http://drake.mit.edu")
     _replace_collisions(root)
     visuals = _point_visuals(root)
-    _add_transmissions(root)
+    add_transmissions(root, ("revolute",))
     _clean(root)
     root.set("name", "go2")
     ET.indent(root)
