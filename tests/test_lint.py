@@ -35,7 +35,7 @@ def _module(node) -> str:
 
 
 @pytest.mark.skipif(shutil.which("ruff") is None and not os.path.exists(os.path.join(os.path.dirname(sys.executable), "ruff")),
-                    reason="ruff is installed with the test extras")
+                    reason="ruff is not installed (it comes with the test extras: pip install -e '.[test]')")
 def test_ruff_is_clean():
     ruff = os.path.join(os.path.dirname(sys.executable), "ruff")
     result = subprocess.run([ruff if os.path.exists(ruff) else "ruff", "check", "--quiet", ROOT],
