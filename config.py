@@ -388,6 +388,21 @@ def add_config_flag(parser: argparse.ArgumentParser, option: str, *, to_sets: To
     return flag
 
 
+def int_at_least(low: int) -> Callable[[str], int]:
+    """An argparse ``type``: an integer >= ``low`` (argparse reports a bad one in one line)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} is out of range; allowed: >= {low}")
+        return value
+
+    return parse
+
+
 def config_flags(parser: argparse.ArgumentParser) -> list[ConfigFlag]:
     """The config-aliasing flags of a parser (for tests and help)."""
     return list(getattr(parser, "leglab_config_flags", []))

@@ -52,7 +52,7 @@ from typing import Any, Callable
 import gymnasium
 import numpy as np
 
-from leglab.config import Check, config_yaml, validate_config
+from leglab.config import Check, config_yaml, int_at_least, validate_config
 from leglab.errors import UsageError
 from leglab.training import sb3_runner
 from leglab.training.sb3_runner import TrainConfig
@@ -588,14 +588,7 @@ def add_rllib_arguments(parser: argparse.ArgumentParser) -> None:
                         help="gymnasium sub-envs per env runner (default 1)")
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} is out of range; allowed: >= 0")
-    return value
+_non_negative_int = int_at_least(0)
 
 
 def task_config_class(module: ModuleType) -> type:

@@ -41,7 +41,6 @@ VecNormalize statistics, and trains up to ``total_steps``.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
@@ -55,7 +54,7 @@ import gymnasium as gym
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
-from leglab.config import Check, add_config_flag, load_config, resolve_config, validate_config
+from leglab.config import Check, add_config_flag, int_at_least, load_config, resolve_config, validate_config
 from leglab.errors import UsageError
 from leglab.provenance import git_sha
 from leglab.training import checkpoints
@@ -658,14 +657,8 @@ def add_train_arguments(parser, *, default_out: str = "runs/default") -> None:
                         help="continue from the newest checkpoint of the run directory, with its saved config")
 
 
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is out of range; allowed: >= 1")
-    return value
+positive_int = int_at_least(1)
+"""An argparse ``type``: an integer >= 1."""
 
 
 def load_task_config(cls, args):
