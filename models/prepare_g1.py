@@ -25,7 +25,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from leglab.models.urdf_tools import add_transmissions
+from leglab.models.urdf_tools import add_transmissions, prepare_into_models
 
 MAX_FACES = 3000
 """Triangle budget per visual mesh after decimation."""
@@ -156,14 +156,5 @@ def prepare(out_dir: str) -> None:
     shutil.copy(hits[0], os.path.join(out_dir, "LICENSE"))
 
 
-def main() -> int:
-    out_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "g1")
-    os.makedirs(out_dir, exist_ok=True)
-    prepare(out_dir)
-    total = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(out_dir) for f in fs)
-    print(f"wrote {out_dir} ({total / 1e6:.1f} MB)")
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(prepare_into_models(prepare, "g1"))

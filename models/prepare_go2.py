@@ -25,7 +25,7 @@ import sys
 import xml.etree.ElementTree as ET
 
 from leglab.models.prepare_g1 import example_robot_data_dir
-from leglab.models.urdf_tools import add_transmissions
+from leglab.models.urdf_tools import add_transmissions, prepare_into_models
 
 LEGS = ("FL", "FR", "RL", "RR")
 """Leg prefixes: front-left, front-right, rear-left, rear-right."""
@@ -120,14 +120,5 @@ def prepare(out_dir: str) -> None:
                 "by primitives, transmissions added. The DAE visuals are unchanged.\n")
 
 
-def main() -> int:
-    out_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "go2")
-    os.makedirs(out_dir, exist_ok=True)
-    prepare(out_dir)
-    total = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(out_dir) for f in fs)
-    print(f"wrote {out_dir} ({total / 1e6:.1f} MB)")
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(prepare_into_models(prepare, "go2"))

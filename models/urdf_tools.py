@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
+from typing import Callable
 
 ACTUATED_JOINT_TYPES = ("revolute", "continuous", "prismatic")
 
@@ -20,3 +22,13 @@ def add_transmissions(root: ET.Element, joint_types: tuple[str, ...] = ACTUATED_
         ET.SubElement(j, "hardwareInterface").text = "hardware_interface/EffortJointInterface"
         a = ET.SubElement(t, "actuator", {"name": name.replace("_joint", "_motor")})
         ET.SubElement(a, "mechanicalReduction").text = "1"
+
+
+def prepare_into_models(prepare: Callable[[str], None], name: str) -> int:
+    """Runs ``prepare(models/<name>/)`` (creating the folder) and prints its size; the scripts' entry point."""
+    out_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), name)
+    os.makedirs(out_dir, exist_ok=True)
+    prepare(out_dir)
+    total = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(out_dir) for f in fs)
+    print(f"wrote {out_dir} ({total / 1e6:.1f} MB)")
+    return 0
