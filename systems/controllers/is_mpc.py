@@ -675,13 +675,7 @@ class IsMpcProblem:
         """The previous solution moved one sample ahead (last value repeated); unchanged when blocking."""
         if self.blocked or not self.config.warm_start_shift:
             return primal, dual
-        nb, N = self.nb, self.N
-        p = primal.copy()
-        p[: nb - 1], p[nb - 1] = primal[1:nb], primal[nb - 1]
-        p[nb: 2 * nb - 1], p[2 * nb - 1] = primal[nb + 1:2 * nb], primal[2 * nb - 1]
-        d = dual.copy()
-        d[: 2 * N - 2] = dual[2: 2 * N]
-        return p, d
+        return _shifted_one_sample(primal, dual, self.nb, self.N)
 
 
 class AdaptiveIsMpcProblem:
@@ -974,17 +968,24 @@ class AdaptiveIsMpcProblem:
         if not self.config.warm_start_shift:
             return primal, dual
         N, nF = self.N, self.nF
-        p = primal.copy()
-        p[:N - 1], p[N - 1] = primal[1:N], primal[N - 1]
-        p[N:2 * N - 1], p[2 * N - 1] = primal[N + 1:2 * N], primal[2 * N - 1]
-        d = dual.copy()
-        d[:2 * N - 2] = dual[2:2 * N]
+        p, d = _shifted_one_sample(primal, dual, N, N)
         if slot_shift > 0:
             for base in (self._ifx, self._ify):
                 f = primal[base:base + nF]
                 p[base:base + nF] = np.concatenate([f[slot_shift:], np.repeat(f[-1:], min(slot_shift, nF))])[:nF]
             d[2 * N:2 * N + 2 * nF] = 0.0
         return p, d
+
+
+def _shifted_one_sample(primal: np.ndarray, dual: np.ndarray, n: int, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """A warm start one sample ahead: the x and y input blocks (``n`` values each, first in ``primal``) move by one
+    with the last repeated, and the 2N ZMP-box duals by one sample (two rows)."""
+    p = primal.copy()
+    p[: n - 1], p[n - 1] = primal[1:n], primal[n - 1]
+    p[n: 2 * n - 1], p[2 * n - 1] = primal[n + 1:2 * n], primal[2 * n - 1]
+    d = dual.copy()
+    d[: 2 * N - 2] = dual[2: 2 * N]
+    return p, d
 
 
 def _stability_rhs(base: IsMpcProblem, x0x, x0y, plan, t, current) -> np.ndarray:
