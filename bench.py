@@ -34,6 +34,22 @@ def time_calls(fn: Callable[[], object], repeats: int, warmup: int = 3) -> np.nd
     return out
 
 
+def vec_env_steps_per_sec(venv, steps: int, warmup: int = 1) -> float:
+    """Env steps/s (all envs together) of an SB3 VecEnv stepped with zero actions, after ``warmup`` steps; the
+    env is reset first and closed at the end."""
+    try:
+        venv.reset()
+        zero = np.zeros((venv.num_envs,) + venv.action_space.shape, np.float32)
+        for _ in range(warmup):
+            venv.step(zero)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            venv.step(zero)
+        return venv.num_envs * steps / (time.perf_counter() - t0)
+    finally:
+        venv.close()
+
+
 def format_results(results: list[BenchResult]) -> str:
     lines = [f"{'benchmark':48s} {'median':>12s} {'p95':>12s}  {'ratio':>8s}  note"]
     for r in results:

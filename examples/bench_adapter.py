@@ -18,7 +18,7 @@ from pydrake.gym import DrakeGymEnv
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
-from leglab.bench import BenchResult, time_calls
+from leglab.bench import BenchResult, time_calls, vec_env_steps_per_sec
 from leglab.diagrams.cart_pole import CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole
 from leglab.training.sb3_runner import EnvFactory
 from leglab.training.tasks.cartpole import make_env
@@ -87,18 +87,8 @@ def _vec_rate(n_envs: int, steps: int) -> float:
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     venv = SubprocVecEnv([EnvFactory("leglab/CartPole-v0", {}) for _ in range(n_envs)])
-    try:
-        venv.seed(0)
-        venv.reset()
-        actions = np.zeros((n_envs, 1), dtype=np.float32)
-        for _ in range(50):
-            venv.step(actions)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            venv.step(actions)
-        return n_envs * steps / (time.perf_counter() - t0)
-    finally:
-        venv.close()
+    venv.seed(0)
+    return vec_env_steps_per_sec(venv, steps, warmup=50)
 
 
 def bench(quick: bool) -> list[BenchResult]:

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from leglab.bench import BenchResult
+from leglab.bench import BenchResult, vec_env_steps_per_sec
 from leglab.training.sb3_runner import make_vec_env, normalized_vec_env
 from leglab.training.tasks.go2 import ENV_ID, Go2EnvConfig, Go2TaskConfig, make_env, make_ppo
 
@@ -41,17 +41,7 @@ def _single(steps: int, time_step: float, prior: str = "tg") -> tuple[float, flo
 
 
 def _vector(steps: int, time_step: float, n_envs: int = 2) -> float:
-    venv = make_vec_env(ENV_ID, n_envs, 0, {"config": _config(time_step)})
-    try:
-        venv.reset()
-        zero = np.zeros((n_envs,) + venv.action_space.shape, np.float32)
-        venv.step(zero)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            venv.step(zero)
-        return steps * n_envs / (time.perf_counter() - t0)
-    finally:
-        venv.close()
+    return vec_env_steps_per_sec(make_vec_env(ENV_ID, n_envs, 0, {"config": _config(time_step)}), steps)
 
 
 def _ppo(steps: int, time_step: float, n_envs: int = 2) -> float:
