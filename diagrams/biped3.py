@@ -4,13 +4,13 @@
 
     Biped3Walker --state--> [StateNoise] --> VirtualConstraintPD | MlpPolicy --u--> Biped3Walker
 
-exports ``F_Hip_W`` (external hip force, world x/z [N]) as an input and the walker's outputs, and
-optionally a Meshcat visualizer (visualization-only plant posed from the state).
+feeds the walker's hip force ``F_Hip_W`` (world x/z [N]) from a ``ScheduledPushSource`` (``handles.push``),
+exports the walker's outputs, and optionally a Meshcat visualizer (visualization-only plant posed from the state).
 
 ``simulate_walk(handles, n_steps, push=..., ...) -> WalkResult`` runs the Simulator until
-``n_steps`` heel strikes, a fall (hip below ground, |q_i| > pi/2 as in seed 2.2.3), a stall (no heel
-strike for ``stall_time_sec``) or ``max_time_sec``; a push is applied at the hip for
-``duration_sec`` starting at heel strike ``at_step`` (seed 2.3.1). Falls are outcomes, never
+``n_steps`` heel strikes, a fall (hip below ground, |q_i| > pi/2 as in the study's 2.2.3), a stall (no heel
+strike for ``stall_time_sec``) or ``max_time_sec``; a ``StepPush`` is scheduled on the push source at heel
+strike ``at_step`` and acts on the hip for ``duration_sec`` (the study's 2.3.1). Falls are outcomes, never
 exceptions.
 """
 
@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.geometry import SceneGraph
 from pydrake.systems.analysis import ApplySimulatorConfig, GetIntegrationSchemes, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, EventStatus
-from pydrake.systems.primitives import LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput, MatrixGain
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from leglab.config import Check, validate_config
@@ -36,6 +36,7 @@ from leglab.systems.biped3.policy import MlpPolicy
 from leglab.systems.biped3.state_noise import StateNoise
 from leglab.systems.biped3.visual_pose import Biped3VisualPose, make_biped3_visual_plant
 from leglab.systems.biped3.walker import Biped3Walker, Biped3WalkerConfig
+from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
 
 
 @dataclass
@@ -98,6 +99,8 @@ class Biped3Handles:
     meshcat: object = None
     visualizer: object = None
     config: Biped3Config | None = None
+    push: ScheduledPushSource | None = None
+    """The hip push source (force_W x, z -> the walker's F_Hip_W); None: no pushes."""
 
 
 def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", actor=None,
@@ -126,7 +129,10 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
                                                               period_sec=config.control_period_sec))
         builder.Connect(state_out, ctrl.get_observation_input_port())
     builder.Connect(ctrl.get_u_output_port(), walker.get_u_input_port())
-    builder.ExportInput(walker.get_force_input_port(), "F_Hip_W")
+    push = builder.AddNamedSystem("hip_push", ScheduledPushSource(slots=1))
+    to_xz = builder.AddNamedSystem("push_xz", MatrixGain(np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])))
+    builder.Connect(push.get_force_output_port(), to_xz.get_input_port())
+    builder.Connect(to_xz.get_output_port(), walker.get_force_input_port())
     for name in ("state", "hybrid_state", "p_WHip", "v_WHip", "p_WSw", "p_WSt", "step_count", "energy", "impact",
                  "post_impact_state"):
         builder.ExportOutput(walker.GetOutputPort(name), name)
@@ -146,7 +152,7 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
     diagram = builder.Build()
     diagram.set_name("biped3")
     return Biped3Handles(diagram=diagram, walker=walker, controller=ctrl, noise=noise, loggers=loggers,
-                         meshcat=meshcat, visualizer=visualizer, config=config)
+                         meshcat=meshcat, visualizer=visualizer, config=config, push=push)
 
 
 def add_biped3_visualizer(builder, walker, biped, meshcat):
@@ -167,8 +173,8 @@ def add_biped3_visualizer(builder, walker, biped, meshcat):
 
 
 @dataclass
-class Push:
-    """A hip force applied for ``duration_sec`` from heel strike ``at_step`` (seed 2.3.1)."""
+class StepPush:
+    """A hip force applied for ``duration_sec`` from heel strike ``at_step`` (the study's 2.3.1)."""
 
     force_N: float = 0.0
     """Horizontal force on the hip [N]; positive pushes forward, negative pulls back."""
@@ -215,7 +221,7 @@ def set_initial_state(handles: Biped3Handles, context, q=None, dq=None) -> None:
     handles.walker.set_state(wc, cfg.initial_q if q is None else q, cfg.initial_dq if dq is None else dq)
 
 
-def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, push: Push | None = None,
+def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, push: StepPush | None = None,
                   max_time_sec: float | None = None, meshcat_record: bool = False) -> WalkResult:
     """Simulates until n_steps heel strikes or a failure; see the module docstring."""
     check_range("n_steps", n_steps, 1, None)
@@ -228,8 +234,11 @@ def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, pu
     context = simulator.get_mutable_context()
     context.SetAccuracy(sc.accuracy)
     set_initial_state(handles, context, q0, dq0)
-    force_port = diagram.GetInputPort("F_Hip_W")
-    force_port.FixValue(context, np.zeros(2))
+    if push is not None and handles.push is None:
+        raise UsageError("this biped diagram has no push source; build it with make_biped3")
+    push_context = handles.push.GetMyMutableContextFromRoot(context) if handles.push is not None else None
+    if push_context is not None:
+        handles.push.set_pushes(push_context, [])
     wc = walker.GetMyContextFromRoot(context)
     hybrid_port = walker.get_hybrid_state_output_port()
     impact_port = walker.GetOutputPort("impact")
@@ -279,9 +288,10 @@ def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, pu
         going = advance(t_max)
         if going or (not status["reason"] and status["last_step"] >= push.at_step):
             status["stop_at"] = n_steps
-            force_port.FixValue(context, np.array([push.force_N, 0.0]))
-            going = advance(min(t_max, context.get_time() + push.duration_sec))
-            force_port.FixValue(context, np.zeros(2))
+            t_push = context.get_time()
+            handles.push.set_pushes(push_context, [Push(start_sec=t_push, force_W=[push.force_N, 0.0, 0.0],
+                                                        duration_sec=push.duration_sec)])
+            going = advance(min(t_max, t_push + push.duration_sec))
             going = not status["reason"] and status["last_step"] < n_steps
     if going:
         status["stop_at"] = n_steps

@@ -15,7 +15,8 @@ Diagram (``make_cart_pole``), exported ports:
                              the pole angle from upright (not wrapped: episodes end at 12 deg)
   output ``reward``       1  the RoboCup one-leg thesis reward (see ``CartPoleReward``)
   output ``state``        4  plant state [x, theta, xdot, thetadot]
-With ``config.pushes``: a ``PolePushSource`` applies horizontal pushes at the pole's point mass.
+With ``config.pushes``: a ``ScheduledPushSource`` applies horizontal pushes at the pole's point mass, push k
+(k = 1, 2, ...) from t = k * push_period_sec for push_duration_sec, its force along W_x drawn per episode.
 """
 
 from __future__ import annotations
@@ -31,11 +32,12 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, Matrix
 
 from leglab.config import Check, validate_config
 from leglab.diagrams.recording import add_meshcat
-from leglab.systems.disturbances.pole_push import PolePushSource
+from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
 from leglab.systems.rewards.cart_pole_reward import CartPoleReward
 
 CART_POLE_URL = "package://drake/examples/multibody/cart_pole/cart_pole.sdf"
 POLE_LENGTH_M = 0.5  # pin to point mass (cart_pole.sdf)
+POLE_BODY = "Pole"  # the pushed body (its origin is the point mass)
 
 
 @dataclass
@@ -94,7 +96,7 @@ class CartPoleHandles:
     scene_graph: object
     observation: Adder
     reward: CartPoleReward
-    push: PolePushSource | None
+    push: ScheduledPushSource | None
     meshcat: object = None
     visualizer: object = None
     action_port: str = "action"
@@ -139,10 +141,9 @@ def make_cart_pole(config: CartPoleConfig, *, meshcat=None) -> CartPoleHandles:
 
     push = None
     if config.pushes:
-        push = builder.AddNamedSystem("push", PolePushSource(
-            plant.GetBodyByName("Pole").index(), period_sec=config.push_period_sec,
-            duration_sec=config.push_duration_sec, max_pushes=config.max_pushes))
-        builder.Connect(push.get_output_port(), plant.get_applied_spatial_force_input_port())
+        push = builder.AddNamedSystem("push", ScheduledPushSource(
+            plant=plant, slots=config.max_pushes, body_names=[POLE_BODY]))
+        builder.Connect(push.get_spatial_forces_output_port(), plant.get_applied_spatial_force_input_port())
 
     visualizer = None
     if meshcat is not None:
@@ -165,6 +166,8 @@ class CartPoleReset:
         self._range = config.initial_state_range
         self._push_force = config.push_force_N
         self._n_push = config.max_pushes
+        self._push_period = config.push_period_sec
+        self._push_duration = config.push_duration_sec
 
     def __call__(self, simulator, context, rng: np.random.Generator) -> None:
         r = self._range
@@ -173,7 +176,10 @@ class CartPoleReset:
         self._plant.SetPositionsAndVelocities(plant_context, np.array([x, math.pi + phi, xdot, phidot]))
         if self._push is not None:
             push_context = self._push.GetMyMutableContextFromRoot(context)
-            self._push.set_magnitudes(push_context, rng.uniform(-self._push_force, self._push_force, self._n_push))
+            magnitudes = rng.uniform(-self._push_force, self._push_force, self._n_push)
+            self._push.set_pushes(push_context, [
+                Push(start_sec=(k + 1) * self._push_period, body_name=POLE_BODY, force_W=[float(f), 0.0, 0.0],
+                     duration_sec=self._push_duration) for k, f in enumerate(magnitudes)])
 
 
 class CartPoleTermination:

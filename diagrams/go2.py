@@ -36,8 +36,8 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexe
 
 from leglab.diagrams.recording import add_meshcat
 from leglab.models.go2 import P_BH, LEGS, Go2Handles, Go2PlantConfig, make_go2_plant
+from leglab.systems.disturbances.scheduled_push import ScheduledPushSource
 from leglab.systems.quadruped.action_latency import ActionLatency
-from leglab.systems.quadruped.base_push import BasePushSource
 from leglab.systems.quadruped.command_schedule import CommandSchedule
 from leglab.systems.quadruped.fall_detector import FallDetector
 from leglab.systems.quadruped.observation import BaseVelocityInBase, Go2Observation
@@ -120,7 +120,7 @@ class Go2LocomotionHandles:
     rewards: Go2RewardTerms
     fall: FallDetector
     tg: TrottingGenerator | None = None
-    pushes: BasePushSource | None = None
+    pushes: ScheduledPushSource | None = None
     meshcat: object = None
     visualizer: object = None
     actor_size: int = 0
@@ -233,7 +233,8 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
 
     pushes = None
     if config.push_slots > 0:
-        pushes = builder.AddNamedSystem("base_push", BasePushSource(go2.base.index(), slots=config.push_slots))
+        pushes = builder.AddNamedSystem("base_push", ScheduledPushSource(
+            plant=plant, slots=config.push_slots, body_names=[go2.base.name()], model_instance=go2.model))
         builder.Connect(pushes.get_spatial_forces_output_port(), plant.get_applied_spatial_force_input_port())
         builder.ExportOutput(pushes.get_force_output_port(), "push_force")
 

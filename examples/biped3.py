@@ -16,7 +16,7 @@ import os
 import time
 
 from leglab.config import resolve_config
-from leglab.diagrams.biped3 import Biped3Config, Push, make_biped3, simulate_walk
+from leglab.diagrams.biped3 import Biped3Config, StepPush, make_biped3, simulate_walk
 from leglab.diagrams.recording import make_meshcat, save_recording
 from leglab.errors import check_output_dir, check_output_file, check_range
 from leglab.examples.biped3_report import gait_figure
@@ -55,7 +55,7 @@ def run(args) -> int:
     if args.record:
         meshcat = make_meshcat()
     handles = make_biped3(config, controller="agent" if actor else "pd", actor=actor, meshcat=meshcat)
-    push = Push(args.push, args.push_step, args.push_duration) if args.push else None
+    push = StepPush(args.push, args.push_step, args.push_duration) if args.push else None
     result = simulate_walk(handles, args.steps, push=push, meshcat_record=meshcat is not None)
     who = f"agent {args.policy}" if actor else "virtual-constraint PD"
     print(f"biped3 ({who}): {result.steps} steps, {result.reason}, {result.sim_time_sec:.2f} s simulated "

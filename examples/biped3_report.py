@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from leglab.diagrams.biped3 import Biped3Config, Push, make_biped3, simulate_walk
+from leglab.diagrams.biped3 import Biped3Config, StepPush, make_biped3, simulate_walk
 from leglab.errors import UsageError
 from leglab.models.biped3 import impact_map
 from leglab.systems.biped3.gait_metrics import limit_cycle_spread, step_frequencies, summarize
@@ -64,7 +64,7 @@ def push_limits(config, controller, actor, *, at_step=10, duration=0.2, after_st
     out = {}
     for sign, name in ((1.0, "push"), (-1.0, "pull")):
         def survives(f, sign=sign):
-            return simulate_walk(handles, n, push=Push(sign * f, at_step, duration)).success
+            return simulate_walk(handles, n, push=StepPush(sign * f, at_step, duration)).success
 
         ok, bad = bisect_survival(survives, 0.0, max_force, iterations)
         out[name] = (sign * ok, sign * bad)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from leglab.diagrams.biped3 import Biped3Config, Push, make_biped3, simulate_walk
+from leglab.diagrams.biped3 import Biped3Config, StepPush, make_biped3, simulate_walk
 from leglab.errors import UsageError
 from leglab.systems.biped3.pd_controller import (VirtualConstraintPD, VirtualConstraintPDConfig,
                                                  virtual_constraint_outputs, virtual_constraint_torques)
@@ -62,8 +62,8 @@ def test_pd_walks_and_heel_strikes_are_on_the_ground():
 
 def test_push_too_strong_makes_it_fall():
     handles = make_biped3(Biped3Config())
-    assert simulate_walk(handles, 14, push=Push(20.0, at_step=4)).success
-    fell = simulate_walk(handles, 14, push=Push(400.0, at_step=4))
+    assert simulate_walk(handles, 14, push=StepPush(20.0, at_step=4)).success
+    fell = simulate_walk(handles, 14, push=StepPush(400.0, at_step=4))
     assert not fell.success and fell.reason.startswith("fall")
     assert fell.steps >= 4
 

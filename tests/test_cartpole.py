@@ -97,7 +97,7 @@ def test_pushes_seeded_once_a_second():
 
     def magnitudes(seed):
         env.reset(seed=seed)
-        return push.magnitudes(push.GetMyContextFromRoot(env.context))
+        return np.array([p.force_W[0] for p in push.pushes(push.GetMyContextFromRoot(env.context))])
 
     m1, m2, m3 = magnitudes(4), magnitudes(4), magnitudes(5)
     assert np.array_equal(m1, m2) and not np.array_equal(m1, m3)
@@ -107,8 +107,9 @@ def test_pushes_seeded_once_a_second():
     forces = {}
     for t in (0.0, 0.5, 0.999, 1.0, 1.005, 1.0101, 2.0, 2.009):
         env.context.SetTime(t)
-        forces[t] = push.force_at(ctx)
-        f = push.get_output_port().Eval(ctx)[0].F_Bq_W.translational()
+        forces[t] = push.get_force_output_port().Eval(ctx)[0]
+        applied = push.get_spatial_forces_output_port().Eval(ctx)
+        f = applied[0].F_Bq_W.translational() if applied else np.zeros(3)
         assert f[0] == forces[t] and f[1] == f[2] == 0.0
     assert forces[0.0] == forces[0.5] == forces[0.999] == forces[1.0101] == 0.0
     assert forces[1.0] == forces[1.005] == m1[0] and forces[2.0] == forces[2.009] == m1[1]

@@ -425,3 +425,26 @@ def test_delay_validation():
         make_delay(0.0, 1, 3)
     forces = make_delay(0.01, 2, abstract_model_value=AbstractValue.Make([ExternallyAppliedSpatialForce()]))
     assert forces.get_input_port().get_data_type() == forces.get_output_port().get_data_type()
+
+
+def test_scheduled_push_schedule_is_a_context_parameter():
+    """set_pushes redraws the schedule in one context (another context keeps the default); limits are named."""
+    plant = _plant()
+    source = ScheduledPushSource([Push(0.0, "torso", [1.0, 0.0, 0.0], 1.0)], plant, slots=2, body_names=["pelvis"])
+    redrawn, default = source.CreateDefaultContext(), source.CreateDefaultContext()
+    source.set_pushes(redrawn, [Push(0.5, "pelvis", [0.0, 2.0, 0.0], 0.1), Push(0.55, "torso", [0.0, 0.0, 3.0], 0.1)])
+    for t, expected in ((0.0, [0, 0, 0]), (0.52, [0, 2, 0]), (0.58, [0, 2, 3]), (0.62, [0, 0, 3]), (0.65, [0, 0, 0])):
+        redrawn.SetTime(t)
+        np.testing.assert_array_equal(source.get_force_output_port().Eval(redrawn), expected)
+    default.SetTime(0.52)
+    np.testing.assert_array_equal(source.get_force_output_port().Eval(default), [1, 0, 0])
+    assert [p.body_name for p in source.pushes(redrawn)] == ["pelvis", "torso"]
+    with pytest.raises(UsageError, match="at most slots=2"):
+        source.set_pushes(redrawn, [Push(0.0, "torso")] * 3)
+    with pytest.raises(UsageError, match="'arm'.*allowed: torso, pelvis"):
+        source.set_pushes(redrawn, [Push(0.0, "arm")])
+    no_plant = ScheduledPushSource(slots=1)  # force vector only (the biped's hip)
+    ctx = no_plant.CreateDefaultContext()
+    no_plant.set_pushes(ctx, [Push(0.0, "", [5.0, 0.0, 0.0], 1.0)])
+    assert no_plant.get_spatial_forces_output_port().Eval(ctx) == []
+    np.testing.assert_array_equal(no_plant.get_force_output_port().Eval(ctx), [5, 0, 0])

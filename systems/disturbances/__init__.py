@@ -1,7 +1,7 @@
 """leglab.systems.disturbances: external forces, sensor noise and latency fed into a plant's diagram.
 
 - ExternalForceSource (external_force_source): seeded random pushes, the IS-MPC report protocol.
-- ScheduledPushSource, Push (scheduled_push): pushes at exact times.
+- ScheduledPushSource, Push (scheduled_push): pushes at exact times, the schedule a Context parameter (every push in leglab).
 - SpatialForceConcatenator (concatenator): several force lists -> one plant port.
 - SensorNoise (sensor_noise): held Gaussian measurement noise.
 - make_delay, set_delay_initial_value (latency): k-period delay (Drake's DiscreteTimeDelay).

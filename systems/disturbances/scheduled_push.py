@@ -1,11 +1,14 @@
-"""Scheduled pushes: a fixed list of (start, body, force, duration, point) external forces.
+"""Scheduled pushes: the one push source of leglab (humanoid, one-leg, cart-pole, biped, Go2).
 
 Each push applies the constant world-frame force F_W (N) at the point p_BoBq_B (m) of its body
-for t in [start_sec, start_sec + duration_sec). The output is a function of time only (no state,
-no randomness); on a discrete plant with step h the force acts on exactly the steps whose time
-t_k satisfies start_sec <= t_k < start_sec + duration_sec (a 1e-9 s tolerance absorbs rounding
-of t_k = k * h). Overlapping pushes are all applied. For a continuous plant, bound the
-integrator's step so that it cannot step over a push.
+for t in [start_sec, start_sec + duration_sec). The schedule is a numeric *parameter* of the
+Context (``slots`` rows), so one built diagram can draw new pushes per episode
+(``set_pushes(context, pushes)`` in a reset hook) and Calc has no randomness. The outputs are
+functions of time and that parameter only; on a discrete plant with step h the force acts on
+exactly the steps whose time t_k satisfies start_sec <= t_k < start_sec + duration_sec (a 1e-9 s
+tolerance absorbs rounding of t_k = k * h). Overlapping pushes are all applied. For a continuous
+plant, end an ``AdvanceTo`` at the push's start and end (or bound the integrator's step) so that
+the integrator cannot step over it.
 
 Frames: W world, B the pushed body, Bo its origin, Bq the application point.
 
@@ -16,9 +19,13 @@ Usage::
     source = builder.AddNamedSystem("push", ScheduledPushSource(pushes, plant))
     builder.Connect(source.get_spatial_forces_output_port(),
                     plant.get_applied_spatial_force_input_port())
+    # per episode (same bodies, up to `slots` pushes):
+    source.set_pushes(source.GetMyMutableContextFromRoot(root_context), new_pushes)
 
 A push list is YAML-loadable (``pushes: [{start_sec: 1.0, body_name: pelvis, force_W: [60, 0, 0],
-duration_sec: 0.1}]``) as ``list[Push]`` in a config dataclass.
+duration_sec: 0.1}]``) as ``list[Push]`` in a config dataclass. Without a plant the source
+has no bodies and only its ``force_W`` output is meaningful (e.g. for a model that takes a force
+vector input, like the three-link biped's hip).
 """
 
 from __future__ import annotations
@@ -30,14 +37,20 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.multibody.tree import BodyIndex
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem
 
 from leglab.errors import UsageError
 from leglab.systems.disturbances._common import resolve_bodies
 
 #: time tolerance (s) for the push interval, against rounding of sample times
 TIME_TOLERANCE_SEC = 1e-9
+
+# Columns of one row of the schedule parameter.
+START, DURATION = 0, 1
+FORCE = slice(2, 5)
+POINT = slice(5, 8)
+BODY = 8
+ROW = 9
 
 
 @dataclass
@@ -57,60 +70,51 @@ class Push:
 
 
 class ScheduledPushSource(LeafSystem):
-    """Applies a list of pushes at exact times.
+    """Applies a schedule of pushes (a Context parameter) at exact times.
 
     Ports:
         spatial_forces (output, abstract): list[ExternallyAppliedSpatialForce] of the pushes
             active at the context time (F_Bq_W in N, world frame; p_BoBq_B in m, body frame).
-        force_W (output, 3): sum of the active forces, N, world frame (for logging).
+        force_W (output, 3): sum of the active forces, N, world frame.
     """
 
     def __init__(
         self,
-        pushes: Sequence[Push],
+        pushes: Sequence[Push] = (),
         plant=None,
         *,
-        body_indices: Sequence[BodyIndex] | None = None,
+        slots: int | None = None,
+        body_names: Sequence[str] = (),
         model_instance=None,
     ):
         """
-        :param pushes: the schedule (copied; not kept by reference).
-        :param plant: the MultibodyPlant, to look up ``Push.body_name`` (not kept).
-        :param body_indices: one BodyIndex per push instead of names (then plant may be None).
+        :param pushes: the default schedule (copied; not kept by reference).
+        :param plant: the MultibodyPlant, to look up body names (not kept); None: no bodies.
+        :param slots: rows of the schedule parameter (default: len(pushes)); ``set_pushes`` takes up to this many.
+        :param body_names: further bodies that later schedules may push (besides those of ``pushes``).
         :param model_instance: restricts the name lookup to one model instance.
         """
         super().__init__()
         pushes = list(pushes)
-        for i, push in enumerate(pushes):
-            if not push.duration_sec >= 0:
-                raise UsageError(f"pushes[{i}].duration_sec={push.duration_sec!r} is not allowed; allowed: >= 0")
-            if len(push.force_W) != 3 or len(push.p_BoBq_B) != 3:
-                raise UsageError(f"pushes[{i}]: force_W and p_BoBq_B need 3 components each")
-        if body_indices is not None:
-            if len(body_indices) != len(pushes):
-                raise UsageError(f"body_indices has {len(body_indices)} entries; allowed: one per push ({len(pushes)})")
-            bodies = [BodyIndex(int(b)) for b in body_indices]
-        elif pushes:
-            if plant is None:
-                raise UsageError("ScheduledPushSource needs a plant to look up body names (or body_indices)")
-            bodies = resolve_bodies(plant, [p.body_name for p in pushes], model_instance)
+        self.slots = len(pushes) if slots is None else int(slots)
+        if self.slots < len(pushes):
+            raise UsageError(f"slots={slots!r} is not allowed; allowed: >= the {len(pushes)} default pushes")
+        names = list(dict.fromkeys([p.body_name for p in pushes] + list(body_names)))
+        if plant is not None:
+            self._bodies = resolve_bodies(plant, names, model_instance)
+            self._body_slot = {name: i for i, name in enumerate(names)}
         else:
-            bodies = []
-        self._start = np.array([p.start_sec for p in pushes], dtype=float)
-        self._end = self._start + np.array([p.duration_sec for p in pushes], dtype=float)
-        self._bodies = bodies
-        self._F_W = [np.asarray(p.force_W, dtype=float) for p in pushes]
-        self._p_B = [np.asarray(p.p_BoBq_B, dtype=float) for p in pushes]
-
+            self._bodies = []
+            self._body_slot = {}
+        self._schedule = self.DeclareNumericParameter(BasicVector(self._rows(pushes).ravel()))
+        tickets = {self.time_ticket(), self.all_parameters_ticket()}
         self._spatial_forces_port = self.DeclareAbstractOutputPort(
             "spatial_forces",
             lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
             self._calc_spatial_forces,
-            prerequisites_of_calc={self.time_ticket()},
+            prerequisites_of_calc=tickets,
         )
-        self._force_port = self.DeclareVectorOutputPort(
-            "force_W", 3, self._calc_force, prerequisites_of_calc={self.time_ticket()}
-        )
+        self._force_port = self.DeclareVectorOutputPort("force_W", 3, self._calc_force, prerequisites_of_calc=tickets)
 
     def get_spatial_forces_output_port(self):
         return self._spatial_forces_port
@@ -118,23 +122,53 @@ class ScheduledPushSource(LeafSystem):
     def get_force_output_port(self):
         return self._force_port
 
-    def active(self, time: float) -> list[int]:
-        """Indices of the pushes active at `time`."""
-        tol = TIME_TOLERANCE_SEC
-        return [i for i in range(len(self._bodies)) if self._start[i] - tol <= time < self._end[i] - tol]
+    def set_pushes(self, context, pushes: Sequence[Push]) -> None:
+        """Replaces the schedule in this system's context (at most ``slots`` pushes; unused rows are cleared)."""
+        context.get_mutable_numeric_parameter(self._schedule).SetFromVector(self._rows(list(pushes)).ravel())
+
+    def pushes(self, context) -> list[Push]:
+        """The schedule in this system's context (rows with zero duration left out)."""
+        names = {i: name for name, i in self._body_slot.items()}
+        return [Push(start_sec=float(r[START]), body_name=names.get(int(r[BODY]), ""), force_W=r[FORCE].tolist(),
+                     duration_sec=float(r[DURATION]), p_BoBq_B=r[POINT].tolist())
+                for r in self._table(context) if r[DURATION] > 0]
+
+    def _rows(self, pushes: list[Push]) -> np.ndarray:
+        if len(pushes) > self.slots:
+            raise UsageError(f"{len(pushes)} pushes given; allowed: at most slots={self.slots}")
+        rows = np.zeros((max(self.slots, 1), ROW))
+        for i, push in enumerate(pushes):
+            if not (np.isfinite(push.start_sec) and np.isfinite(push.duration_sec) and push.duration_sec >= 0):
+                raise UsageError(f"pushes[{i}]: start_sec={push.start_sec!r}, duration_sec={push.duration_sec!r}; "
+                                 "allowed: finite, duration >= 0")
+            if len(push.force_W) != 3 or len(push.p_BoBq_B) != 3:
+                raise UsageError(f"pushes[{i}]: force_W and p_BoBq_B need 3 components each")
+            if self._bodies and push.body_name not in self._body_slot:
+                raise UsageError(f"pushes[{i}].body_name={push.body_name!r} is not allowed; "
+                                 f"allowed: {', '.join(self._body_slot)} (the bodies this source was built for)")
+            rows[i, START], rows[i, DURATION] = push.start_sec, push.duration_sec
+            rows[i, FORCE], rows[i, POINT] = push.force_W, push.p_BoBq_B
+            rows[i, BODY] = self._body_slot.get(push.body_name, 0)
+        return rows
+
+    def _table(self, context) -> np.ndarray:
+        return context.get_numeric_parameter(self._schedule).value().reshape(-1, ROW)
+
+    def _active_rows(self, context) -> np.ndarray:
+        table, t, tol = self._table(context), context.get_time(), TIME_TOLERANCE_SEC
+        start, end = table[:, START], table[:, START] + table[:, DURATION]
+        return table[(table[:, DURATION] > 0) & (start - tol <= t) & (t < end - tol)]
 
     def _calc_spatial_forces(self, context, output) -> None:
         forces = []
-        for i in self.active(context.get_time()):
-            force = ExternallyAppliedSpatialForce()
-            force.body_index = self._bodies[i]
-            force.p_BoBq_B = self._p_B[i]
-            force.F_Bq_W = SpatialForce(np.zeros(3), self._F_W[i])
-            forces.append(force)
+        if self._bodies:
+            for row in self._active_rows(context):
+                force = ExternallyAppliedSpatialForce()
+                force.body_index = self._bodies[int(row[BODY])]
+                force.p_BoBq_B = row[POINT]
+                force.F_Bq_W = SpatialForce(np.zeros(3), row[FORCE])
+                forces.append(force)
         output.set_value(forces)
 
     def _calc_force(self, context, output) -> None:
-        total = np.zeros(3)
-        for i in self.active(context.get_time()):
-            total += self._F_W[i]
-        output.SetFromVector(total)
+        output.SetFromVector(self._active_rows(context)[:, FORCE].sum(axis=0))

@@ -248,7 +248,6 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
     gain = builder.AddNamedSystem("action_scale", Gain(model.pd.torque_limit, 2))
     builder.Connect(gain.get_output_port(), walker.get_u_input_port())
     builder.ExportInput(gain.get_input_port(), "action")
-    builder.ExportInput(walker.get_force_input_port(), "F_Hip_W")
     for name in ("state", "p_WHip", "v_WHip", "p_WSw", "step_count", "impact", "hybrid_state"):
         builder.ExportOutput(walker.GetOutputPort(name), name)
     builder.ExportOutput(walker.get_state_output_port(), "observation")
@@ -268,7 +267,6 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
                    render_mode=render_mode, meshcat=meshcat, visualizer=visualizer, handles=handles, task=task)
     apply_sim_config(env.simulator, model.sim)
     env.context.SetAccuracy(model.sim.accuracy)
-    env.diagram.GetInputPort("F_Hip_W").FixValue(env.context, np.zeros(2))
     return env
 
 

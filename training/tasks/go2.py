@@ -47,6 +47,7 @@ from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, make_
 from leglab.errors import UsageError
 from leglab.models.go2 import TerrainBox, standing_positions
 from leglab.models.terrain import set_ground_pose
+from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.quadruped.observation import rotation_wb
 from leglab.systems.quadruped.reward_terms import TERM_INDEX, TERMS
 from leglab.training import checkpoints, rllib_runner, sb3_runner
@@ -389,13 +390,15 @@ class Go2Task:
         out[rng.uniform(size=n) < c.zero_command_probability] = 0.0
         return out
 
-    def draw_pushes(self, rng: np.random.Generator) -> np.ndarray:
+    def draw_pushes(self, rng: np.random.Generator) -> list[Push]:
+        """Horizontal pushes at the base origin, uniform in time after 1 s and in direction."""
         c = self.config
         n = min(c.pushes_per_episode, self.handles.pushes.slots)
         t = np.sort(rng.uniform(1.0, max(c.episode_time_sec - c.push_duration_sec, 1.0), n))
         angle = rng.uniform(0, 2 * np.pi, n)
-        return np.column_stack([t, np.full(n, c.push_duration_sec), c.push_force_N * np.cos(angle),
-                                c.push_force_N * np.sin(angle), np.zeros(n)])
+        base = self.handles.go2.base.name()
+        return [Push(start_sec=float(ti), body_name=base, duration_sec=c.push_duration_sec,
+                     force_W=[c.push_force_N * np.cos(a), c.push_force_N * np.sin(a), 0.0]) for ti, a in zip(t, angle)]
 
     def _initial_positions(self, rng: np.random.Generator) -> np.ndarray:
         c, go2 = self.config, self.handles.go2
