@@ -27,10 +27,10 @@ RUNS: dict[str, Entry] = {
 }
 
 TASKS: dict[str, Entry] = {
-    "cartpole": Entry("leglab/CartPole-v0: balance, pole < 12 deg, cart < 0.4 m", "leglab.training.tasks.cartpole"),
-    "humanoid-footstep": Entry("leglab/HumanoidFootstep-v0: PPO displaces IS-MPC footsteps", "leglab.training.tasks.humanoid_footstep"),
+    "cartpole": Entry("leglab/CartPole-v0: balance, pole < 12 deg, cart < 0.4 m", "leglab.examples.cart_pole"),
+    "humanoid-footstep": Entry("leglab/HumanoidFootstep-v0: PPO displaces IS-MPC footsteps", "leglab.examples.humanoid_footstep"),
     "biped3": Entry("leglab/Biped3Link-v0: DDPG/TD3 torques for the three-link biped", "leglab.examples.biped3"),
-    "ant": Entry("leglab/AntSensors-v0: PPO/TD3/SAC walk the Ant at 0.5 m/s over sensor configurations v0-v6", "leglab.training.tasks.ant_sensors"),
+    "ant": Entry("leglab/AntSensors-v0: PPO/TD3/SAC walk the Ant at 0.5 m/s over sensor configurations v0-v6", "leglab.examples.ant"),
     "ant-study": Entry("PPO vs TD3 vs SAC over the Ant's sensor configurations and DR: grid runner and report", "leglab.examples.ant_study"),
     "g1-one-leg": Entry("leglab/G1OneLeg-v0: SAC joint velocities, stand on one leg (RoboCup one-leg thesis)", "leglab.examples.g1_one_leg"),
     "go2": Entry("leglab/Go2Velocity-v0: PPO (asymmetric actor-critic) blind Go2 velocity tracking, trotting prior or none", "leglab.training.tasks.go2"),

@@ -41,6 +41,7 @@ from leglab.bench import BenchResult
 from leglab.config import add_config_flag, resolve_annotations, resolve_config
 from leglab.errors import UsageError
 from leglab.training import sb3_runner
+from leglab.examples import ant as verb
 from leglab.training.tasks import ant_sensors as task
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -177,7 +178,7 @@ def train_run(run: Run, runs_dir: str, *, progress: bool = False, eval_episodes:
     """Trains (or resumes) one run into ``runs_dir/run.name``, up to ``upto`` env steps (default: the run's own
     steps); at the run's end writes its metrics.json (``eval_episodes`` deterministic episodes). Returns the folder.
     ``env_changes`` / ``train_changes`` replace AntEnvConfig / TrainConfig fields (short test runs)."""
-    resolve_annotations(task.AntTaskConfig)  # Drake's YAML dump of the run's config needs real types
+    resolve_annotations(verb.AntTaskConfig)  # Drake's YAML dump of the run's config needs real types
     out = os.path.join(runs_dir, run.name)
     os.makedirs(out, exist_ok=True)
     if is_finished(out):
@@ -191,11 +192,11 @@ def train_run(run: Run, runs_dir: str, *, progress: bool = False, eval_episodes:
         return out  # this slice is done already
     env = task.AntEnvConfig(sensors=run.sensors, randomize=run.randomize, episode_log=os.path.abspath(log),
                             episode_log_start_steps=done or 0, **(env_changes or {}))
-    config = task.AntTaskConfig(train=task.train_config(run.algo, total_steps=target, seed=run.seed, out=out,
+    config = verb.AntTaskConfig(train=verb.train_config(run.algo, total_steps=target, seed=run.seed, out=out,
                                                         progress=progress, **(train_changes or {})), env=env)
     # The replay buffer is sized for the whole run, not the slice.
-    if "buffer_size" in task.ALGO_SETTINGS[run.algo] and not (train_changes or {}).get("buffer_size"):
-        config.train.buffer_size = min(task.ALGO_SETTINGS[run.algo]["buffer_size"], max(run.steps, 1000))
+    if "buffer_size" in verb.ALGO_SETTINGS[run.algo] and not (train_changes or {}).get("buffer_size"):
+        config.train.buffer_size = min(verb.ALGO_SETTINGS[run.algo]["buffer_size"], max(run.steps, 1000))
     t0 = time.time()
     before = float((_read_json(os.path.join(out, "wall.json")) or {}).get("train_wall_s", 0.0))
     final = sb3_runner.train(config.train, task.ENV_ID, env_kwargs={"config": config.env}, resume=done is not None,
@@ -262,7 +263,7 @@ def write_metrics(out: str, policy_path: str, run: Run, *, episodes: int, seed: 
     torch.set_num_threads(1)
     model = sb3_runner.load_model(policy_path)
     env = task.make_env(sensors=run.sensors, randomize=run.randomize, **(env_changes or {}))
-    metrics = task.gait_metrics(model, env, episodes, seed=seed)
+    metrics = verb.gait_metrics(model, env, episodes, seed=seed)
     metrics.update(run=run.name, algo=run.algo, sensors=run.sensors, randomize=run.randomize, seed=run.seed,
                    policy=os.path.relpath(policy_path, out), timesteps=int(timesteps or model.num_timesteps),
                    eval_seed=seed)

@@ -37,6 +37,7 @@ import numpy as np
 from leglab.examples.bisection import largest_passing
 from leglab.errors import UsageError, check_range
 from leglab.examples.humanoid_walk import load_scenario, run_episode, with_disturbances
+from leglab.examples.stats import wilson_interval
 from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.planners.footstep_planner import plan_footsteps
 
@@ -247,17 +248,6 @@ def polar_plots(results: dict, folder: str) -> list[str]:
 
 
 # ----- strong-push protocol ------------------------------------------------------------------------------
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval of a binomial proportion (fractions in [0, 1])."""
-    if n <= 0:
-        return 0.0, 1.0
-    p = successes / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
 def strong_pushes(plan, seed: int, *, low: float = 20.0, high: float = 80.0, period: float = 2.0,
                   first: float = 2.5, jitter: float = 0.8):
     """The strong-push schedule of one seed: a 0.1 s torso push every ``period`` s from ``first`` s (+ U(0, jitter)),

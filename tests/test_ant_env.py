@@ -11,8 +11,8 @@ import leglab  # noqa: F401  registers the ids
 from leglab.config import load_config
 from leglab.errors import UsageError
 from leglab.models.ant import ACTUATED_JOINTS, TORSO_BODY
-from leglab.training.tasks.ant_sensors import (AntEnvConfig, AntRewardConfig, AntTaskConfig, make_env,
-                                               reward_terms, train_config)
+from leglab.examples.ant import AntTaskConfig, train_config
+from leglab.training.tasks.ant_sensors import AntEnvConfig, AntRewardConfig, make_env, reward_terms
 
 
 def test_reward_terms_by_hand():

@@ -11,8 +11,8 @@ import pytest
 
 from leglab import cli
 from leglab.training import checkpoints
-from leglab.training.tasks.humanoid_footstep import (make_env,
-                                                     wilson_interval)
+from leglab.examples.stats import wilson_interval
+from leglab.training.tasks.humanoid_footstep import make_env
 
 
 def test_wilson_interval():
@@ -91,7 +91,7 @@ def test_hybrid_and_gated_variants_build_and_gate(spot_env):
 
 @pytest.mark.slow
 def test_training_smoke_saves_and_resumes(tmp_path):
-    from leglab.training.tasks import humanoid_footstep as task
+    from leglab.examples import humanoid_footstep as verb
 
     out = str(tmp_path / "run")
     common = ["train", "humanoid-footstep", "--set", "train.n_steps=32", "--set", "train.batch_size=32",
@@ -102,7 +102,7 @@ def test_training_smoke_saves_and_resumes(tmp_path):
     assert ckpt.timesteps == 64 and ckpt.file("vecnormalize.pkl") is not None
     assert cli.main(common + ["--steps", "128", "--resume"]) == 0
     assert checkpoints.latest(out).timesteps == 128
-    model = task.load_policy(os.path.join(out, "final.zip"))
+    model = verb.load_policy(os.path.join(out, "final.zip"))
     assert model.num_timesteps == 128
 
 

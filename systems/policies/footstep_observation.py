@@ -20,7 +20,7 @@ planner's support foot: origin at the sole centre, yaw of the foot, z up). Layou
     25:27  e_L              L_des - L_S (x, y), kg m^2/s (only with an angular-momentum reference)
 
 The angular-momentum reference L_des(t) is a table (times, [L_x, L_y] in S) recorded from a nominal
-IS-MPC run (``record`` in leglab.training.tasks.humanoid_footstep); it is linearly interpolated in time.
+IS-MPC run (``record_angular_momentum`` in leglab.training.tasks.humanoid_footstep); it is linearly interpolated in time.
 
 Frames: W world (z up); S support sole (heading frame).
 

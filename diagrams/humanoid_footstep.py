@@ -1,0 +1,204 @@
+r"""The footstep-agent outer diagram of the Sapienza RL-augmented IS-MPC report, one plan per diagram.
+
+``make_footstep_diagram(config, plan)`` wraps the G1 walking diagram
+(``leglab.diagrams.humanoid_walking.make_humanoid_walking``)::
+
+    action [-1, 1]^n -> (ResidualGate: hybrid b / energy residual) -> FootstepDisplacement
+        -> walking.footstep_displacements                 (FootstepPlanner input: next K footsteps)
+    walking outputs -> FootstepObservation -> observation  (IS-MPC report layout, support-sole frame)
+    walking com/zmp/support_foot -> EnergyObserver -> residual, disturbance_detected
+
+Exported: input ``action``; outputs ``observation``, ``residual``, ``disturbance_detected``, ``xi``,
+``next_offset``, ``next_delta``. Plans: ``PLANS`` (velocity profiles on the spot, forward, backward, sideways,
+turning; ``validation`` = examples/validation_route.yaml, defined there once). A FootstepPlanner's plan is
+fixed when it is built, so there is one diagram per plan. The gym env over these diagrams is
+``leglab.training.tasks.humanoid_footstep``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass
+
+import yaml
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer
+
+from leglab.config import Check
+from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
+from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
+from leglab.systems.policies.footstep_displacement import FootstepDisplacement, FootstepDisplacementConfig
+from leglab.systems.policies.footstep_observation import FootstepObservation
+from leglab.systems.policies.residual_gate import ResidualGate
+
+SCENARIO_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "examples")
+"""Where the walking scenarios live (examples/*.yaml): the validation route is defined there once."""
+
+
+def _scenario_segments(name: str) -> list[list[float]]:
+    """planner.velocity_segments of a walking scenario YAML."""
+    with open(os.path.join(SCENARIO_DIR, f"{name}.yaml")) as f:
+        return [[float(v) for v in seg] for seg in yaml.safe_load(f)["planner"]["velocity_segments"]]
+
+
+PLANS: dict[str, list[list[float]]] = {
+    "spot": [[6.4, 0.0, 0.0, 0.0]],
+    "forward": [[6.4, 0.2, 0.0, 0.0]],
+    "backward": [[6.4, -0.1, 0.0, 0.0]],
+    "left": [[6.4, 0.0, 0.06, 0.0]],
+    "right": [[6.4, 0.0, -0.06, 0.0]],
+    "turn_left": [[6.4, 0.15, 0.0, 0.2]],
+    "turn_right": [[6.4, 0.15, 0.0, -0.2]],
+    "validation": _scenario_segments("validation_route"),
+}
+"""Velocity profiles [duration s, vx, vy (m/s), omega (rad/s)] of the plans; 8 steps each for training
+(plus a closing step); "validation" = examples/validation_route.yaml (24 steps), held out. The route turns
+at 0.2 rad/s for 4 s between other segments; turn_left / turn_right train that turn rate over a whole plan."""
+TRAINING_PLANS = ["spot", "forward", "backward", "left", "right", "turn_left", "turn_right"]
+
+
+@dataclass
+class FootstepDiagramConfig:
+    """The outer diagram: displacement approach, policy type, gates, random forces, energy observer (SI units)."""
+
+    approach: int = 3
+    """Footstep displacement approach: 1 next footstep, 2 whole plan, 3 geometric xi^(i-1)."""
+    xi: float = 0.9
+    """Scaling factor of approach 3, -."""
+    learn_xi: bool = False
+    """Approach 3 with xi learned as a 4th action component."""
+    policy_type: str = "gaussian"
+    """"gaussian" (SB3 MlpPolicy) or "hybrid" (Gaussian displacement + Bernoulli act decision)."""
+    residual_gate: bool = False
+    """Pass the action only while the energy observer detects a disturbance."""
+    control_period_sec: float = 0.01
+    """Control period, s (= the IS-MPC period)."""
+    num_displaced: int = 6
+    """K: footsteps the planner lets the agent displace."""
+    random_forces: bool = True
+    """The IS-MPC report random forces (30-87 N, 3 % per period, torso/pelvis/feet)."""
+    force_probability: float = 0.03
+    """Probability per control period that a force starts, -."""
+    energy_gain: float = 20.0
+    """Energy observer gain G, 1/s."""
+    energy_threshold: float = 0.004
+    """Energy observer detection threshold on |r|, m^2/s."""
+    energy_hold_sec: float = 0.5
+    """Detection held on this long after |r| falls below the threshold, s."""
+    initial_ds_duration: float = 2.0
+    """Initial double support of the plans, s."""
+
+    def validate(self, check: Check) -> None:
+        check.range("control_period_sec", 1e-3, 1.0)
+        check.range("energy_gain", 0.0, 1e6)
+        check.range("energy_threshold", 0.0, 1e6)
+        check.range("energy_hold_sec", 0.0, 100.0)
+        check.range("initial_ds_duration", 0.0, 100.0)
+        check.choice("approach", (1, 2, 3))
+        check.range("xi", 0.0, 1.0)
+        if self.learn_xi and self.approach != 3:
+            check.fail("learn_xi", f"needs approach 3 (got {self.approach})")
+        check.choice("policy_type", ("gaussian", "hybrid"))
+        check.range("num_displaced", 1, 20)
+        check.range("force_probability", 0.0, 1.0)
+
+    @property
+    def displacement_size(self) -> int:
+        return 4 if self.learn_xi else 3
+
+    @property
+    def action_size(self) -> int:
+        return self.displacement_size + (1 if self.policy_type == "hybrid" else 0)
+
+@dataclass
+class FootstepHandles:
+    """Outer diagram of one plan."""
+
+    diagram: object
+    walking: object
+    """HumanoidWalkingHandles of the inner walking diagram."""
+    walking_system: object
+    """The walking Diagram as a subsystem of ``diagram``."""
+    observation: object
+    displacement: object
+    observer: object
+    plan_name: str
+    nominal_plan: object
+    obs_size: int
+
+
+def walking_config(config: FootstepDiagramConfig, plan: str):
+    """HumanoidWalkingConfig of a plan (random forces per the env config)."""
+    base = HumanoidWalkingConfig()
+    planner = dataclasses.replace(base.planner, velocity_segments=[list(s) for s in PLANS[plan]],
+                                  initial_ds_duration=config.initial_ds_duration,
+                                  num_displaced=config.num_displaced, commit="touchdown")
+    forces = dataclasses.replace(base.random_forces, probability_per_period=config.force_probability)
+    return dataclasses.replace(base, planner=planner, random_forces_enabled=bool(config.random_forces),
+                               random_forces=forces)
+
+
+def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=None,
+                          angular_momentum_reference=None) -> FootstepHandles:
+    """Builds the outer diagram of one plan (see the module docstring)."""
+    wc = walking_config(config, plan)
+    walking = make_humanoid_walking(wc, meshcat=meshcat)
+    nominal = walking.planner.nominal_plan
+    builder = DiagramBuilder()
+    ws = builder.AddNamedSystem("walking", walking.diagram)
+    K = config.num_displaced
+    obs = builder.AddNamedSystem("observation", FootstepObservation(nominal, K, angular_momentum_reference))
+    for name in ("support_foot", "remaining_swing_time", "com", "support_sole_pose", "zmp", "desired_com_velocity",
+                 "desired_zmp_position", "angular_momentum_support", "upcoming_footsteps"):
+        builder.Connect(ws.GetOutputPort(name), obs.get_input(name))
+    dc = FootstepDisplacementConfig(approach=config.approach, xi=config.xi, learn_xi=config.learn_xi,
+                                    update_period=wc.planner.update_period)
+    disp = builder.AddNamedSystem("displacement", FootstepDisplacement(dc, nominal, K))
+    builder.Connect(ws.GetOutputPort("feet_poses"), disp.get_feet_poses_input_port())
+    builder.Connect(disp.get_footstep_displacements_output_port(), ws.GetInputPort(walking.displacement_input))
+
+    observer = builder.AddNamedSystem("energy_observer", EnergyObserver(EnergyObserverConfig(
+        com_height_m=wc.mpc.h, gain=config.energy_gain, threshold=config.energy_threshold,
+        hold_sec=config.energy_hold_sec, period_sec=config.control_period_sec)))
+    com_demux = builder.AddNamedSystem("com_split", Demultiplexer([3, 3]))
+    builder.Connect(ws.GetOutputPort("com"), com_demux.get_input_port())
+    builder.Connect(com_demux.get_output_port(0), observer.get_com_position_input_port())
+    builder.Connect(com_demux.get_output_port(1), observer.get_com_velocity_input_port())
+    builder.Connect(ws.GetOutputPort("zmp"), observer.get_zmp_input_port())
+    builder.Connect(ws.GetOutputPort("support_foot"), observer.get_support_foot_input_port())
+
+    n = config.displacement_size
+    # action chain: [exported action] -> (hybrid split + gate by b) -> (residual gate) -> displacement
+    if config.policy_type == "hybrid":
+        split = builder.AddNamedSystem("hybrid_split", Demultiplexer([n, 1]))
+        builder.ExportInput(split.get_input_port(), "action")
+        act_gate = builder.AddNamedSystem("act_gate", ResidualGate(n))
+        builder.Connect(split.get_output_port(0), act_gate.get_action_input_port())
+        builder.Connect(split.get_output_port(1), act_gate.get_gate_input_port())
+        src = act_gate.get_gated_action_output_port()
+    else:
+        src = None
+    if config.residual_gate:
+        gate = builder.AddNamedSystem("residual_gate", ResidualGate(n))
+        if src is None:
+            builder.ExportInput(gate.get_action_input_port(), "action")
+        else:
+            builder.Connect(src, gate.get_action_input_port())
+        builder.Connect(observer.get_disturbance_detected_output_port(), gate.get_gate_input_port())
+        src = gate.get_gated_action_output_port()
+    if src is None:
+        builder.ExportInput(disp.get_action_input_port(), "action")
+    else:
+        builder.Connect(src, disp.get_action_input_port())
+
+    builder.ExportOutput(obs.get_observation_output_port(), "observation")
+    builder.ExportOutput(observer.get_residual_output_port(), "residual")
+    builder.ExportOutput(observer.get_disturbance_detected_output_port(), "disturbance_detected")
+    builder.ExportOutput(disp.get_xi_output_port(), "xi")
+    builder.ExportOutput(disp.get_next_offset_output_port(), "next_offset")
+    builder.ExportOutput(disp.get_next_delta_output_port(), "next_delta")
+    diagram = builder.Build()
+    diagram.set_name(f"humanoid_footstep_{plan}")
+    return FootstepHandles(diagram=diagram, walking=walking, walking_system=ws, observation=obs, displacement=disp,
+                           observer=observer, plan_name=plan, nominal_plan=nominal, obs_size=obs.size)

@@ -1,0 +1,435 @@
+r"""``leglab train|eval humanoid-footstep``: PPO on leglab/HumanoidFootstep-v0 and its evaluation tables.
+
+Training goes through the shared SB3 runner (vector envs, checkpoints, resume) with this task's policy
+(Gaussian or the hybrid Gaussian-Bernoulli one) and a curriculum logger. Evaluation runs IS-MPC alone and the
+agent on the same seeds per condition (``forces``, ``slope``, ``both``) and prints success with 95 % Wilson
+intervals, failure causes, plan distance and velocity error; ``--plots`` writes the IS-MPC report's figures.
+
+CLI::
+
+    leglab train humanoid-footstep --approach 3 --envs 2 --steps 20000 --out runs/footstep_a3
+    leglab eval humanoid-footstep --policy runs/footstep_a3/final.zip --episodes 50 --seed 1000
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pickle
+import sys
+from dataclasses import dataclass, field
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3 import PPO
+
+from leglab.config import Check, add_config_flag, load_config, resolve_config
+from leglab.diagrams.humanoid_footstep import PLANS
+from leglab.errors import UsageError, check_choice, check_output_dir, check_range
+from leglab.examples.stats import wilson_interval
+from leglab.systems.disturbances import external_force_source as efs
+from leglab.systems.disturbances._common import step_rng
+from leglab.systems.policies.footstep_observation import E_L
+from leglab.training import rllib_runner, sb3_runner
+from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
+from leglab.training.sb3_runner import MAX_SEED, TrainConfig, positive_int
+from leglab.training.tasks.humanoid_footstep import (ENV_ID, FAILURE_REASONS, POLICY_DIR, HumanoidFootstepEnv,
+                                                     HumanoidFootstepEnvConfig, make_env)
+
+
+# --- training ---------------------------------------------------------------------------------------
+def _default_train() -> TrainConfig:
+    return TrainConfig(algo="ppo", total_steps=20_000, envs=max(1, min(16, os.cpu_count() or 1)),
+                       out="runs/humanoid_footstep", eval_every=0, checkpoint_every=2_000, learning_rate=3e-4,
+                       gamma=0.99, net_arch=[64, 64], n_steps=256, batch_size=64, n_epochs=10, ent_coef=0.0,
+                       normalize_observations=True, normalize_rewards=True)
+
+
+@dataclass
+class HumanoidFootstepTaskConfig:
+    """What ``--config`` / ``--set`` address for ``leglab train|eval humanoid-footstep``."""
+
+    train: TrainConfig = field(default_factory=_default_train)
+    """Training run (leglab.training.sb3_runner.TrainConfig; PPO, MLP 2x64 tanh)."""
+    env: HumanoidFootstepEnvConfig = field(default_factory=HumanoidFootstepEnvConfig)
+    """Environment, reward, curriculum."""
+    log_std_init: float = -2.0
+    """Initial log std of the Gaussian policy, normalized action units (-2: std 0.135, i.e. 2.7 cm of footstep
+    noise; -1 (std 0.37) was measured to fail most training episodes once the slope curriculum started), -."""
+    act_logit_init: float = -1.0
+    """Hybrid policy: initial logit of the act probability, -."""
+
+    def validate(self, check: Check) -> None:
+        check.range("log_std_init", -20.0, 5.0)
+        check.range("act_logit_init", -50.0, 50.0)
+
+
+def _add_env_flags(parser) -> None:
+    """Env flags, each an alias of ``env.*`` config keys (applied only when given)."""
+    add_config_flag(parser, "--approach", type=int, choices=(1, 2, 3), example="2",
+                    to_sets=lambda v: [f"env.approach={v}"], help="displacement approach (env.approach)")
+    add_config_flag(parser, "--learn-xi", takes_value=False, example=None,
+                    to_sets=lambda _: ["env.learn_xi=true", "env.approach=3"],
+                    help="approach 3 with xi learned (env.learn_xi=true, env.approach=3)")
+    add_config_flag(parser, "--policy-type", choices=("gaussian", "hybrid"), example="hybrid",
+                    to_sets=lambda v: [f"env.policy_type={v}"], help="env.policy_type")
+    add_config_flag(parser, "--residual-gate", takes_value=False, example=None,
+                    to_sets=lambda _: ["env.residual_gate=true"],
+                    help="act only while the energy observer fires (env.residual_gate=true)")
+    add_config_flag(parser, "--learned-L", takes_value=False, example=None,
+                    to_sets=lambda _: ["env.learned_angular_momentum=true"],
+                    help="learned angular momentum: e_L in the observation, r_L in the reward "
+                         "(env.learned_angular_momentum=true)")
+    add_config_flag(parser, "--frame-stack", type=int, example="2", to_sets=lambda v: [f"env.frame_stack={v}"],
+                    help="env.frame_stack")
+
+
+def add_train_arguments(parser) -> None:
+    sb3_runner.add_train_arguments(parser, default_out="runs/humanoid_footstep")
+    _add_env_flags(parser)
+
+
+def train(args) -> int:
+    config = sb3_runner.load_task_config(HumanoidFootstepTaskConfig, args)
+    if config.train.algo != "ppo":
+        raise UsageError(f"train.algo={config.train.algo!r}: humanoid-footstep trains PPO only")
+    final = train_ppo(config, resume=bool(getattr(args, "resume", False)))
+    print(f"saved {final}")
+    return 0
+
+
+def make_ppo(config: HumanoidFootstepTaskConfig, venv, tensorboard_log: str | None):
+    """PPO with an MLP 2x64 tanh actor-critic (Gaussian) or the hybrid Gaussian-Bernoulli policy."""
+    import torch
+    from stable_baselines3 import PPO
+
+    t = config.train
+    arch = [int(n) for n in t.net_arch]
+    kwargs = dict(net_arch=dict(pi=arch, vf=arch), activation_fn=torch.nn.Tanh, log_std_init=config.log_std_init)
+    policy = "MlpPolicy"
+    if config.env.policy_type == "hybrid":
+        policy = HybridActorCriticPolicy
+        kwargs["act_logit_init"] = config.act_logit_init
+    return PPO(policy, venv, n_steps=t.n_steps, batch_size=t.batch_size, n_epochs=t.n_epochs,
+               ent_coef=0.0 if t.ent_coef in (None, "auto") else float(t.ent_coef), learning_rate=t.learning_rate,
+               gamma=t.gamma, seed=t.seed, tensorboard_log=tensorboard_log, verbose=0, device="cpu",
+               policy_kwargs=kwargs)
+
+
+def load_policy(path: str, env: gym.Env | None = None):
+    """A PPO zip (Gaussian or hybrid policy), checked against ``env``'s spaces when given. A missing or
+    unreadable file, another algorithm or another task's policy -> UsageError."""
+    model = sb3_runner.load_model(path, observation_space=env.observation_space if env else None,
+                                  action_space=env.action_space if env else None)
+    if not isinstance(model, PPO):
+        raise UsageError(f"policy {path!r}: a {type(model).__name__} model; humanoid-footstep policies are PPO")
+    return model
+
+
+def _curriculum_callback():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class CurriculumLogger(BaseCallback):
+        """curriculum/level, curriculum/success and reward-term means in TensorBoard."""
+
+        def _on_step(self) -> bool:
+            for info in self.locals.get("infos", []):
+                if "curriculum_level" in info and "success" in info:
+                    self.logger.record_mean("curriculum/level", float(info["curriculum_level"]))
+                    self.logger.record_mean("curriculum/success", float(info["success"]))
+                    for r in FAILURE_REASONS + ("plan_finished", "time_limit"):
+                        self.logger.record_mean(f"ends/{r}", float(info.get("reason", "") == r))
+                for k, v in info.get("reward_terms", {}).items():
+                    self.logger.record_mean(f"reward/{k}", float(v))
+                if "residual" in info:
+                    self.logger.record_mean("observer/abs_residual", abs(float(info["residual"])))
+            return True
+
+    return CurriculumLogger()
+
+
+def train_ppo(config: HumanoidFootstepTaskConfig, *, resume: bool = False) -> str:
+    """PPO through the shared runner (vector envs, checkpoints, resume) with this task's policy (Gaussian or
+    hybrid Gaussian-Bernoulli) and its curriculum logger. Returns final.zip."""
+    extra = {"env": {"approach": config.env.approach, "learn_xi": config.env.learn_xi,
+                     "policy_type": config.env.policy_type}}
+    return sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=resume,
+                            task_config=config, success_reasons=("plan_finished",),
+                            model_factory=lambda _t, venv, tb: make_ppo(config, venv, tb),
+                            callbacks=[_curriculum_callback()], extra_meta=extra,
+                            custom_objects={"policy_class": HybridActorCriticPolicy}
+                            if config.env.policy_type == "hybrid" else None)
+
+
+# --- evaluation ---------------------------------------------------------------------------------
+def add_eval_arguments(parser) -> None:
+    parser.add_argument("--policy", metavar="PATH", default=os.path.join(POLICY_DIR, "approach3_xi09", "policy.zip"),
+                        help="SB3 PPO zip (vecnormalize.pkl and env.yaml next to it are used when present)")
+    parser.add_argument("--episodes", type=positive_int, default=50, help="episodes per condition (default 50)")
+    parser.add_argument("--seed", type=int, default=1000, help="episode i of every condition uses seed + i")
+    parser.add_argument("--plan", default="validation", help=f"plan: {', '.join(PLANS)} (default validation)")
+    parser.add_argument("--conditions", default="forces,slope,both", help="comma list of forces, slope, both")
+    parser.add_argument("--plots", metavar="DIR", help="write the IS-MPC report plots here")
+    parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
+    add_config_flag(parser, "--slope-range", metavar="LO,HI", type=_slope_range, example="1,2",
+                    to_sets=lambda v: [f"env.slope_range_deg=[{v[0]!r}, {v[1]!r}]"],
+                    help="slope magnitude range in deg (env.slope_range_deg)")
+    parser.add_argument("--per-episode", action="store_true",
+                        help="also print each episode: seed, slope, end reason, end time, footsteps landed")
+    parser.add_argument("--constant-action", metavar="A0,A1,...",
+                        help="evaluate this constant normalized action in place of --policy (a probe: does any fixed "
+                             "displacement help?); the env config then comes from --config/--set and the flags")
+    _add_env_flags(parser)
+
+
+@dataclass
+class EpisodeStats:
+    reason: str
+    success: bool
+    plan_distance: float
+    """Mean xy distance of the landed footsteps from their nominal, m."""
+    velocity_error: float
+    """Mean |v_com_xy - v_ref_xy| over agent steps, m/s."""
+    footsteps_landed: int
+    end_time: float = 0.0
+    """Simulated time at the end of the episode, s."""
+    slope_deg: tuple = (0.0, 0.0)
+    """Slope of the episode about x and y, deg."""
+    trace: dict = field(default_factory=dict)
+
+
+def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: bool = False,
+                act_probability=None) -> EpisodeStats:
+    """One episode; ``act(obs) -> action`` (None: pure IS-MPC, zero action)."""
+    obs, info = env.reset(seed=seed, options={"plan": plan})
+    pe = env.unwrapped.current
+    de = pe.env
+    zero = np.zeros(env.action_space.shape, np.float32)
+    verr = []
+    tr = {k: [] for k in ("t", "residual", "xi", "e_L", "force", "p_act")}
+    forces = pe.h.walking.random_forces
+    while True:
+        a = zero if act is None else act(obs)
+        if trace and act_probability is not None and act is not None:
+            tr["p_act"].append(float(act_probability(obs)))
+        obs, r, term, trunc, info = env.step(a)
+        ctx = de.context
+        v = pe.wval("com", ctx)[3:5]
+        v_ref = pe.wval("desired_com_velocity", ctx)[:2]
+        verr.append(float(np.linalg.norm(v - v_ref)))
+        if trace:
+            tr["t"].append(info["time"])
+            tr["residual"].append(info["residual"])
+            tr["xi"].append(info["xi"])
+            o = np.asarray(obs)[-pe.h.obs_size:]  # the newest frame
+            tr["e_L"].append(o[E_L].tolist() if pe.h.obs_size > E_L.start else [])
+            f = 0.0
+            if forces is not None:
+                f = float(np.linalg.norm(forces.get_force_output_port().Eval(forces.GetMyContextFromRoot(ctx))))
+            tr["force"].append(f)
+        if term or trunc:
+            break
+    if trace and forces is not None:
+        tr["force_times"] = force_instants(forces, forces.GetMyContextFromRoot(de.context), float(info["time"]))
+    planner = pe.h.walking.planner
+    F = planner.displaced_footsteps(planner.GetMyContextFromRoot(de.context))
+    F0 = pe.h.nominal_plan.footsteps
+    landed = int(info.get("footsteps_landed", 0))
+    idx = np.arange(2, min(2 + landed, F.shape[0]))
+    dist = float(np.mean(np.linalg.norm(F[idx, :2] - F0[idx, :2], axis=1))) if idx.size else 0.0
+    reason = info.get("reason", "")
+    if trace:
+        tr["footsteps"], tr["nominal"] = F.copy(), F0.copy()
+    return EpisodeStats(reason, reason == "plan_finished", dist, float(np.mean(verr)) if verr else 0.0, landed,
+                        float(info["time"]), (float(info["slope_x_deg"]), float(info["slope_y_deg"])),
+                        tr if trace else {})
+
+
+def force_instants(source, context, t_end: float) -> list[float]:
+    """Start times (s) of the random forces of an ExternalForceSource up to t_end, replayed from its seed
+    (its documented per-period draw; exact for one-period forces, the IS-MPC report default)."""
+    c = source.config() if callable(source.config) else source.config
+    seed = source.get_seed(context)
+    times = []
+    for k in range(int(t_end / c.period_sec) + 1):
+        t = k * c.period_sec
+        if t >= c.start_time_sec - 1e-9 and step_rng(seed, efs._SALT, k).random() < c.probability_per_period:
+            times.append(t)
+    return times
+
+
+CONDITIONS = {"forces": dict(random_forces=True, slope="none"), "slope": dict(random_forces=False, slope="range"),
+              "both": dict(random_forces=True, slope="range")}
+
+
+def _summary(name: str, stats: list[EpisodeStats]) -> str:
+    n = len(stats)
+    k = sum(s.success for s in stats)
+    lo, hi = wilson_interval(k, n)
+    causes: dict[str, int] = {}
+    for s in stats:
+        if not s.success:
+            causes[s.reason] = causes.get(s.reason, 0) + 1
+    fails = ", ".join(f"{c}: {v}" for c, v in sorted(causes.items())) or "-"
+    early = sum(1 for s in stats if not s.success and s.footsteps_landed == 0)
+    return (f"  {name:8s} success {k}/{n} = {100 * k / n:5.1f} % [95 % CI {100 * lo:.1f}-{100 * hi:.1f}]  "
+            f"failures: {fails} ({early} before the first touchdown)  "
+            f"plan distance {np.mean([s.plan_distance for s in stats]):.3f} m  "
+            f"velocity error {np.mean([s.velocity_error for s in stats]):.3f} m/s")
+
+
+def _slope_range(text: str) -> list[float]:
+    lo, hi = (float(v) for v in text.split(","))
+    return [lo, hi]
+
+
+def load_policy_task_config(policy_path: str) -> HumanoidFootstepTaskConfig | None:
+    """The task config saved next to a policy (a run's config.yaml), if any."""
+    path = os.path.join(os.path.dirname(os.path.abspath(policy_path)), "config.yaml")
+    return load_config(HumanoidFootstepTaskConfig, path) if os.path.isfile(path) else None
+
+
+def evaluate(args) -> int:
+    import torch
+    from tqdm import tqdm
+
+    torch.set_num_threads(1)
+    check_range("--seed", args.seed, 0, MAX_SEED)
+    if args.plots:
+        check_output_dir("--plots", args.plots)
+    if args.plan not in PLANS:
+        raise UsageError(f"--plan {args.plan!r}; allowed: {', '.join(PLANS)}")
+    conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
+    for c in conditions:
+        check_choice("--conditions entry", c, tuple(CONDITIONS))
+    constant = getattr(args, "constant_action", None)
+    saved = None if constant else load_policy_task_config(args.policy)
+    base = resolve_config(HumanoidFootstepTaskConfig, args, base=saved).env
+    if constant:
+        model, act = None, _constant_policy(constant, base)
+        label = f"constant action [{constant}]"
+    elif rllib_runner.is_rllib_checkpoint(args.policy):  # a `leglab train humanoid-footstep --backend rllib` run
+        model, act = None, rllib_runner.load_policy_fn(args.policy, deterministic=not args.stochastic)
+        label = args.policy
+    else:
+        model = load_policy(args.policy)
+        act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)),
+                                                       "vecnormalize.pkl"), deterministic=not args.stochastic)
+        label = args.policy
+    print(f"{ENV_ID} {label}: approach {base.approach}{' learned xi' if base.learn_xi else ''}, "
+          f"policy {base.policy_type}, plan {args.plan}, {args.episodes} episodes per condition, "
+          f"slope magnitudes uniform in {base.slope_range_deg} deg about x and y (random signs) where on")
+    traces = {}
+    for cond in conditions:
+        cfg = dataclasses.replace(base, plans=[args.plan], **CONDITIONS[cond])
+        env = make_env(cfg)
+        if model is not None:
+            sb3_runner.check_policy_spaces(args.policy, env.observation_space, env.action_space)
+        res = {}
+        for who, policy in (("IS-MPC", None), ("agent", act)):
+            p_act = _act_probability(model, args.policy) if who == "agent" else None
+            episodes = tqdm(range(args.episodes), desc=f"{cond} {who}", unit="episode", file=sys.stderr)
+            res[who] = [run_episode(env, policy, args.seed + i, args.plan, trace=(i == 0 and bool(args.plots)),
+                                    act_probability=p_act) for i in episodes]
+        print(f"{cond}:")
+        for who, stats in res.items():
+            print(_summary(who, stats))
+        if args.per_episode:
+            for i, pair in enumerate(zip(*res.values())):
+                sx, sy = pair[0].slope_deg
+                ends = "  ".join(f"{who} {s.reason} t {s.end_time:.2f} s landed {s.footsteps_landed}"
+                                 for who, s in zip(res, pair))
+                print(f"    seed {args.seed + i} slope ({sx:+.2f}, {sy:+.2f}) deg  {ends}")
+        traces[cond] = {who: stats[0].trace for who, stats in res.items()}
+    if args.plots:
+        for path in write_plots(traces, args.plots):
+            print(f"plot: {path}")
+    return 0
+
+
+def _constant_policy(text: str, config: HumanoidFootstepEnvConfig):
+    """obs -> the constant normalized action parsed from "a0,a1,..." (checked against the env's action space)."""
+    try:
+        values = np.array([float(v) for v in text.split(",")], np.float32)
+    except ValueError:
+        raise UsageError(f"--constant-action {text!r}: expected comma-separated numbers") from None
+    n = config.action_size
+    if values.size != n:
+        raise UsageError(f"--constant-action {text!r}: {values.size} values; this env's action has {n} "
+                         f"(approach {config.approach}, learn_xi {config.learn_xi}, policy {config.policy_type})")
+    for i, v in enumerate(values):
+        low = 0.0 if config.policy_type == "hybrid" and i == n - 1 else -1.0  # the hybrid's last entry is b
+        check_range(f"--constant-action[{i}]", float(v), low, 1.0)
+    return lambda obs: values
+
+
+def _act_probability(model, policy_path: str):
+    """obs -> p_theta(s) for a hybrid policy, else None."""
+    if model is None or not isinstance(model.policy, HybridActorCriticPolicy):
+        return None
+
+    import torch
+
+    norm = None
+    vn = os.path.join(os.path.dirname(os.path.abspath(policy_path)), "vecnormalize.pkl")
+    if os.path.isfile(vn):
+        with open(vn, "rb") as f:
+            norm = pickle.load(f)
+
+    def p(obs):
+        o = norm.normalize_obs(obs) if norm is not None else obs
+        with torch.no_grad():
+            dist = model.policy.get_distribution(model.policy.obs_to_tensor(np.asarray(o))[0])
+            return float(dist.bernoulli.probs.reshape(-1)[0])
+
+    return p
+
+
+def write_plots(traces: dict, folder: str) -> list[str]:
+    """The IS-MPC report style plots of the first episode of each condition."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(folder, exist_ok=True)
+    paths = []
+    for cond, by in traces.items():
+        fig, ax = plt.subplots(figsize=(7, 5))
+        for who, style in (("IS-MPC", "o"), ("agent", "x")):
+            tr = by.get(who) or {}
+            if "footsteps" in tr:
+                F = tr["footsteps"]
+                ax.plot(F[:, 0], F[:, 1], style, label=f"footsteps, {who}")
+        tr = by.get("agent") or {}
+        if "nominal" in tr:
+            ax.plot(tr["nominal"][:, 0], tr["nominal"][:, 1], "k.", ms=3, label="nominal plan")
+        ax.set_xlabel("x [m]"), ax.set_ylabel("y [m]"), ax.axis("equal"), ax.legend(), ax.set_title(f"footsteps ({cond})")
+        paths.append(os.path.join(folder, f"footstep_{cond}_footsteps.png"))
+        fig.savefig(paths[-1], dpi=100), plt.close(fig)
+
+        tr = by.get("agent") or {}
+        if tr.get("t"):
+            t = np.array(tr["t"])
+            fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+            axes[0].plot(t, tr["residual"], label="agent")
+            if by.get("IS-MPC", {}).get("t"):
+                axes[0].plot(by["IS-MPC"]["t"], by["IS-MPC"]["residual"], alpha=0.6, label="IS-MPC")
+            for ti in tr.get("force_times", []):
+                axes[0].axvline(ti, color="r", alpha=0.3, lw=0.8)
+            axes[0].set_ylabel("energy residual [m^2/s]"), axes[0].legend()
+            axes[1].plot(t, tr["xi"]), axes[1].set_ylabel("xi")
+            eL = [e for e in tr["e_L"] if e]
+            if eL:
+                axes[2].plot(t[:len(eL)], np.array(eL), label=["e_L x", "e_L y"])
+                axes[2].set_ylabel("e_L [kg m^2/s]"), axes[2].legend()
+            else:
+                axes[2].text(0.5, 0.5, "no angular-momentum reference", ha="center", transform=axes[2].transAxes)
+            if tr.get("p_act"):
+                axes[3].plot(t[:len(tr["p_act"])], tr["p_act"]), axes[3].set_ylabel("act probability")
+            else:
+                axes[3].text(0.5, 0.5, "not a hybrid policy", ha="center", transform=axes[3].transAxes)
+            axes[3].set_xlabel("t [s]  (red: force instants)")
+            paths.append(os.path.join(folder, f"footstep_{cond}_signals.png"))
+            fig.tight_layout(), fig.savefig(paths[-1], dpi=100), plt.close(fig)
+    return paths
