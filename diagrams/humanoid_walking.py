@@ -46,7 +46,7 @@ from leglab.systems.disturbances.external_force_source import ExternalForceConfi
 from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
 from leglab.systems.estimators.torso_up import TorsoUp
 from leglab.systems.estimators.walking_monitor import REASON_NAMES, WalkingMonitor, WalkingMonitorConfig
-from leglab.systems.estimators.walking_state_estimator import WalkingStateEstimator
+from leglab.systems.estimators.walking_state_estimator import SharedPlantContext, WalkingStateEstimator
 from leglab.systems.planners.footstep_plan import LEFT, RIGHT
 from leglab.systems.planners.footstep_planner import FootstepPlanner, FootstepPlannerConfig, PlanPhase
 from leglab.systems.planners.nominal_upcoming_footsteps import NominalUpcomingFootsteps
@@ -257,8 +257,11 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
         phase = builder.AddNamedSystem("plan_phase", PlanPhase())
         builder.Connect(mpc.get_footstep_plan_output_port(), phase.get_footstep_plan_input_port())
 
-    # Estimator.
-    estimator = builder.AddNamedSystem("estimator", WalkingStateEstimator(plant, g1.foot_bodies, SOLE_CENTER_F))
+    # Estimator. The systems that compute kinematics from the plant state share one scratch plant Context, so the
+    # kinematics of a state is computed once per control period (not once per system).
+    kinematics = SharedPlantContext(plant)
+    estimator = builder.AddNamedSystem("estimator", WalkingStateEstimator(plant, g1.foot_bodies, SOLE_CENTER_F,
+                                                                          plant_context=kinematics))
     builder.Connect(plant.get_state_output_port(), estimator.get_state_input_port())
     builder.Connect(plant.get_contact_results_output_port(), estimator.get_contact_results_input_port())
     builder.Connect(phase.get_support_foot_output_port(), estimator.get_support_foot_input_port())
@@ -270,7 +273,7 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
 
     # References for the QP.
     reference = builder.AddNamedSystem("reference", WalkingReference(plant, g1.foot_bodies, config.mpc.h,
-                                                                     config.terrain_follow))
+                                                                     config.terrain_follow, plant_context=kinematics))
     for foot, side in ((LEFT, "left"), (RIGHT, "right")):
         builder.Connect(swing.get_foot_pose_output_port(foot), reference.GetInputPort(f"{side}_foot_pose"))
         builder.Connect(swing.get_foot_velocity_output_port(foot), reference.GetInputPort(f"{side}_foot_velocity"))
@@ -285,7 +288,8 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
 
     # Inverse dynamics.
     feet = [ContactFoot(b, SOLE_POINTS_F, SOLE_CENTER_F) for b in g1.foot_bodies]
-    id_qp = builder.AddNamedSystem("id_qp", InverseDynamicsQp(plant, feet, g1.torso, g1.q0, config.id_qp))
+    id_qp = builder.AddNamedSystem("id_qp", InverseDynamicsQp(plant, feet, g1.torso, g1.q0, config.id_qp,
+                                                              plant_context=kinematics))
     builder.Connect(plant.get_state_output_port(), id_qp.get_state_input_port())
     builder.Connect(reference.get_com_desired_output_port(), id_qp.get_com_desired_input_port())
     builder.Connect(reference.get_foot_desired_output_port(0), id_qp.get_foot_desired_input_port(0))
@@ -298,7 +302,7 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     monitor_config = dataclasses.replace(config.monitor, sole_half_length=SOLE_HALF_LENGTH,
                                          sole_half_width=SOLE_HALF_WIDTH)
     monitor = builder.AddNamedSystem("monitor", WalkingMonitor(monitor_config))
-    torso_up = builder.AddNamedSystem("torso_up", TorsoUp(plant, g1.torso))
+    torso_up = builder.AddNamedSystem("torso_up", TorsoUp(plant, g1.torso, plant_context=kinematics))
     builder.Connect(plant.get_state_output_port(), torso_up.get_input_port())
     builder.Connect(estimator.get_com_output_port(), monitor.get_com_input_port())
     builder.Connect(estimator.get_feet_poses_output_port(), monitor.get_feet_poses_input_port())

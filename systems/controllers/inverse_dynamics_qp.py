@@ -61,6 +61,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import EventStatus, LeafSystem
 
 from leglab.config import Check, validate_config
+from leglab.systems.estimators.walking_state_estimator import SharedPlantContext
 
 STATUS_OK = 0
 STATUS_COM_UNACHIEVED = 1
@@ -191,13 +192,18 @@ class InverseDynamicsQp(LeafSystem):
     """
 
     def __init__(self, plant: MultibodyPlant, feet: list[ContactFoot], torso_body, q_nominal: np.ndarray,
-                 config: InverseDynamicsQpConfig | None = None):
+                 config: InverseDynamicsQpConfig | None = None, plant_context: SharedPlantContext | None = None):
+        """:param plant_context: a scratch plant Context shared with other systems of the diagram that read the same
+            plant state (its own when None)."""
         super().__init__()
         self._config = config = config or InverseDynamicsQpConfig()
         validate_config(config)
         self._plant = plant
-        self._ctx = plant.CreateDefaultContext()
+        self._kin = plant_context or SharedPlantContext(plant)
+        self._ctx = plant.CreateDefaultContext()  # for set-up queries (mass, nominal CoM) only
         self._feet = feet
+        self._X_BS = [_translation(f.sole_center_B) for f in feet]
+        self._zero3 = np.zeros(3)
         self._torso = torso_body
         self._nq, self._nv, self._nu = plant.num_positions(), plant.num_velocities(), plant.num_actuators()
         self._B = plant.MakeActuationMatrix()
@@ -343,6 +349,14 @@ class InverseDynamicsQp(LeafSystem):
                            adaptive_rho=True, adaptive_rho_interval=25, check_termination=10)
         self._P_template = P0
         self._A_template = A0
+        # Work arrays of the tick, set after OSQP's set-up (whose scaling depends on the initial values): the
+        # constant parts of the cost (regularisation of tau and f) and of A (-B in the dynamics rows).
+        self._P = np.zeros((nx, nx))
+        self._P[np.arange(nv, nx), np.arange(nv, nx)] = self._config.w_regularization
+        self._g = np.zeros(nx)
+        self._A[self._r_dyn, nv:nv + nu] = -self._B
+        self._diag_v = np.arange(nv)
+        self._box_cache = {}
         # The in-place updates send values in (column, row) order: the CSC order of these patterns.
         if P0.nnz != len(pr) or A0.nnz != len(rows):
             raise RuntimeError("InverseDynamicsQp: sparsity pattern lost explicit entries")
@@ -356,23 +370,45 @@ class InverseDynamicsQp(LeafSystem):
 
     # ----- the tick
     def _inputs(self, context):
+        """(x, q, v, stance mask, torso rpy) from the input ports (defaults for the unconnected ones)."""
         x = self._state_port.Eval(context)
         q, v = x[:self._nq], x[self._nq:]
         contact = (self._contact_port.Eval(context) if self._contact_port.HasValue(context)
                    else np.ones(len(self._feet)))
         torso = self._torso_port.Eval(context) if self._torso_port.HasValue(context) else np.zeros(3)
-        return q, v, np.asarray(contact) > 0.5, torso
+        return x, q, v, np.asarray(contact) > 0.5, torso
+
+    def _box_bounds(self, stance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(l, u) of the bound rows [vdot; tau; f] for a contact mode (one pair per mode, built on first use):
+        stance points have 0 <= f_z <= max_normal_force and free tangential forces (the friction rows bound them),
+        swing points f = 0."""
+        key = tuple(bool(b) for b in stance)
+        cached = self._box_cache.get(key)
+        if cached is None:
+            nv, nf, c = self._nv, self._nf, self._config
+            f_lo, f_hi = np.zeros(nf), np.zeros(nf)
+            col = 0
+            for i, foot in enumerate(self._feet):
+                k = 3 * len(foot.points_B)
+                if key[i]:
+                    f_hi[col:col + k] = np.inf
+                    f_lo[col:col + k] = -np.inf
+                    f_lo[col + 2:col + k:3] = 0.0
+                    f_hi[col + 2:col + k:3] = c.max_normal_force
+                col += k
+            cached = self._box_cache[key] = (np.concatenate([np.full(nv, -1e4), -self._tau_max, f_lo]),
+                                             np.concatenate([np.full(nv, 1e4), self._tau_max, f_hi]))
+        return cached
 
     def _update(self, context, discrete_state) -> None:
         c = self._config
-        q, v, stance, rpy_torso = self._inputs(context)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        x, q, v, stance, rpy_torso = self._inputs(context)
+        if not np.all(np.isfinite(x)):
             self._fail(discrete_state, np.nan_to_num(q), np.nan_to_num(v), 0.0)
             return
-        plant, ctx, W = self._plant, self._ctx, self._world
-        plant.SetPositions(ctx, q)
-        plant.SetVelocities(ctx, v)
-        nv, nu, nf = self._nv, self._nu, self._nf
+        plant, W = self._plant, self._world
+        ctx = self._kin.at(x)
+        nv, nu = self._nv, self._nu
         M = plant.CalcMassMatrix(ctx)
         Cv = plant.CalcBiasTerm(ctx)
         tau_g = plant.CalcGravityGeneralizedForces(ctx)
@@ -387,29 +423,28 @@ class InverseDynamicsQp(LeafSystem):
             com_d = np.concatenate([self._com_nominal, np.zeros(6)])
         a_com_cmd = com_d[6:9] + c.com_kp * (com_d[0:3] - p_com) + c.com_kd * (com_d[3:6] - v_com)
 
-        P = np.zeros((self._nx, self._nx))
-        g = np.zeros(self._nx)
+        # Cost on vdot (the only dense block; tau and f carry the regularisation alone, constant in self._P).
+        Pv = np.zeros((nv, nv))
+        gv = np.zeros(nv)
 
-        def add_task(J, target, w):  # w |J vdot - target|^2, J acts on vdot only
-            P[:nv, :nv] += w * (J.T @ J)
-            g[:nv] += -w * (J.T @ target)
+        def add_task(J, target, w):  # w |J vdot - target|^2
+            Pv[:] += w * (J.T @ J)
+            gv[:] += -w * (J.T @ target)
 
         add_task(J_com, a_com_cmd - Jdv_com, c.w_com)
 
-        A = self._A
-        A[self._r_dyn, :nv] = M
-        A[self._r_dyn, nv:nv + nu] = -self._B
+        A = self._A  # persistent: the -B block, the friction rows and the bound rows are constant
+        r_dyn = self._r_dyn
+        A[r_dyn, :nv] = M
         l, u = self._l, self._u
-        l[self._r_dyn] = u[self._r_dyn] = tau_g - Cv
-        f_lo = np.zeros(nf)
-        f_hi = np.zeros(nf)
+        l[r_dyn] = u[r_dyn] = tau_g - Cv
         col = nv + nu
         r_st = self._r_stance.start
         for i, foot in enumerate(self._feet):
             frame = foot.body.body_frame()
-            Jp = plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, frame, foot.points_B.T, W, W)
             k = 3 * len(foot.points_B)
-            A[self._r_dyn, col:col + k] = -Jp.T
+            A[r_dyn, col:col + k] = -plant.CalcJacobianTranslationalVelocity(
+                ctx, JacobianWrtVariable.kV, frame, foot.points_B.T, W, W).T
             J_S = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame, foot.sole_center_B, W, W)
             Jdv_S = plant.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, frame, foot.sole_center_B,
                                                       W, W).get_coeffs()
@@ -418,14 +453,10 @@ class InverseDynamicsQp(LeafSystem):
             A[rows, :nv] = J_S
             if stance[i]:
                 l[rows] = u[rows] = -Jdv_S - c.stance_kd * V_S
-                f_hi[col - nv - nu:col - nv - nu + k] = np.inf
-                f_lo[col - nv - nu:col - nv - nu + k] = -np.inf
-                f_lo[col - nv - nu + 2:col - nv - nu + k:3] = 0.0
-                f_hi[col - nv - nu + 2:col - nv - nu + k:3] = c.max_normal_force
             else:
                 l[rows] = -np.inf
                 u[rows] = np.inf
-                X_WS = plant.CalcRelativeTransform(ctx, W, frame) @ _translation(foot.sole_center_B)
+                X_WS = plant.CalcRelativeTransform(ctx, W, frame) @ self._X_BS[i]
                 if self._foot_ports[i].HasValue(context):
                     d = self._foot_ports[i].Eval(context)
                 else:
@@ -436,21 +467,26 @@ class InverseDynamicsQp(LeafSystem):
                 add_task(J_S, np.concatenate([a_ang, a_lin]) - Jdv_S, c.w_foot)
             col += k
         # Torso orientation.
-        J_T = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, self._torso.body_frame(), np.zeros(3), W, W)[:3]
-        Jdv_T = plant.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, self._torso.body_frame(), np.zeros(3),
+        torso = self._torso.body_frame()
+        J_T = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, torso, self._zero3, W, W)[:3]
+        Jdv_T = plant.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, torso, self._zero3,
                                                   W, W).get_coeffs()[:3]
         R_WT = plant.EvalBodyPoseInWorld(ctx, self._torso).rotation()
         alpha = c.torso_kp * rotation_error(RotationMatrix(RollPitchYaw(rpy_torso)), R_WT) - c.torso_kd * (J_T @ v)
         add_task(J_T, alpha - Jdv_T, c.w_torso)
-        # Posture (actuated joints).
-        a_post = c.posture_kp * (self._q_nominal[self._iq_act] - q[self._iq_act]) - c.posture_kd * v[self._iv_act]
-        P[self._iv_act, self._iv_act] += c.w_posture
-        g[self._iv_act] += -c.w_posture * a_post
-        P[np.arange(self._nx), np.arange(self._nx)] += c.w_regularization
+        # Posture (actuated joints), then the regularisation on the vdot diagonal.
+        iq, iv = self._iq_act, self._iv_act
+        a_post = c.posture_kp * (self._q_nominal[iq] - q[iq]) - c.posture_kd * v[iv]
+        Pv[iv, iv] += c.w_posture
+        gv[iv] += -c.w_posture * a_post
+        diag = self._diag_v
+        Pv[diag, diag] += c.w_regularization
+        P, g = self._P, self._g
+        P[:nv, :nv] = Pv
+        g[:nv] = gv
         # Bounds.
         box = self._r_box
-        l[box] = np.concatenate([np.full(nv, -1e4), -self._tau_max, f_lo])
-        u[box] = np.concatenate([np.full(nv, 1e4), self._tau_max, f_hi])
+        l[box], u[box] = self._box_bounds(stance)
 
         xd = discrete_state.get_mutable_vector(0).get_mutable_value()
         if self.recorded_qps is not None:

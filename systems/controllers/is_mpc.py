@@ -322,6 +322,14 @@ class MpcSolution:
     plan's), W, m and rad."""
 
 
+def _osqp_result(text: str, iters: int, x, y):
+    """(status, iterations, primal or None, dual or None) from one OSQP solve."""
+    status = _osqp_status(text)
+    if status <= MpcStatus.MAX_ITERATIONS and x is not None and np.all(np.isfinite(x)):
+        return status, iters, np.array(x), np.array(y)
+    return status, iters, None, None
+
+
 def _osqp_status(text: str) -> MpcStatus:
     text = text.lower()
     if text == "solved":
@@ -333,6 +341,52 @@ def _osqp_status(text: str) -> MpcStatus:
     if "infeasible" in text:
         return MpcStatus.INFEASIBLE
     return MpcStatus.FAILURE
+
+
+OSQP_INFTY = 1e30
+"""OSQP's infinity (``osqp.OSQP().constant("OSQP_INFTY")``): bounds beyond it are clipped to it, as its wrapper does."""
+
+
+class PersistentOsqp:
+    """A persistent `osqp.OSQP` instance driven through its extension object, with the same arithmetic as the
+    package's wrapper (bounds clipped at `OSQP_INFTY`): the wrapper's ``update``/``solve`` spend about 40 us per tick
+    on a constant lookup, a derivative cache and a results namespace. Falls back to the wrapper when the extension
+    object is not there (another osqp version)."""
+
+    def __init__(self, P, q, A, l, u, **settings):
+        self.solver = osqp.OSQP()
+        self.solver.setup(P, q, A, l, u, **settings)
+        self._raw = getattr(self.solver, "_solver", None)
+        if self._raw is not None and not all(hasattr(self._raw, k) for k in ("update_data_vec", "update_data_mat",
+                                                                                 "warm_start", "solve", "info")):
+            self._raw = None
+
+    def update(self, q=None, l=None, u=None, Px=None, Ax=None) -> None:
+        """New q, l, u (any may be None) and, optionally, new values of P's and A's fixed patterns."""
+        if self._raw is None:
+            kwargs = {k: v for k, v in (("q", q), ("l", l), ("u", u), ("Px", Px), ("Ax", Ax)) if v is not None}
+            self.solver.update(**kwargs)
+            return
+        if l is not None:
+            l = np.maximum(l, -OSQP_INFTY)
+        if u is not None:
+            u = np.minimum(u, OSQP_INFTY)
+        if q is not None or l is not None or u is not None:
+            self._raw.update_data_vec(q=q, l=l, u=u)
+        if Px is not None or Ax is not None:
+            self._raw.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+
+    def warm_start(self, x, y) -> None:
+        (self._raw or self.solver).warm_start(x, y)
+
+    def solve(self) -> tuple[str, int, np.ndarray, np.ndarray]:
+        """(status text, iterations, x, y) of one solve (x, y fresh arrays)."""
+        if self._raw is None:
+            res = self.solver.solve(raise_error=False)
+            return res.info.status, int(res.info.iter), res.x, res.y
+        self._raw.solve()
+        info, solution = self._raw.info, self._raw.solution
+        return info.status, int(info.iter), solution.x, solution.y
 
 
 def program_matrices(prog: MathematicalProgram) -> tuple[sp.csc_matrix, np.ndarray, sp.csc_matrix, np.ndarray,
@@ -518,7 +572,6 @@ class IsMpcProblem:
         A = sp.csc_matrix((self._full_A_data(self._zmp_A_data(self._theta)),
                            self._A_indices, self._A_indptr), shape=T.shape)
         o = self.config.osqp
-        self._osqp = osqp.OSQP()
         if not (np.allclose(P_prog.toarray(), self.hessian) and np.allclose(A_prog.toarray(), A.toarray())):
             raise RuntimeError("IsMpcProblem: extracted program matrices differ from the OSQP setup")
         self._osqp_setup_args = (P, q_prog, A, np.concatenate([-np.ones(2 * self.N), np.zeros(4)]),
@@ -527,7 +580,7 @@ class IsMpcProblem:
                                    polishing=bool(o.polishing), adaptive_rho=bool(o.adaptive_rho), rho=o.rho,
                                    check_termination=int(o.check_termination), warm_starting=True)
         self._osqp_theta0 = self._theta.copy()
-        self._osqp.setup(*self._setup_copies(), **self._osqp_settings)
+        self._osqp = PersistentOsqp(*self._setup_copies(), **self._osqp_settings)
 
     def _full_A_data(self, zmp_data: np.ndarray) -> np.ndarray:
         return np.concatenate([zmp_data, self._stab_vals])[self._A_src]
@@ -625,8 +678,7 @@ class IsMpcProblem:
         """Forgets solver-internal history (OSQP's adapted rho and its stored iterate), so that a sequence of
         solves started after a reset repeats exactly (the IsMpc system calls it at initialization)."""
         if self._osqp is not None:
-            self._osqp = osqp.OSQP()
-            self._osqp.setup(*self._setup_copies(), **self._osqp_settings)
+            self._osqp = PersistentOsqp(*self._setup_copies(), **self._osqp_settings)
             self._theta = self._osqp_theta0.copy()
 
     def _set_slack_free(self, free: bool) -> None:
@@ -647,12 +699,7 @@ class IsMpcProblem:
     def _solve_once(self, warm_primal):
         """(status, iterations, primal or None, dual or None) of one solve of the current QP."""
         if self._osqp is not None:
-            res = self._osqp.solve(raise_error=False)
-            status = _osqp_status(res.info.status)
-            iters = int(res.info.iter)
-            if status <= MpcStatus.MAX_ITERATIONS and res.x is not None and np.all(np.isfinite(res.x)):
-                return status, iters, np.array(res.x), np.array(res.y)
-            return status, iters, None, None
+            return _osqp_result(*self._osqp.solve())
         guess = warm_primal if warm_primal is not None else np.zeros(self.num_vars)
         result = self._drake_solver.Solve(self.prog, guess, self._drake_options)
         details = result.get_solver_details()
@@ -809,13 +856,11 @@ class AdaptiveIsMpcProblem:
         self._osqp_settings = dict(verbose=False, eps_abs=o.eps_abs, eps_rel=o.eps_rel, max_iter=int(o.max_iter),
                                    polishing=bool(o.polishing), adaptive_rho=bool(o.adaptive_rho), rho=o.rho,
                                    check_termination=int(o.check_termination), warm_starting=True)
-        self._osqp = osqp.OSQP()
-        self._osqp.setup(*(a.copy() for a in self._osqp_setup_args), **self._osqp_settings)
+        self._osqp = PersistentOsqp(*(a.copy() for a in self._osqp_setup_args), **self._osqp_settings)
 
     def reset_solver(self) -> None:
         """A fresh OSQP instance (see `IsMpcProblem.reset_solver`)."""
-        self._osqp = osqp.OSQP()
-        self._osqp.setup(*(a.copy() for a in self._osqp_setup_args), **self._osqp_settings)
+        self._osqp = PersistentOsqp(*(a.copy() for a in self._osqp_setup_args), **self._osqp_settings)
 
     # ---- one tick -----------------------------------------------------------------------------------
     def slots(self, plan: FootstepPlan, t: float) -> np.ndarray:
@@ -955,12 +1000,7 @@ class AdaptiveIsMpcProblem:
         return MpcSolution(status, zdot, pred, r, iters, t2 - t1, t3 - t0, x, y, footsteps)
 
     def _solve_once(self):
-        res = self._osqp.solve(raise_error=False)
-        status = _osqp_status(res.info.status)
-        iters = int(res.info.iter)
-        if status <= MpcStatus.MAX_ITERATIONS and res.x is not None and np.all(np.isfinite(res.x)):
-            return status, iters, np.array(res.x), np.array(res.y)
-        return status, iters, None, None
+        return _osqp_result(*self._osqp.solve())
 
     def shifted_warm_start(self, primal: np.ndarray, dual: np.ndarray, slot_shift: int = 0
                            ) -> tuple[np.ndarray, np.ndarray]:

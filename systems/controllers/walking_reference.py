@@ -8,6 +8,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from leglab.models.g1 import SOLE_CENTER_F
+from leglab.systems.estimators.walking_state_estimator import SharedPlantContext
 from leglab.systems.planners.footstep_plan import LEFT, RIGHT
 
 
@@ -29,12 +30,15 @@ class WalkingReference(LeafSystem):
                torso_desired (3) -- the InverseDynamicsQp layouts.
     """
 
-    def __init__(self, plant, foot_bodies, com_height: float, terrain_follow: bool = True):
+    def __init__(self, plant, foot_bodies, com_height: float, terrain_follow: bool = True,
+                 plant_context: SharedPlantContext | None = None):
+        """:param plant_context: a scratch plant Context shared with other systems of the diagram (its own when
+            None)."""
         super().__init__()
         self._h = float(com_height)
         self._follow = bool(terrain_follow)
         self._plant = plant
-        self._ctx = plant.CreateDefaultContext()
+        self._kin = plant_context or SharedPlantContext(plant)
         self._feet = foot_bodies
         self._foot_in = {(foot, kind): self.DeclareVectorInputPort(f"{side}_foot_{kind}", 1 if kind == "in_contact" else 6)
                          for foot, side in ((LEFT, "left"), (RIGHT, "right"))
@@ -61,8 +65,7 @@ class WalkingReference(LeafSystem):
         if not self._follow:
             return np.zeros(3), np.array([0.0, 0.0, 1.0]), RotationMatrix()
         support = int(round(float(self._support.Eval(context)[0])))
-        self._plant.SetPositionsAndVelocities(self._ctx, self._state.Eval(context))
-        X = self._plant.EvalBodyPoseInWorld(self._ctx, self._feet[support])
+        X = self._plant.EvalBodyPoseInWorld(self._kin.at(self._state.Eval(context)), self._feet[support])
         R = X.rotation().matrix()
         p = R @ SOLE_CENTER_F + X.translation()
         rpy = RollPitchYaw(X.rotation())

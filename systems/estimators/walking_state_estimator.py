@@ -59,18 +59,41 @@ def measured_zmp(points_W: np.ndarray, forces_W: np.ndarray) -> tuple[np.ndarray
     return np.array([x, y, h]), total
 
 
+class SharedPlantContext:
+    """One scratch plant Context for the systems of a diagram that compute kinematics from the plant state (the
+    walking estimator, reference, torso-up signal and inverse-dynamics QP): ``at(x)`` writes the state only when it
+    differs from the last one written, so the plant's kinematics caches in that Context (poses, velocities) are
+    computed once per state rather than once per system. It is a memo of the state values, not of who asks: use it
+    for one simulation at a time (as each system's own scratch Context before it)."""
+
+    def __init__(self, plant: MultibodyPlant):
+        self.plant = plant
+        self.context = plant.CreateDefaultContext()
+        self._x = None
+
+    def at(self, x: np.ndarray):
+        """The scratch plant Context at state x = [q; v] (not to be modified by the caller)."""
+        if self._x is None or not np.array_equal(x, self._x):
+            self.plant.SetPositionsAndVelocities(self.context, x)
+            self._x = np.array(x, dtype=float)
+        return self.context
+
+
 class WalkingStateEstimator(LeafSystem):
     """CoM, measured ZMP, angular momentum and support-frame quantities (see the module docstring).
 
     A scratch plant context lives in the system object (use one instance per simulator).
     """
 
-    def __init__(self, plant: MultibodyPlant, foot_bodies, sole_center_F: np.ndarray):
+    def __init__(self, plant: MultibodyPlant, foot_bodies, sole_center_F: np.ndarray,
+                 plant_context: SharedPlantContext | None = None):
+        """:param plant_context: a scratch plant Context shared with other systems of the diagram (its own when
+            None)."""
         super().__init__()
         self._plant = plant
-        self._ctx = plant.CreateDefaultContext()
+        self._kin = plant_context or SharedPlantContext(plant)
         self._feet = list(foot_bodies)
-        self._foot_index = {b.index(): i for i, b in enumerate(self._feet)}
+        self._foot_index = {int(b.index()): i for i, b in enumerate(self._feet)}
         self._X_FS = RigidTransform(np.asarray(sole_center_F, float))
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("plant_state", nx)
@@ -135,26 +158,30 @@ class WalkingStateEstimator(LeafSystem):
     # ----- computation
     def _foot_forces(self, contact: ContactResults):
         """Contact points (n, 3), forces on the feet (n, 3) and per-foot normal force totals."""
-        points, forces = [], []
-        fn = np.zeros(len(self._feet))
+        points, forces, feet = [], [], []
+        index = self._foot_index
         for i in range(contact.num_point_pair_contacts()):
             info = contact.point_pair_contact_info(i)
-            a, b = info.bodyA_index(), info.bodyB_index()
-            if b in self._foot_index:
-                f, k = np.asarray(info.contact_force()), self._foot_index[b]
-            elif a in self._foot_index:
-                f, k = -np.asarray(info.contact_force()), self._foot_index[a]
+            b = int(info.bodyB_index())
+            if b in index:
+                forces.append(info.contact_force())
+                feet.append(index[b])
             else:
-                continue
-            points.append(np.asarray(info.contact_point()))
-            forces.append(f)
-            fn[k] += f[2]
-        return np.array(points).reshape(-1, 3), np.array(forces).reshape(-1, 3), fn
+                a = int(info.bodyA_index())
+                if a not in index:
+                    continue
+                forces.append(-info.contact_force())
+                feet.append(index[a])
+            points.append(info.contact_point())
+        points, forces = np.array(points).reshape(-1, 3), np.array(forces).reshape(-1, 3)
+        fn = np.zeros(len(self._feet))
+        for k, fz in zip(feet, forces[:, 2]):  # in contact order, as a running sum per foot
+            fn[k] += fz
+        return points, forces, fn
 
     def _calc_estimate(self, context, value) -> None:
-        plant, ctx = self._plant, self._ctx
-        x = self._state_port.Eval(context)
-        plant.SetPositionsAndVelocities(ctx, x)
+        plant = self._plant
+        ctx = self._kin.at(self._state_port.Eval(context))
         p_com = plant.CalcCenterOfMassPositionInWorld(ctx)
         v_com = plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
         contact = self._contact_port.Eval(context)
