@@ -33,7 +33,7 @@ TASKS: dict[str, Entry] = {
     "ant": Entry("leglab/AntSensors-v0: PPO/TD3/SAC walk the Ant at 0.5 m/s over sensor configurations v0-v6", "leglab.examples.ant"),
     "ant-study": Entry("PPO vs TD3 vs SAC over the Ant's sensor configurations and DR: grid runner and report", "leglab.examples.ant_study"),
     "g1-one-leg": Entry("leglab/G1OneLeg-v0: SAC joint velocities, stand on one leg (RoboCup one-leg thesis)", "leglab.examples.g1_one_leg"),
-    "go2": Entry("leglab/Go2Velocity-v0: PPO (asymmetric actor-critic) blind Go2 velocity tracking, trotting prior or none", "leglab.training.tasks.go2"),
+    "go2": Entry("leglab/Go2Velocity-v0: PPO (asymmetric actor-critic) blind Go2 velocity tracking, trotting prior or none", "leglab.examples.go2"),
 }
 
 BENCHES: dict[str, Entry] = {

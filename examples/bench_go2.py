@@ -15,7 +15,8 @@ import numpy as np
 
 from leglab.bench import BenchResult, vec_env_steps_per_sec
 from leglab.training.sb3_runner import make_vec_env, normalized_vec_env
-from leglab.training.tasks.go2 import ENV_ID, Go2EnvConfig, Go2TaskConfig, make_env, make_ppo
+from leglab.examples.go2 import Go2TaskConfig, make_ppo
+from leglab.training.tasks.go2 import ENV_ID, Go2EnvConfig, make_env
 
 
 def _config(time_step: float, prior: str = "tg"):

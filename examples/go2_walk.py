@@ -18,7 +18,8 @@ from leglab.config import add_config_flag, resolve_config
 from leglab.errors import UsageError, check_output_dir, check_output_file
 from leglab.diagrams.recording import make_meshcat
 from leglab.training import sb3_runner
-from leglab.training.tasks.go2 import Go2TaskConfig, _vecnormalize_path, make_env, parse_command, write_plots
+from leglab.examples.go2 import Go2TaskConfig, parse_command, vecnormalize_path, write_plots
+from leglab.training.tasks.go2 import make_env
 
 
 def add_run_arguments(parser) -> None:
@@ -61,7 +62,7 @@ def run(args) -> int:
         act = lambda obs: np.zeros(env.action_space.shape, np.float32)  # noqa: E731
     else:
         model = sb3_runner.load_model(args.policy, env)
-        act = sb3_runner.policy_fn(model, _vecnormalize_path(args.policy))
+        act = sb3_runner.policy_fn(model, vecnormalize_path(args.policy))
     obs, info = env.reset(seed=args.seed)
     if args.record:
         env.start_recording()

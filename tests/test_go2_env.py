@@ -165,7 +165,7 @@ def test_ppo_trains_saves_and_loads(tmp_path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from leglab.training.tasks.go2 import Go2TaskConfig, make_ppo
+    from leglab.examples.go2 import Go2TaskConfig, make_ppo
 
     config = Go2TaskConfig()
     config.env = _config()

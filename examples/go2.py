@@ -1,0 +1,332 @@
+"""``leglab train|eval go2``: PPO with the asymmetric actor-critic on leglab/Go2Velocity-v0 (QRC 2024 Go2 paper).
+
+    leglab train go2 --policy low_speed --prior tg --steps 1000000 --envs 2 --out runs/go2
+    leglab eval go2 --episodes 20 --episode-sec 10 --seed 0 [--policy-file prior|PATH.zip] [--pushes N]
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from leglab.config import Check, add_config_flag, load_config, resolve_config
+from leglab.errors import UsageError
+from leglab.training import checkpoints, rllib_runner, sb3_runner
+from leglab.training.asymmetric_policy import AsymmetricActorCriticPolicy
+from leglab.training.sb3_runner import TrainConfig
+from leglab.training.tasks.go2 import (ENV_ID, POLICIES, POLICY_DIR, Go2Env, Go2EnvConfig, actor_observation_size,
+                                       make_env)
+
+def _default_train() -> TrainConfig:
+    return TrainConfig(algo="ppo", total_steps=1_000_000, envs=2, out="runs/go2", eval_every=0,
+                       checkpoint_every=20_000, net_arch=[128, 256, 128], learning_rate=1e-4, gamma=0.99,
+                       batch_size=512, n_steps=1024, n_epochs=5, ent_coef=0.0, normalize_observations=True)
+
+
+@dataclass
+class Go2PolicyConfig:
+    """The asymmetric actor-critic of the Go2 policies."""
+
+    critic_arch: list[int] = field(default_factory=lambda: [256, 256])
+    """Hidden layers of the critic (the actor's are train.net_arch; the paper: 128, 256, 128)."""
+    log_std_init: float = -1.0
+    """Initial log standard deviation of the Gaussian actions (std 0.37 in normalized action units)."""
+    activation: str = "elu"
+    """Hidden activation: elu (legged_gym) or tanh."""
+    target_kl: float = 0.02
+    """PPO stops an update's epochs once the approximate KL exceeds 1.5 x this (legged_gym adapts the learning
+    rate to a KL of 0.01 instead); 0 = no limit."""
+
+    def validate(self, check: Check) -> None:
+        check.range("target_kl", 0.0, 1.0)
+        check.range("critic_arch", 1, 65_536)
+        check.range("log_std_init", -5.0, 2.0)
+        check.choice("activation", ("elu", "tanh"))
+
+
+def _default_env() -> Go2EnvConfig:
+    env = Go2EnvConfig()
+    env.locomotion.plant.time_step = 0.01  # passes the 5 ms tests too (tests/test_go2_model.py, test_go2_prior.py)
+    # Falls end episodes here (the paper's locomotion policies run on): a fall costs 1 (Table 4: 0), else lying
+    # down and falling early both earn the clipped 0 and the few samples of this budget teach nothing about it.
+    env.reward_weights = {"termination": -1.0}
+    return env
+
+
+@dataclass
+class Go2TaskConfig:
+    """What ``--config`` / ``--set`` address for ``leglab train|eval go2``."""
+
+    train: TrainConfig = field(default_factory=_default_train)
+    """Training run (leglab.training.sb3_runner.TrainConfig; PPO)."""
+    env: Go2EnvConfig = field(default_factory=_default_env)
+    """Environment, rewards and randomization (training default: 10 ms plant step)."""
+    policy: Go2PolicyConfig = field(default_factory=Go2PolicyConfig)
+    """The asymmetric actor-critic."""
+
+
+def _env_flags(parser) -> None:
+    add_config_flag(parser, "--policy", choices=POLICIES, example="low_speed",
+                    to_sets=lambda v: [f"env.policy={v}"] + (["env.command_vx=[0.0, 0.0]", "env.command_vy=[0.0, 0.0]",
+                                                              "env.command_wz=[0.0, 0.0]", "env.episode_time_sec=10.0"]
+                                                             if v == "stationary" else []),
+                    help="which of the paper's policies (env.policy; stationary also zeroes the commands, 10 s)")
+    add_config_flag(parser, "--prior", choices=("tg", "none"), example="tg",
+                    to_sets=lambda v: [f"env.locomotion.prior={v}"] + (["env.locomotion.action_scale=0.5"]
+                                                                      if v == "none" else []),
+                    help="trotting-generator prior under the residual, or none (env.locomotion.prior; none "
+                         "also sets env.locomotion.action_scale=0.5 rad)")
+    add_config_flag(parser, "--stage", type=int, choices=(1, 2), example="1",
+                    to_sets=lambda v: [f"env.stage={v}"], help="training stage: Table 4/5 column (env.stage)")
+
+
+def add_train_arguments(parser) -> None:
+    sb3_runner.add_train_arguments(parser, default_out="runs/go2")
+    _env_flags(parser)
+
+
+def make_ppo(config: Go2TaskConfig, venv, tensorboard_log: str | None):
+    """PPO with the asymmetric actor-critic (actor: actor_size entries; critic: all)."""
+    import torch
+    from stable_baselines3 import PPO
+
+    t, p = config.train, config.policy
+    actor_size = actor_observation_size(config.env)
+    arch = dict(pi=[int(n) for n in t.net_arch], vf=[int(n) for n in p.critic_arch])
+    kwargs = dict(actor_size=actor_size, net_arch=arch,
+                  activation_fn=torch.nn.ELU if p.activation == "elu" else torch.nn.Tanh, log_std_init=p.log_std_init)
+    return PPO(AsymmetricActorCriticPolicy, venv, n_steps=t.n_steps, batch_size=t.batch_size, n_epochs=t.n_epochs,
+               ent_coef=0.0 if t.ent_coef is None else float(t.ent_coef), learning_rate=t.learning_rate,
+               gamma=t.gamma, gae_lambda=0.95, clip_range=0.2, max_grad_norm=1.0, seed=t.seed,
+               target_kl=p.target_kl if p.target_kl > 0 else None,
+               tensorboard_log=tensorboard_log, verbose=0, device="cpu", policy_kwargs=kwargs)
+
+
+def _logger_callback(out: str):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Go2Logger(BaseCallback):
+        """reward/<term> and ends/<reason> means in TensorBoard, and learning_curve.csv (one row per rollout:
+        timesteps, wall s, mean return and length of the episodes finished in it, fall fraction,
+        mean velocity-tracking error)."""
+
+        def __init__(self):
+            super().__init__()
+            self.returns, self.lengths, self.ends = [], [], []
+            self.err = []
+            self.t0 = time.time()
+            self.path = os.path.join(out, "learning_curve.csv")
+
+        def _on_step(self) -> bool:
+            for info, done in zip(self.locals.get("infos", []), self.locals.get("dones", [])):
+                for k, v in info.get("reward_terms", {}).items():
+                    self.logger.record_mean(f"reward/{k}", float(v))
+                if "command" in info:
+                    e = np.asarray(info["command"][:2]) - np.asarray(info["base_velocity_B"][:2])
+                    self.err.append(float(e @ e))
+                if done:
+                    ep = info.get("episode")
+                    if ep is not None:
+                        self.returns.append(float(ep["r"]))
+                        self.lengths.append(int(ep["l"]))
+                    self.ends.append(str(info.get("reason", "")))
+            return True
+
+        def _on_rollout_end(self) -> None:
+            falls = float(np.mean([e in ("fall", "base_contact") for e in self.ends])) if self.ends else float("nan")
+            for r in ("fall", "base_contact", "time_limit", "stood_up"):
+                if self.ends:
+                    self.logger.record(f"ends/{r}", float(np.mean([e == r for e in self.ends])))
+            rmse = float(np.sqrt(np.mean(self.err))) if self.err else float("nan")
+            self.logger.record("rollout/tracking_rmse_xy", rmse)
+            new = not os.path.isfile(self.path)
+            with open(self.path, "a", newline="") as f:
+                w = csv.writer(f)
+                if new:
+                    w.writerow(["timesteps", "wall_s", "episodes", "mean_return", "mean_length", "fall_fraction",
+                                "tracking_rmse_xy"])
+                w.writerow([self.model.num_timesteps, round(time.time() - self.t0, 1), len(self.returns),
+                            round(float(np.mean(self.returns)), 4) if self.returns else "",
+                            round(float(np.mean(self.lengths)), 1) if self.lengths else "", round(falls, 3),
+                            round(rmse, 4)])
+            self.returns, self.lengths, self.ends, self.err = [], [], [], []
+
+    return Go2Logger()
+
+
+def train(args) -> int:
+    config = sb3_runner.load_task_config(Go2TaskConfig, args)
+    if config.train.algo != "ppo":
+        raise UsageError(f"train.algo={config.train.algo!r}: go2 trains PPO only (the asymmetric actor-critic)")
+    out = config.train.out
+    os.makedirs(out, exist_ok=True)
+    final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=bool(args.resume),
+                             task_config=config, model_factory=lambda t, venv, tb: make_ppo(config, venv, tb),
+                             callbacks=[_logger_callback(out)],
+                             extra_meta={"env": {"policy": config.env.policy, "prior": config.env.locomotion.prior,
+                                                 "stage": config.env.stage}})
+    print(f"saved {final}")
+    return 0
+
+
+# --- evaluation -------------------------------------------------------------------------------
+SPEED_BINS = (0.0, 0.35, 0.7, 1.2)
+"""Bins of the commanded planar speed |(vx, vy)|, m/s, for the per-bin tracking RMSE."""
+
+
+def add_eval_arguments(parser) -> None:
+    parser.add_argument("--policy-file", metavar="PATH|prior", default=os.path.join(POLICY_DIR, "low_speed_tg.zip"),
+                        help="SB3 zip of a trained Go2 policy, or 'prior' for the trotting prior alone (zero action)")
+    parser.add_argument("--episodes", type=int, default=20, help="episodes (default 20)")
+    parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
+    parser.add_argument("--episode-sec", type=float, default=10.0, help="episode length, s (default 10)")
+    parser.add_argument("--pushes", type=int, default=0, help="random 0.1 s pushes of 50 N per episode (default 0)")
+    parser.add_argument("--plots", metavar="DIR", help="write commanded vs measured velocity plots of episode 0")
+    parser.add_argument("--command", metavar="VX,VY,WZ", help="one fixed command for every episode (default: drawn "
+                                                              "per episode over the goal's ranges)")
+    _env_flags(parser)
+
+
+def parse_command(text: str) -> list[float]:
+    """"vx,vy,wz" (m/s, m/s, rad/s) -> three floats; UsageError otherwise."""
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise UsageError(f"--command {text!r}: needs vx,vy,wz (m/s, m/s, rad/s), e.g. 0.5,0,0") from None
+    if len(values) != 3 or not all(np.isfinite(values)):
+        raise UsageError(f"--command {text!r}: needs three finite numbers vx,vy,wz")
+    return values
+
+
+def evaluation_env_config(config: Go2EnvConfig, episode_sec: float, pushes: int,
+                          command: list[float] | None = None) -> Go2EnvConfig:
+    """The goal's evaluation: vx in [-1, 1], vy in [-0.5, 0.5], wz in [-1, 1] (or one fixed ``command``), one
+    command per episode, randomization as trained; a fall or base contact ends an episode and counts as a fall."""
+    loco = dataclasses.replace(config.locomotion, command_count=1, push_slots=max(pushes, 0))
+    ranges = dict(command_vy=[-0.5, 0.5])
+    if command is not None:
+        ranges = dict(command_vx=[command[0]] * 2, command_vy=[command[1]] * 2, command_wz=[command[2]] * 2)
+    return dataclasses.replace(config, locomotion=loco, episode_time_sec=episode_sec, zero_command_probability=0.0,
+                               idle_probability=0.0, pushes_per_episode=pushes, **ranges)
+
+
+def evaluate(args) -> int:
+    import torch
+
+    torch.set_num_threads(1)
+    task_config = resolve_config(Go2TaskConfig, args)
+    prior_only = args.policy_file == "prior"
+    env_config = task_config.env
+    if not prior_only:
+        saved = os.path.join(os.path.dirname(os.path.abspath(args.policy_file)), "config.yaml")
+        if os.path.isfile(saved):
+            env_config = load_config(Go2TaskConfig, saved).env
+    if args.episodes < 1 or args.episode_sec <= 0 or args.pushes < 0:
+        raise UsageError("--episodes >= 1, --episode-sec > 0 and --pushes >= 0 are required")
+    command = parse_command(args.command) if args.command else None
+    env_config = evaluation_env_config(env_config, args.episode_sec, args.pushes, command)
+    env = make_env(env_config)
+    if prior_only:
+        if env_config.locomotion.prior != "tg":
+            raise UsageError("--policy-file prior needs the trotting prior (--prior tg)")
+        act = lambda obs: np.zeros(env.action_space.shape, np.float32)  # noqa: E731
+    elif rllib_runner.is_rllib_checkpoint(args.policy_file):  # a `leglab train go2 --backend rllib` run
+        act = rllib_runner.load_policy_fn(args.policy_file, observation_space=env.observation_space,
+                                          action_space=env.action_space)
+    else:
+        model = sb3_runner.load_model(args.policy_file, env)
+        act = sb3_runner.policy_fn(model, vecnormalize_path(args.policy_file), deterministic=True)
+    stats = run_evaluation(env, act, args.episodes, args.seed)
+    print(f"{ENV_ID} {args.policy_file}  policy {env_config.policy}  prior {env_config.locomotion.prior}  "
+          f"{args.episodes} episodes of {args.episode_sec:g} s, seed {args.seed}, pushes/episode {args.pushes}")
+    print(format_evaluation(stats))
+    if args.plots:
+        for path in write_plots(stats["trace"], args.plots):
+            print(f"wrote {path}")
+    return 0
+
+
+def vecnormalize_path(policy_path: str) -> str | None:
+    folder = os.path.dirname(os.path.abspath(policy_path))
+    direct = os.path.join(folder, "vecnormalize.pkl")
+    if os.path.isfile(direct):
+        return direct
+    ckpt = checkpoints.latest(folder)
+    return ckpt.file("vecnormalize.pkl") if ckpt is not None else None
+
+
+def run_evaluation(env: Go2Env, act, episodes: int, seed: int) -> dict:
+    """Per episode: command, velocity errors after the first second, fall, pushes; plus episode 0's trace."""
+    rows, trace = [], None
+    for i in range(episodes):
+        obs, info = env.reset(seed=seed + i)
+        cmd = info["command"].copy()
+        errs, falls, t_list, meas = [], False, [], []
+        while True:
+            obs, reward, terminated, truncated, info = env.step(act(obs))
+            v = np.r_[info["base_velocity_B"][:2], info["yaw_rate"]]
+            if info["time"] >= 1.0:
+                errs.append(v - cmd)
+            if i == 0:
+                t_list.append(info["time"])
+                meas.append(v)
+            if terminated or truncated:
+                falls = info["reason"] in ("fall", "base_contact")
+                break
+        e = np.array(errs) if errs else np.full((1, 3), np.nan)
+        rows.append(dict(command=cmd, rmse_xy=float(np.sqrt(np.mean(np.sum(e[:, :2] ** 2, axis=1)))),
+                         rmse_wz=float(np.sqrt(np.mean(e[:, 2] ** 2))), fall=falls, reason=info["reason"],
+                         pushes=int(env.config.pushes_per_episode)))
+        if i == 0:
+            trace = dict(t=np.array(t_list), measured=np.array(meas), command=cmd)
+    return dict(rows=rows, trace=trace)
+
+
+def format_evaluation(stats: dict) -> str:
+    rows = stats["rows"]
+    lines = ["speed bin |c_xy| m/s   episodes   RMSE v_xy (m/s)   RMSE w_z (rad/s)   falls"]
+    speeds = np.array([np.linalg.norm(r["command"][:2]) for r in rows])
+    for lo, hi in zip(SPEED_BINS[:-1], SPEED_BINS[1:]):
+        sel = [r for r, s in zip(rows, speeds) if lo <= s < hi]
+        if not sel:
+            continue
+        lines.append(f"[{lo:.2f}, {hi:.2f})            {len(sel):8d}   {_rms([r['rmse_xy'] for r in sel]):15.3f}   "
+                     f"{_rms([r['rmse_wz'] for r in sel]):16.3f}   {sum(r['fall'] for r in sel):5d}")
+    lines.append(f"overall                {len(rows):8d}   {_rms([r['rmse_xy'] for r in rows]):15.3f}   "
+                 f"{_rms([r['rmse_wz'] for r in rows]):16.3f}   {sum(r['fall'] for r in rows):5d}")
+    pushes = sum(r["pushes"] for r in rows)
+    if pushes:
+        lines.append(f"pushes {pushes}, episodes that fell {sum(r['fall'] for r in rows)}/{len(rows)}")
+    return "\n".join(lines)
+
+
+def _rms(values) -> float:
+    v = np.array(values, float)
+    v = v[np.isfinite(v)]
+    return float(np.sqrt(np.mean(v ** 2))) if len(v) else float("nan")
+
+
+def write_plots(trace: dict, folder: str) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(folder, exist_ok=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
+    for k, (ax, name) in enumerate(zip(axes, ("v_x (m/s)", "v_y (m/s)", "w_z (rad/s)"))):
+        ax.plot(trace["t"], trace["measured"][:, k], label="measured")
+        ax.axhline(trace["command"][k], color="k", ls="--", label="commanded")
+        ax.set_ylabel(name)
+    axes[0].legend(loc="best")
+    axes[-1].set_xlabel("t (s)")
+    fig.tight_layout()
+    path = os.path.join(folder, "go2_velocity_tracking.png")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return [path]
