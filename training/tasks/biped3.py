@@ -270,7 +270,7 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
     return env
 
 
-# --- CLI task: leglab train|eval biped3 -------------------------------------------------------
+# --- training: the task config of `leglab train biped3` and the behaviour-cloned PD warm start ----------
 def _default_train():
     return TrainConfig(algo="td3", total_steps=60_000, out="runs/biped3", eval_every=10_000, eval_episodes=3,
                        checkpoint_every=10_000, learning_rate=1e-3, gamma=0.99, net_arch=[256, 256],
