@@ -4,13 +4,13 @@ Each experiment runs for the virtual-constraint PD controller and/or a trained a
 
 * gait quality (figures like the study's panels: limit cycles q_j vs q_j', hip velocity, step
   length and frequency per step, torques, angles);
-* a 1000-step stability run (seed 2.2.4);
+* a 1000-step stability run (the study: 2.2.4);
 * steady-state velocity and step length reached for different velocity targets (PD: re-tuned per
   target with the study's eq. 13; agent: its single gait);
 * an external horizontal push/pull at the hip at the 10th step for 0.2 s, bisected to the largest
-  force survived for 20 more steps (seed 2.3.1);
+  force survived for 20 more steps (the study: 2.3.1);
 * Gaussian noise on each measured coordinate, bisected to the largest sigma tolerated for 20 steps
-  (seed 2.3.2; all noise seeds must survive).
+  (the study's 2.3.2; all noise seeds must survive).
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ MultibodyPlant of the same model in tests/test_biped3_model.py)::
     M(q) q'' + C(q, q') q' + G(q) = B u + J_Hip(q)^T F_Hip_W,    B = [[1, 0], [0, 1], [-1, -1]]
 
 u1 acts between torso and stance leg, u2 between torso and swing leg [N m]; F_Hip_W is an external
-force on the hip [N] (pushes, seed 2.3.1).
+force on the hip [N] (pushes, the study's 2.3.1).
 
 Impact (heel strike): perfectly plastic, impulsive, at the swing foot (Grizzle / Westervelt): in
 extended coordinates qe = (q, x_St, z_St) the post-impact velocity solves

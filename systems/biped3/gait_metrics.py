@@ -65,7 +65,7 @@ def effort_per_distance(t, u, x_hip, u_max: float = 30.0) -> float:
 
 
 def normalized_mean_effort(u, u_max: float = 30.0) -> float:
-    """Mean over time of sum_i (u_i / U_max)^2 / 2 [-] (seed 3.2, U_max = 30 N m)."""
+    """Mean over time of sum_i (u_i / U_max)^2 / 2 [-] (the study's 3.2, U_max = 30 N m)."""
     u = np.asarray(u, float)
     return float(np.mean(((u / u_max) ** 2).sum(axis=1) / 2.0)) if len(u) else 0.0
 

@@ -52,6 +52,8 @@ OBSERVATION_NAMES = (
      "p_zref_x", "p_zref_y", "L_x", "L_y", "L_z", "next_x", "next_y", "next_cos", "next_sin",
      "nom_x", "nom_y", "nom_cos", "nom_sin"])
 """Names of the 25 base entries (see the module docstring)."""
+L_XY = slice(OBSERVATION_NAMES.index("L_x"), OBSERVATION_NAMES.index("L_y") + 1)
+"""The angular momentum about the support sole, x and y (support frame), in the observation."""
 E_L_NAMES = ["e_L_x", "e_L_y"]
 E_L = slice(len(OBSERVATION_NAMES), len(OBSERVATION_NAMES) + len(E_L_NAMES))
 """Where e_L sits in the observation (with an angular-momentum reference)."""

@@ -9,13 +9,13 @@ Env: observation (q1, q2, q3, q1', q2', q3') [rad, rad/s] (float32); action the 
     r_sp   = 0.5 min(x_hip', max_speed)        p_t    = 0.125 (q3 - torso_target)^2
     r_su   = 0.5                               p_zh   = 1.5 |z_hip - z_target|
     p_zswf = 3 z_swf                           p_q1q2 = 4 |q1 + q2|
-    p_effort = w_effort sum u^2 (seed 0.002, u in N m)
-    r_stl  = w_step (length of a completed step, at its heel strike) (seed 25)
-    p_imp  = w_impact [heel strike this agent step] (seed 0.5)
+    p_effort = w_effort sum u^2 (the study's 0.002, u in N m)
+    r_stl  = w_step (length of a completed step, at its heel strike) (the study: 25)
+    p_imp  = w_impact [heel strike this agent step] (the study: 0.5)
     p_mimic = w_mimic sqrt(sum (u - u_PD)^2 / 2): the seed writes actions^2 - u_PD^2 under the
               root; we use the squared difference so the term is a distance and never negative.
 
-Termination (seed 2.2.3): success after ``success_steps`` heel strikes (10 in training) -- reported
+Termination (the study: 2.2.3): success after ``success_steps`` heel strikes (10 in training) -- reported
 as *truncated* with ``info["reason"] = "success"`` so that the critic bootstraps (walking on is not a
 terminal state); failure if the hip is below the ground or any |q_i| > pi/2 ("fall: ..."), or no
 heel strike for ``stall_time_sec`` ("stall"); ``episode_time_sec`` -> truncated "time_limit".

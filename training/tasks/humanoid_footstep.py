@@ -41,7 +41,7 @@ from leglab.config import Check, validate_config
 from leglab.diagrams.humanoid_footstep import PLANS, TRAINING_PLANS, FootstepDiagramConfig, make_footstep_diagram
 from leglab.errors import UsageError
 from leglab.systems.estimators.walking_monitor import NONE, PLAN_FINISHED, REASON_NAMES
-from leglab.systems.policies.footstep_observation import E_L
+from leglab.systems.policies.footstep_observation import E_L, L_XY
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.footstep_reward import (CurriculumConfig, FootstepRewardConfig, RewardInputs, SlopeCurriculum,
                                              reward_terms, sample_slope)
@@ -285,11 +285,11 @@ def record_angular_momentum(config: HumanoidFootstepEnvConfig, plan: str) -> tup
     env = _PlanEnv(c, plan, HumanoidFootstepEnv.__new__(HumanoidFootstepEnv))
     env.owner.curriculum = SlopeCurriculum(dataclasses.replace(c.curriculum, enabled=False, initial_level=0))
     obs, info = env.env.reset(seed=0)
-    times, L = [info["time"]], [obs[14:16]]
+    times, L = [info["time"]], [obs[L_XY]]
     while True:
         obs, _, term, trunc, info = env.env.step(np.zeros(c.action_size))
         times.append(info["time"])
-        L.append(obs[14:16])
+        L.append(obs[L_XY])
         if term or trunc:
             break
     return np.array(times), np.array(L, dtype=float)
