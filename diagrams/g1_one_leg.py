@@ -13,6 +13,11 @@ Two builders share the plant, the sensors and the task's measurements:
     OneLegBalanceController (time schedule) -> InverseDynamicsQp (torques) -> plant
     plant -> SoleForceSensors -> OneLegBalanceFeatures (the same measurements as the agent's)
 
+``make_g1_one_leg_residual_env`` (``--controller residual``)::
+
+    the QP diagram, with action ([-1, 1]) -> ResidualTorque: tau = tau_QP + action * fraction * effort limit
+    (on the agent's action joints) -> plant; observation as the agent's, plus the schedule's phase
+
 Rates: the thesis steps PyBullet at 240 Hz and its agent every 5 steps (48 Hz). Drake-friendly nearest:
 the env's plant steps at 250 Hz (4 ms) and the agent every 5 plant steps (20 ms, 50 Hz); the QP diagram's
 plant steps at 500 Hz (2 ms, the step the walking stack is tested at) with the QP at 100 Hz.
@@ -50,10 +55,12 @@ from pydrake.systems.sensors import Accelerometer, Gyroscope
 
 from leglab.config import validate_config
 from leglab.diagrams.recording import add_meshcat
-from leglab.models.g1 import SOLE_CENTER_F, SOLE_POINTS_F, G1Handles, G1PlantConfig, make_g1_plant
+from leglab.errors import check_range
+from leglab.models.g1 import SOLE_CENTER_F, SOLE_POINTS_F, G1Handles, G1PlantConfig, effort_limits, make_g1_plant
 from leglab.systems.controllers.inverse_dynamics_qp import ContactFoot, InverseDynamicsQp, InverseDynamicsQpConfig
 from leglab.systems.controllers.joint_velocity_command import JointVelocityCommand
-from leglab.systems.controllers.one_leg_balance import SIDES, OneLegBalanceConfig, OneLegBalanceController
+from leglab.systems.controllers.one_leg_balance import (PHASE_HOLD, SIDES, OneLegBalanceConfig,
+                                                        OneLegBalanceController, ResidualTorque)
 from leglab.systems.disturbances.concatenator import SpatialForceConcatenator
 from leglab.systems.disturbances.external_force_source import ExternalForceConfig, ExternalForceSource
 from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
@@ -208,11 +215,12 @@ class OneLegObservation(LeafSystem):
       input  ``specific_force``    3       accelerometer reading, in I [m/s^2] (+g when at rest).
       input  ``plant_state``       nq+nv   plant positions then velocities.
       input  ``sole_forces``       8       sole sensor forces [N].
-      output ``observation``       14 + 2 n_a.
+      input  ``phase``             1       the QP schedule's phase (only ``with_phase``: the residual env).
+      output ``observation``       14 + 2 n_a (+ 1 with the phase).
     """
 
     def __init__(self, plant: MultibodyPlant, q_index, v_index, q_low, q_high, v_range,
-                 config: OneLegObservationConfig):
+                 config: OneLegObservationConfig, *, with_phase: bool = False):
         super().__init__()
         self._iq = np.asarray(q_index, int)
         self._iv = np.asarray(v_index, int)
@@ -224,7 +232,8 @@ class OneLegObservation(LeafSystem):
         self._accel = self.DeclareVectorInputPort("specific_force", 3)
         self._state = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
         self._forces = self.DeclareVectorInputPort("sole_forces", 2 * len(SOLE_POINTS_F))
-        self._size = 6 + 2 * len(self._iq) + 2 * len(SOLE_POINTS_F)
+        self._phase = self.DeclareVectorInputPort("phase", 1) if with_phase else None
+        self._size = 6 + 2 * len(self._iq) + 2 * len(SOLE_POINTS_F) + int(with_phase)
         self.DeclareVectorOutputPort("observation", self._size, self._calc)
 
     @property
@@ -236,13 +245,16 @@ class OneLegObservation(LeafSystem):
         x = self._state.Eval(context)
         q, v = x[:self._nq], x[self._nq:]
         g, a = c.gyro_range_rad_s, c.accel_range_m_s2
-        output.SetFromVector(np.concatenate([
+        parts = [
             np.clip(self._gyro.Eval(context) / g, -1.0, 1.0),
             np.clip(self._accel.Eval(context) / a, -1.0, 1.0),
             normalize(q[self._iq], self._q_lo, self._q_hi),
             normalize(v[self._iv], -self._v_range, self._v_range),
             normalize(self._forces.Eval(context), 0.0, c.force_range_N),
-        ]))
+        ]
+        if self._phase is not None:  # the QP schedule's phase 0..4 (residual env)
+            parts.append(normalize(self._phase.Eval(context), 0.0, float(PHASE_HOLD)))
+        output.SetFromVector(np.concatenate(parts))
 
 
 # --- configs ---------------------------------------------------------------------------------------
@@ -455,7 +467,6 @@ def make_g1_one_leg_env(config: G1OneLegEnvConfig | None = None, *, meshcat=None
     q_hi = np.array([j.position_upper_limits()[0] for j in joints])
     v_max = np.array([j.velocity_upper_limits()[0] for j in joints])
     iq = np.array([j.position_start() for j in joints])
-    iv = np.array([j.velocity_start() for j in joints])
     v_cap = config.velocity_fraction * v_max[act]
     command = builder.AddNamedSystem("velocity_command", JointVelocityCommand(
         act, v_cap, q_lo, q_hi, g1.q0[iq], config.g1.time_step))
@@ -463,23 +474,9 @@ def make_g1_one_leg_env(config: G1OneLegEnvConfig | None = None, *, meshcat=None
     zero = builder.AddNamedSystem("zero_torque", ConstantVectorSource(np.zeros(plant.num_actuators())))
     builder.Connect(zero.get_output_port(), plant.get_actuation_input_port())
 
-    imu_body = plant.GetBodyByName(IMU_BODY)
-    gyro = builder.AddNamedSystem("gyroscope", Gyroscope(imu_body, RigidTransform()))
-    accel = builder.AddNamedSystem("accelerometer", Accelerometer(imu_body, RigidTransform(), GRAVITY_W))
-    for sensor in (gyro, accel):
-        builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
-        builder.Connect(plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port())
-    builder.Connect(plant.get_body_spatial_accelerations_output_port(), accel.get_body_accelerations_input_port())
-    obs = builder.AddNamedSystem("observation", OneLegObservation(
-        plant, iq[act], iv[act], q_lo[act], q_hi[act], config.observation.velocity_range_fraction * v_max[act],
-        config.observation))
-    builder.Connect(gyro.get_measurement_output_port(), obs.GetInputPort("angular_velocity"))
-    builder.Connect(accel.get_measurement_output_port(), obs.GetInputPort("specific_force"))
-    builder.Connect(plant.get_state_output_port(), obs.GetInputPort("plant_state"))
-    builder.Connect(sensors.get_sole_forces_output_port(), obs.GetInputPort("sole_forces"))
+    obs = _add_observation(builder, g1, sensors, act, config.observation)
 
     builder.ExportInput(command.get_action_input_port(), "action")
-    builder.ExportOutput(obs.get_output_port(), "observation")
     builder.ExportOutput(command.get_velocity_command_output_port(), "velocity_command")
     diagram, meshcat, visualizer = _finish(builder, g1, meshcat, "g1_one_leg_env")
     return G1OneLegHandles(diagram=diagram, g1=g1, plant=plant, sensors=sensors, features=features,
@@ -487,6 +484,24 @@ def make_g1_one_leg_env(config: G1OneLegEnvConfig | None = None, *, meshcat=None
                            noise_rad=config.initial_joint_noise_rad, command=command, observation=obs,
                            random_pushes=random_source, pushes=scheduled, action_joints=names,
                            meshcat=meshcat, visualizer=visualizer)
+
+
+def _add_qp(builder: DiagramBuilder, config: G1OneLegQpConfig, g1: G1Handles):
+    """The schedule and the inverse-dynamics QP, wired to the plant's state (not to its actuation)."""
+    plant = g1.plant
+    controller = builder.AddNamedSystem("one_leg_balance", OneLegBalanceController(
+        plant, g1.foot_bodies, SOLE_CENTER_F, g1.q0, config.balance))
+    feet = [ContactFoot(b, SOLE_POINTS_F, SOLE_CENTER_F) for b in g1.foot_bodies]
+    id_qp = builder.AddNamedSystem("id_qp", InverseDynamicsQp(plant, feet, g1.torso, g1.q0, config.id_qp))
+    builder.Connect(plant.get_state_output_port(), id_qp.get_state_input_port())
+    builder.Connect(controller.get_com_desired_output_port(), id_qp.get_com_desired_input_port())
+    for i in range(2):
+        builder.Connect(controller.get_foot_desired_output_port(i), id_qp.get_foot_desired_input_port(i))
+    builder.Connect(controller.get_contact_mode_output_port(), id_qp.get_contact_mode_input_port())
+    builder.Connect(controller.get_torso_desired_output_port(), id_qp.get_torso_desired_input_port())
+    builder.ExportOutput(id_qp.get_status_output_port(), "id_status")
+    builder.ExportOutput(controller.get_phase_output_port(), "phase")
+    return controller, id_qp
 
 
 def make_g1_one_leg_qp(config: G1OneLegQpConfig | None = None, *, meshcat=None) -> G1OneLegHandles:
@@ -499,26 +514,86 @@ def make_g1_one_leg_qp(config: G1OneLegQpConfig | None = None, *, meshcat=None) 
     g1, sensors, features, random_source, scheduled = _add_common(
         builder, config.g1, support, config.reward, config.random_pushes, config.random_push, config.pushes)
     plant = g1.plant
-    controller = builder.AddNamedSystem("one_leg_balance", OneLegBalanceController(
-        plant, g1.foot_bodies, SOLE_CENTER_F, g1.q0, config.balance))
-    feet = [ContactFoot(b, SOLE_POINTS_F, SOLE_CENTER_F) for b in g1.foot_bodies]
-    id_qp = builder.AddNamedSystem("id_qp", InverseDynamicsQp(plant, feet, g1.torso, g1.q0, config.id_qp))
-    builder.Connect(plant.get_state_output_port(), id_qp.get_state_input_port())
-    builder.Connect(controller.get_com_desired_output_port(), id_qp.get_com_desired_input_port())
-    for i in range(2):
-        builder.Connect(controller.get_foot_desired_output_port(i), id_qp.get_foot_desired_input_port(i))
-    builder.Connect(controller.get_contact_mode_output_port(), id_qp.get_contact_mode_input_port())
-    builder.Connect(controller.get_torso_desired_output_port(), id_qp.get_torso_desired_input_port())
+    controller, id_qp = _add_qp(builder, config, g1)
     builder.Connect(id_qp.get_tau_output_port(), plant.get_actuation_input_port())
-    builder.ExportOutput(id_qp.get_status_output_port(), "id_status")
     builder.ExportOutput(id_qp.get_tau_output_port(), "tau_command")
-    builder.ExportOutput(controller.get_phase_output_port(), "phase")
     legs = [plant.GetJointByName(f"{s}_{j}_joint").position_start() for s in SIDES for j in LEG_JOINT_NAMES]
     diagram, meshcat, visualizer = _finish(builder, g1, meshcat, "g1_one_leg_qp")
     return G1OneLegHandles(diagram=diagram, g1=g1, plant=plant, sensors=sensors, features=features,
                            reward_config=config.reward, support_foot=support, noise_joints=np.array(legs),
                            noise_rad=config.initial_joint_noise_rad, controller=controller, id_qp=id_qp,
                            random_pushes=random_source, pushes=scheduled, meshcat=meshcat, visualizer=visualizer)
+
+
+def _add_observation(builder: DiagramBuilder, g1: G1Handles, sensors: SoleForceSensors, act: np.ndarray,
+                     config: OneLegObservationConfig, *, with_phase: bool = False) -> OneLegObservation:
+    """IMU (gyro, accelerometer in ``imu_in_torso``) and the normalized observation of the action joints ``act``
+    (actuator indices)."""
+    plant = g1.plant
+    joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
+    q_lo = np.array([j.position_lower_limits()[0] for j in joints])
+    q_hi = np.array([j.position_upper_limits()[0] for j in joints])
+    v_max = np.array([j.velocity_upper_limits()[0] for j in joints])
+    iq = np.array([j.position_start() for j in joints])
+    iv = np.array([j.velocity_start() for j in joints])
+    imu_body = plant.GetBodyByName(IMU_BODY)
+    gyro = builder.AddNamedSystem("gyroscope", Gyroscope(imu_body, RigidTransform()))
+    accel = builder.AddNamedSystem("accelerometer", Accelerometer(imu_body, RigidTransform(), GRAVITY_W))
+    for sensor in (gyro, accel):
+        builder.Connect(plant.get_body_poses_output_port(), sensor.get_body_poses_input_port())
+        builder.Connect(plant.get_body_spatial_velocities_output_port(), sensor.get_body_velocities_input_port())
+    builder.Connect(plant.get_body_spatial_accelerations_output_port(), accel.get_body_accelerations_input_port())
+    obs = builder.AddNamedSystem("observation", OneLegObservation(
+        plant, iq[act], iv[act], q_lo[act], q_hi[act], config.velocity_range_fraction * v_max[act], config,
+        with_phase=with_phase))
+    builder.Connect(gyro.get_measurement_output_port(), obs.GetInputPort("angular_velocity"))
+    builder.Connect(accel.get_measurement_output_port(), obs.GetInputPort("specific_force"))
+    builder.Connect(plant.get_state_output_port(), obs.GetInputPort("plant_state"))
+    builder.Connect(sensors.get_sole_forces_output_port(), obs.GetInputPort("sole_forces"))
+    builder.ExportOutput(obs.get_output_port(), "observation")
+    return obs
+
+
+def make_g1_one_leg_residual_env(config: G1OneLegQpConfig | None = None, *, lift_foot: str = "right",
+                                 torque_fraction: float = 0.1,
+                                 observation: OneLegObservationConfig | None = None,
+                                 meshcat=None) -> G1OneLegHandles:
+    """The residual agent's diagram: the model-based diagram (schedule + QP, torque control) with a learned
+    residual added to the QP's torques of the thesis's action joints (``ResidualTorque``: ``torque_fraction``
+    of each joint's effort limit at |action| = 1). Observation: the agent's (``OneLegObservation``) plus the
+    QP schedule's phase. Exported ports: the QP diagram's plus input ``action`` and output ``observation``.
+    The support foot is ``config.balance.support_foot`` (``lift_foot`` must be the other one)."""
+    config = config or G1OneLegQpConfig()
+    observation = observation or OneLegObservationConfig()
+    validate_config(config)
+    check_range("torque_fraction", torque_fraction, 0.0, 1.0)
+    support = SIDES.index(config.balance.support_foot)
+    if SIDES.index(lift_foot) == support:
+        raise ValueError(f"lift_foot={lift_foot!r} is the QP's support foot; lift the other one")
+    builder = DiagramBuilder()
+    g1, sensors, features, random_source, scheduled = _add_common(
+        builder, config.g1, support, config.reward, config.random_pushes, config.random_push, config.pushes)
+    plant = g1.plant
+    controller, id_qp = _add_qp(builder, config, g1)
+    joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
+    by_name = {j.name(): k for k, j in enumerate(joints)}
+    names = action_joint_names(lift_foot, False)
+    act = np.array([by_name[n] for n in names])
+    effort = effort_limits(plant)
+    residual = builder.AddNamedSystem("residual", ResidualTorque(act, torque_fraction * effort[act], effort))
+    builder.Connect(id_qp.get_tau_output_port(), residual.get_tau_qp_input_port())
+    builder.Connect(residual.get_tau_command_output_port(), plant.get_actuation_input_port())
+    obs = _add_observation(builder, g1, sensors, act, observation, with_phase=True)
+    builder.Connect(controller.get_phase_output_port(), obs.GetInputPort("phase"))
+    builder.ExportInput(residual.get_action_input_port(), "action")
+    builder.ExportOutput(residual.get_tau_command_output_port(), "tau_command")
+    legs = [plant.GetJointByName(f"{s}_{j}_joint").position_start() for s in SIDES for j in LEG_JOINT_NAMES]
+    diagram, meshcat, visualizer = _finish(builder, g1, meshcat, "g1_one_leg_residual")
+    return G1OneLegHandles(diagram=diagram, g1=g1, plant=plant, sensors=sensors, features=features,
+                           reward_config=config.reward, support_foot=support, noise_joints=np.array(legs),
+                           noise_rad=config.initial_joint_noise_rad, observation=obs, controller=controller,
+                           id_qp=id_qp, random_pushes=random_source, pushes=scheduled, action_joints=names,
+                           meshcat=meshcat, visualizer=visualizer)
 
 
 def with_pushes(config, pushes: list[Push]):

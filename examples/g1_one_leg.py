@@ -7,6 +7,7 @@
     leglab eval g1-one-leg --controller qp --seed 0              # 20 seeds of 60 s + the push table
     leglab eval g1-one-leg --controller sac --policy P --part seeds --report out/g1_one_leg_eval
     leglab eval g1-one-leg --curve runs/g1_one_leg                  # the run's episode-length learning curve
+    leglab run g1-one-leg --controller residual --policy training/policies/g1_one_leg/residual/policy.zip
 
 Per controller, ``eval`` measures over ``eval.seeds`` seeded episodes (seed S + i: the initial joint noise)
 of up to ``eval.duration_sec``:
@@ -18,8 +19,8 @@ of up to ``eval.duration_sec``:
 
 and the largest 0.1 s push at the torso (+x, -x, +y, -y in W) survived, by bisection over
 [0, ``eval.push_max_N``]: pushed at ``eval.push_time_sec``, survived when no failure follows within
-``eval.push_settle_sec``. ``--controller residual`` (the policy added to the QP's references) is not
-implemented.
+``eval.push_settle_sec``. ``--controller residual``: a policy trained on the residual env
+(``env.residual``: its action is added to the QP's joint torques; the QP has no joint position targets).
 """
 
 from __future__ import annotations
@@ -43,7 +44,8 @@ from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.estimators.one_leg_balance_features import FEATURE
 from leglab.training import rllib_runner, sb3_runner
 from leglab.training.sb3_runner import MAX_SEED
-from leglab.training.tasks.g1_one_leg import POLICY_DIR, G1OneLegTaskEnvConfig, add_train_arguments, make_env, train
+from leglab.training.tasks.g1_one_leg import (POLICY_DIR, G1OneLegTaskEnvConfig, OneLegCurriculumConfig,
+                                              add_train_arguments, make_env, train)
 
 __all__ = ["add_train_arguments", "train", "add_run_arguments", "run", "add_eval_arguments", "evaluate"]
 
@@ -51,6 +53,7 @@ CONTROLLERS = ("qp", "sac", "residual")
 DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0)}
 """Push directions in W (x forward, y to the robot's left)."""
 DEFAULT_POLICY = os.path.join(POLICY_DIR, "policy.zip")
+DEFAULT_RESIDUAL_POLICY = os.path.join(POLICY_DIR, "residual", "policy.zip")
 
 
 @dataclass
@@ -231,17 +234,31 @@ def episode_metrics(trace: Trace, seed: int, config: OneLegEvalConfig) -> Episod
 
 
 # --- controllers ------------------------------------------------------------------------------------
+def residual_env_config(config: G1OneLegRunConfig) -> G1OneLegTaskEnvConfig:
+    """The residual controller's env: ``config.env`` with the residual on, on top of the run's ``qp`` config
+    (so ``--set qp.*`` changes the QP of both ``--controller qp`` and ``residual``) and no curriculum."""
+    return dataclasses.replace(config.env, qp=config.qp, curriculum=OneLegCurriculumConfig(),
+                               residual=dataclasses.replace(config.env.residual, enabled=True))
+
+
 class Controller:
-    """One controller under evaluation: ``episode(seed, pushes, duration, record) -> Trace``."""
+    """One controller under evaluation: ``episode(seed, pushes, duration, record) -> Trace``.
+
+    ``qp``: the model-based diagram; ``sac``: a policy on the thesis's velocity-command env; ``residual``: a
+    policy whose action is added to the QP's torques (``env.residual``)."""
 
     def __init__(self, name: str, config: G1OneLegRunConfig, policy: str | None = None):
+        if name not in CONTROLLERS:
+            raise UsageError(f"--controller {name!r}; allowed: {', '.join(CONTROLLERS)}")
         self.name = name
         self.config = config
         self._act = None
-        if name == "residual":
-            raise UsageError("--controller residual is not implemented yet; allowed: qp, sac")
         if name == "sac":
-            self._act = load_policy(policy or DEFAULT_POLICY, config.env)
+            self._env = dataclasses.replace(config.env, curriculum=OneLegCurriculumConfig())
+            self._act = load_policy(policy or DEFAULT_POLICY, self._env)
+        elif name == "residual":
+            self._env = residual_env_config(config)
+            self._act = load_policy(policy or DEFAULT_RESIDUAL_POLICY, self._env)
 
     def episode(self, seed: int, pushes: list[Push], duration: float, *, record: str | None = None) -> Trace:
         meshcat = None
@@ -250,12 +267,15 @@ class Controller:
         if self.name == "qp":
             return run_qp_episode(with_pushes(self.config.qp, pushes), duration, seed,
                                   self.config.eval.sample_period_sec, meshcat=meshcat, record=record)
-        env = dataclasses.replace(self.config.env, model=with_pushes(self.config.env.model, pushes))
+        if self.name == "residual":
+            env = dataclasses.replace(self._env, qp=with_pushes(self._env.qp, pushes))
+        else:
+            env = dataclasses.replace(self._env, model=with_pushes(self._env.model, pushes))
         return run_policy_episode(env, self._act, duration, seed, meshcat=meshcat, record=record)
 
     @property
     def reward_config(self) -> OneLegRewardConfig:
-        return self.config.qp.reward if self.name == "qp" else self.config.env.model.reward
+        return self.config.env.model.reward if self.name == "sac" else self.config.qp.reward
 
 
 def load_policy(path: str, env_config: G1OneLegTaskEnvConfig):
@@ -337,8 +357,9 @@ def write_plots(traces: dict[str, Trace], path: str, config: OneLegEvalConfig) -
 
 # --- leglab run g1-one-leg --------------------------------------------------------------------------
 def _add_common_arguments(parser) -> None:
-    parser.add_argument("--policy", metavar="PATH", default=DEFAULT_POLICY,
-                        help="SB3 zip for --controller sac (default: training/policies/g1_one_leg/policy.zip)")
+    parser.add_argument("--policy", metavar="PATH",
+                        help="SB3 zip for --controller sac or residual (default: training/policies/g1_one_leg/"
+                             "policy.zip, residual/policy.zip)")
     parser.add_argument("--seed", type=int, default=0, help="initial-state seed (eval: episode i uses seed + i)")
     add_config_flag(parser, "--duration", type=float, metavar="SEC", example="5.0",
                     to_sets=lambda v, _c: [f"eval.duration_sec={v!r}"],
@@ -395,7 +416,8 @@ def run(args) -> int:
 
 # --- leglab eval g1-one-leg -------------------------------------------------------------------------
 def add_eval_arguments(parser) -> None:
-    parser.add_argument("--controller", choices=("qp", "sac", "both"), default="qp", help="which controller(s)")
+    parser.add_argument("--controller", choices=CONTROLLERS + ("both", "all"), default="qp",
+                        help="which controller(s): qp, sac, residual, both (qp and sac) or all")
     _add_common_arguments(parser)
     add_config_flag(parser, "--seeds", type=int, metavar="N", example="20",
                     to_sets=lambda v, _c: [f"eval.seeds={v!r}"], help="seeded episodes (eval.seeds; default 20)")
@@ -490,7 +512,7 @@ def evaluate(args) -> int:
         return _print_curve(args)
     if args.record:
         check_output_file("--record", args.record, ".html")
-    names = ("qp", "sac") if args.controller == "both" else (args.controller,)
+    names = {"both": ("qp", "sac"), "all": CONTROLLERS}.get(args.controller, (args.controller,))
     c = config.eval
     controllers = {name: Controller(name, config, args.policy) for name in names}  # a bad policy: before any work
     for name in names:
@@ -498,7 +520,7 @@ def evaluate(args) -> int:
         sets = " ".join(str(where) for where, *_ in getattr(args, "config_assignments", None) or [])
         lines = [f"# g1-one-leg eval, controller {name}", "",
                  f"`leglab eval g1-one-leg --controller {name} --seed {args.seed} --part {args.part} {sets}"
-                 + (f" --policy {args.policy}" if name == "sac" else "") + "`", ""]
+                 + (f" --policy {args.policy}" if name != "qp" and args.policy else "") + "`", ""]
         wall = time.perf_counter()
         first: Trace | None = None
         if args.part in ("all", "seeds"):

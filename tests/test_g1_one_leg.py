@@ -4,6 +4,7 @@ the env (gymnasium/SB3 checks, seeded resets) and the eval measurements."""
 from __future__ import annotations
 
 import math
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -17,9 +18,10 @@ from leglab.diagrams.g1_one_leg import (TERM_NAMES, G1OneLegQpConfig, OneLegRewa
 from leglab.examples.g1_one_leg import OneLegEvalConfig, Trace, episode_metrics, learning_curve, run_qp_episode
 from leglab.models.g1 import SOLE_CENTER_F, SOLE_POINTS_F
 from leglab.systems.controllers.joint_velocity_command import JointVelocityCommand, remap_action
-from leglab.systems.controllers.one_leg_balance import OneLegBalanceConfig, quintic
+from leglab.systems.controllers.one_leg_balance import OneLegBalanceConfig, ResidualTorque, quintic
 from leglab.systems.estimators.one_leg_balance_features import FEATURE, FEATURE_NAMES, support_rectangle
-from leglab.training.tasks.g1_one_leg import ENV_ID, make_env
+from leglab.training.tasks.g1_one_leg import (ENV_ID, POLICY_DIR, G1OneLegTaskConfig, G1OneLegTaskEnvConfig,
+                                              OneLegCurriculumConfig, OneLegResidualConfig, make_env)
 
 WEIGHT_N = 33.34 * 9.81
 
@@ -213,12 +215,13 @@ def test_episode_metrics_on_a_synthetic_trace():
 
 
 def test_cli_rejects_bad_input(capsys):
-    assert cli.main(["run", "g1-one-leg", "--controller", "residual", "--record", "none"]) == 2
+    assert cli.main(["run", "g1-one-leg", "--controller", "residual", "--record", "none",
+                     "--policy", "/nonexistent.zip"]) == 2
     assert cli.main(["run", "g1-one-leg", "--push", "1,2", "--record", "none"]) == 2
     assert cli.main(["eval", "g1-one-leg", "--controller", "sac", "--policy", "/nonexistent.zip"]) == 2
     assert cli.main(["eval", "g1-one-leg", "--set", "eval.seeds=0"]) == 2
     err = capsys.readouterr().err
-    assert "residual" in err and "--push" in err and "eval.seeds=0" in err
+    assert "nonexistent.zip" in err and "--push" in err and "eval.seeds=0" in err
 
 
 def test_learning_curve_reads_the_episode_length_from_tensorboard(tmp_path):
@@ -253,3 +256,75 @@ def test_run_and_eval_commands_write_their_outputs(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "| qp | 2 | 0.30 (0.30) |" in out and "time_limit: 2" in out
     assert (tmp_path / "report_qp_seeds_seed0.md").is_file()
+
+
+# --- the curriculum of start states -----------------------------------------------------------------
+def test_curriculum_share_moves_linearly_over_the_anneal_steps():
+    c = OneLegCurriculumConfig(reference_share_start=0.8, reference_share_end=0.2, anneal_steps=1000)
+    assert c.enabled and c.share_at(0) == pytest.approx(0.8) and c.share_at(500) == pytest.approx(0.5)
+    assert c.share_at(5000) == pytest.approx(0.2)
+    assert OneLegCurriculumConfig(reference_share_start=0.3).share_at(10**6) == pytest.approx(0.3)
+    assert not OneLegCurriculumConfig().enabled  # the default: the thesis's task, every episode standing
+
+
+def test_reference_starts_take_the_qp_state_and_hold_its_torques():
+    config = G1OneLegTaskEnvConfig(curriculum=OneLegCurriculumConfig(reference_share_start=1.0,
+                                                                      reference_max_sec=4.0),
+                                   episode_time_sec=1.0)
+    env = make_env(config)
+    ref = env.task.reference
+    assert ref.times[0] == 0.0 and ref.times[-1] == pytest.approx(4.0) and len(ref.times) == 41
+    k = len(ref.times) - 1  # foot held at 5 cm on the left leg
+    env.task.reference = type(ref)(ref.times[k:], ref.q[k:], ref.v[k:], ref.tau[k:])
+    obs, info = env.reset(seed=0)
+    assert info["start"] == "reference@4.00"
+    plant = env.handles.plant
+    np.testing.assert_allclose(plant.GetPositions(plant.GetMyContextFromRoot(env.context)), ref.q[k])
+    assert info["features"]["lift_foot_height"] == pytest.approx(0.05, abs=0.005)
+    for _ in range(10):  # 0.2 s of zero commands: the PD holds the QP's torques, the robot stays on one leg
+        obs, r, terminated, truncated, info = env.step(np.zeros(10))
+    assert not terminated and info["features"]["lift_contacts"] == 0
+    assert info["features"]["lift_foot_height"] == pytest.approx(0.05, abs=0.01)
+    assert info["features"]["support_contacts"] == 4 and r > 2.0
+    assert env.reset(seed=0)[0].tolist() == env.reset(seed=0)[0].tolist()  # seeded resets still repeat
+    env.task.set_training_steps(0)
+    env.task.curriculum = OneLegCurriculumConfig()  # share 0: standing
+    assert env.reset(seed=0)[1]["start"] == "standing"
+
+
+def test_train_config_keeps_the_thesis_defaults_and_the_curriculum_file_loads():
+    from leglab.config import load_config
+
+    default = G1OneLegTaskConfig()
+    assert (default.train.learning_rate, default.train.gamma, default.train.batch_size,
+            default.train.net_arch) == (3e-4, 0.99, 256, [256, 256])
+    assert not default.env.curriculum.enabled and not default.sac.use_sde
+    named = load_config(G1OneLegTaskConfig, os.path.join(POLICY_DIR, "sac_curriculum.yaml"))
+    assert named.env.curriculum.enabled and named.sac.use_sde
+    assert named.train.learning_rate == default.train.learning_rate and named.train.gamma == default.train.gamma
+
+
+# --- the residual controller ------------------------------------------------------------------------
+def test_residual_torque_adds_the_scaled_action_and_clips_to_the_effort_limit():
+    system = ResidualTorque([0, 2], [10.0, 1.0], effort_limit=[88.0, 139.0, 35.0])
+    context = system.CreateDefaultContext()
+    system.get_tau_qp_input_port().FixValue(context, [5.0, 7.0, 34.5])
+    system.get_action_input_port().FixValue(context, [0.5, 2.0])  # the action is clipped to [-1, 1]
+    np.testing.assert_allclose(system.get_tau_command_output_port().Eval(context), [10.0, 7.0, 35.0])
+
+
+def test_residual_env_with_a_zero_action_is_the_qp():
+    config = G1OneLegTaskEnvConfig(residual=OneLegResidualConfig(enabled=True), episode_time_sec=0.6)
+    env = make_env(config)
+    assert env.action_space.shape == (10,) and env.observation_space.shape == (35,)  # + the QP's phase
+    assert env.step_duration_sec == pytest.approx(0.02)
+    obs, info = env.reset(seed=1)
+    assert obs[-1] == -1.0  # phase 0 (settle)
+    qp = run_qp_episode(G1OneLegQpConfig(), 0.6, seed=1, sample_period=0.02)
+    for k in range(30):
+        obs, r, terminated, truncated, info = env.step(np.zeros(10))
+    assert truncated and info["reason"] == "time_limit"
+    # the same plant, QP and seed: the same motion (to solver round-off)
+    np.testing.assert_allclose([info["features"][n] for n in FEATURE_NAMES], qp.features[-1], atol=1e-6)
+    with pytest.raises(ValueError, match="curriculum"):
+        make_env(config, curriculum=OneLegCurriculumConfig(reference_share_start=0.5))

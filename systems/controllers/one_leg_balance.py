@@ -198,3 +198,47 @@ class OneLegBalanceController(LeafSystem):
         if context.get_time() >= self._config.lift_start_sec:
             mode[self._lift] = 0.0
         output.SetFromVector(mode)
+
+
+class ResidualTorque(LeafSystem):
+    """A learned residual on top of the QP's torques: tau = tau_qp + scatter(a * limit) on the action joints.
+
+    The QP commands joint torques (it has no joint position targets), so the residual policy's action, in
+    [-1, 1] with 0 adding nothing, is added to the QP's torque of each action joint, scaled by ``limit``; the
+    sum is clipped to the effort limits.
+
+    :param action_actuators: actuator index (actuator order) of each action joint.
+    :param limit: per action joint, the residual torque of |action| = 1 [N m].
+    :param effort_limit: per actuator, the clip of the sum [N m].
+
+    Ports:
+      input  ``tau_qp``       nu    the QP's torques [N m], actuator order.
+      input  ``action``       n_a   residual actions in [-1, 1] (clipped).
+      output ``tau_command``  nu    tau_qp + residual, clipped [N m].
+    """
+
+    def __init__(self, action_actuators, limit, effort_limit):
+        super().__init__()
+        self._act = np.asarray(action_actuators, int)
+        self._limit = np.asarray(limit, float)
+        self._effort = np.asarray(effort_limit, float)
+        if len(self._limit) != len(self._act):
+            raise ValueError("limit needs one entry per action joint")
+        nu = len(self._effort)
+        self._tau_port = self.DeclareVectorInputPort("tau_qp", nu)
+        self._action_port = self.DeclareVectorInputPort("action", len(self._act))
+        self._out = self.DeclareVectorOutputPort("tau_command", nu, self._calc)
+
+    def get_tau_qp_input_port(self):
+        return self._tau_port
+
+    def get_action_input_port(self):
+        return self._action_port
+
+    def get_tau_command_output_port(self):
+        return self._out
+
+    def _calc(self, context, output) -> None:
+        tau = np.array(self._tau_port.Eval(context), float)
+        tau[self._act] += np.clip(self._action_port.Eval(context), -1.0, 1.0) * self._limit
+        output.SetFromVector(np.clip(tau, -self._effort, self._effort))

@@ -16,21 +16,35 @@ sole force sensors (4 per foot). Reward: the thesis's five terms, each with a mu
 ``info["reward_terms"]`` holds the weighted terms of the step, ``info["features"]`` the measurements;
 training logs both to TensorBoard (``reward/<term>``, ``one_leg/<feature>``, ``ends/<reason>``).
 
+Curriculum (``env.curriculum``, off by default): a share of the training episodes starts from a state of the
+model-based QP's one-leg trajectory (recorded once per env: ``record_qp_reference``), with the joint PD targets
+set so that the PD's torque equals the QP's at that state; the share anneals towards standing starts, on the
+run's step count. Evaluation episodes always start standing.
+
+Residual (``env.residual.enabled``): the env is the QP diagram with the agent's action added to the QP's torques
+of the same action joints (``make_g1_one_leg_residual_env``); the QP plant steps at 2 ms, the agent every 20 ms
+(``plant_steps_per_agent_step`` times ``model.g1.time_step``), and the observation carries the QP's phase.
+
     leglab train g1-one-leg --out runs/g1_one_leg            # SAC with the thesis's defaults (table 4.1)
     leglab train g1-one-leg --out runs/g1_one_leg --resume
+    leglab train g1-one-leg --config training/policies/g1_one_leg/sac_curriculum.yaml   # + curriculum, gSDE
+    leglab train g1-one-leg --config training/policies/g1_one_leg/residual/sac_residual.yaml
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
+from pydrake.systems.analysis import Simulator
 
 from leglab.config import Check, validate_config
-from leglab.diagrams.g1_one_leg import (TERM_NAMES, G1OneLegEnvConfig, G1OneLegHandles, OneLegTermination,
-                                        make_g1_one_leg_env)
+from leglab.diagrams.g1_one_leg import (TERM_NAMES, G1OneLegEnvConfig, G1OneLegHandles, G1OneLegQpConfig,
+                                        OneLegTermination, failure_reason, make_g1_one_leg_env, make_g1_one_leg_qp,
+                                        make_g1_one_leg_residual_env)
 from leglab.systems.estimators.one_leg_balance_features import FEATURE_NAMES
 from leglab.training import sb3_runner
 from leglab.training.drake_env import DrakeEnv
@@ -41,6 +55,104 @@ ENV_ID = "leglab/G1OneLeg-v0"
 POLICY_DIR = shipped_policy_dir("g1_one_leg")
 END_REASONS = ("fall", "support_lift", "time_limit", "sim_failure")
 """How an episode ends (``info["reason"]``)."""
+CURRICULUM_CLOCK_STEPS = 1000
+"""Agent steps between the training callback's updates of the envs' curriculum clock."""
+
+
+@dataclass
+class QpReference:
+    """States of the model-based controller's one-leg schedule (``make_g1_one_leg_qp``), sampled in time: the
+    curriculum's start states. Arrays in the full G1's plant order (the env's plant has the same layout)."""
+
+    times: np.ndarray
+    """(n,) sample times on the QP schedule [s] (shift 0.5-2.0 s, lift 2.3-3.3 s, hold after)."""
+    q: np.ndarray
+    """(n, nq) positions [rad, m]."""
+    v: np.ndarray
+    """(n, nv) velocities [rad/s, m/s]."""
+    tau: np.ndarray
+    """(n, nu) the QP's actuator torques at those times, actuator order [N m]."""
+
+
+def record_qp_reference(config: G1OneLegQpConfig, max_sec: float, period_sec: float, seed: int = 0) -> QpReference:
+    """Runs the QP diagram from the seeded standing pose and samples (q, v, tau) every ``period_sec`` up to
+    ``max_sec`` (RuntimeError if it fails on the way: the reference must be a balanced trajectory)."""
+    handles = make_g1_one_leg_qp(config)
+    simulator = Simulator(handles.diagram)
+    context = simulator.get_mutable_context()
+    handles.set_initial_state(context, np.random.default_rng(seed))
+    simulator.Initialize()
+    state_port = handles.diagram.GetOutputPort("plant_state")
+    tau_port = handles.diagram.GetOutputPort("tau_command")
+    features_port = handles.diagram.GetOutputPort("features")
+    nq = handles.plant.num_positions()
+    times, qs, vs, taus = [], [], [], []
+    for k in range(int(math.floor(max_sec / period_sec + 1e-9)) + 1):
+        simulator.AdvanceTo(k * period_sec)
+        why = failure_reason(np.array(features_port.Eval(context)), config.reward)
+        if why:
+            raise RuntimeError(f"the QP reference failed ({why}) at {context.get_time():.2f} s")
+        x = np.array(state_port.Eval(context))
+        times.append(context.get_time())
+        qs.append(x[:nq])
+        vs.append(x[nq:])
+        taus.append(np.array(tau_port.Eval(context)))
+    return QpReference(np.array(times), np.array(qs), np.array(vs), np.array(taus))
+
+
+@dataclass
+class OneLegCurriculumConfig:
+    """Start states of training episodes: a share of them starts from a state of the model-based controller's
+    one-leg trajectory (reference state initialization) instead of the standing pose, so that the agent meets
+    the weight-shifted and one-leg states and their rewards from the first episodes. The share moves linearly
+    from ``reference_share_start`` to ``reference_share_end`` over ``anneal_steps`` agent steps (the run's
+    step count, set by the training callback; so a resumed run continues the schedule). Evaluation episodes
+    always start standing. All shares 0 (the default): the thesis's task, every episode starts standing."""
+
+    reference_share_start: float = 0.0
+    """Share of episodes that start from a QP state at step 0 [-], in [0, 1]."""
+    reference_share_end: float = 0.0
+    """Share after ``anneal_steps`` agent steps [-], in [0, 1]."""
+    anneal_steps: int = 0
+    """Agent steps (all envs) of the linear schedule of the share; 0: ``reference_share_start`` throughout."""
+    reference_max_sec: float = 6.0
+    """Start times are drawn uniformly from the QP schedule's samples in [0, this] [s] (standing 0-0.5 s,
+    CoM shift 0.5-2.0 s, dwell, lift 2.3-3.3 s, foot held at 5 cm after)."""
+    reference_period_sec: float = 0.1
+    """Sampling period of the QP trajectory [s]."""
+    reference_velocities: bool = True
+    """Start with the recorded joint and base velocities (else at rest)."""
+
+    def validate(self, check: Check) -> None:
+        check.range("reference_share_start", 0.0, 1.0)
+        check.range("reference_share_end", 0.0, 1.0)
+        check.range("anneal_steps", 0, 10_000_000_000)
+        check.range("reference_max_sec", 0.0, 60.0)
+        check.range("reference_period_sec", 0.01, 10.0)
+
+    @property
+    def enabled(self) -> bool:
+        return self.reference_share_start > 0 or self.reference_share_end > 0
+
+    def share_at(self, steps: int) -> float:
+        """The reference-start share after ``steps`` agent steps."""
+        if self.anneal_steps <= 0:
+            return self.reference_share_start
+        s = min(max(steps / self.anneal_steps, 0.0), 1.0)
+        return self.reference_share_start + s * (self.reference_share_end - self.reference_share_start)
+
+
+@dataclass
+class OneLegResidualConfig:
+    """The residual env (``make_g1_one_leg_residual_env``): the QP balances, the agent adds to its torques."""
+
+    enabled: bool = False
+    """Build the residual env instead of the thesis's velocity-command env."""
+    torque_fraction: float = 0.1
+    """Residual torque of |action| = 1, as a fraction of each action joint's effort limit [-]."""
+
+    def validate(self, check: Check) -> None:
+        check.range("torque_fraction", 0.0, 1.0)
 
 
 @dataclass
@@ -53,10 +165,21 @@ class G1OneLegTaskEnvConfig:
     """Episode length [s] -> truncated with reason "time_limit"."""
     model: G1OneLegEnvConfig = field(default_factory=G1OneLegEnvConfig)
     """The one-leg diagram: plant, action joints, observation, reward, pushes."""
+    curriculum: OneLegCurriculumConfig = field(default_factory=OneLegCurriculumConfig)
+    """Start states of training episodes (default: all standing, the thesis's task)."""
+    qp: G1OneLegQpConfig = field(default_factory=G1OneLegQpConfig)
+    """The model-based diagram: the trajectory the curriculum starts from, and the residual env's base."""
+    residual: OneLegResidualConfig = field(default_factory=OneLegResidualConfig)
+    """``--controller residual``: the agent adds torques to the QP's instead of commanding joint velocities."""
 
     def validate(self, check: Check) -> None:
         check.range("plant_steps_per_agent_step", 1, 1000)
         check.range("episode_time_sec", 0.01, 1e5)
+        if self.residual.enabled and self.curriculum.enabled:
+            check.fail("curriculum", "the residual env follows the QP's schedule from t = 0: set the curriculum's "
+                       "shares to 0 with residual.enabled")
+        if self.residual.enabled and self.qp.balance.support_foot == self.model.lift_foot:
+            check.fail("model.lift_foot", "must be the foot the QP lifts (qp.balance.support_foot is the other)")
 
     @property
     def agent_step_sec(self) -> float:
@@ -65,21 +188,56 @@ class G1OneLegTaskEnvConfig:
 
 
 class G1OneLegTask:
-    """Reset and info hooks of one env."""
+    """Reset and info hooks of one env.
 
-    def __init__(self, handles: G1OneLegHandles):
+    :param reference: the QP trajectory the curriculum starts from (None: every episode starts standing).
+    :param curriculum: when to start from it.
+    :param pd_gains: (kp, kd) of the plant's joint PD: a reference start sets the PD targets to
+        q + (tau + kd v) / kp, so the PD torque equals the QP's torque at the start.
+    """
+
+    def __init__(self, handles: G1OneLegHandles, reference: QpReference | None = None,
+                 curriculum: OneLegCurriculumConfig | None = None, pd_gains: tuple[float, float] = (1.0, 0.0)):
         self.handles = handles
+        self.reference = reference
+        self.curriculum = curriculum or OneLegCurriculumConfig()
+        self.training_steps = 0
+        """Agent steps of the training run so far (the curriculum's clock; ``set_training_steps``)."""
+        self.last_start = "standing"
+        """"standing" or "reference@<t>" (the last episode's start)."""
+        self._kp, self._kd = pd_gains
         self._terms = handles.diagram.GetOutputPort("reward_terms")
         self._features = handles.diagram.GetOutputPort("features")
+        plant = handles.plant
+        joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
+        self._iq = np.array([j.position_start() for j in joints])
+        self._iv = np.array([j.velocity_start() for j in joints])
+
+    def set_training_steps(self, steps: int) -> None:
+        self.training_steps = int(steps)
 
     def reset(self, simulator, context, rng: np.random.Generator) -> None:
-        self.handles.set_initial_state(context, rng)
+        self.handles.set_initial_state(context, rng)  # standing (draws the joint noise and push seeds)
+        self.last_start = "standing"
+        if self.reference is None or rng.uniform() >= self.curriculum.share_at(self.training_steps):
+            return
+        k = int(rng.integers(len(self.reference.times)))
+        q, tau = self.reference.q[k], self.reference.tau[k]
+        v = self.reference.v[k] if self.curriculum.reference_velocities else np.zeros_like(self.reference.v[k])
+        plant = self.handles.plant
+        pc = plant.GetMyMutableContextFromRoot(context)
+        plant.SetPositions(pc, q)
+        plant.SetVelocities(pc, v)
+        q_d = q[self._iq] + (tau + self._kd * v[self._iv]) / self._kp
+        command = self.handles.command
+        command.set_targets(command.GetMyMutableContextFromRoot(context), q_d)
+        self.last_start = f"reference@{self.reference.times[k]:.2f}"
 
     def info(self, diagram, context) -> dict:
         terms = self._terms.Eval(context)
         features = self._features.Eval(context)
         return {"reward_terms": {n: float(v) for n, v in zip(TERM_NAMES, terms)},
-                "features": {n: float(v) for n, v in zip(FEATURE_NAMES, features)}}
+                "features": {n: float(v) for n, v in zip(FEATURE_NAMES, features)}, "start": self.last_start}
 
 
 def make_env(config: G1OneLegTaskEnvConfig | None = None, *, meshcat=None, render_mode: str | None = None,
@@ -95,8 +253,17 @@ def make_env(config: G1OneLegTaskEnvConfig | None = None, *, meshcat=None, rende
     model = dataclasses.replace(config.model, **{k: v for k, v in overrides.items() if k in model_fields})
     config = dataclasses.replace(config, model=model, **{k: v for k, v in overrides.items() if k in env_fields})
     validate_config(config)
-    handles = make_g1_one_leg_env(config.model, meshcat=meshcat)
-    task = G1OneLegTask(handles)
+    if config.residual.enabled:
+        handles = make_g1_one_leg_residual_env(config.qp, lift_foot=config.model.lift_foot,
+                                               torque_fraction=config.residual.torque_fraction,
+                                               observation=config.model.observation, meshcat=meshcat)
+    else:
+        handles = make_g1_one_leg_env(config.model, meshcat=meshcat)
+    reference = None
+    if config.curriculum.enabled:
+        c = config.curriculum
+        reference = record_qp_reference(config.qp, c.reference_max_sec, c.reference_period_sec)
+    task = G1OneLegTask(handles, reference, config.curriculum, (config.model.g1.pd_kp, config.model.g1.pd_kd))
     n_obs = handles.observation.size
     env = DrakeEnv(
         handles.diagram,
@@ -112,8 +279,10 @@ def make_env(config: G1OneLegTaskEnvConfig | None = None, *, meshcat=None, rende
         render_mode=render_mode,
         meshcat=handles.meshcat,
         visualizer=handles.visualizer,
+        handles=handles,
+        task=task,
     )
-    env.handles = handles  # for runs and plots (features, plant state)
+    env.set_training_steps = task.set_training_steps  # the curriculum's clock, for VecEnv.env_method
     return env
 
 
@@ -127,13 +296,57 @@ def _default_train() -> TrainConfig:
 
 
 @dataclass
+class OneLegSacConfig:
+    """SAC settings beyond ``train`` (defaults: SB3's, as the thesis used them)."""
+
+    ent_coef_init: float = 1.0
+    """Initial value of the automatically tuned entropy coefficient (``train.ent_coef`` unset) [-]."""
+    use_sde: bool = False
+    """Generalized state-dependent exploration (SB3 ``use_sde``): noise from a state-dependent linear map,
+    resampled every rollout, instead of independent noise every step."""
+    log_std_init: float = -3.0
+    """Initial log std of the gSDE noise weights (``use_sde`` only; SB3's default -3)."""
+    target_entropy: float | None = None
+    """Target entropy of the entropy tuning [nats]; None: SB3's -(action dimensions)."""
+
+    def validate(self, check: Check) -> None:
+        check.range("ent_coef_init", 1e-8, 100.0)
+        check.range("log_std_init", -20.0, 2.0)
+        check.range("target_entropy", -1000.0, 1000.0)
+
+
+@dataclass
 class G1OneLegTaskConfig:
     """What ``--config`` / ``--set`` address for ``leglab train|eval g1-one-leg``."""
 
     train: TrainConfig = field(default_factory=_default_train)
     """Training run (see leglab.training.sb3_runner.TrainConfig)."""
     env: G1OneLegTaskEnvConfig = field(default_factory=G1OneLegTaskEnvConfig)
-    """Environment and reward."""
+    """Environment and reward (``env.curriculum``: the training episodes' start states)."""
+    sac: OneLegSacConfig = field(default_factory=OneLegSacConfig)
+    """SAC exploration settings."""
+
+
+def sac_model_factory(sac: OneLegSacConfig):
+    """``sb3_runner.ModelFactory`` for SAC with ``sac``'s exploration settings (other algorithms: the default)."""
+
+    def make(config: TrainConfig, venv, tensorboard_log):
+        if config.algo != "sac":
+            return sb3_runner.make_model(config, venv, tensorboard_log)
+        from stable_baselines3 import SAC
+
+        ent = float(config.ent_coef) if config.ent_coef is not None else f"auto_{sac.ent_coef_init!r}"
+        policy_kwargs: dict = dict(net_arch=[int(n) for n in config.net_arch])
+        if sac.use_sde:
+            policy_kwargs["log_std_init"] = sac.log_std_init
+        return SAC("MlpPolicy", venv, learning_rate=config.learning_rate, gamma=config.gamma, seed=config.seed,
+                   tensorboard_log=tensorboard_log, verbose=0, device="cpu", buffer_size=config.buffer_size,
+                   learning_starts=config.learning_starts, batch_size=config.batch_size,
+                   train_freq=config.train_freq, gradient_steps=config.gradient_steps, ent_coef=ent,
+                   use_sde=sac.use_sde, policy_kwargs=policy_kwargs,
+                   target_entropy="auto" if sac.target_entropy is None else float(sac.target_entropy))
+
+    return make
 
 
 def reward_term_logger():
@@ -142,7 +355,13 @@ def reward_term_logger():
     from stable_baselines3.common.callbacks import BaseCallback
 
     class RewardTermLogger(BaseCallback):
+        def _on_training_start(self) -> None:
+            self._next_clock = 0
+
         def _on_step(self) -> bool:
+            if self.num_timesteps >= self._next_clock:  # the curriculum's clock (a resumed run continues it)
+                self.training_env.env_method("set_training_steps", self.num_timesteps)
+                self._next_clock = self.num_timesteps + CURRICULUM_CLOCK_STEPS
             for info in self.locals.get("infos", ()):
                 for name, value in info.get("reward_terms", {}).items():
                     self.logger.record_mean(f"reward/{name}", value)
@@ -153,6 +372,9 @@ def reward_term_logger():
                     for name in END_REASONS:
                         self.logger.record_mean(f"ends/{name}", float(reason == name))
                     self.logger.record_mean("one_leg/episode_time_sec", float(info.get("time", 0.0)))
+                    standing = str(info.get("start", "standing")) == "standing"
+                    self.logger.record_mean(f"one_leg/episode_time_sec_{'standing' if standing else 'reference'}",
+                                            float(info.get("time", 0.0)))
             return True
 
     return RewardTermLogger()
@@ -164,7 +386,10 @@ def add_train_arguments(parser) -> None:
 
 def train(args) -> int:
     config = sb3_runner.load_task_config(G1OneLegTaskConfig, args)
+    # Periodic evaluations start standing, as ``leglab eval`` does: the task, not the curriculum.
+    eval_env = dataclasses.replace(config.env, curriculum=OneLegCurriculumConfig())
     final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
-                             task_config=config, callbacks=[reward_term_logger()])
+                             task_config=config, eval_env_kwargs={"config": eval_env},
+                             model_factory=sac_model_factory(config.sac), callbacks=[reward_term_logger()])
     print(f"saved {final}")
     return 0

@@ -1,0 +1,32 @@
+# leglab train g1-one-leg --config training/policies/g1_one_leg/sac_curriculum.yaml
+# SAC on leglab/G1OneLeg-v0 with the thesis's reward, action space, rates and network/learning-rate/gamma/batch
+# (table 4.1), plus structure for a 2-core budget:
+#  - a curriculum of start states: a share of the training episodes (80 % -> 30 % over 400 k steps) starts from a
+#    state of the model-based QP's one-leg trajectory (0-6 s: standing, CoM shift, lift, foot held at 5 cm), the
+#    rest standing; periodic evaluations and `leglab eval` always start standing;
+#  - gSDE exploration with a small initial noise and a lower target entropy (velocity commands integrate
+#    into joint targets: white noise random-walks the pose);
+#  - observation normalization (VecNormalize) on top of the thesis's fixed [-1, 1] ranges;
+#  - 4 env steps then 4 gradient steps (the same one update per step as SB3's default, less overhead).
+train:
+  out: out/g1_one_leg_sac2
+  total_steps: 1000000
+  eval_every: 25000
+  eval_episodes: 3
+  checkpoint_every: 25000
+  learning_starts: 1000
+  train_freq: 4
+  gradient_steps: 4
+  normalize_observations: true
+env:
+  curriculum:
+    reference_share_start: 0.8
+    reference_share_end: 0.3
+    anneal_steps: 400000
+    reference_max_sec: 6.0
+    reference_period_sec: 0.1
+sac:
+  use_sde: true
+  log_std_init: -3.0
+  ent_coef_init: 0.1
+  target_entropy: -15.0
