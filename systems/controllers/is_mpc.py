@@ -463,6 +463,8 @@ class IsMpcProblem:
         self.H1 = H1
         self.q_z0 = 2.0 * (wu * D.T @ Bw @ d0 + wz * W.T @ w0)  # q = q_z0 z0 + q_r @ r
         self.q_r = sp.csr_matrix(-2.0 * wz * W.T)
+        # without blocking W = I: q_r @ r is the elementwise -2 w_z r (+ 0.0, as the sparse product's sum starts at 0)
+        self._q_r_diag = None if self.blocked else np.full(N, -2.0 * wz)
         self._W_sparse = sp.csr_matrix(W)
         # stability row: horizon sum = S^T (D Z + d0 z0)
         w = stability_weights(self.eta, dt, N)
@@ -593,7 +595,11 @@ class IsMpcProblem:
         ref = plan.zmp_reference(t + dt * np.arange(1, n_ref + 1))
         r = ref[:N]
         z0x, z0y = x0x[2], x0y[2]
-        q = np.concatenate([self.q_z0 * z0x + self.q_r @ r[:, 0], self.q_z0 * z0y + self.q_r @ r[:, 1], [0.0, 0.0]])
+        if self._q_r_diag is None:
+            qr_x, qr_y = self.q_r @ r[:, 0], self.q_r @ r[:, 1]
+        else:
+            qr_x, qr_y = self._q_r_diag * r[:, 0] + 0.0, self._q_r_diag * r[:, 1] + 0.0
+        q = np.concatenate([self.q_z0 * z0x + qr_x, self.q_z0 * z0y + qr_y, [0.0, 0.0]])
         theta = r[:, 3]
         c, s = np.cos(theta), np.sin(theta)
         # box centre in sole coordinates, minus the z0 part of z_k
@@ -875,78 +881,79 @@ class AdaptiveIsMpcProblem:
         current = np.array(chosen, float) if chosen is not None else nominal.copy()
         slots = self.slots(plan, t)
         valid = slots < M
-        A_ref, theta = plan.zmp_reference_weights(t + dt * np.arange(1, N + 1))
+        vi = np.nonzero(valid)[0]  # the valid slots (a prefix: slot indices increase)
+        js = slots[vi]
         B = np.zeros((N, nF))
-        B[:, valid] = A_ref[:, slots[valid]]
-        r_all = A_ref @ current[:, :3]                      # box centres with the current choice
+        # B: weights of the decision slots in the ZMP-box centres; r_all: the centres with the current choice
+        B[:, vi], r_all, theta = plan.zmp_reference_slots(t + dt * np.arange(1, N + 1), js, current)
         cur_slots = np.zeros((nF, 2))
-        cur_slots[valid] = current[slots[valid], :2]
+        cur_slots[vi] = current[js, :2]
         r_fix = r_all[:, :2] - B @ cur_slots                # the part that does not move with the decision slots
         c, s = np.cos(theta), np.sin(theta)
         z0x, z0y = x0x[2], x0y[2]
         wz, wf = cfg.weight_zmp_tracking, ad.weight_deviation
         first = int(slots[0])
+        step = nominal[js, :2] - nominal[js - 1, :2]        # the planner's steps into the valid slots
         if ad.deviation == "relative":
             # w_f |F_i - F_{i-1} - (F_i^plan - F_{i-1}^plan)|^2: the planner's step from wherever the previous
-            # footstep is (F_{-1}: the last landed one); a rotation keeps the norm, so x and y stay uncoupled
-            Dm, nom = np.zeros((nF, nF)), np.zeros((nF, 2))
-            for i in range(nF):
-                if not valid[i]:
-                    Dm[i, i] = 1.0  # pinned to 0 by its kinematic rows anyway
-                    continue
-                j = int(slots[i])
-                Dm[i, i] = 1.0
-                nom[i] = nominal[j, :2] - nominal[j - 1, :2]
-                if i == 0:
-                    nom[i] += current[first - 1, :2]
-                else:
-                    Dm[i, i - 1] = -1.0
+            # footstep is (F_{-1}: the last landed one); a rotation keeps the norm, so x and y stay uncoupled.
+            # Slots past the plan's end: identity rows (they are pinned to 0 by their kinematic rows anyway).
+            Dm, nom = np.eye(nF), np.zeros((nF, 2))
+            nom[vi] = step
+            if vi.size:
+                nom[0] += current[first - 1, :2]
+            later = vi[1:]
+            Dm[later, later - 1] = -1.0
             L, nom = Dm.T @ Dm, Dm.T @ nom
         else:
             L, nom = None, np.zeros((nF, 2))
-            nom[valid] = nominal[slots[valid], :2]
+            nom[vi] = nominal[js, :2]
         q = np.concatenate([self.base.q_z0 * z0x - 2.0 * wz * r_fix[:, 0], self.base.q_z0 * z0y - 2.0 * wz * r_fix[:, 1],
                             [0.0, 0.0], 2.0 * wz * B.T @ r_fix[:, 0] - 2.0 * wf * nom[:, 0],
                             2.0 * wz * B.T @ r_fix[:, 1] - 2.0 * wf * nom[:, 1]])
         centre = np.empty(2 * N)
         centre[0::2] = c * r_fix[:, 0] + s * r_fix[:, 1]
         centre[1::2] = -s * r_fix[:, 0] + c * r_fix[:, 1]
-        # kinematic boxes in the previous footstep's frame
-        prev_idx = slots - 1
-        th_prev = np.where(valid, nominal[np.minimum(prev_idx, M - 1), 3], 0.0)
+        # kinematic boxes in the previous footstep's frame: R(theta_prev)^T (F_j - F_{j-1}) in nominal +- box,
+        # with the lateral bound keeping the minimum separation on the footstep's own side
+        th_prev = np.where(valid, nominal[np.minimum(slots - 1, M - 1), 3], 0.0)
         cp, spv = np.cos(th_prev), np.sin(th_prev)
         prev = np.ones(nF)
         prev[0] = 0.0
         prev[~valid] = 0.0
+        cv, sv = cp[vi], spv[vi]
+        rel_x = cv * step[:, 0] + sv * step[:, 1]
+        rel_y = -sv * step[:, 0] + cv * step[:, 1]
+        lo_x, hi_x = rel_x - ad.box_forward, rel_x + ad.box_forward
+        lo_y, hi_y = rel_y - ad.box_lateral, rel_y + ad.box_lateral
+        left = np.asarray(plan.feet)[js] == LEFT
+        sep = ad.min_lateral_separation
+        lo_y = np.where(left, np.maximum(lo_y, sep), lo_y)
+        hi_y = np.where(left, np.maximum(hi_y, lo_y), np.minimum(hi_y, -sep))
+        lo_y = np.where(left, lo_y, np.minimum(lo_y, hi_y))
+        if vi.size:  # the first slot's box is around the last landed footstep (fixed): its offset moves to the bounds
+            fixed_prev = current[first - 1, :2] if 0 < first <= M else np.zeros(2)
+            off_x = cv[0] * fixed_prev[0] + sv[0] * fixed_prev[1]
+            off_y = -sv[0] * fixed_prev[0] + cv[0] * fixed_prev[1]
+            lo_x[0] += off_x
+            hi_x[0] += off_x
+            lo_y[0] += off_y
+            hi_y[0] += off_y
         lo, hi = np.zeros(2 * nF), np.zeros(2 * nF)
-        fixed_prev = current[first - 1, :2] if 0 < first <= M else np.zeros(2)
-        for i in np.nonzero(valid)[0]:
-            j = int(slots[i])
-            R = np.array([[cp[i], spv[i]], [-spv[i], cp[i]]])  # R(theta_prev)^T
-            rel = R @ (nominal[j, :2] - nominal[j - 1, :2])
-            lo_i = rel - [ad.box_forward, ad.box_lateral]
-            hi_i = rel + [ad.box_forward, ad.box_lateral]
-            if int(plan.feet[j]) == LEFT:
-                lo_i[1] = max(lo_i[1], ad.min_lateral_separation)
-                hi_i[1] = max(hi_i[1], lo_i[1])
-            else:
-                hi_i[1] = min(hi_i[1], -ad.min_lateral_separation)
-                lo_i[1] = min(lo_i[1], hi_i[1])
-            if i == 0:
-                off = R @ fixed_prev
-                lo_i, hi_i = lo_i + off, hi_i + off
-            lo[2 * i:2 * i + 2], hi[2 * i:2 * i + 2] = lo_i, hi_i
+        lo[2 * vi], lo[2 * vi + 1], hi[2 * vi], hi[2 * vi + 1] = lo_x, lo_y, hi_x, hi_y
         info = plan.phase_at(t)
         if (valid[0] and info.phase == SINGLE_SUPPORT and info.step_index > 0
                 and info.remaining_swing_time < ad.freeze_time):
-            R = np.array([[cp[0], spv[0]], [-spv[0], cp[0]]])
-            lo[0:2] = hi[0:2] = R @ current[first, :2]
+            f = current[first, :2]
+            lo[0] = hi[0] = cp[0] * f[0] + spv[0] * f[1]
+            lo[1] = hi[1] = -spv[0] * f[0] + cp[0] * f[1]
         beq = _stability_rhs(self.base, x0x, x0y, plan, t, current)
         l = np.concatenate([centre - self._half, lo, beq, [0.0, 0.0]])
         u = np.concatenate([centre + self._half, hi, beq, [0.0, 0.0]])
         Ax = self._A_values(c, s, B, cp, spv, prev)
         Px = self._P_values(B, L)
-        r_out = np.column_stack([r_all[:, :2], r_all[:, 2], theta])
+        r_out = np.empty((N, 4))
+        r_out[:, :3], r_out[:, 3] = r_all, theta
         return dict(q=q, l=l, u=u, Ax=Ax, Px=Px, B=B, r_fix=r_fix, slots=slots, valid=valid, current=current,
                     r=r_out)
 
@@ -1320,7 +1327,7 @@ class IsMpc(LeafSystem):
         x[_TIME] = sol.tick_time
         x[_ITERS] = sol.iterations
         x[_INIT] = 1.0
-        x[self._GZ] = float(plan.zmp_reference([t])[0, 2])
+        x[self._GZ] = plan.zmp_reference_height(t)
         x[self._P0:self._D0] = sol.primal
         x[self._D0:self._Z0] = sol.dual
         x[self._Z0:self._Z0 + 2 * self._config.horizon] = sol.predicted_zmp.T.ravel()

@@ -156,7 +156,13 @@ class FootstepPlan:
 
     def _keyframe_sources(self) -> np.ndarray:
         """(K, M) weights of the footsteps in each keyframe pose of `_keyframes` (x, y, z part): keyframe i is
-        sum_j S[i, j] F_j (a sole, or the midpoint of two)."""
+        sum_j S[i, j] F_j (a sole, or the midpoint of two). Cached on first use, as the keyframes."""
+        cache = self.__dict__.get("_keyframe_sources_cache")
+        if cache is None:
+            cache = self.__dict__["_keyframe_sources_cache"] = self._compute_keyframe_sources()
+        return cache
+
+    def _compute_keyframe_sources(self) -> np.ndarray:
         M = self.num_footsteps
         S = []
 
@@ -184,13 +190,37 @@ class FootstepPlan:
         n = times.size
         if kt.size == 1:
             return np.repeat(S, n, axis=0), np.full(n, kp[0, 3])
-        i = np.clip(np.searchsorted(kt, times, side="right") - 1, 0, kt.size - 2)
+        i = np.minimum(np.maximum(np.searchsorted(kt, times, side="right") - 1, 0), kt.size - 2)
         span = kt[i + 1] - kt[i]
         alpha = np.where(span > 0, (times - kt[i]) / np.where(span > 0, span, 1.0), 1.0)
-        alpha = np.clip(alpha, 0.0, 1.0)
+        alpha = np.minimum(np.maximum(alpha, 0.0), 1.0)  # np.clip, without its overhead
         A = (1.0 - alpha)[:, None] * S[i] + alpha[:, None] * S[i + 1]
         theta = np.interp(times, kt, kp[:, 3])
         return A, theta
+
+    def zmp_reference_slots(self, times: np.ndarray, slots: np.ndarray, footsteps: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(B (n, S), r (n, 3), theta (n,)) for IS-MPC with adaptive footsteps, without the (n, M) weight matrix:
+        B = ``zmp_reference_weights(times)[0][:, slots]`` (the weights of the footsteps ``slots``, indices < M) and
+        r the ZMP-box centres (x, y, z) of the plan with its footstep poses replaced by ``footsteps`` (M, >= 3), i.e.
+        ``A @ footsteps[:, :3]`` up to rounding; theta as `zmp_reference_weights`."""
+        kt, kp = self._keyframes()
+        S = self._keyframe_sources()
+        times = np.asarray(times, dtype=float)
+        ns = len(slots)
+        # [weights of the slots | keyframe positions with these footsteps], interpolated together
+        X = np.concatenate([S[:, slots], S @ np.asarray(footsteps, dtype=float)[:, :3]], axis=1)
+        n = times.size
+        if kt.size == 1:
+            Y = np.repeat(X, n, axis=0)
+            return Y[:, :ns], Y[:, ns:], np.full(n, kp[0, 3])
+        i = np.minimum(np.maximum(np.searchsorted(kt, times, side="right") - 1, 0), kt.size - 2)
+        k0, k1 = kt[i], kt[i + 1]
+        span = k1 - k0
+        alpha = np.where(span > 0, (times - k0) / np.where(span > 0, span, 1.0), 1.0)
+        alpha = np.minimum(np.maximum(alpha, 0.0), 1.0)[:, None]
+        Y = (1.0 - alpha) * X[i] + alpha * X[i + 1]
+        return Y[:, :ns], Y[:, ns:], np.interp(times, kt, kp[:, 3])
 
     def first_unlanded(self, t: float) -> int:
         """Index of the first footstep that has not touched down at time t (s): s + 1 in single support of step
@@ -212,6 +242,13 @@ class FootstepPlan:
         for i in range(4):
             out[:, i] = np.interp(times, kt, kp[:, i])
         return out
+
+    def zmp_reference_height(self, t: float) -> float:
+        """z of `zmp_reference` at one time t (s)."""
+        kt, kp = self._keyframes()
+        if kt.size == 1:
+            return float(kp[0, 2])
+        return float(np.interp(t, kt, kp[:, 2]))
 
     def with_footsteps(self, footsteps: np.ndarray) -> "FootstepPlan":
         """A copy with other footstep poses (same feet and timing)."""
