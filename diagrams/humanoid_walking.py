@@ -47,7 +47,6 @@ from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
 from leglab.systems.estimators.torso_up import TorsoUp
 from leglab.systems.estimators.walking_monitor import REASON_NAMES, WalkingMonitor, WalkingMonitorConfig
 from leglab.systems.estimators.walking_state_estimator import SharedPlantContext, WalkingStateEstimator
-from leglab.systems.planners.footstep_plan import LEFT, RIGHT
 from leglab.systems.planners.footstep_planner import FootstepPlanner, FootstepPlannerConfig, PlanPhase
 from leglab.systems.planners.nominal_upcoming_footsteps import NominalUpcomingFootsteps
 from leglab.systems.planners.swing_foot_trajectory import SwingFootConfig, SwingFootTrajectory
@@ -274,12 +273,7 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     # References for the QP.
     reference = builder.AddNamedSystem("reference", WalkingReference(plant, g1.foot_bodies, config.mpc.h,
                                                                      config.terrain_follow, plant_context=kinematics))
-    for foot, side in ((LEFT, "left"), (RIGHT, "right")):
-        builder.Connect(swing.get_foot_pose_output_port(foot), reference.GetInputPort(f"{side}_foot_pose"))
-        builder.Connect(swing.get_foot_velocity_output_port(foot), reference.GetInputPort(f"{side}_foot_velocity"))
-        builder.Connect(swing.get_foot_acceleration_output_port(foot),
-                        reference.GetInputPort(f"{side}_foot_acceleration"))
-        builder.Connect(swing.get_foot_in_contact_output_port(foot), reference.GetInputPort(f"{side}_foot_in_contact"))
+    builder.Connect(swing.get_foot_references_output_port(), reference.GetInputPort("foot_references"))
     builder.Connect(mpc.get_desired_com_position_output_port(), reference.GetInputPort("com_position"))
     builder.Connect(mpc.get_desired_com_velocity_output_port(), reference.GetInputPort("com_velocity"))
     builder.Connect(mpc.get_desired_com_acceleration_output_port(), reference.GetInputPort("com_acceleration"))

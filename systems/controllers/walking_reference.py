@@ -25,7 +25,8 @@ class WalkingReference(LeafSystem):
     Ports:
       inputs   com_position, com_velocity, com_acceleration (3 each, W; from IsMpc), support_foot (1: 0 left /
                1 right), plant_state (nq+nv), {left,right}_foot_{pose,velocity,acceleration} (6 each, W;
-               from SwingFootTrajectory), {left,right}_foot_in_contact (1)
+               from SwingFootTrajectory), {left,right}_foot_in_contact (1); or, instead of those eight,
+               foot_references (abstract: SwingFootTrajectory.foot_references, read when connected)
       outputs  com_desired (9), left_foot_desired (18), right_foot_desired (18), contact_mode (2),
                torso_desired (3) -- the InverseDynamicsQp layouts.
     """
@@ -44,6 +45,9 @@ class WalkingReference(LeafSystem):
                          for foot, side in ((LEFT, "left"), (RIGHT, "right"))
                          for kind in ("pose", "velocity", "acceleration", "in_contact")}
         self._p = {n: self.DeclareVectorInputPort(n, 3) for n in ("com_position", "com_velocity", "com_acceleration")}
+        # optional: the same four swing references of both feet in one value (SwingFootTrajectory.foot_references);
+        # when connected it is read instead of the eight vector inputs
+        self._foot_refs = self.DeclareAbstractInputPort("foot_references", AbstractValue.Make(dict()))
         self._support = self.DeclareVectorInputPort("support_foot", 1)
         self._state = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
         self._cache = self.DeclareCacheEntry(
@@ -85,10 +89,15 @@ class WalkingReference(LeafSystem):
         result = {"com": np.concatenate([p, v, a])}
         contact = np.zeros(2)
         yaw = {}
+        refs = self._foot_refs.Eval(context) if self._foot_refs.HasValue(context) else None
         for foot in (LEFT, RIGHT):
-            pose, vel, acc = (np.array(self._foot_in[(foot, kind)].Eval(context))
-                              for kind in ("pose", "velocity", "acceleration"))
-            in_contact = self._foot_in[(foot, "in_contact")].Eval(context)[0] > 0.5
+            if refs is not None:
+                pose, vel, acc = (np.array(a) for a in refs[foot][:3])
+                in_contact = bool(refs[foot][3])
+            else:
+                pose, vel, acc = (np.array(self._foot_in[(foot, kind)].Eval(context))
+                                  for kind in ("pose", "velocity", "acceleration"))
+                in_contact = self._foot_in[(foot, "in_contact")].Eval(context)[0] > 0.5
             yaw[foot] = pose[5]
             pose[2] += z + slope @ (pose[:2] - p_s[:2])  # on the plane of the support sole
             vel[5] += slope @ vel[3:5]

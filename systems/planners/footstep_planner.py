@@ -288,12 +288,15 @@ class FootstepPlanner(LeafSystem):
         return self._apply(self._committed(context), self._base_index(context), self._displacements(context), self._K)
 
     def _calc_plan(self, context, value) -> None:
-        F = self.displaced_footsteps(context)
+        if self._disp_port.HasValue(context):
+            F = self.displaced_footsteps(context)
+        else:  # no input: the committed footsteps as they are (the same values; no copy needed to compare)
+            F = self._committed(context)
         # reuse the last plan object when the footsteps did not change (it keeps its cached ZMP keyframes); a
         # pure memo of a function of F, so it does not depend on which context asked
         last = self._last_plan
         if last is None or not np.array_equal(last.footsteps, F):
-            last = self._last_plan = self._nominal.with_footsteps(F)
+            last = self._last_plan = self._nominal.with_footsteps(F)  # with_footsteps copies F
         value.set_value(last)
 
     def _info(self, context):
@@ -306,9 +309,11 @@ class FootstepPlanner(LeafSystem):
         out.SetFromVector(F[idx].ravel())
 
     def _update(self, context, discrete_state) -> EventStatus:
-        x = context.get_discrete_state(self._state).get_value().copy()
-        old = int(round(x[4 * self._M]))
+        old = self._base_index(context)
         new = self._nominal.first_unlanded(context.get_time())
+        if new == old:
+            return EventStatus.Succeeded()  # discrete_state holds the current values already
+        x = context.get_discrete_state(self._state).get_value().copy()
         if new > old:
             # touchdown of F_old: freeze its offset (or all K offsets when accumulating)
             count = self._K if self._config.commit == "accumulate" else 1

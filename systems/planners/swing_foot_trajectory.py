@@ -19,6 +19,8 @@ Ports:
   output left_foot_in_contact       1  1.0 while the left foot is a stance foot, else 0.0
   output X_WL                       abstract RigidTransform of the left sole
   output right_foot_pose / right_foot_velocity / right_foot_acceleration / right_foot_in_contact / X_WR: same.
+  output foot_references            abstract {foot: (pose, velocity, acceleration, in_contact)}: all of the above
+                                    in one read (WalkingReference takes it)
 
 Usage::
 
@@ -133,6 +135,7 @@ class SwingFootTrajectory(LeafSystem):
       output left_foot_in_contact     1  0/1
       output X_WL                     abstract RigidTransform
       output right_foot_*, X_WR       same for the right foot
+      output foot_references          abstract {foot: (pose, velocity, acceleration, in_contact)}
     """
 
     def __init__(self, config: SwingFootConfig | None = None):
@@ -161,6 +164,10 @@ class SwingFootTrajectory(LeafSystem):
                 f"X_W{letter}", lambda: AbstractValue.Make(RigidTransform()),
                 lambda c, value, foot=foot: value.set_value(self._transform(c, foot)),
                 prerequisites_of_calc=deps)
+        # all of the above in one value (one port read instead of eight; do not modify the arrays)
+        self._refs_port = self.DeclareAbstractOutputPort(
+            "foot_references", lambda: AbstractValue.Make(dict()),
+            lambda c, value: value.set_value(self._refs(c)), prerequisites_of_calc=deps)
 
     @property
     def config(self) -> SwingFootConfig:
@@ -184,6 +191,11 @@ class SwingFootTrajectory(LeafSystem):
 
     def get_foot_transform_output_port(self, foot: int):
         return self._ports[(foot, "X")]
+
+    def get_foot_references_output_port(self):
+        """Abstract {foot: (pose (6), velocity (6), acceleration (6), in_contact (bool))}: the values of the vector
+        outputs in one read (the arrays are the cached ones: copy before modifying)."""
+        return self._refs_port
 
     def _calc_refs(self, context) -> dict:
         return foot_references(self._plan_port.Eval(context), context.get_time(), self._config)
