@@ -44,10 +44,14 @@ from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.estimators.one_leg_balance_features import FEATURE
 from leglab.training import rllib_runner, sb3_runner
 from leglab.training.sb3_runner import MAX_SEED
-from leglab.training.tasks.g1_one_leg import (POLICY_DIR, G1OneLegTaskEnvConfig, OneLegCurriculumConfig,
-                                              add_train_arguments, make_env, train)
+from leglab.training.tasks.g1_one_leg import (ENV_ID, POLICY_DIR, G1OneLegTaskConfig, G1OneLegTaskEnvConfig,
+                                              OneLegCurriculumConfig, add_train_arguments, make_env, train)
 
-__all__ = ["add_train_arguments", "train", "add_run_arguments", "run", "add_eval_arguments", "evaluate"]
+__all__ = ["add_train_arguments", "train", "add_run_arguments", "run", "add_eval_arguments", "evaluate", "ENV_ID",
+           "TASK_CONFIG"]
+
+TASK_CONFIG = G1OneLegTaskConfig
+"""The training config (``leglab sweep g1-one-leg`` builds its trials from it)."""
 
 CONTROLLERS = ("qp", "sac", "residual")
 DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0)}
@@ -455,26 +459,83 @@ def _seed_lines(name: str, metrics: list[EpisodeMetrics], config: OneLegEvalConf
     return lines
 
 
-def learning_curve(run_dir: str, points: int = 12) -> list[tuple[int, float, float]]:
-    """(agent steps, mean episode length [steps], mean episode time [s]) at about ``points`` evenly spaced log
-    entries of a run's TensorBoard logs (SB3's ``rollout/ep_len_mean``, a mean over the last 100 episodes)."""
+CURVE_TAGS = ("rollout/ep_len_mean", "one_leg/episode_time_sec_standing", "one_leg/episode_time_sec_reference",
+              "eval/mean_length")
+"""TensorBoard scalars of a one-leg run's learning curve: SB3's mean length of the last 100 training episodes
+[steps], the mean time of the training episodes that started standing / from a QP state in each log window [s]
+(curriculum runs), and the mean length of the periodic deterministic evaluations (standing starts) [steps]."""
+
+
+def curve_series(run_dir: str, tags=CURVE_TAGS) -> dict[str, dict[int, float]]:
+    """{tag: {agent steps: value}} of a run's TensorBoard logs (all folders: a resumed run logs into a new one)."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     files = sorted(glob.glob(os.path.join(run_dir, "tb", "*", "events.out.tfevents.*")))
     if not files:
         raise UsageError(f"--curve {run_dir!r}: no TensorBoard logs under {os.path.join(run_dir, 'tb')}")
-    rows: dict[int, float] = {}
-    for path in files:  # a resumed run logs into a new folder
-        acc = EventAccumulator(path)
+    series: dict[str, dict[int, float]] = {tag: {} for tag in tags}
+    for path in files:
+        acc = EventAccumulator(path, size_guidance={"scalars": 0})
         acc.Reload()
-        if "rollout/ep_len_mean" in acc.Tags()["scalars"]:
-            rows.update({e.step: e.value for e in acc.Scalars("rollout/ep_len_mean")})
+        for tag in tags:
+            if tag in acc.Tags()["scalars"]:
+                series[tag].update({e.step: e.value for e in acc.Scalars(tag)})
+    return series
+
+
+def learning_curve(run_dir: str, points: int = 12) -> list[tuple[int, float, float]]:
+    """(agent steps, mean episode length [steps], mean episode time [s]) at about ``points`` evenly spaced log
+    entries of a run's TensorBoard logs (SB3's ``rollout/ep_len_mean``, a mean over the last 100 episodes)."""
+    rows = curve_series(run_dir, ("rollout/ep_len_mean",))["rollout/ep_len_mean"]
     steps = sorted(rows)
     if not steps:
         raise UsageError(f"--curve {run_dir!r}: no rollout/ep_len_mean logged yet")
     pick = sorted({steps[int(round(i))] for i in np.linspace(0, len(steps) - 1, min(points, len(steps)))})
     step_sec = G1OneLegTaskEnvConfig().agent_step_sec  # the default env's agent step (0.02 s)
     return [(k, rows[k], rows[k] * step_sec) for k in pick]
+
+
+def write_curve(run_dir: str, folder: str) -> tuple[str, str]:
+    """``folder``/learning_curve.csv (every logged step of ``CURVE_TAGS``, episode times in s) and
+    ``folder``/learning_curve.png; returns both paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    step_sec = G1OneLegTaskEnvConfig().agent_step_sec
+    series = curve_series(run_dir)
+    seconds = {"train_all_sec": {k: v * step_sec for k, v in series["rollout/ep_len_mean"].items()},
+               "train_standing_start_sec": series["one_leg/episode_time_sec_standing"],
+               "train_reference_start_sec": series["one_leg/episode_time_sec_reference"],
+               "eval_standing_sec": {k: v * step_sec for k, v in series["eval/mean_length"].items()}}
+    steps = sorted(set().union(*[set(d) for d in seconds.values()]))
+    csv = os.path.join(folder, "learning_curve.csv")
+    with open(csv, "w") as f:
+        f.write("agent_steps," + ",".join(seconds) + "\n")
+        for k in steps:
+            f.write(f"{k}," + ",".join(f"{d[k]:.4f}" if k in d else "" for d in seconds.values()) + "\n")
+    fig, ax = plt.subplots(figsize=(8, 4))
+    labels = {"train_all_sec": "training episodes (mean of last 100)",
+              "train_standing_start_sec": "training, standing starts (log-window mean)",
+              "train_reference_start_sec": "training, QP-state starts (log-window mean)",
+              "eval_standing_sec": "periodic eval, standing, deterministic (3 episodes)"}
+    for name, d in seconds.items():
+        if d:
+            ks = sorted(d)
+            style = "o-" if name == "eval_standing_sec" else "-"
+            ax.plot(ks, [d[k] for k in ks], style, label=labels[name], lw=1, ms=3,
+                    alpha=0.5 if name == "train_standing_start_sec" else 1.0)
+    ax.set_xlabel("agent steps")
+    ax.set_ylabel("episode time [s]")
+    ax.set_yscale("log")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    png = os.path.join(folder, "learning_curve.png")
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
+    return csv, png
 
 
 def _print_curve(args) -> int:
@@ -484,22 +545,7 @@ def _print_curve(args) -> int:
     for k, n, sec in rows:
         print(f"| {k} | {n:.1f} | {sec:.2f} |")
     if args.report:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        full = learning_curve(args.curve, points=10_000)
-        fig, ax = plt.subplots(figsize=(7, 3.5))
-        ax.plot([r[0] for r in full], [r[2] for r in full])
-        ax.set_xlabel("agent steps")
-        ax.set_ylabel("episode time [s]\n(mean of last 100)")
-        ax.grid(True, alpha=0.3)
-        fig.tight_layout()
-        path = os.path.join(args.report, "learning_curve.png")
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
-        print("plot", path)
+        print("curve", *write_curve(args.curve, args.report))
     return 0
 
 

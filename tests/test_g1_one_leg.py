@@ -15,7 +15,8 @@ import leglab  # noqa: F401  registers the env ids
 from leglab import cli
 from leglab.diagrams.g1_one_leg import (TERM_NAMES, G1OneLegQpConfig, OneLegRewardConfig, failure_reason,
                                         foot_height_reward, make_g1_one_leg_qp, reward, reward_terms)
-from leglab.examples.g1_one_leg import OneLegEvalConfig, Trace, episode_metrics, learning_curve, run_qp_episode
+from leglab.examples.g1_one_leg import (OneLegEvalConfig, Trace, episode_metrics, learning_curve, run_qp_episode,
+                                       write_curve)
 from leglab.models.g1 import SOLE_CENTER_F, SOLE_POINTS_F
 from leglab.systems.controllers.joint_velocity_command import JointVelocityCommand, remap_action
 from leglab.systems.controllers.one_leg_balance import OneLegBalanceConfig, ResidualTorque, quintic
@@ -235,6 +236,20 @@ def test_learning_curve_reads_the_episode_length_from_tensorboard(tmp_path):
     rows = learning_curve(str(tmp_path), points=4)
     assert rows[0] == (0, 20.0, pytest.approx(0.4)) and rows[-1][:2] == (90, 110.0)
     assert len(rows) == 4
+    csv, png = write_curve(str(tmp_path), str(tmp_path))
+    lines = open(csv).read().splitlines()
+    assert lines[0].startswith("agent_steps,train_all_sec") and lines[1].startswith("0,0.4000,")
+    assert len(lines) == 11 and os.path.isfile(png)
+
+
+def test_reduced_sweep_file_builds_its_trials():
+    from leglab.examples.sweep import cells_of, load_sweep_config, trial_config
+
+    sweep = load_sweep_config(os.path.join(os.path.dirname(__file__), "..", "examples", "sweep_g1_one_leg.yaml"))
+    cells = cells_of(sweep)
+    assert len(cells) == 6
+    config = trial_config("g1-one-leg", cells[-1], 0, sweep)
+    assert (config.train.learning_rate, config.train.gamma, config.train.total_steps) == (0.003, 0.999, 200_000)
 
 
 def test_shoulders_option_gives_the_thesis_14_joint_action_space():

@@ -7,7 +7,8 @@
 #  - gSDE exploration with a small initial noise and a lower target entropy (velocity commands integrate
 #    into joint targets: white noise random-walks the pose);
 #  - observation normalization (VecNormalize) on top of the thesis's fixed [-1, 1] ranges;
-#  - 4 env steps then 4 gradient steps (the same one update per step as SB3's default, less overhead).
+#  - 4 env steps then 2 gradient steps: half an update per env step (SB3: one). An update costs ~16 ms here and
+#    an env step ~2.5 ms, so in a wall-clock budget this keeps the number of updates and doubles the data.
 train:
   out: out/g1_one_leg_sac2
   total_steps: 1000000
@@ -16,7 +17,7 @@ train:
   checkpoint_every: 25000
   learning_starts: 1000
   train_freq: 4
-  gradient_steps: 4
+  gradient_steps: 2
   normalize_observations: true
 env:
   curriculum:
