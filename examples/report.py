@@ -14,8 +14,6 @@ suite runs it.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import os
 import re
@@ -25,6 +23,8 @@ from typing import Callable, Sequence
 
 from leglab import cli
 from leglab.bench import BenchResult
+from leglab.examples import report_sections as tables
+from leglab.examples.report_sections import leglab
 from leglab.errors import UsageError, check_output_dir
 from leglab.provenance import stamp
 from leglab.registry import BENCHES
@@ -44,18 +44,9 @@ class Section:
     """(quick, scratch folder) -> (the commands run, the markdown table)."""
 
 
-def _leglab(argv: Sequence[str]) -> str:
-    """Runs ``leglab ARGV`` in this process; its stdout. A non-zero exit is an error naming the command."""
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        rc = cli.main(list(argv))
-    if rc not in (0, None):
-        raise UsageError(f"report: `leglab {' '.join(argv)}` exited {rc}")
-    return out.getvalue()
-
-
 def _command(argv: Sequence[str]) -> str:
-    return "`leglab " + " ".join(argv) + "`"
+    """The command as a user types it in the repository root (shipped files by their relative path)."""
+    return "`leglab " + " ".join(a.replace(ROOT + os.sep, "") for a in argv) + "`"
 
 
 def _cartpole(quick: bool, scratch: str) -> tuple[list[str], str]:
@@ -64,7 +55,7 @@ def _cartpole(quick: bool, scratch: str) -> tuple[list[str], str]:
     for extra, label in (([], "no pushes"), (["--pushes"], "±25 N on the pole once a second")):
         argv = ["eval", "cartpole", "--episodes", episodes, "--seed", "0", *extra]
         commands.append(argv)
-        line = next(x for x in _leglab(argv).splitlines() if x.startswith("episodes "))
+        line = next(x for x in leglab(argv).splitlines() if x.startswith("episodes "))
         ret = re.search(r"return (\S+) ± (\S+)", line)
         succ = re.search(r"success (\d+)%", line)
         n = int(line.split()[1])
@@ -79,7 +70,7 @@ def _push_table(quick: bool, scratch: str) -> tuple[list[str], str]:
     argv = ["run", "humanoid-push-study", "--pushes", "--out", out]
     if quick:
         argv += ["--iterations", "1", "--max-force", "20", "--push-steps", "5"]
-    _leglab(argv)
+    leglab(argv)
     with open(os.path.join(out, "push_study.md")) as f:
         text = f.read().strip()
     return [argv], re.sub(r"^## .*\n\n", "", text)  # the README gives the heading
@@ -91,7 +82,7 @@ def _seed_study(quick: bool, scratch: str) -> tuple[list[str], str]:
     for scenario in scenarios:
         out = os.path.join(scratch, f"seed_study_{scenario}")
         argv = ["run", "humanoid-push-study", "--seeds", "1" if quick else "20", "--scenario", scenario, "--out", out]
-        _leglab(argv)
+        leglab(argv)
         commands.append(argv)
         with open(os.path.join(out, "push_study.json")) as f:
             study = json.load(f)["seed_study"]["rows"]
@@ -121,9 +112,20 @@ def _bench_table(name: str) -> Callable[[bool, str], tuple[list[str], str]]:
 
 SECTIONS = {s.name: s for s in (
     Section("cartpole", _cartpole),
+    Section("bench-adapter", _bench_table("adapter")),
+    Section("bench-walking", _bench_table("walking")),
     Section("push-table", _push_table),
     Section("seed-study", _seed_study),
-    Section("bench-adapter", _bench_table("adapter")),
+    Section("biped3", tables.biped3),
+    Section("footstep-agent", tables.footstep_agent),
+    Section("bench-footstep", _bench_table("footstep")),
+    Section("go2", tables.go2),
+    Section("bench-go2", _bench_table("go2")),
+    Section("bench-ray", _bench_table("ray")),
+    Section("push-battery", tables.push_battery),
+    Section("strong-pushes", tables.strong_pushes),
+    Section("ant-study", tables.ant_study),
+    Section("one-leg", tables.one_leg),
 )}
 
 

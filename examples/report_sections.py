@@ -1,0 +1,294 @@
+"""The README's results tables beyond the first four, each made by leglab's own verbs (see ``report.py``).
+
+Every maker has the signature ``(quick, scratch) -> (commands run, markdown table)``: ``quick`` makes a small
+version for the test suite, ``scratch`` is a folder for the runs' own files. A table is built from what the
+verbs print or write (their markdown files and JSON), never from stored figures.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import re
+import shutil
+from typing import Sequence
+
+from leglab import cli
+from leglab.errors import UsageError
+from leglab.training.policies import shipped_policy_dir
+
+DOCS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs")
+
+
+def leglab(argv: Sequence[str]) -> str:
+    """Runs ``leglab ARGV`` in this process; its stdout. A non-zero exit is an error naming the command."""
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        rc = cli.main(list(argv))
+    if rc not in (0, None):
+        raise UsageError(f"report: `leglab {' '.join(argv)}` exited {rc}")
+    return out.getvalue()
+
+
+def markdown_tables(text: str) -> dict[str, list[dict[str, str]]]:
+    """The pipe tables of a markdown text, keyed by the nearest heading above each (rows as header -> cell)."""
+    tables: dict[str, list[dict[str, str]]] = {}
+    heading, header, rows = "", None, []
+    for line in text.splitlines() + [""]:
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if header is None:
+                header = cells
+            elif not set("".join(cells)) <= set("-: "):
+                rows.append(dict(zip(header, cells)))
+            continue
+        if header is not None:
+            tables[heading] = rows
+            header, rows = None, []
+        if line.startswith("#"):
+            heading = line.lstrip("#").strip()
+    return tables
+
+
+# ----- three-link biped -------------------------------------------------------------------------------------
+def biped3(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """PD, TD3 and DDPG side by side from two ``eval biped3 --report`` runs."""
+    policies = shipped_policy_dir("biped3")
+    runs = {"TD3 agent": ("both", os.path.join(policies, "policy.zip")),
+            "DDPG agent": ("agent", os.path.join(policies, "ddpg.zip"))}
+    commands, reports = [], {}
+    for label, (controller, policy) in runs.items():
+        out = os.path.join(scratch, "biped3_" + label.split()[0].lower())
+        argv = ["eval", "biped3", "--report", out, "--controller", controller, "--policy", policy, "--seed", "0"]
+        argv += ["--quick"] if quick else []
+        leglab(argv)
+        commands.append(argv)
+        with open(os.path.join(out, "report.md")) as f:
+            reports[label] = markdown_tables(f.read())
+    columns = {"PD (virtual constraints)": (reports["TD3 agent"], "pd"), "TD3 agent": (reports["TD3 agent"], "agent"),
+               "DDPG agent": (reports["DDPG agent"], "agent")}
+
+    def pick(heading_start: str, controller: str, tables) -> list[dict[str, str]]:
+        for heading, rows in tables.items():
+            if heading.startswith(heading_start):
+                return [r for r in rows if r.get("controller", "").strip("*").split()[0] == controller]
+        return []
+
+    def cell(name: str, tables, controller: str) -> str:
+        if name == "gait":
+            r = pick("Gait quality", controller, tables)
+            if not r or r[0]["mean velocity [m/s]"] == "-":
+                return r[0]["outcome"] if r else "-"
+            r = r[0]
+            return (f"{r['mean velocity [m/s]']} m/s / {r['step length [m]']} m / {r['step frequency [steps/s]']} Hz; "
+                    f"CoT {r['CoT (mech.)']}")
+        if name == "long":
+            r = pick("Stability", controller, tables)
+            return (f"{r[0]['steps reached']} steps ({r[0]['outcome']}), limit-cycle spread "
+                    f"{r[0]['limit-cycle spread of the last 20 post-impact states (q1, q2, q3)']}") if r else "-"
+        if name == "targets":
+            rows = [r for r in pick("Steady-state velocity", controller, tables) if r.get("target [m/s]")]
+            ok = [r for r in rows if r["outcome"] == "ok"]
+            if not ok:
+                return "-"
+            v = [float(r["velocity [m/s]"]) for r in ok]
+            return f"{min(v):.3f}–{max(v):.3f} m/s ({len(ok)} of {len(rows)} targets)"
+        if name == "push":
+            r = pick("External push", controller, tables)
+            return (f"{r[0]['largest push survived [N]']} N / −{r[0]['largest pull survived [N]'].lstrip('-')} N"
+                    if r else "-")
+        if name in ("noise_q", "noise_dq"):
+            r = pick("Measurement noise", controller, tables)
+            if not r:
+                return "-"
+            keys = [k for k in r[0] if k != "controller"]
+            keys = keys[:3] if name == "noise_q" else keys[3:]
+            return ", ".join(r[0][k] for k in keys)
+        raise KeyError(name)
+
+    rows = [("velocity / step length / frequency (30 steps); cost of transport", "gait"),
+            ("long run (1000 steps; --quick: 100)", "long"),
+            ("steady-state velocity over the target sweep", "targets"),
+            ("largest hip push / pull (step 10, 0.2 s, 20 more steps)", "push"),
+            ("largest noise σ on q1, q2, q3 [rad]", "noise_q"),
+            ("largest noise σ on q1', q2', q3' [rad/s]", "noise_dq")]
+    lines = ["| | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
+    for label, name in rows:
+        lines.append(f"| {label} | " + " | ".join(cell(name, t, c) for t, c in columns.values()) + " |")
+    return commands, "\n".join(lines)
+
+
+# ----- footstep agent ----------------------------------------------------------------------------------------
+_SUMMARY = re.compile(r"^\s+(IS-MPC|agent)\s+success (\d+)/(\d+) = .*?\[95 % CI ([\d.]+)-([\d.]+)\]\s+failures: (.*?) "
+                      r"\((\d+) before the first touchdown\)")
+
+
+def _rate(cell: tuple) -> str:
+    """ "k/n = p % [lo–hi]" of (k, n, lo %, hi %, ...)."""
+    return f"{cell[0]}/{cell[1]} = {100 * cell[0] / cell[1]:.0f} % [{cell[2]:.0f}–{cell[3]:.0f}]"
+
+
+def footstep_agent(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """IS-MPC alone and the shipped hybrid agent on the held-out validation route, per condition."""
+    policy = os.path.join(shipped_policy_dir("humanoid_footstep"), "hybrid", "policy.zip")
+    argv = ["eval", "humanoid-footstep", "--policy", policy, "--episodes", "1" if quick else "50", "--seed", "1000",
+            "--conditions", "forces" if quick else "forces,slope,both"]
+    if quick:
+        argv += ["--plan", "spot"]
+    text = leglab(argv)
+    labels = {"forces": "random forces, flat", "slope": "slope", "both": "forces + slope"}
+    lines = ["| condition | IS-MPC alone | hybrid agent | IS-MPC failures before the first touchdown |",
+             "|---|---|---|---|"]
+    condition = None
+    cells: dict[str, tuple] = {}
+    for line in text.splitlines() + ["end:"]:
+        if re.match(r"^\w+:$", line):
+            if condition and cells:
+                k, n, early = cells["IS-MPC"][0], cells["IS-MPC"][1], cells["IS-MPC"][5]
+                lines.append(f"| {labels[condition]} | {_rate(cells['IS-MPC'])} | {_rate(cells['agent'])} | "
+                             f"{early} of {n - k} |")
+            condition, cells = line[:-1], {}
+            continue
+        m = _SUMMARY.match(line)
+        if m:
+            cells[m.group(1)] = (int(m.group(2)), int(m.group(3)), float(m.group(4)), float(m.group(5)), m.group(6),
+                                 int(m.group(7)))
+    return [argv], "\n".join(lines)
+
+
+# ----- IS-MPC push battery and strong pushes ---------------------------------------------------------------
+def push_battery(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """The three IS-MPC controllers side by side (lateral pushes; straight: mid single and double support;
+    turning: mid single support), and the polar plots in docs/."""
+    from leglab.examples.push_battery import comparison_markdown, merge_results, polar_plots
+
+    runs = [("straight", "mid,ds"), ("turning", "mid")]
+    commands, paths = [], []
+    for scenario, phases in runs:
+        out = os.path.join(scratch, f"battery_{scenario}")
+        argv = ["run", "humanoid-push-study", "--battery", "--scenarios", scenario, "--phases", phases,
+                "--directions", "lateral", "--out", out]
+        if quick:
+            argv += ["--battery-iterations", "1", "--battery-max-force", "10", "--controllers", "fixed"]
+        leglab(argv)
+        commands.append(argv)
+        paths.append(os.path.join(out, "push_battery.json"))
+    results = merge_results(paths)
+    if not quick:
+        for path in polar_plots(results, scratch):
+            shutil.copy(path, os.path.join(DOCS, os.path.basename(path)))
+    return commands, "\n".join(comparison_markdown(results)).strip()
+
+
+def strong_pushes(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """Success under a 20-80 N push about every 2 s on the validation route, per IS-MPC controller."""
+    from leglab.examples.push_battery import strong_markdown
+
+    out = os.path.join(scratch, "strong_pushes")
+    argv = ["run", "humanoid-push-study", "--strong-pushes", "1" if quick else "50", "--out", out]
+    if quick:
+        argv += ["--controllers", "fixed"]
+    leglab(argv)
+    with open(os.path.join(out, "strong_pushes.json")) as f:
+        results = json.load(f)
+    return [argv], "\n".join(strong_markdown(results)).strip()
+
+
+# ----- Go2 ---------------------------------------------------------------------------------------------------
+_BIN = re.compile(r"^(\[[\d.]+, [\d.]+\)|overall)\s+(\d+)\s+([\d.nan]+)\s+([\d.nan]+)\s+(\d+)")
+
+
+def _go2_eval(argv: list[str]) -> dict[str, tuple[int, str, str, int]]:
+    rows = {}
+    for line in leglab(argv).splitlines():
+        m = _BIN.match(line)
+        if m:
+            rows[m.group(1)] = (int(m.group(2)), m.group(3), m.group(4), int(m.group(5)))
+    return rows
+
+
+def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """The trotting prior alone and the shipped low-speed policy on the same seeded episodes: tracking per speed
+    bin, pushes, and the prior on rough terrain."""
+    policy = os.path.join(shipped_policy_dir("go2"), "low_speed_tg.zip")
+    episodes, seconds = ("2", "2") if quick else ("20", "10")
+    commands = []
+    tracking = {}
+    for who, file in (("prior alone", "prior"), ("low-speed policy", policy)):
+        argv = ["eval", "go2", "--policy-file", file, "--episodes", episodes, "--episode-sec", seconds, "--seed", "0"]
+        tracking[who] = _go2_eval(argv)
+        commands.append(argv)
+    lines = ["| what | episodes | prior alone: RMSE v_xy (m/s) / w_z (rad/s), falls | "
+             "low-speed policy: RMSE v_xy / w_z, falls |", "|---|---|---|---|"]
+    bins = list(tracking["prior alone"])
+    for b in bins:
+        p, q = tracking["prior alone"][b], tracking["low-speed policy"].get(b)
+        label = "all commands" if b == "overall" else f"commanded \\|v_xy\\| in {b} m/s"
+        lines.append(f"| {label} | {p[0]} | {p[1]} / {p[2]}, {p[3]} | "
+                     + (f"{q[1]} / {q[2]}, {q[3]}" if q else "-") + " |")
+    pushes = {}
+    for who, file in (("prior alone", "prior"), ("low-speed policy", policy)):
+        argv = ["eval", "go2", "--policy-file", file, "--episodes", "1" if quick else "10", "--pushes",
+                "2" if quick else "10", "--command", "0.3,0,0", "--seed", "0"]
+        pushes[who] = _go2_eval(argv)["overall"]
+        commands.append(argv)
+    p, q = pushes["prior alone"], pushes["low-speed policy"]
+    lines.append(f"| 0.3 m/s forward, {'2' if quick else '10'} pushes of 50 N for 0.1 s per episode | {p[0]} | "
+                 f"{p[1]} / {p[2]}, {p[3]} | {q[1]} / {q[2]}, {q[3]} |")
+    for kind in ("slope", "steps", "obstacles"):
+        argv = ["eval", "go2", "--policy-file", "prior", "--episodes", "1" if quick else "4", "--episode-sec",
+                "2" if quick else "8", "--command", "0.3,0,0", "--seed", "0", "--set", f"env.terrain.kind={kind}"]
+        r = _go2_eval(argv)["overall"]
+        commands.append(argv)
+        lines.append(f"| terrain `{kind}` (env.terrain defaults), 0.3 m/s forward | {r[0]} | {r[1]} / {r[2]}, {r[3]} "
+                     "| not trained |")
+    return commands, "\n".join(lines)
+
+
+# ----- Ant study ------------------------------------------------------------------------------------------
+def ant_study(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """The Ant study's tables, rows that have runs (``runs/ant_study_reduced``, where ``leglab train ant-study``
+    keeps them), ours / the paper's."""
+    out = os.path.join(scratch, "ant_study")
+    argv = ["eval", "ant-study", "--report", out, "--runs", "runs/ant_study_reduced", "--episodes",
+            "1" if quick else "3", "--seed", "0"]
+    leglab(argv)
+    with open(os.path.join(out, "report.md")) as f:
+        tables = markdown_tables(f.read())
+    lines = []
+    for heading, rows in tables.items():
+        if not heading.startswith("Table"):
+            continue
+        ran = [r for r in rows if r.get("runs (n, steps)", "—") not in ("—", "")]
+        if not ran:
+            continue
+        keys = list(ran[0])
+        lines += [f"**{heading}** (ours / paper's)", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+        lines += ["| " + " | ".join(r[k] for k in keys) + " |" for r in ran] + [""]
+    return [argv], "\n".join(lines).strip() or "No Ant study runs found in runs/ant_study_reduced."
+
+
+# ----- one-leg balance ---------------------------------------------------------------------------------------
+def one_leg(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """The inverse-dynamics QP on one leg: time balanced over seeds and the largest torso push per direction."""
+    out = os.path.join(scratch, "one_leg")
+    argv = ["eval", "g1-one-leg", "--controller", "qp", "--seed", "0", "--report", out]
+    argv += ["--seeds", "1", "--part", "seeds", "--set", "eval.duration_sec=2.0"] if quick else ["--seeds", "20"]
+    leglab(argv)
+    part = "seeds" if quick else "all"
+    with open(os.path.join(out, f"report_qp_{part}_seed0.md")) as f:
+        text = f.read()
+    blocks = [b for b in text.split("\n\n") if b.startswith("|")]
+    keep = [blocks[0]] + [b for b in blocks if b.startswith("| direction")]
+    pushed = os.path.join(scratch, "one_leg_random_pushes")
+    argv_pushed = ["eval", "g1-one-leg", "--controller", "qp", "--seed", "100", "--part", "seeds", "--report", pushed,
+                   "--set", "qp.random_pushes=true"]
+    argv_pushed += ["--seeds", "1", "--set", "eval.duration_sec=2.0"] if quick else ["--seeds", "20",
+                                                                                   "--set", "eval.duration_sec=30.0"]
+    leglab(argv_pushed)
+    with open(os.path.join(pushed, "report_qp_seeds_seed100.md")) as f:
+        table = next(b for b in f.read().split("\n\n") if b.startswith("|"))
+    keep.insert(1, table.replace("| qp |", "| qp, random torso pushes |"))
+    return [argv, argv_pushed], "\n\n".join(keep)
