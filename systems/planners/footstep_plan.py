@@ -140,19 +140,23 @@ class FootstepPlan:
         mid_first = _mid_pose(F[0], F[1])
         if M <= 2:
             return np.array([self.t_start]), mid_first[None, :]
-        times, poses = [self.t_start], [mid_first]
-        times.append(self.t_first_step), poses.append(F[1])
-        for s in range(1, M - 2):
-            ts = self.step_start_time(s)
-            times += [ts + self.ss_duration, ts + self.step_duration]
-            poses += [F[s], F[s + 1]]
-        ts = self.step_start_time(M - 2)
-        times += [ts + self.ss_duration, ts + self.ss_duration + self.final_ds_duration]
-        poses += [F[M - 2], _mid_pose(F[M - 2], F[M - 1])]
-        poses = np.array(poses)
+        # [t_start, t_1, then for steps s = 1..M-3 (end of its single support, end of its double support), the last
+        # single support's end, t_end]; poses [mid(F0, F1), F1, (F_s, F_s+1) for those steps, F_{M-2}, mid(F_{M-2},
+        # F_{M-1})]
+        s = np.arange(1, M - 2)
+        ts = self.t_first_step + (s - 1) * self.step_duration  # step_start_time(s), vectorized
+        inner_t = np.empty(2 * s.size)
+        inner_t[0::2], inner_t[1::2] = ts + self.ss_duration, ts + self.step_duration
+        t_last = self.step_start_time(M - 2)
+        times = np.concatenate([[self.t_start, self.t_first_step], inner_t,
+                                [t_last + self.ss_duration, t_last + self.ss_duration + self.final_ds_duration]])
+        poses = np.empty((times.size, 4))
+        poses[0], poses[1] = mid_first, F[1]
+        poses[2:-2:2], poses[3:-2:2] = F[1:M - 2], F[2:M - 1]
+        poses[-2], poses[-1] = F[M - 2], _mid_pose(F[M - 2], F[M - 1])
         # unwrap theta so that linear interpolation takes the short way round
         poses[:, 3] = poses[0, 3] + np.concatenate([[0.0], np.cumsum(wrap_angle(np.diff(poses[:, 3])))])
-        return np.array(times), poses
+        return times, poses
 
     def _keyframe_sources(self) -> np.ndarray:
         """(K, M) weights of the footsteps in each keyframe pose of `_keyframes` (x, y, z part): keyframe i is
@@ -164,21 +168,19 @@ class FootstepPlan:
 
     def _compute_keyframe_sources(self) -> np.ndarray:
         M = self.num_footsteps
-        S = []
-
-        def one(j):
-            row = np.zeros(M)
-            row[j] = 1.0
-            return row
-
-        mid = 0.5 * (one(0) + one(1))
         if M <= 2:
-            return mid[None, :]
-        S += [mid, one(1)]
-        for s in range(1, M - 2):
-            S += [one(s), one(s + 1)]
-        S += [one(M - 2), 0.5 * (one(M - 2) + one(M - 1))]
-        return np.array(S)
+            S = np.zeros((1, M))
+            S[0, 0] = S[0, 1] = 0.5
+            return S
+        K = 2 * (M - 3) + 4
+        S = np.zeros((K, M))
+        S[0, 0] = S[0, 1] = 0.5                            # mid(F0, F1)
+        S[1, 1] = 1.0
+        s = np.arange(1, M - 2)
+        S[2 * s, s], S[2 * s + 1, s + 1] = 1.0, 1.0        # F_s, F_s+1 around the double support after step s
+        S[K - 2, M - 2] = 1.0
+        S[K - 1, M - 2] = S[K - 1, M - 1] = 0.5            # mid(F_{M-2}, F_{M-1})
+        return S
 
     def zmp_reference_weights(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(A (n, M), theta (n,)): the ZMP-box centre at each time is ``A @ footsteps[:, :3]`` (x, y, z; linear in
