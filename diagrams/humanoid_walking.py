@@ -215,12 +215,16 @@ LOGGED_OUTPUTS = ("com", "zmp", "desired_zmp_position", "desired_com_position", 
 
 
 def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshcat=None,
-                          log_period_sec: float | None = None) -> HumanoidWalkingHandles:
+                          log_period_sec: float | None = None,
+                          logged_outputs: tuple[str, ...] = LOGGED_OUTPUTS) -> HumanoidWalkingHandles:
     """Builds the walking diagram (see the module docstring). Never mutates ``config``.
 
     :param meshcat: a Meshcat to visualize into (adds a MeshcatVisualizer; see diagrams/recording.py).
-    :param log_period_sec: if given, VectorLogSinks record ``LOGGED_OUTPUTS`` at this period (s);
-        ``handles.loggers[name]``.
+    :param log_period_sec: if given, VectorLogSinks record ``logged_outputs`` at this period (s);
+        ``handles.loggers[name]``. A log is taken after the discrete updates of its time, so logging an output of the
+        estimator (com, zmp, feet poses, foot forces) evaluates it, and the plant's contact results, once more per
+        period (about 0.5 ms of CPU per 10 ms period on the G1); the solve times, statuses and step index are cheap.
+    :param logged_outputs: names from ``EXPORTED_OUTPUTS`` to log (default ``LOGGED_OUTPUTS``).
     """
     config = config or HumanoidWalkingConfig()
     validate_config(config)
@@ -316,7 +320,9 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
     loggers = {}
     if log_period_sec is not None:
         check_range("log_period_sec", log_period_sec, 1e-4, 10.0)
-        for name in LOGGED_OUTPUTS:
+        for name in logged_outputs:
+            if name not in EXPORTED_OUTPUTS:
+                raise ConfigError("logged_outputs", f"unknown output {name!r}; allowed: {', '.join(EXPORTED_OUTPUTS)}")
             key, port = EXPORTED_OUTPUTS[name]
             loggers[name] = LogVectorOutput(systems[key].GetOutputPort(port), builder, log_period_sec)
 

@@ -1,6 +1,13 @@
-"""`leglab bench walking`: IS-MPC solve time per solver variant (fixed and adaptive footsteps), then the G1
-walking diagram per closed-loop variant: CPU time per control period, real-time factor, inverse-dynamics QP and
-IS-MPC times (`_bench_is_mpc`, `_bench_closed_loop_and_qp`).
+"""`leglab bench walking`: IS-MPC solve time per solver variant (fixed and adaptive footsteps, `_bench_is_mpc`),
+then the G1 walking closed loop and the footstep env against the old code path in the same run
+(`_bench_closed_loop`): CPU time per 10 ms control period, real-time factor, the IS-MPC tick with adaptive
+footsteps, footstep-env agent steps per CPU second.
+
+Closed loop: each variant runs in a fresh interpreter, the variants interleaved and repeated (median); the old code
+path is the tree of `BASELINE_COMMIT` (``git archive``), so it is the old code itself, not a switch in today's.
+Times are process CPU time of ``AdvanceTo`` (the machine is shared: wall times are not comparable across runs);
+no outputs are logged except the IS-MPC tick time in the adaptive variants (cheap: the estimator outputs are not
+logged, which would cost about 0.5 ms per period in every variant, see `make_humanoid_walking`).
 
 IS-MPC scenario (identical for every variant): N = 150 (1.5 s), dt = 0.01 s, a turning footstep plan
 (vx 0.15 m/s, omega +-0.15 rad/s, so the ZMP-constraint coefficients change as well as the bounds), the MPC in
@@ -19,16 +26,21 @@ or a dense quadratic cost update per tick (`SparseUzMpc`).
 from __future__ import annotations
 
 import dataclasses
-import gc
+import io
+import json
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
-from pydrake.systems.analysis import Simulator
 
 from leglab.bench import BenchResult
-from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
 from leglab.systems.controllers.is_mpc import (AdaptiveIsMpcProblem, IsMpcConfig, IsMpcProblem, MpcStatus, OsqpSettings,
                                                geometric_blocks)
 from leglab.systems.controllers.lip import lip_discrete_matrices, stability_weights
@@ -234,94 +246,195 @@ def _bench_is_mpc(quick: bool) -> list[BenchResult]:
     return results
 
 
-CLOSED_LOOP_BASELINE = "ID QP osqp (old path)"
-GC_FREEZE = "gc.freeze"
-"""Pseudo config key of a closed-loop variant: call gc.freeze() after building the diagram (gc.unfreeze() after)."""
+BASELINE_COMMIT = "238746c"
+"""The walking stack as issue #12 measured it, the parent of the issue's first commit (IS-MPC with fixed footsteps,
+the inverse-dynamics QP on persistent OSQP, four scratch plant Contexts, no cached references): the old code path
+of the ratios, run from ``git archive`` of this commit, so that nothing in today's code needs a switch to
+reproduce it (tests/data/walk_fixed_osqp_state_4s.npy was recorded with it)."""
+PREVIOUS_COMMIT = "709948b"
+"""The walking stack before the CPU work of issue #12's "faster closed loop" (DAQP default, cached IS-MPC
+references, monitor pre-check, plan reuse): shown for what that work changed."""
+
+_WALK = r"""
+import dataclasses, json, sys, time
+from pydrake.systems.analysis import Simulator
+from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
+args = json.loads(sys.argv[1])
+config = HumanoidWalkingConfig()
+for key, value in args["changes"].items():
+    parts, objs = key.split("."), [config]
+    for p in parts[:-1]:
+        objs.append(getattr(objs[-1], p))
+    new = dataclasses.replace(objs[-1], **{parts[-1]: value})
+    for obj, p in zip(reversed(objs[:-1]), reversed(parts[:-1])):
+        new = dataclasses.replace(obj, **{p: new})
+    config = new
+kwargs = dict(log_period_sec=0.01, logged_outputs=tuple(args["log"])) if args["log"] else {}
+h = make_humanoid_walking(config, **kwargs)
+sim = Simulator(h.diagram)
+h.set_initial_state(sim.get_mutable_context())
+sim.Initialize()
+c0, w0 = time.process_time(), time.perf_counter()
+sim.AdvanceTo(args["sim_time"])
+cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+ctx = sim.get_context()
+logs = {n: h.loggers[n].FindLog(ctx).data().ravel().tolist() for n in args["log"]}
+print(json.dumps(dict(cpu=cpu, wall=wall, sim_time=ctx.get_time(), reason=h.termination_name(ctx),
+                      state=h.output("plant_state", ctx).tolist(), logs=logs, period=config.id_qp.period_sec)))
+"""
+
+_FOOTSTEP = r"""
+import json, sys, time
+import numpy as np
+from leglab.training.tasks.humanoid_footstep import make_env
+steps = int(sys.argv[1])
+env = make_env(plans=["forward"])
+env.reset(seed=0)
+zero = np.zeros(env.action_space.shape, np.float32)
+n, c0 = 0, time.process_time()
+while n < steps:
+    _, _, term, trunc, _ = env.step(zero)
+    n += 1
+    if term or trunc:
+        env.reset(seed=n)
+print(json.dumps(dict(steps=n, cpu=time.process_time() - c0)))
+"""
 
 
-def closed_loop_variants() -> dict[str, dict]:
-    """name -> {dotted config field: value} of the closed-loop variants (G1 default straight walk)."""
-    return {CLOSED_LOOP_BASELINE: {"id_qp.solver": "osqp"},
-            "ID QP daqp (default)": {"id_qp.solver": "daqp"},
-            "ID QP daqp + gc.freeze()": {"id_qp.solver": "daqp", GC_FREEZE: True},
-            "ID QP daqp, IS-MPC adaptive footsteps": {"id_qp.solver": "daqp", "mpc.footsteps": "adaptive"},
-            "ID QP daqp, adaptive footsteps + step timing": {"id_qp.solver": "daqp", "mpc.footsteps": "adaptive",
-                                                             "mpc.step_timing.enabled": True}}
+@dataclass
+class LoopVariant:
+    """One closed-loop run of the bench: which code (None: this tree; else a commit) and which config changes."""
+
+    name: str
+    commit: str | None = None
+    changes: dict = field(default_factory=dict)
+    log: tuple[str, ...] = ()
+    """Outputs logged every 10 ms (only on this tree; the solve times are cheap to log)."""
 
 
-def _with(config, changes: dict):
-    for key, value in changes.items():
-        parts = key.split(".")
-        objs = [config]
-        for p in parts[:-1]:
-            objs.append(getattr(objs[-1], p))
-        new = dataclasses.replace(objs[-1], **{parts[-1]: value})
-        for obj, p in zip(reversed(objs[:-1]), reversed(parts[:-1])):
-            new = dataclasses.replace(obj, **{p: new})
-        config = new
-    return config
+def closed_loop_variants(quick: bool) -> list[LoopVariant]:
+    """The closed-loop variants (G1 default straight walk, 0.2 m/s)."""
+    variants = [LoopVariant(f"old path ({BASELINE_COMMIT}: fixed footsteps, ID QP osqp)", BASELINE_COMMIT)]
+    if not quick:
+        variants.append(LoopVariant(f"before this work ({PREVIOUS_COMMIT}: ID QP daqp)", PREVIOUS_COMMIT))
+    variants += [LoopVariant("new, ID QP osqp", None, {"id_qp.solver": "osqp"}),
+                 LoopVariant("new, ID QP daqp (default)", None, {}),
+                 LoopVariant("new, adaptive footsteps", None, {"mpc.footsteps": "adaptive"}, ("mpc_solve_time",))]
+    if not quick:
+        variants.append(LoopVariant("new, adaptive footsteps + step timing", None,
+                                    {"mpc.footsteps": "adaptive", "mpc.step_timing.enabled": True},
+                                    ("mpc_solve_time",)))
+    return variants
 
 
-def run_closed_loop(changes: dict, sim_time: float) -> dict:
-    """One walk of the G1 default straight scenario with the given config changes: wall and process CPU time,
-    logged solve times, step index and termination reason."""
-    changes = dict(changes)
-    freeze = bool(changes.pop(GC_FREEZE, False))
-    handles = make_humanoid_walking(_with(HumanoidWalkingConfig(), changes), log_period_sec=0.01)
-    simulator = Simulator(handles.diagram)
-    handles.set_initial_state(simulator.get_mutable_context())
-    simulator.Initialize()
-    if freeze:
-        gc.collect()
-        gc.freeze()
-    t0, c0 = time.perf_counter(), time.process_time()
-    simulator.AdvanceTo(sim_time)
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    if freeze:
-        gc.unfreeze()
-    context = simulator.get_context()
-    logs = {name: handles.loggers[name].FindLog(context).data() for name in ("id_solve_time", "mpc_solve_time",
-                                                                               "step_index")}
-    reason = handles.termination_name(context)
-    return {"wall": wall, "cpu": cpu, "logs": logs, "reason": reason, "sim_time": context.get_time(),
-            "periods": context.get_time() / handles.config.id_qp.period_sec}
+def _repo_root() -> str:
+    return os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def _bench_closed_loop_and_qp(quick: bool) -> list[BenchResult]:
-    """G1 walking diagram (default config: straight walk), once per `closed_loop_variants` in the same process:
-    CPU time per 10 ms control period (process time, so other jobs on the machine do not count), wall real-time
-    factor, and the inverse-dynamics QP and IS-MPC tick times logged from their ``*_solve_time`` outputs. Ratios
-    against the old path (ID QP on OSQP); the other closed-loop speedups (cached IS-MPC references, the monitor's
-    collision pre-check, the planner's plan reuse) are in every variant (bit-identical, not switchable)."""
+def checkout(commit: str, into: str) -> str | None:
+    """Extracts ``commit`` of this repository as ``into``/leglab (``git archive``); returns the folder to put on
+    PYTHONPATH, or None (with the reason printed) when git or the commit is not there (e.g. an installed wheel)."""
+    try:
+        data = subprocess.run(["git", "-C", _repo_root(), "archive", "--format=tar", commit], check=True,
+                              capture_output=True).stdout
+    except (OSError, subprocess.CalledProcessError) as e:
+        print(f"bench walking: no old code path ({commit}): {e}", file=sys.stderr)
+        return None
+    target = os.path.join(into, commit)
+    with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(os.path.join(target, "leglab"), filter="data")
+    return target
+
+
+def _python(script: str, args: list[str], path: str | None) -> dict:
+    """Runs a script in a fresh interpreter (this tree, or the tree at ``path`` first on PYTHONPATH); its JSON."""
+    env = dict(os.environ)
+    if path is not None:
+        env["PYTHONPATH"] = path + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    out = subprocess.run([sys.executable, "-c", script, *args], env=env, capture_output=True, text=True,
+                         cwd=path or _repo_root())
+    if out.returncode != 0:
+        raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr.strip() else f"exit {out.returncode}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _bench_closed_loop(quick: bool) -> list[BenchResult]:
+    """The G1 walking diagram (default config: straight walk at 0.2 m/s), once per `closed_loop_variants` and
+    repeat, the variants interleaved, each in a fresh interpreter: CPU time per 10 ms control period (process time
+    of ``AdvanceTo`` alone, so the other jobs on the shared machine do not count; median over the repeats), wall
+    real-time factor, and, with adaptive footsteps, the IS-MPC tick (wall time, from its ``solve_time`` output).
+    The old code path is the tree of `BASELINE_COMMIT` in the same run. The final plant state of "new, ID QP osqp"
+    is compared with the old path's bit for bit (the same controller)."""
     sim_time = 3.0 if quick else 8.0
+    repeats = 1 if quick else 3
+    variants = closed_loop_variants(quick)
+    runs: dict[str, list[dict]] = {v.name: [] for v in variants}
     out: list[BenchResult] = []
-    runs = {name: run_closed_loop(changes, sim_time) for name, changes in closed_loop_variants().items()}
-    base = runs[CLOSED_LOOP_BASELINE]
-    base_cpu = base["cpu"] / base["periods"]
-    for name, r in runs.items():
-        steps = int(np.max(r["logs"]["step_index"])) if r["logs"]["step_index"].size else 0
-        note = f"{r['sim_time']:g} s simulated, step index {steps}, {r['reason']}; 10 ms logging on"
-        cpu = r["cpu"] / r["periods"]
-        out.append(BenchResult(f"walking {name}: CPU per control period", 1e3 * cpu, "ms", ratio=base_cpu / cpu,
-                               baseline=f"walking {CLOSED_LOOP_BASELINE}", note=note))
-        out.append(BenchResult(f"walking {name}: real-time factor (wall)", r["sim_time"] / r["wall"], "x"))
-        for log, label in (("id_solve_time", "ID QP solve"), ("mpc_solve_time", "IS-MPC tick")):
-            v = r["logs"][log].ravel()
-            v = v[v > 0]
-            if v.size:
-                out.append(BenchResult(f"walking {name}: {label}", 1e3 * float(np.median(v)), "ms",
-                                       p95=1e3 * float(np.percentile(v, 95)), note=f"{v.size} samples"))
+    with tempfile.TemporaryDirectory(prefix="leglab_bench_walking_") as tmp:
+        paths = {c: checkout(c, tmp) for c in {v.commit for v in variants if v.commit}}
+        variants = [v for v in variants if v.commit is None or paths[v.commit] is not None]
+        for _ in range(repeats):
+            for v in variants:
+                arg = json.dumps(dict(changes=v.changes, sim_time=sim_time, log=list(v.log)))
+                runs[v.name].append(_python(_WALK, [arg], paths.get(v.commit)))
+        footstep = _bench_footstep_cpu(quick, paths.get(BASELINE_COMMIT))
+    cpu = {name: float(np.median([r["cpu"] / (r["sim_time"] / r["period"]) for r in rs]))
+           for name, rs in runs.items() if rs}
+    base = variants[0].name if variants[0].commit == BASELINE_COMMIT else None
+    for v in variants:
+        rs = runs[v.name]
+        r = rs[0]
+        note = (f"{r['sim_time']:g} s walked ({r['reason']}), median of {len(rs)} interleaved runs, process CPU time "
+                f"on a shared 2-core machine")
+        if v.name == "new, ID QP osqp" and base:
+            same = all(np.array_equal(a["state"], b["state"]) for a, b in zip(rs, runs[base]))
+            note += f"; final plant state {'bit-identical to' if same else 'DIFFERS from'} the old path's"
+        out.append(BenchResult(f"walking {v.name}: CPU per control period", 1e3 * cpu[v.name], "ms",
+                               ratio=cpu[base] / cpu[v.name] if base else None,
+                               baseline=f"walking {base}" if base else "", note=note))
+        rtf = float(np.median([x["sim_time"] / x["wall"] for x in rs]))
+        out.append(BenchResult(f"walking {v.name}: real-time factor (wall)", rtf, "x"))
+        if "mpc_solve_time" in v.log:
+            ticks = np.concatenate([np.asarray(x["logs"]["mpc_solve_time"]) for x in rs])
+            ticks = ticks[ticks > 0]
+            out.append(BenchResult(f"walking {v.name}: IS-MPC tick", 1e3 * float(np.median(ticks)), "ms",
+                                   p95=1e3 * float(np.percentile(ticks, 95)),
+                                   note=f"{ticks.size} ticks in closed loop, wall time (includes preemption)"))
+    out += footstep
+    return out
+
+
+def _bench_footstep_cpu(quick: bool, old_path: str | None) -> list[BenchResult]:
+    """Footstep env (training/tasks/humanoid_footstep.py, plan "forward", zero actions; one agent step = 10
+    control periods): agent steps per CPU second of one process, this tree and the old code path."""
+    steps = 10 if quick else 40
+    out, rates = [], {}
+    for label, path in (("new", None), (f"old path ({BASELINE_COMMIT})", old_path)):
+        if label != "new" and path is None:
+            continue
+        try:
+            r = _python(_FOOTSTEP, [str(steps)], path)
+        except RuntimeError as e:
+            out.append(BenchResult(f"footstep env {label}: agent steps/s per core", float("nan"), "steps/s",
+                                   note=f"not measured: {e}"))
+            continue
+        rates[label] = r["steps"] / r["cpu"]
+    for label, rate in rates.items():
+        old = rates.get(f"old path ({BASELINE_COMMIT})") if label == "new" else None
+        out.append(BenchResult(f"footstep env {label}: agent steps/s per core", rate, "steps/s",
+                               ratio=rate / old if old else None,
+                               baseline=f"footstep env old path ({BASELINE_COMMIT})" if old else "",
+                               note=f"{steps} agent steps after a reset, process CPU time (goal >= 40)"))
     return out
 
 
 def bench(quick: bool) -> list[BenchResult]:
-    """All walking benchmarks (IS-MPC variants, then the QP and closed loop when the walking diagram exists)."""
-    return _bench_is_mpc(quick) + _bench_closed_loop_and_qp(quick)
+    """All walking benchmarks: IS-MPC solver variants, then the closed loop and the footstep env against the old
+    code path."""
+    return _bench_is_mpc(quick) + _bench_closed_loop(quick)
 
 
 if __name__ == "__main__":
-    import sys
-
     from leglab.bench import format_results
 
     print(format_results(bench("--quick" in sys.argv)))
