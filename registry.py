@@ -24,6 +24,7 @@ RUNS: dict[str, Entry] = {
     "biped3": Entry("three-link planar biped under virtual-constraint PD control or a trained agent", "leglab.examples.biped3"),
     "g1-one-leg": Entry("G1 stands on one leg: inverse-dynamics QP, SAC policy or both (RoboCup one-leg thesis)", "leglab.examples.g1_one_leg"),
     "go2-walk": Entry("Unitree Go2 walks velocity commands: trotting prior alone or a trained policy (QRC 2024 Go2 paper)", "leglab.examples.go2_walk"),
+    "go2-course": Entry("Go2 on a QRC-like course: policy switching, fall recovery, stuck detection, escape, path following", "leglab.examples.go2_course"),
 }
 
 TASKS: dict[str, Entry] = {
@@ -34,6 +35,7 @@ TASKS: dict[str, Entry] = {
     "ant-study": Entry("PPO vs TD3 vs SAC over the Ant's sensor configurations and DR: grid runner and report", "leglab.examples.ant_study"),
     "g1-one-leg": Entry("leglab/G1OneLeg-v0: SAC joint velocities, stand on one leg (RoboCup one-leg thesis)", "leglab.examples.g1_one_leg"),
     "go2": Entry("leglab/Go2Velocity-v0: PPO (asymmetric actor-critic) blind Go2 velocity tracking, trotting prior or none", "leglab.examples.go2"),
+    "go2-course": Entry("Go2 course experiments: course time and completion per escape strategy, fall recovery, stuck precision/recall (eval only)", "leglab.examples.go2_course"),
 }
 
 BENCHES: dict[str, Entry] = {

@@ -54,7 +54,7 @@ class PathFollowerConfig:
     """Beyond this heading error the robot turns without walking forward, rad."""
     influence_m: float = 0.6
     """Obstacles closer than this repel, m."""
-    repulsion_gain: float = 0.25
+    repulsion_gain: float = 1.5
     """Repulsive gain, m^2/s (vy for 1/r - 1/r0 = 1 /m integrated over half the rays)."""
     vy_max_mps: float = 0.4
     """Largest lateral command, m/s."""

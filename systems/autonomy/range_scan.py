@@ -43,10 +43,13 @@ def cast_rays(origin_xy, directions: np.ndarray, rectangles: np.ndarray, max_ran
     with np.errstate(divide="ignore", invalid="ignore"):
         tx1, tx2 = (-rectangles[:, 2] - lx) / dx, (rectangles[:, 2] - lx) / dx
         ty1, ty2 = (-rectangles[:, 3] - ly) / dy, (rectangles[:, 3] - ly) / dy
-    tx1 = np.where(np.abs(dx) < 1e-12, np.where(np.abs(lx) <= rectangles[:, 2], -np.inf, np.inf), tx1)
-    tx2 = np.where(np.abs(dx) < 1e-12, np.where(np.abs(lx) <= rectangles[:, 2], np.inf, -np.inf), tx2)
-    ty1 = np.where(np.abs(dy) < 1e-12, np.where(np.abs(ly) <= rectangles[:, 3], -np.inf, np.inf), ty1)
-    ty2 = np.where(np.abs(dy) < 1e-12, np.where(np.abs(ly) <= rectangles[:, 3], np.inf, -np.inf), ty2)
+    # a ray parallel to a slab: inside it the slab is (-inf, inf), outside it is empty (both bounds +inf)
+    par_x, par_y = np.abs(dx) < 1e-12, np.abs(dy) < 1e-12
+    in_x, in_y = np.abs(lx) <= rectangles[:, 2], np.abs(ly) <= rectangles[:, 3]
+    tx1 = np.where(par_x, np.where(in_x, -np.inf, np.inf), tx1)
+    tx2 = np.where(par_x, np.inf, tx2)
+    ty1 = np.where(par_y, np.where(in_y, -np.inf, np.inf), ty1)
+    ty2 = np.where(par_y, np.inf, ty2)
     t_near = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
     t_far = np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2))
     hit = (t_far >= np.maximum(t_near, 0.0))

@@ -30,11 +30,11 @@ class StuckDetectorConfig:
 
     period_sec: float = 0.02
     """Update period, s."""
-    speed_threshold_mps: float = 0.08
+    speed_threshold_mps: float = 0.15
     """Stuck below this filtered odometry speed, m/s."""
     hold_sec: float = 2.0
     """... held this long, s (the paper: 2)."""
-    filter_sec: float = 0.4
+    filter_sec: float = 0.3
     """Time constant of the speed filter, s (about one gait cycle)."""
     command_min_mps: float = 0.1
     """A motion is commanded above this translational command, m/s."""
