@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.geometry import SceneGraph
 from pydrake.systems.analysis import ApplySimulatorConfig, GetIntegrationSchemes, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, EventStatus
-from pydrake.systems.primitives import LogVectorOutput, MatrixGain
+from pydrake.systems.primitives import Gain, LogVectorOutput, MatrixGain
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
 from leglab.config import Check, validate_config
@@ -105,9 +105,13 @@ class Biped3Handles:
 
 def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", actor=None,
                 meshcat=None, log: bool = True) -> Biped3Handles:
-    """Builds walker + (noise) + controller; see the module docstring. Never mutates ``config``."""
+    """Builds walker + (noise) + controller; see the module docstring. Never mutates ``config``.
+
+    ``controller``: "pd" (virtual constraints), "agent" (``actor`` in the loop) or "action" (the torques come from
+    an exported input ``action`` in [-1, 1]^2, scaled by the torque limit: the gym env's diagram).
+    """
     config = config or Biped3Config()
-    check_choice("controller", controller, ("pd", "agent"))
+    check_choice("controller", controller, ("pd", "agent", "action"))
     validate_config(config)
     builder = DiagramBuilder()
     walker = builder.AddNamedSystem("walker", Biped3Walker(config.walker))
@@ -121,6 +125,9 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
     if controller == "pd":
         ctrl = builder.AddNamedSystem("controller", VirtualConstraintPD(config.pd))
         builder.Connect(state_out, ctrl.get_state_input_port())
+    elif controller == "action":
+        ctrl = builder.AddNamedSystem("action_scale", Gain(config.pd.torque_limit, 2))
+        builder.ExportInput(ctrl.get_input_port(), "action")
     else:
         if actor is None:
             raise UsageError("controller 'agent' needs a policy (--policy FILE.zip)")
@@ -128,7 +135,8 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
         ctrl = builder.AddNamedSystem("controller", MlpPolicy(actor, torque_limit=config.pd.torque_limit,
                                                               period_sec=config.control_period_sec))
         builder.Connect(state_out, ctrl.get_observation_input_port())
-    builder.Connect(ctrl.get_u_output_port(), walker.get_u_input_port())
+    u_port = ctrl.get_output_port() if controller == "action" else ctrl.get_u_output_port()
+    builder.Connect(u_port, walker.get_u_input_port())
     push = builder.AddNamedSystem("hip_push", ScheduledPushSource(slots=1))
     to_xz = builder.AddNamedSystem("push_xz", MatrixGain(np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])))
     builder.Connect(push.get_force_output_port(), to_xz.get_input_port())
@@ -136,7 +144,7 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
     for name in ("state", "hybrid_state", "p_WHip", "v_WHip", "p_WSw", "p_WSt", "step_count", "energy", "impact",
                  "post_impact_state"):
         builder.ExportOutput(walker.GetOutputPort(name), name)
-    builder.ExportOutput(ctrl.get_u_output_port(), "u")
+    builder.ExportOutput(u_port, "u")
     loggers = {}
     if log and config.sim.log_period_sec > 0:
         period = config.sim.log_period_sec
@@ -145,7 +153,7 @@ def make_biped3(config: Biped3Config | None = None, *, controller: str = "pd", a
         loggers["v_WHip"] = LogVectorOutput(walker.GetOutputPort("v_WHip"), builder, period)
         loggers["p_WSw"] = LogVectorOutput(walker.GetOutputPort("p_WSw"), builder, period)
         loggers["energy"] = LogVectorOutput(walker.GetOutputPort("energy"), builder, period)
-        loggers["u"] = LogVectorOutput(ctrl.get_u_output_port(), builder, period)
+        loggers["u"] = LogVectorOutput(u_port, builder, period)
     visualizer = None
     if meshcat is not None:
         meshcat, visualizer = add_biped3_visualizer(builder, walker, config.walker.biped, meshcat)

@@ -37,14 +37,11 @@ from dataclasses import dataclass, field
 import gymnasium as gym
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, SimulatorConfig
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Gain
 
 from leglab.config import Check, validate_config
-from leglab.diagrams.biped3 import (Biped3Config, Biped3Handles, add_biped3_visualizer, fall_reason, make_biped3,
+from leglab.diagrams.biped3 import (Biped3Config, fall_reason, make_biped3,
                                     simulate_walk)
 from leglab.systems.biped3.pd_controller import virtual_constraint_torques
-from leglab.systems.biped3.walker import Biped3Walker
 from leglab.training import sb3_runner
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
@@ -242,25 +239,14 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
     model = config.model
     cycle = pd_limit_cycle(model) if config.reset_on_limit_cycle else np.zeros((0, 6))
 
-    # walker + action scaling; the "controller" of the handles is the Gain (port "u")
-    builder = DiagramBuilder()
-    walker = builder.AddNamedSystem("walker", Biped3Walker(model.walker))
-    gain = builder.AddNamedSystem("action_scale", Gain(model.pd.torque_limit, 2))
-    builder.Connect(gain.get_output_port(), walker.get_u_input_port())
-    builder.ExportInput(gain.get_input_port(), "action")
-    for name in ("state", "p_WHip", "v_WHip", "p_WSw", "step_count", "impact", "hybrid_state"):
-        builder.ExportOutput(walker.GetOutputPort(name), name)
-    builder.ExportOutput(walker.get_state_output_port(), "observation")
-    builder.ExportOutput(gain.get_output_port(), "u")
-    visualizer = None
-    if meshcat is not None:
-        meshcat, visualizer = add_biped3_visualizer(builder, walker, model.walker.biped, meshcat)
-    diagram = builder.Build()
-    handles = Biped3Handles(diagram=diagram, walker=walker, controller=gain, noise=None, loggers={},
-                            meshcat=meshcat, visualizer=visualizer, config=model)
+    # walker + action scaling (the handles' "controller" is the Gain, output "u"); no loggers, no noise
+    handles = make_biped3(dataclasses.replace(model, noise_sigma=[0.0] * 6), controller="action", meshcat=meshcat,
+                          log=False)
+    handles.config = model
+    diagram, meshcat, visualizer = handles.diagram, handles.meshcat, handles.visualizer
     task = Biped3Task(handles, config, cycle)
     # "success" (N heel strikes) is a truncation: the critic bootstraps through it
-    env = DrakeEnv(diagram, action_port="action", observation_port="observation", reward=task.reward,
+    env = DrakeEnv(diagram, action_port="action", observation_port="state", reward=task.reward,
                    control_period_sec=model.control_period_sec, episode_time_sec=config.episode_time_sec,
                    termination=task.termination, reset_handler=task.reset, info_handler=task.info,
                    observation_space=OBSERVATION_SPACE, truncation_reasons=("success",),
