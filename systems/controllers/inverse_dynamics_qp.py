@@ -48,6 +48,7 @@ Ports:
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -203,6 +204,9 @@ class InverseDynamicsQp(LeafSystem):
         self._ctx = plant.CreateDefaultContext()  # for set-up queries (mass, nominal CoM) only
         self._feet = feet
         self._X_BS = [_translation(f.sole_center_B) for f in feet]
+        self._foot_frames = [f.body.body_frame() for f in feet]
+        self._points_T = [np.ascontiguousarray(np.asarray(f.points_B, float).T) for f in feet]
+        self._torso_frame = torso_body.body_frame()
         self._zero3 = np.zeros(3)
         self._torso = torso_body
         self._nq, self._nv, self._nu = plant.num_positions(), plant.num_velocities(), plant.num_actuators()
@@ -440,14 +444,12 @@ class InverseDynamicsQp(LeafSystem):
         l[r_dyn] = u[r_dyn] = tau_g - Cv
         col = nv + nu
         r_st = self._r_stance.start
-        for i, foot in enumerate(self._feet):
-            frame = foot.body.body_frame()
-            k = 3 * len(foot.points_B)
-            A[r_dyn, col:col + k] = -plant.CalcJacobianTranslationalVelocity(
-                ctx, JacobianWrtVariable.kV, frame, foot.points_B.T, W, W).T
-            J_S = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, frame, foot.sole_center_B, W, W)
-            Jdv_S = plant.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, frame, foot.sole_center_B,
-                                                      W, W).get_coeffs()
+        kV = JacobianWrtVariable.kV
+        for i, (foot, frame, points_F) in enumerate(zip(self._feet, self._foot_frames, self._points_T)):
+            k = points_F.shape[1] * 3
+            A[r_dyn, col:col + k] = -plant.CalcJacobianTranslationalVelocity(ctx, kV, frame, points_F, W, W).T
+            J_S = plant.CalcJacobianSpatialVelocity(ctx, kV, frame, foot.sole_center_B, W, W)
+            Jdv_S = plant.CalcBiasSpatialAcceleration(ctx, kV, frame, foot.sole_center_B, W, W).get_coeffs()
             V_S = J_S @ v
             rows = slice(r_st + 6 * i, r_st + 6 * i + 6)
             A[rows, :nv] = J_S
@@ -467,10 +469,9 @@ class InverseDynamicsQp(LeafSystem):
                 add_task(J_S, np.concatenate([a_ang, a_lin]) - Jdv_S, c.w_foot)
             col += k
         # Torso orientation.
-        torso = self._torso.body_frame()
-        J_T = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kV, torso, self._zero3, W, W)[:3]
-        Jdv_T = plant.CalcBiasSpatialAcceleration(ctx, JacobianWrtVariable.kV, torso, self._zero3,
-                                                  W, W).get_coeffs()[:3]
+        torso = self._torso_frame
+        J_T = plant.CalcJacobianSpatialVelocity(ctx, kV, torso, self._zero3, W, W)[:3]
+        Jdv_T = plant.CalcBiasSpatialAcceleration(ctx, kV, torso, self._zero3, W, W).get_coeffs()[:3]
         R_WT = plant.EvalBodyPoseInWorld(ctx, self._torso).rotation()
         alpha = c.torso_kp * rotation_error(RotationMatrix(RollPitchYaw(rpy_torso)), R_WT) - c.torso_kd * (J_T @ v)
         add_task(J_T, alpha - Jdv_T, c.w_torso)
@@ -500,7 +501,8 @@ class InverseDynamicsQp(LeafSystem):
             a_com = J_com @ sol[:nv] + Jdv_com
             xd[self._s_acom] = a_com
             xd[self._s_vdot] = sol[:nv]
-            miss = np.linalg.norm(a_com - a_com_cmd) > c.com_residual_tolerance
+            d_com = a_com - a_com_cmd
+            miss = math.sqrt(d_com.dot(d_com)) > c.com_residual_tolerance  # np.linalg.norm, without its overhead
             xd[self._s_status] = STATUS_COM_UNACHIEVED if miss else STATUS_OK
             xd[self._s_good] = 1.0
         else:
@@ -509,7 +511,7 @@ class InverseDynamicsQp(LeafSystem):
     def _solve(self, P, g, A, l, u) -> np.ndarray | None:
         """x of the QP min 1/2 x'Px + g'x, l <= A x <= u (P full symmetric, A dense with the bound rows last), with
         the configured solver; None on failure."""
-        if not (np.all(np.isfinite(P)) and np.all(np.isfinite(A)) and np.all(np.isfinite(g))):
+        if not np.isfinite(P.sum() + A.sum() + g.sum()):  # any NaN or inf entry (A has no infinite bounds)
             return None
         if self._config.solver == "daqp":
             return solve_daqp(P, g, A, l, u, self._nx)

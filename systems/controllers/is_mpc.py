@@ -114,7 +114,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem, ValueProducer
 
 from leglab.config import Check, validate_config
 from leglab.errors import UsageError
-from leglab.systems.controllers.lip import GRAVITY, lip_closed_form, lip_discrete_matrices, lip_eta, stability_weights
+from leglab.systems.controllers.lip import GRAVITY, lip_discrete_matrices, lip_eta, stability_weights
 from leglab.systems.planners.footstep_plan import LEFT, SINGLE_SUPPORT, FootstepPlan
 
 
@@ -1258,16 +1258,20 @@ class IsMpc(LeafSystem):
         x = self._x(context)
         cfg = self._config
         tau = max(0.0, context.get_time() - x[_TK] + cfg.reference_lookahead)
-        lip = x[_LIP].reshape(2, 3)
-        zd = x[_U]
-        sx = lip_closed_form(lip[0], zd[0], self.eta, tau)
-        sy = lip_closed_form(lip[1], zd[1], self.eta, tau)
-        gz = x[self._GZ]
-        p = np.array([sx[0], sy[0], cfg.h + gz])
-        v = np.array([sx[1], sy[1], 0.0])
-        a = np.array([self.eta**2 * (sx[0] - sx[2]), self.eta**2 * (sy[0] - sy[2]), 0.0])
-        zmp = np.array([sx[2], sy[2], gz])
-        return p, v, a, zmp, np.array([zd[0], zd[1], 0.0])
+        (cx, vx, zx, cy, vy, zy, ux, uy), gz = x[:8].tolist(), float(x[self._GZ])
+        # `lip_closed_form` for both axes on Python floats (cosh and sinh evaluated by numpy, once, as there)
+        eta, t = self.eta, np.asarray(tau, dtype=float)
+        ch, sh = float(np.cosh(eta * t)), float(np.sinh(eta * t))
+        tau = float(t)
+        out = []
+        for c0, v0, z0, zdot in ((cx, vx, zx, ux), (cy, vy, zy, uy)):
+            e0, de0 = c0 - z0, v0 - zdot  # e = c - z obeys e'' = eta^2 e
+            z = z0 + zdot * tau
+            out.append((z + e0 * ch + de0 / eta * sh, zdot + e0 * eta * sh + de0 * ch, z))
+        (px, pvx, pzx), (py, pvy, pzy) = out
+        e2 = eta**2
+        return (np.array([px, py, cfg.h + gz]), np.array([pvx, pvy, 0.0]),
+                np.array([e2 * (px - pzx), e2 * (py - pzy), 0.0]), np.array([pzx, pzy, gz]), np.array([ux, uy, 0.0]))
 
     # ---- events -------------------------------------------------------------------------------------
     def _initialize(self, context, discrete_state) -> EventStatus:

@@ -33,6 +33,7 @@ Ports:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,6 +131,9 @@ class WalkingMonitor(LeafSystem):
         super().__init__()
         self._config = config = config or WalkingMonitorConfig()
         validate_config(config)
+        # sole centres farther apart than this cannot have overlapping rectangles (half diagonals plus the margin)
+        self._reach = (2.0 * math.hypot(config.sole_half_length + abs(config.sole_center_offset), config.sole_half_width)
+                       + config.feet_margin)
         self._com_port = self.DeclareVectorInputPort("com", 6)
         self._feet_port = self.DeclareVectorInputPort("feet_poses", 8)
         self._up_port = self.DeclareVectorInputPort("torso_up", 3)
@@ -181,14 +185,15 @@ class WalkingMonitor(LeafSystem):
         up = np.asarray(self._up_port.Eval(context), float)
         if not (np.all(np.isfinite(com)) and np.all(np.isfinite(feet)) and np.all(np.isfinite(up))):
             return SIM_FAILURE, unachieved_time, mpc_failed_time  # a NaN/inf state: never a hang, never a "fall"
-        low = float(min(feet[:, 2]))
-        tilt = float(np.arccos(np.clip(up[2] / (np.linalg.norm(up) + 1e-12), -1.0, 1.0)))
-        if com[2] - low < c.min_com_height or tilt > c.max_torso_tilt:
+        # scalar checks on Python floats (a few numpy calls on 3-vectors cost more than the arithmetic)
+        (xl, yl, zl, _), (xr, yr, zr, _) = feet.tolist()
+        ux, uy, uz = up.tolist()
+        low = min(zl, zr)
+        tilt = math.acos(min(max(uz / (math.sqrt(ux * ux + uy * uy + uz * uz) + 1e-12), -1.0), 1.0))
+        if float(com[2]) - low < c.min_com_height or tilt > c.max_torso_tilt:
             return FALL, unachieved_time, mpc_failed_time
         # the rectangles can only touch when the sole centres are closer than their half diagonals plus the margin
-        reach = 2.0 * np.hypot(c.sole_half_length + abs(c.sole_center_offset), c.sole_half_width) + c.feet_margin
-        if (abs(feet[0, 2] - feet[1, 2]) < c.feet_collision_height
-                and np.hypot(feet[0, 0] - feet[1, 0], feet[0, 1] - feet[1, 1]) < reach):
+        if abs(zl - zr) < c.feet_collision_height and math.hypot(xl - xr, yl - yr) < self._reach:
             corners = [sole_corners(f, c.sole_half_length, c.sole_half_width, c.sole_center_offset) for f in feet]
             if rectangle_gap(*corners) < c.feet_margin:
                 return FEET_COLLISION, unachieved_time, mpc_failed_time
