@@ -301,6 +301,17 @@ print(json.dumps(dict(steps=n, cpu=time.process_time() - c0)))
 """
 
 
+_ADAPTIVE_TICK = r"""
+import json, sys
+import numpy as np
+from leglab.examples.bench_walking import run_adaptive_is_mpc
+from leglab.systems.controllers.is_mpc import IsMpcConfig
+r = run_adaptive_is_mpc(IsMpcConfig(footsteps="adaptive"), int(sys.argv[1]))
+print(json.dumps(dict(tick=float(np.median(r["tick"])), tick_cpu=float(np.median(r["tick_cpu"])),
+                      solve=float(np.median(r["solve"])), iterations=float(np.median(r["iterations"])))))
+"""
+
+
 @dataclass
 class LoopVariant:
     """One closed-loop run of the bench: which code (None: this tree; else a commit) and which config changes."""
@@ -352,7 +363,7 @@ def _python(script: str, args: list[str], path: str | None) -> dict:
     if path is not None:
         env["PYTHONPATH"] = path + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     out = subprocess.run([sys.executable, "-c", script, *args], env=env, capture_output=True, text=True,
-                         cwd=path or _repo_root())
+                         cwd=path or tempfile.gettempdir())
     if out.returncode != 0:
         raise RuntimeError(out.stderr.strip().splitlines()[-1] if out.stderr.strip() else f"exit {out.returncode}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -378,6 +389,7 @@ def _bench_closed_loop(quick: bool) -> list[BenchResult]:
                 arg = json.dumps(dict(changes=v.changes, sim_time=sim_time, log=list(v.log)))
                 runs[v.name].append(_python(_WALK, [arg], paths.get(v.commit)))
         footstep = _bench_footstep_cpu(quick, paths.get(BASELINE_COMMIT))
+        adaptive = _bench_adaptive_tick(quick, paths.get(PREVIOUS_COMMIT))
     cpu = {name: float(np.median([r["cpu"] / (r["sim_time"] / r["period"]) for r in rs]))
            for name, rs in runs.items() if rs}
     base = variants[0].name if variants[0].commit == BASELINE_COMMIT else None
@@ -400,7 +412,25 @@ def _bench_closed_loop(quick: bool) -> list[BenchResult]:
             out.append(BenchResult(f"walking {v.name}: IS-MPC tick", 1e3 * float(np.median(ticks)), "ms",
                                    p95=1e3 * float(np.percentile(ticks, 95)),
                                    note=f"{ticks.size} ticks in closed loop, wall time (includes preemption)"))
-    out += footstep
+    out += adaptive + footstep
+    return out
+
+
+def _bench_adaptive_tick(quick: bool, previous_path: str | None) -> list[BenchResult]:
+    """The adaptive-footstep IS-MPC tick on the `run_adaptive_is_mpc` scenario (exact LIP, turning plan), this tree
+    and the tree before this work, each in a fresh interpreter: median thread CPU time per tick."""
+    ticks = 300 if quick else 1500
+    rows = [("new", None)] + ([(f"before this work ({PREVIOUS_COMMIT})", previous_path)] if previous_path else [])
+    res = {label: _python(_ADAPTIVE_TICK, [str(ticks)], path) for label, path in rows}
+    out = []
+    for label, r in res.items():
+        prev = res.get(f"before this work ({PREVIOUS_COMMIT})") if label == "new" else None
+        out.append(BenchResult(f"IS-MPC adaptive footsteps {label}: tick (thread CPU)", 1e3 * r["tick_cpu"], "ms",
+                               ratio=prev["tick_cpu"] / r["tick_cpu"] if prev else None,
+                               baseline=f"IS-MPC adaptive footsteps before this work ({PREVIOUS_COMMIT})" if prev else "",
+                               note=f"median of {ticks} ticks, fresh interpreter; wall {1e3 * r['tick']:.3g} ms, OSQP "
+                                    f"solve alone {1e3 * r['solve']:.3g} ms, {r['iterations']:.0f} iterations "
+                                    f"(goal <= 0.5 ms)"))
     return out
 
 
