@@ -18,8 +18,9 @@ from leglab.config import Check, add_config_flag, load_config, resolve_config
 from leglab.errors import UsageError
 from leglab.training import checkpoints, rllib_runner, sb3_runner
 from leglab.training.asymmetric_policy import AsymmetricActorCriticPolicy
+from leglab.training.drake_env import DrakeEnv
 from leglab.training.sb3_runner import TrainConfig
-from leglab.training.tasks.go2 import (ENV_ID, POLICIES, POLICY_DIR, Go2Env, Go2EnvConfig, actor_observation_size,
+from leglab.training.tasks.go2 import (ENV_ID, POLICIES, POLICY_DIR, Go2EnvConfig, actor_observation_size,
                                        make_env)
 
 def _default_train() -> TrainConfig:
@@ -260,7 +261,7 @@ def vecnormalize_path(policy_path: str) -> str | None:
     return ckpt.file("vecnormalize.pkl") if ckpt is not None else None
 
 
-def run_evaluation(env: Go2Env, act, episodes: int, seed: int) -> dict:
+def run_evaluation(env: DrakeEnv, act, episodes: int, seed: int) -> dict:
     """Per episode: command, velocity errors after the first second, fall, pushes; plus episode 0's trace."""
     rows, trace = [], None
     for i in range(episodes):
@@ -281,7 +282,7 @@ def run_evaluation(env: Go2Env, act, episodes: int, seed: int) -> dict:
         e = np.array(errs) if errs else np.full((1, 3), np.nan)
         rows.append(dict(command=cmd, rmse_xy=float(np.sqrt(np.mean(np.sum(e[:, :2] ** 2, axis=1)))),
                          rmse_wz=float(np.sqrt(np.mean(e[:, 2] ** 2))), fall=falls, reason=info["reason"],
-                         pushes=int(env.config.pushes_per_episode)))
+                         pushes=int(env.task.config.pushes_per_episode)))
         if i == 0:
             trace = dict(t=np.array(t_list), measured=np.array(meas), command=cmd)
     return dict(rows=rows, trace=trace)

@@ -202,3 +202,18 @@ def test_a_non_finite_observation_is_a_sim_failure():
     obs, reward, terminated, truncated, info = env.step(np.zeros(1))
     assert truncated and not terminated and info["reason"] == "sim_failure"
     assert NON_FINITE_MESSAGE in info.get("message", "") or "NaN" in info.get("message", "")
+
+
+def test_episode_end_handler_is_called_once_per_episode_with_the_reason():
+    ends = []
+    env, _ = _toy_env(fail_above=0.5, episode_time_sec=0.05, episode_end_handler=ends.append)
+    env.reset(seed=0)
+    for _ in range(5):
+        *_, terminated, truncated, info = env.step([0.0])
+    assert (terminated, truncated, ends) == (False, True, ["time_limit"])
+    env.reset(seed=1)
+    done = False
+    while not done:  # +1 per period: the integrator raises past 0.5, a sim_failure
+        *_, terminated, truncated, info = env.step([1.0])
+        done = terminated or truncated
+    assert info["reason"] == "sim_failure" and ends == ["time_limit", "sim_failure"]

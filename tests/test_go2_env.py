@@ -63,7 +63,7 @@ def test_seeded_resets_and_steps_repeat_exactly(env):
 
 def test_observation_layout_and_privileged_part(env):
     obs, info = env.reset(seed=3)
-    assert env.actor_size == actor_observation_size(env.config) == 4 * 48
+    assert env.handles.actor_size == actor_observation_size(env.task.config) == 4 * 48
     s = obs[:48]
     np.testing.assert_allclose(s[24 + 3:24 + 6], [0, 0, -1], atol=0.05)  # gravity in B, standing level
     np.testing.assert_allclose(s[30:33], info["command"] * [2.0, 2.0, 0.25], atol=1e-6)

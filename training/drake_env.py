@@ -86,6 +86,8 @@ class DrakeEnv(gym.Env):
     :param reset_handler: ``fn(simulator, context, rng)`` that sets the initial state after the
         default context has been restored (randomize here, with ``rng`` only).
     :param info_handler: ``fn(diagram, context) -> dict`` merged into every ``info``.
+    :param episode_end_handler: ``fn(reason)`` called once when an episode ends (terminated or truncated, a
+        ``sim_failure`` too), e.g. to close the task's episode log.
     :param action_space: defaults to ``Box(-1, 1, (n,), float32)``; actions are clipped to it.
     :param observation_space: defaults to ``Box(-inf, inf, (m,), float32)``.
     :param render_mode: ``None``, ``"human"`` (ForcedPublish: visualizers in the diagram draw)
@@ -112,6 +114,7 @@ class DrakeEnv(gym.Env):
         monitor: Callable | None = None,
         reset_handler: ResetHandler | None = None,
         info_handler: InfoHandler | None = None,
+        episode_end_handler: Callable[[str], None] | None = None,
         action_space: gym.spaces.Box | None = None,
         observation_space: gym.spaces.Box | None = None,
         render_mode: str | None = None,
@@ -142,6 +145,7 @@ class DrakeEnv(gym.Env):
         self.handles, self.task = handles, task
         self._reset_handler = reset_handler
         self._info_handler = info_handler
+        self._episode_end_handler = episode_end_handler
 
         self.action_port = _port(diagram, action_port, "input")
         self.observation_port = _port(diagram, observation_port, "output")
@@ -217,6 +221,7 @@ class DrakeEnv(gym.Env):
                 self._needs_reset = True
                 info = self._safe_info("sim_failure")
                 info["message"] = str(e).strip().splitlines()[0] if str(e).strip() else repr(e)
+                self._episode_ended("sim_failure")
                 return self._last_obs.copy(), 0.0, False, True, info  # the last good observation
             if self._has_monitor and status.reason() == _TERMINATION:
                 terminated, reason = True, status.message() or "monitor"
@@ -237,11 +242,15 @@ class DrakeEnv(gym.Env):
             self._needs_reset = True
             info = self._safe_info("sim_failure")
             info["message"] = NON_FINITE_MESSAGE
+            self._episode_ended("sim_failure")
             return self._last_obs.copy(), 0.0, False, True, info
         self._needs_reset = terminated or truncated
         if self.render_mode == "human":
             self.diagram.ForcedPublish(context)
-        return obs, reward, terminated, truncated, self._info(reason)
+        info = self._info(reason)
+        if self._needs_reset:
+            self._episode_ended(reason)
+        return obs, reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode == "human":
@@ -289,6 +298,10 @@ class DrakeEnv(gym.Env):
         if self._info_handler is not None:
             info.update(self._info_handler(self.diagram, self.context))
         return info
+
+    def _episode_ended(self, reason: str) -> None:
+        if self._episode_end_handler is not None:
+            self._episode_end_handler(reason)
 
     def _safe_info(self, reason: str) -> dict:
         try:

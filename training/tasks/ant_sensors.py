@@ -308,18 +308,6 @@ class AntTask:
         self.episode_return, self.episode_length, self.episode_vx_sum = 0.0, 0, 0.0
 
 
-class AntSensorsEnv(DrakeEnv):
-    """DrakeEnv that also closes the episode log when an episode ends."""
-
-    task: AntTask
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = super().step(action)
-        if terminated or truncated:
-            self.task.end_episode(info.get("reason", ""))
-        return obs, reward, terminated, truncated, info
-
-
 def make_env(config: AntEnvConfig | None = None, *, render_mode: str | None = None, **overrides) -> DrakeEnv:
     """Builds leglab/AntSensors-v0. ``overrides`` replace AntEnvConfig fields by name (``sensors="v4"``,
     ``randomize=True``)."""
@@ -330,7 +318,7 @@ def make_env(config: AntEnvConfig | None = None, *, render_mode: str | None = No
     handles = make_ant(diagram_config)
     task = AntTask(handles, config)
     repeat = int(round(config.agent_step_sec / config.model.time_step_sec))
-    env = AntSensorsEnv(
+    env = DrakeEnv(
         handles.diagram,
         action_port=handles.action_port,
         observation_port=handles.observation_port,
@@ -341,7 +329,9 @@ def make_env(config: AntEnvConfig | None = None, *, render_mode: str | None = No
         termination=task.termination,
         reset_handler=task.reset,
         info_handler=task.info,
+        episode_end_handler=task.end_episode,
         render_mode=render_mode,
+        handles=handles,
+        task=task,
     )
-    env.task = task
     return env

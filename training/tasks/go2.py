@@ -420,8 +420,13 @@ class Go2Task:
     def termination(self, diagram, context) -> str | None:
         c = self.config
         reason = None
-        if c.policy == "stationary":  # it starts fallen: only stood_up (Go2Env.step) or the time limit end it
-            pass
+        if c.policy == "stationary":  # it starts fallen: only standing up (or the time limit) ends it
+            terms = self._terms_port.Eval(context)
+            level = terms[TERM_INDEX["body_pose"]] > np.cos(np.deg2rad(15))
+            standing = terms[TERM_INDEX["feet_contact"]] > 0.13 and level
+            self.stand_time = self.stand_time + self.dt if standing else 0.0
+            if self.stand_time >= c.stand_up_hold_sec - 1e-9:
+                reason = "stood_up"
         elif c.terminate_on_fall and self._fallen_port.Eval(context)[0] > 0.5:
             reason = "fall"
         elif c.terminate_on_base_contact and self._terms_port.Eval(context)[TERM_INDEX["base_contact"]] > 0.5:
@@ -435,17 +440,10 @@ class Go2Task:
         total = float(weighted.sum())
         if self.config.only_positive_rewards:
             total = max(total, 0.0)
-        if self.config.policy == "stationary":
-            level = terms[TERM_INDEX["body_pose"]] > np.cos(np.deg2rad(15))
-            standing = terms[TERM_INDEX["feet_contact"]] > 0.13 and level
-            self.stand_time = self.stand_time + self.dt if standing else 0.0
         if self.last_reason and self.w_termination:
             total += self.w_termination
         self.last_weighted = weighted
         return total
-
-    def stood_up(self) -> bool:
-        return self.config.policy == "stationary" and self.stand_time >= self.config.stand_up_hold_sec - 1e-9
 
     def info(self, diagram, context) -> dict:
         h = self.handles
@@ -460,34 +458,7 @@ class Go2Task:
                 "base_position": x[4:7].copy()}
 
 
-class Go2Env(DrakeEnv):
-    """DrakeEnv of the Go2 task; adds the stationary policy's ``stood_up`` ending."""
-
-    def __init__(self, config: Go2EnvConfig, handles: Go2LocomotionHandles, task: Go2Task, render_mode=None):
-        self.config = config
-        n_act = config.locomotion.action_size
-        super().__init__(
-            handles.diagram, action_port="action", observation_port="observation", reward=task.reward,
-            control_period_sec=config.locomotion.agent_period_sec, episode_time_sec=config.episode_time_sec,
-            termination=task.termination, reset_handler=task.reset, info_handler=task.info,
-            action_space=gym.spaces.Box(-1.0, 1.0, (n_act,), np.float32), render_mode=render_mode,
-            visualizer=handles.visualizer, meshcat=handles.meshcat, handles=handles, task=task)
-
-    @property
-    def actor_size(self) -> int:
-        return self.handles.actor_size
-
-    def step(self, action):
-        obs, reward, terminated, truncated, info = super().step(action)
-        if not (terminated or truncated) and self.task.stood_up():
-            terminated = True
-            info["reason"] = "stood_up"
-            reward += self.task.w_termination
-            self._needs_reset = True
-        return obs, reward, terminated, truncated, info
-
-
-def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: str | None = None) -> Go2Env:
+def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: str | None = None) -> DrakeEnv:
     """Builds the Go2 env from a config (validated)."""
     config = config or Go2EnvConfig()
     validate_config(config, "env.")
@@ -501,7 +472,12 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
         config = dataclasses.replace(config, locomotion=dataclasses.replace(loco, plant=plant))
     handles = make_go2_locomotion(config.locomotion, meshcat=meshcat)
     task = Go2Task(config, handles)
-    return Go2Env(config, handles, task, render_mode=render_mode)
+    return DrakeEnv(
+        handles.diagram, action_port="action", observation_port="observation", reward=task.reward,
+        control_period_sec=config.locomotion.agent_period_sec, episode_time_sec=config.episode_time_sec,
+        termination=task.termination, reset_handler=task.reset, info_handler=task.info,
+        action_space=gym.spaces.Box(-1.0, 1.0, (config.locomotion.action_size,), np.float32), render_mode=render_mode,
+        visualizer=handles.visualizer, meshcat=handles.meshcat, handles=handles, task=task)
 
 
 def actor_observation_size(config: Go2EnvConfig) -> int:
