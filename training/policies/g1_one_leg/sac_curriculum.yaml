@@ -1,6 +1,9 @@
 # leglab train g1-one-leg --config training/policies/g1_one_leg/sac_curriculum.yaml
-# SAC on leglab/G1OneLeg-v0 with the thesis's reward, action space, rates and network/learning-rate/gamma/batch
-# (table 4.1), plus structure for a 2-core budget:
+# SAC on leglab/G1OneLeg-v0 with the thesis's reward, action space, rates, network, learning rate and batch (table
+# 4.1) and the gamma of its best run (legendary-cloud, table 4.5: 0.999), plus structure for a 2-core budget:
+#  - gamma 0.999: with 0.99 (a 2 s horizon) the -10 failure is worth 10 steps of standing, and lifting the foot at
+#    once and falling after 1 s returns about as much as standing still forever; the 0.99 agent learned exactly
+#    that (saturated actions, a fall at ~1 s; out/g1_one_leg_sac2_g099);
 #  - a curriculum of start states: a share of the training episodes (80 % -> 30 % over 400 k steps) starts from a
 #    state of the model-based QP's one-leg trajectory (0-6 s: standing, CoM shift, lift, foot held at 5 cm), the
 #    rest standing; periodic evaluations and `leglab eval` always start standing;
@@ -19,6 +22,7 @@ train:
   train_freq: 4
   gradient_steps: 2
   normalize_observations: true
+  gamma: 0.999
 env:
   curriculum:
     reference_share_start: 0.8
