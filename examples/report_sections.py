@@ -67,6 +67,12 @@ def biped3(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
         commands.append(argv)
         with open(os.path.join(out, "report.md")) as f:
             reports[label] = markdown_tables(f.read())
+    return commands, biped3_table(reports)
+
+
+def biped3_table(reports: dict[str, dict[str, list[dict[str, str]]]]) -> str:
+    """The side-by-side table from the parsed ``eval biped3 --report`` files ("TD3 agent": the PD + TD3 report,
+    "DDPG agent": the DDPG one)."""
     columns = {"PD (virtual constraints)": (reports["TD3 agent"], "pd"), "TD3 agent": (reports["TD3 agent"], "agent"),
                "DDPG agent": (reports["DDPG agent"], "agent")}
 
@@ -117,7 +123,7 @@ def biped3(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     lines = ["| | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
     for label, name in rows:
         lines.append(f"| {label} | " + " | ".join(cell(name, t, c) for t, c in columns.values()) + " |")
-    return commands, "\n".join(lines)
+    return "\n".join(lines)
 
 
 # ----- footstep agent ----------------------------------------------------------------------------------------
