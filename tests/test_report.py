@@ -62,3 +62,18 @@ def test_quick_report_of_every_experiment_section_parses_its_verbs_output(tmp_pa
         rows = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| ---")]
         assert len(rows) >= 2 or "No Ant study runs" in text, (name, text)
         assert "QUICK" in text and "Made by `leglab report " + name in text
+
+
+def test_biped_table_is_read_from_the_report_files():
+    """The shipped biped reports (written by `leglab eval biped3 --report`) parse into the side-by-side table."""
+    from leglab.examples import report_sections
+    from leglab.training.policies import shipped_policy_dir
+
+    folder = shipped_policy_dir("biped3")
+    reports = {label: report_sections.markdown_tables(open(os.path.join(folder, name)).read())
+               for label, name in (("TD3 agent", "report_pd_td3.md"), ("DDPG agent", "report_ddpg.md"))}
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ")[1:] for line in
+            report_sections.biped3_table(reports).splitlines()[2:]}
+    assert len(rows) == 6 and all(len(cells) == 3 for cells in rows.values())
+    push = rows["largest hip push / pull (step 10, 0.2 s, 20 more steps)"]
+    assert all(c.strip(" |").endswith(" N") and " / −" in c for c in push)
