@@ -316,7 +316,8 @@ def test_train_config_keeps_the_thesis_defaults_and_the_curriculum_file_loads():
     assert not default.env.curriculum.enabled and not default.sac.use_sde
     named = load_config(G1OneLegTaskConfig, os.path.join(POLICY_DIR, "sac_curriculum.yaml"))
     assert named.env.curriculum.enabled and named.sac.use_sde
-    assert named.train.learning_rate == default.train.learning_rate and named.train.gamma == default.train.gamma
+    assert named.train.learning_rate == default.train.learning_rate and named.train.net_arch == default.train.net_arch
+    assert named.train.gamma == 0.999  # the thesis's best run (legendary-cloud, its table 4.5)
 
 
 # --- the residual controller ------------------------------------------------------------------------
