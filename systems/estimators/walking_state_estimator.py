@@ -99,24 +99,32 @@ class WalkingStateEstimator(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("plant_state", nx)
         self._contact_port = self.DeclareAbstractInputPort("contact_results", AbstractValue.Make(ContactResults()))
         self._support_port = self.DeclareVectorInputPort("support_foot", 1)
-        self._cache = self.DeclareCacheEntry(
-            "estimate", ValueProducer(allocate=lambda: AbstractValue.Make(dict()), calc=self._calc_estimate),
-            prerequisites_of_calc={self.all_input_ports_ticket()})
+        # Three cache entries, so that each output computes only what it needs (a walking controller reads the CoM
+        # and the feet every period, the rest only when logged or observed): the kinematics (plant state), the
+        # contact forces (contact results), and what also depends on the support foot.
+        def entry(name, calc, prerequisites):
+            return self.DeclareCacheEntry(name, ValueProducer(allocate=lambda: AbstractValue.Make(dict()), calc=calc),
+                                          prerequisites_of_calc=prerequisites)
 
-        def out(name, size, key):
+        self._kin_cache = entry("kinematics", self._calc_kinematics, {self._state_port.ticket()})
+        self._contact_cache = entry("contact", self._calc_contact, {self._contact_port.ticket()})
+        self._cache = entry("estimate", self._calc_estimate,
+                            {self._kin_cache.ticket(), self._contact_cache.ticket(), self._support_port.ticket(),
+                             self._state_port.ticket()})
+
+        def out(name, size, key, cache):
             return self.DeclareVectorOutputPort(
-                name, size, lambda c, o: o.SetFromVector(self._cache.Eval(c)[key]),
-                prerequisites_of_calc={self._cache.ticket()})
+                name, size, lambda c, o: o.SetFromVector(cache.Eval(c)[key]), prerequisites_of_calc={cache.ticket()})
 
-        self._com_port = out("com", 6, "com")
-        self._zmp_port = out("zmp", 3, "zmp")
-        self._fn_port = out("foot_normal_forces", 2, "fn")
-        self._L_com_port = out("angular_momentum_com", 3, "L_com")
-        self._L_sup_port = out("angular_momentum_support", 3, "L_sup")
-        self._sup_pose_port = out("support_sole_pose", 4, "sup_pose")
-        self._com_s_port = out("com_in_support", 6, "com_s")
-        self._zmp_s_port = out("zmp_in_support", 3, "zmp_s")
-        self._feet_port = out("feet_poses", 8, "feet")
+        self._com_port = out("com", 6, "com", self._kin_cache)
+        self._zmp_port = out("zmp", 3, "zmp", self._cache)
+        self._fn_port = out("foot_normal_forces", 2, "fn", self._contact_cache)
+        self._L_com_port = out("angular_momentum_com", 3, "L_com", self._cache)
+        self._L_sup_port = out("angular_momentum_support", 3, "L_sup", self._cache)
+        self._sup_pose_port = out("support_sole_pose", 4, "sup_pose", self._cache)
+        self._com_s_port = out("com_in_support", 6, "com_s", self._cache)
+        self._zmp_s_port = out("zmp_in_support", 3, "zmp_s", self._cache)
+        self._feet_port = out("feet_poses", 8, "feet", self._kin_cache)
 
     # ----- accessors
     def get_state_input_port(self):
@@ -179,19 +187,31 @@ class WalkingStateEstimator(LeafSystem):
             fn[k] += fz
         return points, forces, fn
 
-    def _calc_estimate(self, context, value) -> None:
+    def _calc_kinematics(self, context, value) -> None:
+        """CoM position and velocity, and the sole poses, from the plant state."""
         plant = self._plant
         ctx = self._kin.at(self._state_port.Eval(context))
         p_com = plant.CalcCenterOfMassPositionInWorld(ctx)
         v_com = plant.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
-        contact = self._contact_port.Eval(context)
-        points, forces, fn = self._foot_forces(contact)
-        zmp, total = measured_zmp(points, forces)
         feet = []
         for body in self._feet:
             X_WS = plant.EvalBodyPoseInWorld(ctx, body) @ self._X_FS
             yaw = RollPitchYaw(X_WS.rotation()).yaw_angle()
             feet.append(np.concatenate([X_WS.translation(), [yaw]]))
+        value.set_value({"p_com": p_com, "v_com": v_com, "com": np.concatenate([p_com, v_com]), "feet_list": feet,
+                         "feet": np.concatenate(feet)})
+
+    def _calc_contact(self, context, value) -> None:
+        """Per-foot normal forces and the measured ZMP (NaN without normal force), from the contact results."""
+        points, forces, fn = self._foot_forces(self._contact_port.Eval(context))
+        zmp, _ = measured_zmp(points, forces)
+        value.set_value({"fn": fn, "zmp": zmp})
+
+    def _calc_estimate(self, context, value) -> None:
+        """The outputs that depend on the support foot, and the angular momenta (the other outputs as well)."""
+        plant = self._plant
+        kin, contact = self._kin_cache.Eval(context), self._contact_cache.Eval(context)
+        p_com, v_com, feet, fn, zmp = kin["p_com"], kin["v_com"], kin["feet_list"], contact["fn"], contact["zmp"]
         if self._support_port.HasValue(context):
             support = int(round(float(self._support_port.Eval(context)[0])))
         else:
@@ -200,11 +220,12 @@ class WalkingStateEstimator(LeafSystem):
         sup = feet[support]
         if not np.all(np.isfinite(zmp)):
             zmp = np.array([p_com[0], p_com[1], sup[2]])
+        ctx = self._kin.at(self._state_port.Eval(context))
         L_com = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, p_com).rotational()
         L_sup = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, sup[:3]).rotational()
         R_WS = _yaw_rotation(sup[3])
         value.set_value({
-            "com": np.concatenate([p_com, v_com]),
+            "com": kin["com"],
             "zmp": zmp,
             "fn": fn,
             "L_com": np.asarray(L_com),
@@ -212,5 +233,5 @@ class WalkingStateEstimator(LeafSystem):
             "sup_pose": sup,
             "com_s": np.concatenate([R_WS.T @ (p_com - sup[:3]), R_WS.T @ v_com]),
             "zmp_s": R_WS.T @ (zmp - sup[:3]),
-            "feet": np.concatenate(feet),
+            "feet": kin["feet"],
         })

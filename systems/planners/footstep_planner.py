@@ -274,13 +274,12 @@ class FootstepPlanner(LeafSystem):
     def _apply(self, committed: np.ndarray, base: int, disp: np.ndarray, count: int) -> np.ndarray:
         """committed + offsets of the first `count` footsteps F_base, F_base+1, ...; returns a copy."""
         F = committed.copy()
-        for i in range(count):
-            j = base + i
-            if j >= self._M:
-                break
-            F[j, 0] += disp[i, 0]
-            F[j, 1] += disp[i, 1]
-            F[j, 3] = float(wrap_angle(F[j, 3] + disp[i, 2]))
+        n = max(0, min(count, self._M - base))
+        if n:
+            j = slice(base, base + n)
+            F[j, 0] += disp[:n, 0]
+            F[j, 1] += disp[:n, 1]
+            F[j, 3] = wrap_angle(F[j, 3] + disp[:n, 2])
         return F
 
     def displaced_footsteps(self, context) -> np.ndarray:
