@@ -12,6 +12,7 @@ import pytest
 from leglab import cli
 from leglab.training import checkpoints
 from leglab.examples.stats import wilson_interval
+from leglab.systems.policies.footstep_observation import OBSERVATION_NAMES
 from leglab.training.tasks.humanoid_footstep import make_env
 
 
@@ -85,8 +86,10 @@ def test_hybrid_and_gated_variants_build_and_gate(spot_env):
     assert env.action_space.low[-1] == 0.0
     obs, _ = env.reset(seed=1)
     obs, *_ = env.step(np.array([1.0, 1.0, 0.0, 0.0, 1.0], np.float32))
-    # no disturbance detected at rest: the residual gate blocks the displacement
-    np.testing.assert_allclose(obs[25 + 17:25 + 19], obs[25 + 21:25 + 23], atol=1e-9)
+    # no disturbance detected at rest: the residual gate blocks the displacement (newest frame: next = nominal)
+    newest = obs[len(OBSERVATION_NAMES):]
+    nxt, nom = OBSERVATION_NAMES.index("next_x"), OBSERVATION_NAMES.index("nom_x")
+    np.testing.assert_allclose(newest[nxt:nxt + 2], newest[nom:nom + 2], atol=1e-9)
 
 
 @pytest.mark.slow
