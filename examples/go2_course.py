@@ -62,15 +62,19 @@ class Go2CourseRunConfig:
     """SB3 zip of ``leglab train go2`` for the ``policy`` slots (relative paths from the repository root)."""
     seed: int = 0
     """Root seed of the run (escape draws, start jitter)."""
-    time_limit_sec: float = 180.0
-    """The run ends after this long, s."""
+    time_limit_sec: float = 300.0
+    """The run ends after this long, s (the QRC's 5 minutes per task)."""
     start_jitter_m: float = 0.05
     """Start position drawn in +-this box around (0, 0), m."""
     start_yaw_jitter_rad: float = 0.1
     """Start yaw drawn in +-this, rad."""
+    reset_after_sec: float = 15.0
+    """A manual reset (as the QRC allows, and the paper used once): after this long in an unsuccessful recovery the
+    robot is put back, standing still, at its last upright pose from at least 2 s before the fall, s (0: never)."""
 
     def validate(self, check) -> None:
         check.range("seed", 0, 2**31 - 1)
+        check.range("reset_after_sec", 0.0, 3600.0)
         check.range("time_limit_sec", 0.1, 3600.0)
         check.range("start_jitter_m", 0.0, 1.0)
         check.range("start_yaw_jitter_rad", 0.0, math.pi)
@@ -145,18 +149,52 @@ TRACE_COLUMNS = ("t", "x", "y", "z", "vx_true", "vy_true", "vx_odom", "vy_odom",
                  "odometry_speed", "escaping", "escape_count", "section", "tilt")
 
 
-def run_course(h: Go2CourseHandles, simulator: Simulator, time_limit_sec: float, *, stop_at_goal: bool = True) -> dict:
+def manual_reset(h: Go2CourseHandles, context, q) -> None:
+    """Puts the robot at plant positions q, still, with the recovery, fall detector and stand controller cleared."""
+    pc = h.plant_context(context)
+    h.plant.SetPositions(pc, q)
+    h.plant.SetVelocities(pc, np.zeros(h.plant.num_velocities()))
+    for system in (h.fall, h.stand):
+        sc = system.GetMyMutableContextFromRoot(context)
+        sc.SetDiscreteState(0, np.zeros(sc.get_discrete_state(0).size()))
+    rc = h.recovery.GetMyMutableContextFromRoot(context)
+    memory = rc.get_discrete_state(0).get_value().copy()
+    memory[:3] = 0.0  # NORMAL, timers cleared; the attempt count stays
+    rc.SetDiscreteState(0, memory)
+    h.initialize(context)
+
+
+def run_course(h: Go2CourseHandles, simulator: Simulator, time_limit_sec: float, *, stop_at_goal: bool = True,
+               reset_after_sec: float = 0.0) -> dict:
     """Advances in SAMPLE_SEC steps until the base passes the goal or the time limit; returns the trace (columns
-    TRACE_COLUMNS) and the outcome."""
+    TRACE_COLUMNS) and the outcome. With reset_after_sec > 0, manual resets (see Go2CourseRunConfig)."""
     context = simulator.get_context()
     nq = h.plant.num_positions()
     rows = []
     goal_time = None
     k = 0
+    good = [(0.0, h.output(context, "plant_state")[:nq].copy())]  # (time, q) of upright poses, every 0.5 s
+    recovering_since, resets, falls, mode_before = None, 0, 0, 0.0
     while k * SAMPLE_SEC < time_limit_sec - 1e-9:
         k += 1
         simulator.AdvanceTo(k * SAMPLE_SEC)
         x = h.output(context, "plant_state")
+        mode = h.output(context, "recovery_mode")[0]
+        if mode > 0.5 and mode_before < 0.5:
+            falls += 1
+            recovering_since = k * SAMPLE_SEC
+        mode_before = mode
+        if mode < 0.5:
+            recovering_since = None
+            if k % 10 == 0 and x[6] > 0.2 and rotation_wb(x[0:4])[2, 2] > math.cos(math.radians(20)):
+                good = (good + [(k * SAMPLE_SEC, x[:nq].copy())])[-20:]
+        elif reset_after_sec > 0 and k * SAMPLE_SEC - recovering_since >= reset_after_sec - 1e-9:
+            # the fall was detected 1 s after the tilt began: go back at least 2 s before that
+            before = [q for t_q, q in good if t_q <= recovering_since - 3.0] or [good[0][1]]
+            manual_reset(h, context, before[-1])
+            resets += 1
+            recovering_since, mode_before = None, 0.0
+            x = h.output(context, "plant_state")
         R = rotation_wb(x[0:4])
         v_B = R.T @ x[nq + 3:nq + 6]
         odo = h.output(context, "odometry_velocity")
@@ -174,8 +212,8 @@ def run_course(h: Go2CourseHandles, simulator: Simulator, time_limit_sec: float,
                 break
     trace = np.array(rows)
     return dict(trace=trace, goal_time=goal_time, completed=goal_time is not None,
-                sections_reached=int(trace[:, TRACE_COLUMNS.index("section")].max()) + 1,
-                falls=int(trace[-1, TRACE_COLUMNS.index("recovery_attempts")]),
+                sections_reached=min(int(trace[:, TRACE_COLUMNS.index("section")].max()) + 1, len(h.course.sections)),
+                falls=falls, resets=resets, recovery_attempts=int(trace[-1, TRACE_COLUMNS.index("recovery_attempts")]),
                 escapes=int(trace[-1, TRACE_COLUMNS.index("escape_count")]))
 
 
@@ -262,7 +300,7 @@ def run(args) -> int:
         start_recording(h.visualizer)
         h.diagram.ForcedPublish(simulator.get_context())
     t0 = time.time()
-    result = run_course(h, simulator, config.time_limit_sec)
+    result = run_course(h, simulator, config.time_limit_sec, reset_after_sec=config.reset_after_sec)
     wall = time.time() - t0
     tr = result["trace"]
     outcome = f"goal at {result['goal_time']:.1f} s" if result["completed"] else \
@@ -270,7 +308,8 @@ def run(args) -> int:
     print(f"go2-course  {h.course.name}  escape {config.autonomy.escape.strategy}  seed {config.seed}  "
           f"slots {','.join(config.autonomy.slots)}")
     print(f"  {outcome}; sections reached {result['sections_reached']}/{len(h.course.sections)}, falls "
-          f"{result['falls']}, escapes {result['escapes']}; {tr[-1, 0]:.1f} s simulated in {wall:.1f} s wall")
+          f"{result['falls']} (recovery attempts {result['recovery_attempts']}, manual resets {result['resets']}), "
+          f"escapes {result['escapes']}; {tr[-1, 0]:.1f} s simulated in {wall:.1f} s wall")
     if args.record:
         print(f"  recorded {save_recording(h.meshcat, h.visualizer, args.record)}")
     if args.plots:
@@ -312,9 +351,11 @@ def stuck_events(trace: np.ndarray, config: Go2CourseConfig) -> tuple[np.ndarray
     fired = t[np.flatnonzero(np.diff(np.r_[0.0, col["stuck"]]) > 0.5)]
     c = config.stuck
     alpha = min(SAMPLE_SEC / c.filter_sec, 1.0) if c.filter_sec > 0 else 1.0
-    speed, held, truth = 0.0, 0.0, []
+    fx, fy, held, truth = 0.0, 0.0, 0.0, []
     for i in range(len(t)):
-        speed = (1 - alpha) * speed + alpha * math.hypot(col["vx_true"][i], col["vy_true"][i])
+        fx = (1 - alpha) * fx + alpha * col["vx_true"][i]
+        fy = (1 - alpha) * fy + alpha * col["vy_true"][i]
+        speed = math.hypot(fx, fy)
         paused = col["escaping"][i] > 0.5 or col["recovery_mode"][i] > 0.5
         moving = math.hypot(col["nav_vx"][i], col["nav_vy"][i]) > c.command_min_mps
         before = held
@@ -353,7 +394,7 @@ def course_experiment(config: Go2CourseEvalConfig, log) -> tuple[str, list[dict]
             reset(h, context, config.seed + i, run_config)
             simulator.Initialize()
             t0 = time.time()
-            r = run_course(h, simulator, config.time_limit_sec)
+            r = run_course(h, simulator, config.time_limit_sec, reset_after_sec=config.reset_after_sec)
             fired, truth = stuck_events(r["trace"], config.autonomy)
             tp_f, tp_t = match_events(fired, truth)
             e = events[strategy]
@@ -362,17 +403,18 @@ def course_experiment(config: Go2CourseEvalConfig, log) -> tuple[str, list[dict]
             e[2] += len(truth)
             e[3] += tp_t
             row = dict(strategy=strategy, seed=config.seed + i, completed=r["completed"], time=r["goal_time"],
-                       sections=r["sections_reached"], falls=r["falls"], escapes=r["escapes"],
+                       sections=r["sections_reached"], falls=r["falls"], resets=r["resets"], escapes=r["escapes"],
                        stuck_fired=len(fired), stuck_true=len(truth), wall=time.time() - t0)
             rows.append(row)
             log(f"course {strategy} seed {row['seed']}: "
                 + (f"goal {r['goal_time']:.1f} s" if r["completed"] else f"not done, x {r['trace'][-1, 1]:.2f} m")
-                + f", sections {row['sections']}, falls {row['falls']}, escapes {row['escapes']}, "
+                + f", sections {row['sections']}, falls {row['falls']}, resets {row['resets']}, escapes {row['escapes']}, "
                   f"stuck fired {len(fired)} / true {len(truth)}, {row['wall']:.0f} s wall")
     n_sections = len(h.course.sections)
     lines = ["| escape strategy | runs | completed (95 % CI) | mean course time of completed runs, s (95 % CI) | "
-             "mean time, unfinished = limit, s (95 % CI) | mean sections reached | falls / run | escapes / run |",
-             "|---|---|---|---|---|---|---|---|"]
+             "mean time, unfinished = limit, s (95 % CI) | mean sections reached | falls / run | manual resets / run | "
+             "escapes / run |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for strategy in config.strategies:
         rs = [r for r in rows if r["strategy"] == strategy]
         done = [r["time"] for r in rs if r["completed"]]
@@ -381,7 +423,8 @@ def course_experiment(config: Go2CourseEvalConfig, log) -> tuple[str, list[dict]
         lines.append(f"| {strategy} | {len(rs)} | {len(done)}/{len(rs)} = {100 * rate[0]:.0f} % "
                      f"[{100 * rate[1]:.0f}, {100 * rate[2]:.0f}] | {_fmt(mean_interval(done))} | "
                      f"{_fmt(mean_interval(capped))} | {np.mean([r['sections'] for r in rs]):.1f} / {n_sections} | "
-                     f"{np.mean([r['falls'] for r in rs]):.2f} | {np.mean([r['escapes'] for r in rs]):.2f} |")
+                     f"{np.mean([r['falls'] for r in rs]):.2f} | {np.mean([r['resets'] for r in rs]):.2f} | "
+                     f"{np.mean([r['escapes'] for r in rs]):.2f} |")
     lines += ["", "Stuck detection (leg odometry) against the simulator's ground truth (the same rule on the true base "
               "velocity); a detection and a true event match within 1 s:", "",
               "| escape strategy | detections | true stuck events | precision (95 % CI) | recall (95 % CI) |",

@@ -111,12 +111,20 @@ def test_recovery_relaxes_stands_and_retries():
     assert rec.get_mode_output_port().Eval(context)[0] == NORMAL
 
 
-def test_stand_controller_nominal_when_upright():
+def test_stand_controller_ramps_between_righting_and_nominal():
     stand = StandController(nq=NQ, nv=NV, q_nominal=np.arange(12.0))
-    np.testing.assert_array_equal(stand.targets(_state(0.2)[0:4]), np.arange(12.0))
-    left = stand.targets(_state(np.deg2rad(90))[0:4])  # roll +90: the right side is down
-    right = stand.targets(_state(np.deg2rad(-90))[0:4])
+    np.testing.assert_array_equal(stand.targets(_state(0.2)[0:4], 0.0), np.arange(12.0))
+    left = stand.targets(_state(np.deg2rad(90))[0:4], 1.0)  # roll +90: the right side is down
+    right = stand.targets(_state(np.deg2rad(-90))[0:4], 1.0)
     np.testing.assert_allclose(left[0::3], -right[0::3])  # hips mirrored
+    context = stand.CreateDefaultContext()
+    stand.get_plant_state_input_port().FixValue(context, _state(np.deg2rad(90)))
+    _advance(stand, context, 0.5)  # lying: the righting weight rises at 1 / ramp_sec
+    half = stand.get_joint_targets_output_port().Eval(context)
+    w = (half - np.arange(12.0)) / (left - np.arange(12.0))
+    np.testing.assert_allclose(w, 0.5, atol=0.021)  # one 0.02 s update either way
+    _advance(stand, context, 1.5)
+    np.testing.assert_allclose(stand.get_joint_targets_output_port().Eval(context), left)
 
 
 # --- LegOdometry ---------------------------------------------------------------------------------
@@ -311,12 +319,12 @@ def test_odometry_tracks_the_true_base_velocity_on_flat_ground():
 
 
 def test_stuck_fires_within_2_5_s_on_a_trapped_robot():
-    rows = _walk(_flat(wall_x=1.2), 8.0)
-    t, speed = rows[:, 0], np.hypot(rows[:, 1], rows[:, 2])
-    # ground truth: the first time the true speed stays below 0.1 m/s for 0.5 s after the start-up
-    slow = (speed < 0.1) & (t > 1.0)
-    onset = next(t[i] for i in range(len(t)) if slow[i:i + 10].all())
+    """Walking into a wall: the detector fires within 2.5 s of the base stalling, and not before."""
+    rows = _walk(_flat(wall_x=1.2), 6.5)
+    t, x = rows[:, 0], rows[:, 8]
+    # ground truth: the first time the base gains less than 3 cm along x over the next 1 s (20 samples)
+    onset = next(t[i] for i in range(len(t) - 20) if t[i] > 1.0 and np.max(x[i + 1:i + 21]) - x[i] < 0.03)
     fired = t[rows[:, 7] > 0.5]
-    assert len(fired) > 0 and fired[0] >= onset - 0.5, (onset, fired[:1])
-    assert fired[0] - onset <= 2.5, (onset, fired[0])
-    assert rows[t < onset - 0.5, 7].max() == 0.0  # not while it walked toward the wall
+    assert len(fired) > 0, onset
+    assert onset - 0.3 <= fired[0] <= onset + 2.5, (onset, fired[0])
+    assert np.all(np.diff(x[t < onset - 0.5]) > -0.02)  # it walked toward the wall until then

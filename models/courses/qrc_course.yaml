@@ -1,7 +1,7 @@
 # A QRC-like course for the Go2 (after the ICRA 2024 Quadruped Robot Challenge, the QRC 2024 Go2 paper Sec. 3.2),
 # shortened to about 13 m, built from boxes (leglab.models.course) and scaled down to what the shipped blind
-# low-speed policy (trained on flat ground only) can sometimes cross: 5 mm ramp slabs, 2.5 cm steps, 3.5 cm bars. The course runs along +x; the robot starts
-# at x = 0, y = 0 facing +x. Units: m, deg.
+# low-speed policy (trained on flat ground only) can sometimes cross: 5 mm ramp slabs, 2 cm steps, 3 cm bars.
+# The course runs along +x; the robot starts at x = 0, y = 0 facing +x. Units: m, deg.
 name: qrc_like
 corridor_width_m: 2.0
 wall_height_m: 0.5
@@ -19,12 +19,12 @@ sections:
     count: 2
     width_m: 1.9
     yaw_deg: 15.0
-  # pallet steps: two 2.5 cm steps up, a landing, two down
+  # pallet steps: two 2 cm steps up, a landing, two down
   - name: pallet_steps
     kind: steps
     x_start_m: 3.7
     length_m: 2.0
-    height_m: 0.025
+    height_m: 0.02
     count: 2
     width_m: 1.9
   # obstacle field: 0.25 m pillars the path follower avoids from its range scan
@@ -41,12 +41,12 @@ sections:
     length_m: 1.0
     gap_m: 0.55
     center_y_m: 0.0
-  # crate stepfield: a grid of 3.5 cm bars with 0.2 m cells that traps feet
+  # crate stepfield: a grid of 3 cm bars with 0.2 m cells that traps feet
   - name: bar_grid
     kind: bar_grid
     x_start_m: 10.2
     length_m: 2.0
-    height_m: 0.035
+    height_m: 0.03
     spacing_m: 0.2
     bar_width_m: 0.03
     width_m: 1.9

@@ -44,11 +44,11 @@ class EscapeConfig:
     """Update period, s."""
     hold_sec: float = 0.3
     """Each random command is held this long, s (the paper: 0.3)."""
-    vx_limits_mps: list[float] = field(default_factory=lambda: [-0.6, 0.8])
-    """[min, max] forward speed, m/s."""
-    vy_limits_mps: list[float] = field(default_factory=lambda: [-0.5, 0.5])
+    vx_limits_mps: list[float] = field(default_factory=lambda: [-0.4, 0.6])
+    """[min, max] forward speed, m/s (the shipped low-speed policy tracks up to about 0.7 m/s)."""
+    vy_limits_mps: list[float] = field(default_factory=lambda: [-0.4, 0.4])
     """[min, max] lateral speed, m/s."""
-    wz_limits_radps: list[float] = field(default_factory=lambda: [-1.2, 1.2])
+    wz_limits_radps: list[float] = field(default_factory=lambda: [-1.0, 1.0])
     """[min, max] yaw rate, rad/s."""
     escaped_speed_mps: float = 0.15
     """Escaped when the filtered odometry speed exceeds this at a re-evaluation, m/s."""

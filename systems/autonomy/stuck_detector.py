@@ -1,8 +1,10 @@
 """`StuckDetector`: the robot is stuck when its leg-odometry speed stays below a threshold for ``hold_sec`` while a
 motion is commanded (the QRC 2024 Go2 paper, Sec. 6.2: 2 s).
 
-Every ``period_sec``: speed = |(v_x, v_y)| of the odometry velocity in B, low-passed by an exponential moving
-average with time constant ``filter_sec`` (a trot makes the instantaneous estimate swing within a gait cycle);
+Every ``period_sec``: the horizontal odometry velocity (v_x, v_y) in B is low-passed by an exponential moving
+average with time constant ``filter_sec`` and speed = |filtered (v_x, v_y)| (a trot makes the instantaneous
+estimate swing within a gait cycle, and a robot trotting against an obstacle sways at 0.1-0.2 m/s: averaging the
+vector, not its magnitude, cancels the sway);
 held += period while filtered speed < speed_threshold_mps and |(vx, vy)| of the command > command_min_mps (or
 |wz| > turn_min_radps), else held = 0; held is also reset while ``paused`` is set (an escape or a fall recovery
 runs), so that detection starts over after each. stuck = held >= hold_sec.
@@ -60,7 +62,7 @@ class StuckDetector(LeafSystem):
         self._velocity = self.DeclareVectorInputPort("base_velocity", 3)
         self._command = self.DeclareVectorInputPort("command", 3)
         self._paused = self.DeclareVectorInputPort("paused", 1)
-        self._state = self.DeclareDiscreteState([1.0, 0.0])  # [filtered speed (m/s), held (s)]
+        self._state = self.DeclareDiscreteState([0.0, 0.0, 0.0])  # [filtered vx, vy (m/s), held (s)]
         self.DeclarePeriodicDiscreteUpdateEvent(c.period_sec, 0.0, self._update)
         self._stuck = self.DeclareVectorOutputPort("stuck", 1, self._calc_stuck,
                                                    prerequisites_of_calc={self.xd_ticket()})
@@ -84,20 +86,21 @@ class StuckDetector(LeafSystem):
 
     def _update(self, context, discrete_state) -> None:
         c = self.config
-        speed, held = context.get_discrete_state(self._state).get_value()
+        fx, fy, held = context.get_discrete_state(self._state).get_value()
         v = self._velocity.Eval(context)
-        raw = math.hypot(float(v[0]), float(v[1]))
         alpha = 1.0 if c.filter_sec <= 0 else min(c.period_sec / c.filter_sec, 1.0)
-        speed = (1 - alpha) * speed + alpha * raw
+        fx, fy = (1 - alpha) * fx + alpha * float(v[0]), (1 - alpha) * fy + alpha * float(v[1])
+        speed = math.hypot(fx, fy)
         cmd = self._command.Eval(context)
         moving = math.hypot(float(cmd[0]), float(cmd[1])) > c.command_min_mps or abs(float(cmd[2])) > c.turn_min_radps
         paused = self._paused.Eval(context)[0] > 0.5
         held = held + c.period_sec if (moving and speed < c.speed_threshold_mps and not paused) else 0.0
-        discrete_state.get_mutable_vector(self._state).SetFromVector([speed, held])
+        discrete_state.get_mutable_vector(self._state).SetFromVector([fx, fy, held])
 
     def _calc_stuck(self, context, output: BasicVector) -> None:
-        held = context.get_discrete_state(self._state).GetAtIndex(1)
+        held = context.get_discrete_state(self._state).GetAtIndex(2)
         output.SetAtIndex(0, 1.0 if held >= self.config.hold_sec - 1e-9 else 0.0)
 
     def _calc_speed(self, context, output: BasicVector) -> None:
-        output.SetAtIndex(0, context.get_discrete_state(self._state).GetAtIndex(0))
+        fx, fy, _ = context.get_discrete_state(self._state).get_value()
+        output.SetAtIndex(0, math.hypot(fx, fy))
