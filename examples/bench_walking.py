@@ -436,25 +436,36 @@ def _bench_adaptive_tick(quick: bool, previous_path: str | None) -> list[BenchRe
 
 def _bench_footstep_cpu(quick: bool, old_path: str | None) -> list[BenchResult]:
     """Footstep env (training/tasks/humanoid_footstep.py, plan "forward", zero actions; one agent step = 10
-    control periods): agent steps per CPU second of one process, this tree and the old code path."""
-    steps = 10 if quick else 40
-    out, rates = [], {}
-    for label, path in (("new", None), (f"old path ({BASELINE_COMMIT})", old_path)):
-        if label != "new" and path is None:
-            continue
-        try:
-            r = _python(_FOOTSTEP, [str(steps)], path)
-        except RuntimeError as e:
+    control periods): agent steps per CPU second of one process, this tree and the old code path, interleaved
+    repeats in fresh interpreters (median)."""
+    steps, repeats = (10, 1) if quick else (40, 3)
+    old_label = f"old path ({BASELINE_COMMIT})"
+    trees = [("new", None)] + ([(old_label, old_path)] if old_path else [])
+    rates: dict[str, list[float]] = {label: [] for label, _ in trees}
+    errors: dict[str, str] = {}
+    for _ in range(repeats):
+        for label, path in trees:
+            if label in errors:
+                continue
+            try:
+                r = _python(_FOOTSTEP, [str(steps)], path)
+            except RuntimeError as e:
+                errors[label] = str(e)
+                continue
+            rates[label].append(r["steps"] / r["cpu"])
+    out = []
+    med = {label: float(np.median(v)) for label, v in rates.items() if v}
+    for label, _ in trees:
+        if label in errors:
             out.append(BenchResult(f"footstep env {label}: agent steps/s per core", float("nan"), "steps/s",
-                                   note=f"not measured: {e}"))
+                                   note=f"not measured: {errors[label]}"))
             continue
-        rates[label] = r["steps"] / r["cpu"]
-    for label, rate in rates.items():
-        old = rates.get(f"old path ({BASELINE_COMMIT})") if label == "new" else None
-        out.append(BenchResult(f"footstep env {label}: agent steps/s per core", rate, "steps/s",
-                               ratio=rate / old if old else None,
-                               baseline=f"footstep env old path ({BASELINE_COMMIT})" if old else "",
-                               note=f"{steps} agent steps after a reset, process CPU time (goal >= 40)"))
+        old = med.get(old_label) if label == "new" else None
+        out.append(BenchResult(f"footstep env {label}: agent steps/s per core", med[label], "steps/s",
+                               ratio=med[label] / old if old else None,
+                               baseline=f"footstep env {old_label}" if old else "",
+                               note=f"{steps} agent steps after a reset, process CPU time, median of "
+                                    f"{len(rates[label])} interleaved runs (goal >= 40)"))
     return out
 
 
