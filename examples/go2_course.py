@@ -404,7 +404,8 @@ def course_experiment(config: Go2CourseEvalConfig, log) -> tuple[str, list[dict]
             e[3] += tp_t
             row = dict(strategy=strategy, seed=config.seed + i, completed=r["completed"], time=r["goal_time"],
                        sections=r["sections_reached"], falls=r["falls"], resets=r["resets"], escapes=r["escapes"],
-                       stuck_fired=len(fired), stuck_true=len(truth), wall=time.time() - t0)
+                       stuck_fired=len(fired), stuck_true=len(truth), stuck_fired_matched=tp_f, stuck_true_matched=tp_t,
+                       wall=time.time() - t0)
             rows.append(row)
             log(f"course {strategy} seed {row['seed']}: "
                 + (f"goal {r['goal_time']:.1f} s" if r["completed"] else f"not done, x {r['trace'][-1, 1]:.2f} m")

@@ -11,7 +11,9 @@ import pytest
 from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
+from leglab import cli
 from leglab.diagrams.go2_course import Go2CourseConfig, make_go2_course
+from leglab.examples.go2_course import match_events
 from leglab.models.course import (COURSE_FILES, CourseBox, CourseConfig, CourseSection, course_boxes, load_course,
                                   obstacle_rectangles, section_index)
 from leglab.models.go2 import LEGS, P_BH, nominal_joint_vector
@@ -328,3 +330,21 @@ def test_stuck_fires_within_2_5_s_on_a_trapped_robot():
     assert len(fired) > 0, onset
     assert onset - 0.3 <= fired[0] <= onset + 2.5, (onset, fired[0])
     assert np.all(np.diff(x[t < onset - 0.5]) > -0.02)  # it walked toward the wall until then
+
+
+# --- the verbs ------------------------------------------------------------------------------------
+def test_event_matching_for_precision_and_recall():
+    assert match_events(np.array([5.0, 20.0]), np.array([5.5, 40.0])) == (1, 1)
+    assert match_events(np.array([]), np.array([3.0])) == (0, 0)
+
+
+@pytest.mark.slow
+def test_run_and_eval_go2_course_write_their_outputs(tmp_path, capsys):
+    assert cli.main(["run", "go2-course", "--seed", "1", "--time-limit", "2", "--plots", str(tmp_path)]) == 0
+    assert (tmp_path / "go2_course_timeline.png").stat().st_size > 10_000
+    out = tmp_path / "eval"
+    assert cli.main(["eval", "go2-course", "--runs", "1", "--falls", "2", "--time-limit", "2", "--out", str(out),
+                     "--set", "fall_time_sec=2", "--set", "strategies=[random_uniform]",
+                     "--set", "autonomy.slots=[stand,prior,prior]"]) == 0
+    report = (out / "report.md").read_text()
+    assert "| random_uniform | 1 |" in report and "| flat | 1 |" in report and "precision" in report
