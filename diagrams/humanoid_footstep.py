@@ -1,7 +1,8 @@
 r"""The footstep-agent outer diagram of the Sapienza RL-augmented IS-MPC report, one plan per diagram.
 
 ``make_footstep_diagram(config, plan)`` wraps the G1 walking diagram
-(``leglab.diagrams.humanoid_walking.make_humanoid_walking``)::
+(``leglab.diagrams.humanoid_walking.make_humanoid_walking``), or with ``model: lip`` the reduced-order LIP walking
+diagram (``leglab.diagrams.humanoid_lip_walking.make_humanoid_lip_walking``, the same exported names)::
 
     action [-1, 1]^n -> (ResidualGate: hybrid b / energy residual) -> FootstepDisplacement
         -> walking.footstep_displacements                 (FootstepPlanner input: next K footsteps)
@@ -19,13 +20,14 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import yaml
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer
 
 from leglab.config import Check
+from leglab.diagrams.humanoid_lip_walking import HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking
 from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
 from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
 from leglab.systems.policies.footstep_displacement import FootstepDisplacement, FootstepDisplacementConfig
@@ -88,9 +90,15 @@ class FootstepDiagramConfig:
     """Detection held on this long after |r| falls below the threshold, s."""
     initial_ds_duration: float = 2.0
     """Initial double support of the plans, s."""
+    model: str = "g1"
+    """Walking model: "g1" (the full G1 walking diagram, diagrams/humanoid_walking.py) or "lip" (the reduced-order
+    LIP diagram with the same planner and IS-MPC, diagrams/humanoid_lip_walking.py: for fast pretraining)."""
+    lip: LipWalkingConfig = field(default_factory=LipWalkingConfig)
+    """The LIP model's plant (lag, noise, force and slope gains) and fall bound (model "lip" only)."""
 
     def validate(self, check: Check) -> None:
         check.range("control_period_sec", 1e-3, 1.0)
+        check.choice("model", ("g1", "lip"))
         check.range("energy_gain", 0.0, 1e6)
         check.range("energy_threshold", 0.0, 1e6)
         check.range("energy_hold_sec", 0.0, 100.0)
@@ -141,9 +149,13 @@ def walking_config(config: FootstepDiagramConfig, plan: str):
 
 def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=None,
                           angular_momentum_reference=None) -> FootstepHandles:
-    """Builds the outer diagram of one plan (see the module docstring)."""
+    """Builds the outer diagram of one plan (see the module docstring). ``config.model`` picks the walking diagram
+    inside: the G1 (``make_humanoid_walking``) or the LIP (``make_humanoid_lip_walking``, same exported names)."""
     wc = walking_config(config, plan)
-    walking = make_humanoid_walking(wc, meshcat=meshcat)
+    if config.model == "lip":
+        walking = make_humanoid_lip_walking(HumanoidLipWalkingConfig(walking=wc, lip=config.lip), meshcat=meshcat)
+    else:
+        walking = make_humanoid_walking(wc, meshcat=meshcat)
     nominal = walking.planner.nominal_plan
     builder = DiagramBuilder()
     ws = builder.AddNamedSystem("walking", walking.diagram)
@@ -153,14 +165,16 @@ def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=N
                  "desired_zmp_position", "angular_momentum_support", "upcoming_footsteps"):
         builder.Connect(ws.GetOutputPort(name), obs.get_input(name))
     dc = FootstepDisplacementConfig(approach=config.approach, xi=config.xi, learn_xi=config.learn_xi,
-                                    update_period=wc.planner.update_period)
+                                    update_period=walking.planner.config.update_period)
     disp = builder.AddNamedSystem("displacement", FootstepDisplacement(dc, nominal, K))
     builder.Connect(ws.GetOutputPort("feet_poses"), disp.get_feet_poses_input_port())
     builder.Connect(disp.get_footstep_displacements_output_port(), ws.GetInputPort(walking.displacement_input))
 
+    # the LIP diagram may run at a coarser base period (lip.period_sec): the observer samples at that period there
+    observer_period = config.control_period_sec if config.model == "g1" else config.lip.period_sec
     observer = builder.AddNamedSystem("energy_observer", EnergyObserver(EnergyObserverConfig(
         com_height_m=wc.mpc.h, gain=config.energy_gain, threshold=config.energy_threshold,
-        hold_sec=config.energy_hold_sec, period_sec=config.control_period_sec)))
+        hold_sec=config.energy_hold_sec, period_sec=observer_period)))
     com_demux = builder.AddNamedSystem("com_split", Demultiplexer([3, 3]))
     builder.Connect(ws.GetOutputPort("com"), com_demux.get_input_port())
     builder.Connect(com_demux.get_output_port(0), observer.get_com_position_input_port())

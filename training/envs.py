@@ -19,6 +19,7 @@ import gymnasium
 ENV_IDS = {
     "leglab/CartPole-v0": "leglab.training.tasks.cartpole:make_env",
     "leglab/HumanoidFootstep-v0": "leglab.training.tasks.humanoid_footstep:make_env",
+    "leglab/HumanoidFootstepLip-v0": "leglab.training.tasks.humanoid_footstep_lip:make_env",
     "leglab/Biped3Link-v0": "leglab.training.tasks.biped3:make_env",
     "leglab/G1OneLeg-v0": "leglab.training.tasks.g1_one_leg:make_env",
     "leglab/AntSensors-v0": "leglab.training.tasks.ant_sensors:make_env",

@@ -1,0 +1,1 @@
+"""leglab.systems.plants: reduced-order plants that stand in for a robot's MultibodyPlant (e.g. the LIP)."""

@@ -1,0 +1,296 @@
+r"""`LipPlant`: a 3D linear inverted pendulum (LIP) that stands in for the G1 and its whole-body controller.
+
+Model (per horizontal axis, W frame; eta = sqrt(g_n / h), g_n = g n_z the gravity component along the ground
+normal n, h the CoM height above the ground)::
+
+    pddot = eta^2 (p - z) + a_ext,    a_ext = force_gain F_xy / m + slope_gravity_gain g_t
+
+p: CoM (x, y), m; z: the realized ZMP (x, y), m; F_xy: the horizontal external force on the CoM, N (the z
+component is ignored); g_t: the xy part of the gravity component along the ground plane, g_t = g_W - (g_W . n) n
+with g_W = [0, 0, -g], m/s^2. The CoM height is h above the ground under the CoM: p_z = z_G(p_x, p_y) + h, so
+pzdot = grad z_G . pdot (the LIP keeps no vertical dynamics).
+
+Slope: the pendulum is referenced to the ground plane (its leg balances the normal part of gravity as on flat
+ground) and the in-plane part of gravity pushes the CoM downhill, a constant acceleration g sin(slope) (0.58 m/s^2
+at 3.4 deg) that IS-MPC, which knows only flat ground, does not model. ``slope_gravity_gain`` scales it (1 = the
+full in-plane component; the G1, whose controllers follow the support sole's height and tilt, feels less: fit it).
+The slope is a numeric parameter of the Context (``set_slope``, same convention as ``models/terrain.py``), so one
+built diagram walks any slope.
+
+Realized ZMP: the ZMP command is the IS-MPC output the whole-body layer receives: ``zmp_command`` (its
+``desired_zmp_position``) and ``zmp_velocity_command`` (its ``desired_zmp_velocity``, the input held over its tick).
+Over an interval [t_k, t] that ends before IS-MPC's next tick these are the ramp IS-MPC solved at t_k, z_c(t_k + s)
+= z_c0 + zdot_c s (``command_lookahead_sec``, IS-MPC's ``reference_lookahead``, is taken out of the position). With
+``zmp_lag_sec`` tau > 0 the realized ZMP follows the ramp through a first-order lag (exact solution of tau zdot =
+z_c - z for the end value); with tau = 0 it is the command. Gaussian noise of ``zmp_noise_std_m`` per period is added
+to the end value (the whole-body layer's tracking error). Both ends are clamped to the support polygon (the support
+sole box in single support, the convex hull of both soles in double support, from the ``footstep_plan`` input at t_k
+and t), and the ZMP moves linearly between them.
+
+Timing (no delay): the state holds the LIP at the last update t_k; the outputs are the LIP integrated exactly from
+there to the context time t under that ZMP (direct feedthrough from the command inputs, whose IS-MPC source has
+none), and the periodic update every ``period_sec`` stores them. So IS-MPC at t_{k+1} reads the exact CoM at t_{k+1}
+that its own plan of t_k produced, and the ZMP applied over [t_k, t_{k+1}] is the one solved at t_k from the state at
+t_k. (The G1's inverse-dynamics QP reads IS-MPC one control period late; ``zmp_lag_sec`` can stand for that.) The
+external force is sampled at each update and held over the next interval (an ExternalForceSource force reaches the
+LIP one period late, as it reaches the G1's plant one plant step late).
+
+Integration: exact for the linear ZMP and the held a_ext (cosh/sinh closed form: a_ext shifts the ZMP by
+-a_ext / eta^2), so a constant-force, linear-ZMP interval has no discretization error, at any period.
+
+Randomness: the noise seed is a numeric parameter of the Context (Drake's RandomSource pattern, as in
+``systems/disturbances/_common.py``): period k draws from ``np.random.default_rng([seed, salt, k])``; Calc methods
+only read state.
+
+Frames: W world (z up). G the ground plane through the W origin (normal n).
+
+Ports:
+  input  zmp_command           3        commanded ZMP p_WZmp at t_k, m (IsMpc desired_zmp_position; z ignored)
+  input  zmp_velocity_command  3        commanded ZMP velocity, m/s (IsMpc desired_zmp_velocity; z ignored)
+  input  footstep_plan         abstract FootstepPlan the feet walk (support polygon and timing)
+  input  external_force        3        F_W on the CoM, N (optional: zero when unconnected; z ignored)
+  output com                   6        [p_WCom (m), v_WCom (m/s)] in W at the context time (z: h above the ground)
+  output zmp                   3        realized ZMP p_WZmp at the context time, m, on the ground
+  output ground_normal         3        unit normal n of the ground in W
+  output lip_state             9        the discrete state (below)
+
+State: discrete [p_x, p_y, v_x, v_y, z_x, z_y, F_x, F_y, t_k] at the last update (m, m/s, m, N, s).
+Parameters: seed (1), slope [slope_x_rad, slope_y_rad] (2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem, NumericParameterIndex, ValueProducer
+
+from leglab.config import Check, validate_config
+from leglab.models.g1 import SOLE_HALF_LENGTH, SOLE_HALF_WIDTH
+from leglab.models.terrain import ground_normal
+from leglab.systems.controllers.lip import GRAVITY
+from leglab.systems.disturbances._common import MAX_SEED, SeedParameter, period_index, step_rng
+from leglab.systems.planners.footstep_plan import FootstepPlan
+from leglab.systems.plants.lip_support import SupportPolygons, nearest_in_polygon
+
+_SALT = 0x11F0A1  # separates this stream from other seeded systems with the same seed
+G1_MASS_KG = 33.3
+"""Total mass of the legs-only G1, kg (docs: drake-facts.md "Robot models")."""
+
+# discrete state layout
+P, V, Z, F, TK = slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8), 8
+STATE_SIZE = 9
+
+
+@dataclass
+class LipPlantConfig:
+    """The reduced-order plant (SI units). The CoM height h and gravity g come from IS-MPC's config (the builder
+    passes them), so the LIP and its controller agree on the model."""
+
+    mass_kg: float = G1_MASS_KG
+    """Mass the external forces accelerate, kg."""
+    period_sec: float = 0.01
+    """Update (integration) period T, s (= the IS-MPC period)."""
+    sole_half_length: float = SOLE_HALF_LENGTH
+    """Half length of a sole box (the ZMP limit), m."""
+    sole_half_width: float = SOLE_HALF_WIDTH
+    """Half width of a sole box, m."""
+    zmp_lag_sec: float = 0.0
+    """Time constant tau of the realized ZMP's first-order lag behind the command, s (0: none)."""
+    zmp_noise_std_m: float = 0.0
+    """Standard deviation of the Gaussian noise on the realized ZMP per period, per axis, m (0: none)."""
+    force_gain: float = 1.0
+    """Scale of the external force's effect on the CoM, - (1: F / m)."""
+    slope_gravity_gain: float = 1.0
+    """Scale of the in-plane gravity component on a slope, - (1: the full g_t; 0: slopes only raise the ground)."""
+    seed: int = 0
+    """Default noise seed (a Context parameter; ``set_seed``)."""
+
+    def validate(self, check: Check) -> None:
+        check.range("mass_kg", 1e-3, 1e6)
+        check.range("period_sec", 1e-4, 1.0)
+        check.range("sole_half_length", 0.0, 1.0)
+        check.range("sole_half_width", 0.0, 1.0)
+        check.range("zmp_lag_sec", 0.0, 10.0)
+        check.range("zmp_noise_std_m", 0.0, 1.0)
+        check.range("force_gain", 0.0, 100.0)
+        check.range("slope_gravity_gain", 0.0, 100.0)
+        check.range("seed", 0, MAX_SEED)
+
+
+def lip_period(p: np.ndarray, v: np.ndarray, z0: np.ndarray, z1: np.ndarray, a_ext: np.ndarray, eta: float,
+               T: float) -> tuple[np.ndarray, np.ndarray]:
+    """(p, v) after T (s) of pddot = eta^2 (p - z) + a_ext with z moving linearly from z0 to z1 (per axis, exact).
+
+    e = p - z + a_ext / eta^2 obeys eddot = eta^2 e (z is linear), so with zdot = (z1 - z0) / T:
+    e(T) = e0 ch + (v0 - zdot) sh / eta and v(T) = zdot + e0 eta sh + (v0 - zdot) ch.
+    """
+    zdot = (z1 - z0) / T
+    ch, sh = math.cosh(eta * T), math.sinh(eta * T)
+    e0 = p - z0 + a_ext / eta**2
+    de0 = v - zdot
+    p1 = z1 - a_ext / eta**2 + e0 * ch + de0 * sh / eta
+    v1 = zdot + e0 * eta * sh + de0 * ch
+    return p1, v1
+
+
+class LipPlant(SeedParameter, LeafSystem):
+    """3D LIP driven by IS-MPC's ZMP command (see the module docstring)."""
+
+    def __init__(self, config: LipPlantConfig | None = None, *, com_height_m: float, gravity: float = GRAVITY,
+                 command_lookahead_sec: float = 0.0):
+        """:param com_height_m: h, CoM height above the ground, m (IS-MPC's ``h``).
+        :param gravity: g, m/s^2 (IS-MPC's ``g``).
+        :param command_lookahead_sec: how far ahead of the context time the ``zmp_command`` input is, s (IS-MPC's
+            ``reference_lookahead``)."""
+        super().__init__()
+        self._config = config = config or LipPlantConfig()
+        validate_config(config)
+        if not (0.01 <= com_height_m <= 10.0 and 0.1 <= gravity <= 100.0 and 0.0 <= command_lookahead_sec <= 1.0):
+            raise ValueError(f"com_height_m={com_height_m!r}, gravity={gravity!r}, command_lookahead_sec="
+                             f"{command_lookahead_sec!r}; allowed: h in [0.01, 10] m, g in [0.1, 100] m/s^2, "
+                             f"lookahead in [0, 1] s")
+        self._h, self._g, self._lookahead = float(com_height_m), float(gravity), float(command_lookahead_sec)
+        self._normal_memo = ((0.0, 0.0), np.array([0.0, 0.0, 1.0]))
+        self._polygons = SupportPolygons(config.sole_half_length, config.sole_half_width)
+        self._state = self.DeclareDiscreteState(STATE_SIZE)
+        self._seed_index = self.DeclareNumericParameter(BasicVector([float(config.seed)]))
+        self._slope_index = self.DeclareNumericParameter(BasicVector([0.0, 0.0]))
+        self._zmp_cmd_port = self.DeclareVectorInputPort("zmp_command", 3)
+        self._zmp_vel_port = self.DeclareVectorInputPort("zmp_velocity_command", 3)
+        self._plan_port = self.DeclareAbstractInputPort("footstep_plan", AbstractValue.Make(FootstepPlan()))
+        self._force_port = self.DeclareVectorInputPort("external_force", 3)
+        self.DeclarePeriodicDiscreteUpdateEvent(config.period_sec, 0.0, self._update)
+        self.DeclareForcedDiscreteUpdateEvent(self._update)
+        slope_ticket = self.numeric_parameter_ticket(NumericParameterIndex(self._slope_index))
+        self._now = self.DeclareCacheEntry(
+            "lip_now", ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(6)), calc=self._calc_now),
+            prerequisites_of_calc={self.discrete_state_ticket(self._state), self.all_parameters_ticket(),
+                                   self._zmp_cmd_port.ticket(), self._zmp_vel_port.ticket(), self._plan_port.ticket(),
+                                   self.time_ticket()})
+        deps = {self._now.ticket(), slope_ticket}
+        self._com_port = self.DeclareVectorOutputPort("com", 6, self._calc_com, prerequisites_of_calc=deps)
+        self._zmp_port = self.DeclareVectorOutputPort("zmp", 3, self._calc_zmp, prerequisites_of_calc=deps)
+        self._normal_port = self.DeclareVectorOutputPort(
+            "ground_normal", 3, lambda c, o: o.SetFromVector(self.ground_normal(c)), prerequisites_of_calc={slope_ticket})
+        self._lip_port = self.DeclareStateOutputPort("lip_state", self._state)
+
+    # ---- accessors ----------------------------------------------------------------------------------
+    @property
+    def config(self) -> LipPlantConfig:
+        return self._config
+
+    @property
+    def com_height(self) -> float:
+        return self._h
+
+    def get_zmp_command_input_port(self):
+        return self._zmp_cmd_port
+
+    def get_zmp_velocity_command_input_port(self):
+        return self._zmp_vel_port
+
+    def get_footstep_plan_input_port(self):
+        return self._plan_port
+
+    def get_external_force_input_port(self):
+        return self._force_port
+
+    def get_com_output_port(self):
+        return self._com_port
+
+    def get_zmp_output_port(self):
+        return self._zmp_port
+
+    def get_ground_normal_output_port(self):
+        return self._normal_port
+
+    def get_lip_state_output_port(self):
+        return self._lip_port
+
+    # ---- context helpers ----------------------------------------------------------------------------
+    def set_state(self, context, com_xy, com_velocity_xy=(0.0, 0.0), zmp_xy=None) -> None:
+        """Sets the CoM (m), its velocity (m/s) and the realized ZMP (m; default under the CoM), W xy, at the
+        context time (no held force)."""
+        p = np.asarray(com_xy, float)[:2]
+        z = p if zmp_xy is None else np.asarray(zmp_xy, float)[:2]
+        context.SetDiscreteState(self._state, np.concatenate([p, np.asarray(com_velocity_xy, float)[:2], z,
+                                                              [0.0, 0.0, context.get_time()]]))
+
+    def set_slope(self, context, slope_x_rad: float, slope_y_rad: float) -> None:
+        """Tilts the ground of this context (``models/terrain.py`` convention, rad)."""
+        context.get_mutable_numeric_parameter(self._slope_index).SetFromVector([slope_x_rad, slope_y_rad])
+
+    def slope(self, context) -> tuple[float, float]:
+        s = context.get_numeric_parameter(self._slope_index).get_value()
+        return float(s[0]), float(s[1])
+
+    def ground_normal(self, context) -> np.ndarray:
+        slope = self.slope(context)
+        if slope != self._normal_memo[0]:  # a memo of a pure function of the slope (not of who asks)
+            self._normal_memo = (slope, ground_normal(slope_x_rad=slope[0], slope_y_rad=slope[1]))
+        return self._normal_memo[1]
+
+    def eta(self, context) -> float:
+        """eta = sqrt(g n_z / h), 1/s."""
+        return math.sqrt(self._g * float(self.ground_normal(context)[2]) / self._h)
+
+    def slope_acceleration(self, context) -> np.ndarray:
+        """xy of the in-plane gravity component times slope_gravity_gain, m/s^2."""
+        n = self.ground_normal(context)
+        g_W = np.array([0.0, 0.0, -self._g])
+        return self._config.slope_gravity_gain * (g_W - (g_W @ n) * n)[:2]
+
+    # ---- calc and events ----------------------------------------------------------------------------
+    def _calc_now(self, context, value) -> None:
+        """[p, v, z] (xy each) at the context time t, from the state at t_k (see the module docstring)."""
+        c = self._config
+        x = context.get_discrete_state(self._state).get_value()
+        t_k, t = float(x[TK]), context.get_time()
+        tau = t - t_k
+        if tau <= 1e-12:
+            value.set_value(np.array(x[:6]))
+            return
+        zdc = np.asarray(self._zmp_vel_port.Eval(context))[:2]
+        zc0 = np.asarray(self._zmp_cmd_port.Eval(context))[:2] - zdc * (tau + self._lookahead)  # command at t_k
+        plan = self._plan_port.Eval(context)
+        if c.zmp_lag_sec > 0.0:
+            lag = c.zmp_lag_sec
+            z0 = x[Z]
+            z1 = zc0 + zdc * (tau - lag) + (z0 - zc0 + zdc * lag) * math.exp(-tau / lag)
+        else:
+            z0 = zc0
+            z1 = zc0 + zdc * tau
+        if c.zmp_noise_std_m > 0.0:
+            rng = step_rng(self.get_seed(context), _SALT, period_index(t_k, c.period_sec))
+            z1 = z1 + rng.normal(0.0, c.zmp_noise_std_m, 2) * math.sqrt(min(tau / c.period_sec, 1.0))
+        z0 = nearest_in_polygon(z0, self._polygons(plan, t_k))
+        z1 = nearest_in_polygon(z1, self._polygons(plan, t))
+        a_ext = self.slope_acceleration(context) + c.force_gain * x[F] / c.mass_kg
+        p1, v1 = lip_period(x[P], x[V], z0, z1, a_ext, self.eta(context), tau)
+        value.set_value(np.concatenate([p1, v1, z1]))
+
+    def _update(self, context, discrete_state) -> EventStatus:
+        now = self._now.Eval(context)
+        force = np.asarray(self._force_port.Eval(context))[:2] if self._force_port.HasValue(context) else (0.0, 0.0)
+        discrete_state.get_mutable_vector(self._state).SetFromVector(
+            np.concatenate([now, force, [context.get_time()]]))
+        return EventStatus.Succeeded()
+
+    def _ground_height(self, context, xy: np.ndarray) -> tuple[float, np.ndarray]:
+        """(z_G at xy, grad z_G) of the ground plane through the W origin."""
+        n = self.ground_normal(context)
+        grad = -n[:2] / n[2]
+        return float(grad @ xy), grad
+
+    def _calc_com(self, context, out) -> None:
+        x = self._now.Eval(context)
+        zg, grad = self._ground_height(context, x[P])
+        out.SetFromVector([x[0], x[1], zg + self._h, x[2], x[3], float(grad @ x[V])])
+
+    def _calc_zmp(self, context, out) -> None:
+        x = self._now.Eval(context)
+        zg, _ = self._ground_height(context, x[Z])
+        out.SetFromVector([x[4], x[5], zg])
