@@ -410,7 +410,8 @@ def course_experiment(config: Go2CourseEvalConfig, log) -> tuple[str, list[dict]
             log(f"course {strategy} seed {row['seed']}: "
                 + (f"goal {r['goal_time']:.1f} s" if r["completed"] else f"not done, x {r['trace'][-1, 1]:.2f} m")
                 + f", sections {row['sections']}, falls {row['falls']}, resets {row['resets']}, escapes {row['escapes']}, "
-                  f"stuck fired {len(fired)} / true {len(truth)}, {row['wall']:.0f} s wall")
+                  f"stuck fired {len(fired)} (matched {tp_f}) / true {len(truth)} (matched {tp_t}), "
+                  f"{row['wall']:.0f} s wall")
     n_sections = len(h.course.sections)
     lines = ["| escape strategy | runs | completed (95 % CI) | mean course time of completed runs, s (95 % CI) | "
              "mean time, unfinished = limit, s (95 % CI) | mean sections reached | falls / run | manual resets / run | "
