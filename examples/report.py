@@ -10,19 +10,23 @@ suite runs it.
     leglab report                      # every section, in full (tens of minutes on 2 cores)
     leglab report cartpole push-table  # some sections
     leglab report --quick --out /tmp/r # the smoke test
+    leglab report --jobs 2             # two sections at a time (a quiet 2-core machine: about half the time)
 """
 
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import re
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
 from leglab import cli
 from leglab.bench import BenchResult
+from leglab.config import int_at_least
 from leglab.examples import report_sections as tables
 from leglab.examples.report_sections import leglab
 from leglab.errors import UsageError, check_output_dir
@@ -164,12 +168,20 @@ def sync_readme(name: str, body: str, path: str = README) -> None:
         f.write(f"{head}{begin}\n{body}{end}{tail}")
 
 
+def _render_by_name(name: str, quick: bool, scratch: str, made_at: str) -> tuple[str, str]:
+    """(name, markdown) of one section: the work of a ``--jobs`` worker process."""
+    return name, render(SECTIONS[name], quick, scratch, made_at)
+
+
 def main(argv: Sequence[str]) -> int:
     parser = cli._Parser(prog="leglab report", description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help=f"sections (default all): {', '.join(SECTIONS)}")
     parser.add_argument("--quick", action="store_true", help="small runs into --out; docs/ and README untouched")
     parser.add_argument("--out", help="folder of a --quick report (default out/report_quick) and of the runs' own "
                                        "outputs (default out/report)")
+    parser.add_argument("--jobs", type=int_at_least(1), default=1,
+                        help="sections run in this many worker processes at once (default 1); the files and the "
+                             "README are written by this process as each section finishes")
     args = parser.parse_args(argv)
     args.out = args.out or os.path.join("out", "report_quick" if args.quick else "report")
     made_at = stamp()
@@ -178,9 +190,9 @@ def main(argv: Sequence[str]) -> int:
             raise UsageError(f"unknown report section {name!r}; allowed: {', '.join(SECTIONS)}")
     folder = check_output_dir("--out", args.out) if args.quick else check_output_dir("docs/results", RESULTS_DIR)
     scratch = check_output_dir("--out", os.path.join(args.out, "scratch"))
-    for name in args.names or list(SECTIONS):
-        print(f"== report {name}", flush=True)
-        body = render(SECTIONS[name], args.quick, scratch, made_at)
+    names = args.names or list(SECTIONS)
+
+    def write(name: str, body: str) -> None:
         path = os.path.join(folder, f"{name}.md")
         with open(path, "w") as f:
             f.write(body)
@@ -188,4 +200,15 @@ def main(argv: Sequence[str]) -> int:
             sync_readme(name, body)
         print(body, flush=True)
         print(f"wrote {path}{'' if args.quick else ' and README.md'}", flush=True)
+
+    if args.jobs == 1:
+        for name in names:
+            print(f"== report {name}", flush=True)
+            write(*_render_by_name(name, args.quick, scratch, made_at))
+        return 0
+    print(f"== report {', '.join(names)} ({args.jobs} processes)", flush=True)
+    with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = [pool.submit(_render_by_name, name, args.quick, scratch, made_at) for name in names]
+        for future in as_completed(futures):
+            write(*future.result())
     return 0

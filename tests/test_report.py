@@ -56,7 +56,7 @@ def test_quick_report_of_every_experiment_section_parses_its_verbs_output(tmp_pa
     """Each table is built from what its verbs print or write: a quick run of every section (the benches and the
     biped's half-hour report aside, they have their own tests) yields a table with data rows."""
     names = ["footstep-agent", "go2", "ant-study", "strong-pushes", "push-battery", "one-leg"]
-    assert cli.main(["report", "--quick", "--out", str(tmp_path), *names]) == 0
+    assert cli.main(["report", "--quick", "--jobs", "2", "--out", str(tmp_path), *names]) == 0
     for name in names:
         text = (tmp_path / f"{name}.md").read_text()
         rows = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| ---")]
