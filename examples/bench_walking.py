@@ -419,16 +419,21 @@ def _bench_closed_loop(quick: bool) -> list[BenchResult]:
 def _bench_adaptive_tick(quick: bool, previous_path: str | None) -> list[BenchResult]:
     """The adaptive-footstep IS-MPC tick on the `run_adaptive_is_mpc` scenario (exact LIP, turning plan), this tree
     and the tree before this work, each in a fresh interpreter: median thread CPU time per tick."""
-    ticks = 300 if quick else 1500
+    ticks, repeats = (300, 1) if quick else (1500, 3)
     rows = [("new", None)] + ([(f"before this work ({PREVIOUS_COMMIT})", previous_path)] if previous_path else [])
-    res = {label: _python(_ADAPTIVE_TICK, [str(ticks)], path) for label, path in rows}
+    runs: dict[str, list[dict]] = {label: [] for label, _ in rows}
+    for _ in range(repeats):  # interleaved: the machine's load changes over minutes
+        for label, path in rows:
+            runs[label].append(_python(_ADAPTIVE_TICK, [str(ticks)], path))
+    res = {label: {k: float(np.median([r[k] for r in rs])) for k in rs[0]} for label, rs in runs.items()}
     out = []
     for label, r in res.items():
         prev = res.get(f"before this work ({PREVIOUS_COMMIT})") if label == "new" else None
         out.append(BenchResult(f"IS-MPC adaptive footsteps {label}: tick (thread CPU)", 1e3 * r["tick_cpu"], "ms",
                                ratio=prev["tick_cpu"] / r["tick_cpu"] if prev else None,
                                baseline=f"IS-MPC adaptive footsteps before this work ({PREVIOUS_COMMIT})" if prev else "",
-                               note=f"median of {ticks} ticks, fresh interpreter; wall {1e3 * r['tick']:.3g} ms, OSQP "
+                               note=f"median of {ticks} ticks per run, median of {repeats} interleaved runs in fresh "
+                                    f"interpreters; wall {1e3 * r['tick']:.3g} ms, OSQP "
                                     f"solve alone {1e3 * r['solve']:.3g} ms, {r['iterations']:.0f} iterations "
                                     f"(goal <= 0.5 ms)"))
     return out
