@@ -13,7 +13,8 @@ pzdot = grad z_G . pdot (the LIP keeps no vertical dynamics).
 Slope: the pendulum is referenced to the ground plane (its leg balances the normal part of gravity as on flat
 ground) and the in-plane part of gravity pushes the CoM downhill, a constant acceleration g sin(slope) (0.58 m/s^2
 at 3.4 deg) that IS-MPC, which knows only flat ground, does not model. ``slope_gravity_gain`` scales it (1 = the
-full in-plane component; the G1, whose controllers follow the support sole's height and tilt, feels less: fit it).
+full in-plane component; the G1, whose torso and gravity stay vertical, feels far less: the default 0.1 is fit to G1
+runs, see the field).
 The slope is a numeric parameter of the Context (``set_slope``, same convention as ``models/terrain.py``), so one
 built diagram walks any slope.
 
@@ -103,8 +104,12 @@ class LipPlantConfig:
     """Standard deviation of the Gaussian noise on the realized ZMP per period, per axis, m (0: none)."""
     force_gain: float = 1.0
     """Scale of the external force's effect on the CoM, - (1: F / m)."""
-    slope_gravity_gain: float = 1.0
-    """Scale of the in-plane gravity component on a slope, - (1: the full g_t; 0: slopes only raise the ground)."""
+    slope_gravity_gain: float = 0.1
+    """Scale of the in-plane gravity component on a slope, - (1: the full g_t, a pendulum balancing along the ground
+    normal; 0: slopes only raise the ground). Fit to the G1 (forward plan, zero action, no forces, seed 0, fixed
+    slopes [about x, about y] deg): the G1 finished 1/3, 3/1, 0/2, 2/0, 4/1, 1/4, 1/6.8 and failed 5.5/1 (2.1 s),
+    6.8/1 (1.9 s), 8/1 (0.2 s); gain 0.1 gives the same pass/fail pattern (its failures come earlier: 0.7, 0.4,
+    0.3 s), 0.05 and 0 pass 5.5/1 and 6.8/1, 0.2 fails 4/1, 1 fails every slope within 0.8 s."""
     seed: int = 0
     """Default noise seed (a Context parameter; ``set_seed``)."""
 

@@ -1,0 +1,209 @@
+"""The reduced-order footstep env leglab/HumanoidFootstepLip-v0: the LipPlant against the closed-form LIP, the ZMP
+clamp, an external force against F / m, and the env (check_env, seeded resets, nominal plans finish, a large push
+fails, the G1 env's spaces)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from pydrake.common.value import AbstractValue
+from pydrake.systems.analysis import Simulator
+
+from leglab.diagrams.humanoid_lip_walking import HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking
+from leglab.systems.controllers.lip import lip_closed_form, lip_eta
+from leglab.systems.disturbances.scheduled_push import Push
+from leglab.systems.planners.footstep_plan import FootstepPlan
+from leglab.systems.plants.lip_plant import LipPlant, LipPlantConfig
+from leglab.systems.plants.lip_support import convex_hull, nearest_in_polygon, sole_box, support_polygon
+from leglab.training.tasks.humanoid_footstep import FAILURE_REASONS
+from leglab.training.tasks.humanoid_footstep_lip import ENV_ID, make_env
+
+H = 0.66
+PLAN = FootstepPlan(np.array([[0.0, 0.12, 0.0, 0.0], [0.0, -0.12, 0.0, 0.0], [0.2, 0.12, 0.0, 0.0],
+                              [0.2, -0.12, 0.0, 0.0]]))
+"""Initial double support on F_0 (left), F_1 (right) until 2 s, then single support on F_1 (right) in [2, 2.7)."""
+
+
+def _plant(config: LipPlantConfig | None = None):
+    plant = LipPlant(config or LipPlantConfig(), com_height_m=H)
+    ctx = plant.CreateDefaultContext()
+    plant.get_footstep_plan_input_port().FixValue(ctx, AbstractValue.Make(PLAN))
+    plant.get_external_force_input_port().FixValue(ctx, np.zeros(3))
+    return plant, ctx
+
+
+def _command(plant, ctx, z0, zdot, tau):
+    """The IS-MPC command ramp started at t_k = time - tau: position at the context time, velocity."""
+    plant.get_zmp_command_input_port().FixValue(ctx, np.array([*(np.asarray(z0) + np.asarray(zdot) * tau), 0.0]))
+    plant.get_zmp_velocity_command_input_port().FixValue(ctx, np.array([*zdot, 0.0]))
+
+
+def test_lip_plant_matches_closed_form_over_a_period():
+    plant, ctx = _plant()
+    p0, v0, z0, zdot, T = np.array([0.02, -0.01]), np.array([0.1, -0.05]), np.array([0.0, 0.01]), \
+        np.array([0.3, -0.2]), 0.01
+    plant.set_state(ctx, p0, v0, z0)  # at t = 0
+    ctx.SetTime(T)
+    _command(plant, ctx, z0, zdot, T)
+    com = plant.get_com_output_port().Eval(ctx)
+    eta = lip_eta(H)
+    for axis in range(2):
+        c, v, z = lip_closed_form(np.array([p0[axis], v0[axis], z0[axis]]), zdot[axis], eta, T)
+        assert com[axis] == pytest.approx(c, abs=1e-12) and com[3 + axis] == pytest.approx(v, abs=1e-12)
+        assert plant.get_zmp_output_port().Eval(ctx)[axis] == pytest.approx(z, abs=1e-12)
+    assert com[2] == pytest.approx(H)
+    # the update stores that state (and the time)
+    state = plant.AllocateDiscreteVariables()
+    plant.CalcForcedDiscreteVariableUpdate(ctx, state)
+    x = state.get_vector(0).get_value()
+    np.testing.assert_allclose(x[:4], [com[0], com[1], com[3], com[4]], atol=1e-15)
+    assert x[8] == pytest.approx(T)
+
+
+def test_zmp_is_clamped_to_the_support_polygon():
+    plant, ctx = _plant()
+    # single support on F_1 (right sole at y = -0.12): a command far outside ends on the sole box's corner
+    ctx.SetTime(2.0)
+    plant.set_state(ctx, [0.0, -0.12], [0.0, 0.0], [0.0, -0.12])
+    ctx.SetTime(2.01)
+    _command(plant, ctx, [0.5, 0.3], [0.0, 0.0], 0.01)
+    zmp = plant.get_zmp_output_port().Eval(ctx)
+    np.testing.assert_allclose(zmp[:2], [0.085, -0.12 + 0.0275], atol=1e-12)
+    # double support: the convex hull of both soles (a point between them stays, one beyond is clamped)
+    hull = support_polygon(PLAN, 1.0, 0.085, 0.0275)
+    np.testing.assert_allclose(nearest_in_polygon(np.array([0.05, 0.0]), hull), [0.05, 0.0])
+    np.testing.assert_allclose(nearest_in_polygon(np.array([0.3, 0.0]), hull), [0.085, 0.0])
+    assert len(convex_hull(np.vstack([sole_box([0, 0.12, 0], 0.085, 0.0275), sole_box([0, -0.12, 0], 0.085, 0.0275)]))) == 4
+
+
+def test_external_force_moves_the_com_as_f_over_m():
+    """CoM at rest on its ZMP, 30 N along x for 0.1 s: dp = F/m t^2/2 (1 + eta^2 t^2/12 + ...), dv = F/m t (...)."""
+    config = LipPlantConfig()
+    plant, ctx = _plant(config)
+    F, t = 30.0, 0.1
+    plant.get_external_force_input_port().FixValue(ctx, np.array([F, 0.0, 0.0]))
+    plant.set_state(ctx, [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
+    _command(plant, ctx, [0.0, 0.0], [0.0, 0.0], 0.0)
+    sim = Simulator(plant, ctx)
+    sim.AdvanceTo(t)
+    com = plant.get_com_output_port().Eval(sim.get_context())
+    a, eta = F / config.mass_kg, lip_eta(H)
+    assert com[0] == pytest.approx(a * t**2 / 2, rel=0.02)  # F / m over a short horizon (LIP term ~1 %)
+    assert com[0] == pytest.approx(a / eta**2 * (math.cosh(eta * t) - 1.0), rel=1e-9)  # the exact LIP
+    assert com[3] == pytest.approx(a / eta * math.sinh(eta * t), rel=1e-9)
+    assert abs(com[1]) < 1e-12
+
+
+def test_slope_pushes_downhill_and_noise_is_seeded():
+    plant, ctx = _plant(LipPlantConfig(zmp_noise_std_m=0.002, slope_gravity_gain=1.0))
+    plant.set_slope(ctx, 0.0, math.radians(3.4))
+    acc = plant.slope_acceleration(ctx)
+    assert np.linalg.norm(acc) == pytest.approx(9.81 * math.sin(math.radians(3.4)) * math.cos(math.radians(3.4)),
+                                                rel=1e-9)
+    n = plant.ground_normal(ctx)
+    assert acc @ n[:2] > 0  # downhill: the normal leans downhill
+    plant.set_state(ctx, [0.0, 0.0])
+    ctx.SetTime(0.01)
+    _command(plant, ctx, [0.0, 0.0], [0.0, 0.0], 0.01)
+    z1 = np.array(plant.get_zmp_output_port().Eval(ctx))
+    plant.set_seed(ctx, 3)
+    z2 = np.array(plant.get_zmp_output_port().Eval(ctx))
+    plant.set_seed(ctx, 0)
+    np.testing.assert_array_equal(z1, plant.get_zmp_output_port().Eval(ctx))
+    assert 0 < np.linalg.norm(z1[:2] - z2[:2]) < 0.02
+
+
+def test_lip_walking_diagram_exports_the_footstep_diagrams_inputs():
+    from leglab.diagrams.humanoid_footstep import FootstepDiagramConfig, walking_config
+
+    h = make_humanoid_lip_walking(HumanoidLipWalkingConfig(walking=walking_config(FootstepDiagramConfig(), "spot")))
+    names = {h.diagram.get_output_port(i).get_name() for i in range(h.diagram.num_output_ports())}
+    assert {"support_foot", "remaining_swing_time", "com", "support_sole_pose", "zmp", "desired_com_velocity",
+            "desired_zmp_position", "angular_momentum_support", "upcoming_footsteps", "feet_poses",
+            "termination_reason", "mpc_status", "phase", "com_in_support", "step_index", "plan_finished"} <= names
+    assert h.random_forces is not None
+
+
+@pytest.fixture(scope="module")
+def lip_env():
+    return make_env(plans=["spot", "forward"], random_forces=False, slope="none")
+
+
+def test_check_env_and_seeded_resets_repeat(lip_env):
+    env = lip_env
+    check_env(env.unwrapped, skip_render_check=True)
+    a = np.array([0.3, -0.2, 0.1], np.float32)
+    o1, _ = env.reset(seed=7)
+    s1 = [env.step(a)[0] for _ in range(3)]
+    o2, _ = env.reset(seed=7)
+    s2 = [env.step(a)[0] for _ in range(3)]
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_allclose(np.array(s1), np.array(s2), atol=1e-5)  # IS-MPC warm starts live in the system
+    assert np.linalg.norm(s1[-1][17:19] - s1[-1][21:23]) > 0.01  # the action moved the next footstep
+
+
+@pytest.mark.parametrize("plan", ["spot", "forward"])
+@pytest.mark.parametrize("period", [0.01, 0.05])
+def test_nominal_walking_finishes(lip_env, plan, period):
+    env = lip_env if period == 0.01 else make_env(plans=[plan], random_forces=False, slope="none",
+                                                  lip=LipWalkingConfig(period_sec=period))
+    env.reset(seed=0, options={"plan": plan})
+    zero = np.zeros(env.action_space.shape, np.float32)
+    while True:
+        _, _, term, trunc, info = env.step(zero)
+        if term or trunc:
+            break
+    assert info["reason"] == "plan_finished" and info["footsteps_landed"] >= 8
+
+
+@pytest.mark.parametrize("force_N", [20.0, 300.0])
+def test_small_push_recovered_large_push_fails(lip_env, force_N):
+    """0.1 s lateral pushes at 3 s on the forward plan: 2 N s is recovered by IS-MPC alone (the G1 recovers about
+    2.5 N s), 30 N s ends the episode with a failure."""
+    env = lip_env
+    env.reset(seed=0, options={"plan": "forward"})
+    walking = env.unwrapped.current.h.walking
+    ctx = env.unwrapped.drake_env.context
+    walking.pushes.set_pushes(walking.pushes.GetMyMutableContextFromRoot(ctx),
+                              [Push(start_sec=3.0, force_W=[0.0, force_N, 0.0], duration_sec=0.1)])
+    zero = np.zeros(env.action_space.shape, np.float32)
+    while True:
+        _, _, term, trunc, info = env.step(zero)
+        if term or trunc:
+            break
+    if force_N < 100.0:
+        assert info["reason"] == "plan_finished"
+    else:
+        assert term and info["reason"] in FAILURE_REASONS and info["time"] < 6.0
+
+
+def test_spaces_equal_the_g1_envs_and_registered_id():
+    from leglab.training.tasks.humanoid_footstep import make_env as make_g1_env
+
+    for kwargs in ({}, {"policy_type": "hybrid", "learned_angular_momentum": False}):
+        lip = make_env(plans=["spot"], **kwargs)
+        g1 = make_g1_env(plans=["spot"], **kwargs)
+        assert lip.observation_space == g1.observation_space and lip.action_space == g1.action_space
+    env = gymnasium.make(ENV_ID, plans=["spot"])
+    assert env.unwrapped.config.model == "lip"
+    with pytest.raises(TypeError):
+        make_env(model="g1")
+
+
+def test_random_forces_resampled_at_a_coarser_period():
+    from leglab.diagrams.humanoid_footstep import FootstepDiagramConfig, walking_config
+    from leglab.diagrams.humanoid_lip_walking import walking_at_period
+
+    wc = walking_config(FootstepDiagramConfig(), "forward")
+    coarse = walking_at_period(wc, 0.05)
+    rf, rc = wc.random_forces, coarse.random_forces
+    assert coarse.mpc.dt == 0.05 and coarse.mpc.horizon * 0.05 == pytest.approx(wc.mpc.horizon * wc.mpc.dt)
+    assert rc.magnitude_max_N * rc.duration_sec == pytest.approx(rf.magnitude_max_N * rf.duration_sec)  # impulse
+    # the probability that a force starts within 0.05 s is unchanged
+    assert rc.probability_per_period == pytest.approx(1 - (1 - rf.probability_per_period) ** 5)
+    assert dataclasses.replace(wc) == wc and walking_at_period(wc, 0.01) is wc
