@@ -14,7 +14,7 @@ from typing import Callable, Sequence
 
 from leglab.bench import format_results
 from leglab.config import ConfigPrinted, add_config_arguments
-from leglab.errors import UsageError
+from leglab.errors import ResourceUnavailable, UsageError
 from leglab.registry import BENCHES, RUNS, TASKS, Entry
 from leglab.training import rllib_runner  # light: Ray itself is imported by --backend rllib only
 
@@ -34,6 +34,8 @@ def _module(kind: str, name: str, table: dict[str, Entry]) -> ModuleType:
 
 EXIT_USAGE = 2
 """Exit code of bad input (one line on stderr names the bad value and what is allowed)."""
+EXIT_UNAVAILABLE = 3
+"""Exit code when a resource outside leglab did not come up (``errors.ResourceUnavailable``: one line on stderr)."""
 EXIT_INTERRUPTED = 130
 """Exit code after Ctrl-C (128 + SIGINT), as shells report it."""
 
@@ -124,6 +126,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     except UsageError as e:
         return _fail(str(e))
+    except ResourceUnavailable as e:
+        print(f"leglab: unavailable: {' '.join(str(e).split())}", file=sys.stderr)
+        return EXIT_UNAVAILABLE
     except KeyboardInterrupt:
         print("leglab: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -21,6 +21,10 @@ class SimulationFailure(RuntimeError):
     """A simulation reached a state it cannot go on from (e.g. NaN): reported as ``sim_failure``, never a hang."""
 
 
+class ResourceUnavailable(RuntimeError):
+    """Something the command needs outside leglab (a local Ray node, a cluster) did not come up: one line, exit 3."""
+
+
 class ConfigError(UsageError):
     """A bad config value; ``key`` is its dotted path in the config the user typed (e.g. ``mpc.horizon``)."""
 

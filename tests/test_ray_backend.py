@@ -89,3 +89,17 @@ def test_grid_file_takes_plain_yaml_numbers(tmp_path):
     path.write_text("budget_steps: 0\n")
     with pytest.raises(UsageError, match=f"{path}.*budget_steps"):
         load_sweep_config(str(path))
+
+
+def test_a_local_ray_node_that_does_not_start_is_one_line_exit_3(monkeypatch, tmp_path, capsys):
+    """Under heavy load Ray's raylet can time out at start: a reported outcome, not a stack trace."""
+    ray = pytest.importorskip("ray")
+
+    def timed_out(*args, **kwargs):
+        raise Exception("The current node timed out during startup.\nmore lines")
+
+    monkeypatch.setattr(ray, "init", timed_out)
+    code = cli.main(["train", "cartpole", "--backend", "rllib", "--steps", "10", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert code == 3 and len(err.strip().splitlines()) == 1
+    assert "a local Ray node did not start (The current node timed out during startup.)" in err

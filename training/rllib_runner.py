@@ -53,7 +53,7 @@ import gymnasium
 import numpy as np
 
 from leglab.config import Check, config_yaml, int_at_least, validate_config
-from leglab.errors import UsageError
+from leglab.errors import ResourceUnavailable, UsageError
 from leglab.training import sb3_runner
 from leglab.training.sb3_runner import TrainConfig
 
@@ -217,7 +217,12 @@ def init_ray(cluster: ClusterConfig) -> bool:
             raise UsageError(f"--address {cluster.address!r}: cannot connect to a Ray cluster ({e})") from None
     else:
         need = int(np.ceil(cluster.workers * cluster.cpus_per_worker)) + 1
-        ray.init(num_cpus=max(need, os.cpu_count() or 1), object_store_memory=200 * 1024**2, **kwargs)
+        try:
+            ray.init(num_cpus=max(need, os.cpu_count() or 1), object_store_memory=200 * 1024**2, **kwargs)
+        except Exception as e:  # Ray raises a bare Exception when its local node does not come up in time
+            first = (str(e).strip().splitlines() or [repr(e)])[0]
+            raise ResourceUnavailable(f"a local Ray node did not start ({first}); on an overloaded machine, "
+                                    "retry when it is quieter") from None
     return True
 
 
