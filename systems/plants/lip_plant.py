@@ -23,8 +23,9 @@ Realized ZMP: the ZMP command is the IS-MPC output the whole-body layer receives
 Over an interval [t_k, t] that ends before IS-MPC's next tick these are the ramp IS-MPC solved at t_k, z_c(t_k + s)
 = z_c0 + zdot_c s (``command_lookahead_sec``, IS-MPC's ``reference_lookahead``, is taken out of the position). With
 ``zmp_lag_sec`` tau > 0 the realized ZMP follows the ramp through a first-order lag (exact solution of tau zdot =
-z_c - z for the end value); with tau = 0 it is the command. Gaussian noise of ``zmp_noise_std_m`` per period is added
-to the end value (the whole-body layer's tracking error). Both ends are clamped to the support polygon (the support
+z_c - z for the end value); with tau = 0 it is the command. Gaussian noise n (``zmp_noise_std_m``, white or with
+correlation time ``zmp_noise_correlation_sec``, sampled per period) is added (the whole-body layer's tracking error:
+the realized ZMP is clamp(lagged command + n)). Both ends are clamped to the support polygon (the support
 sole box in single support, the convex hull of both soles in double support, from the ``footstep_plan`` input at t_k
 and t), and the ZMP moves linearly between them.
 
@@ -53,9 +54,10 @@ Ports:
   output com                   6        [p_WCom (m), v_WCom (m/s)] in W at the context time (z: h above the ground)
   output zmp                   3        realized ZMP p_WZmp at the context time, m, on the ground
   output ground_normal         3        unit normal n of the ground in W
-  output lip_state             9        the discrete state (below)
+  output lip_state             11       the discrete state (below)
 
-State: discrete [p_x, p_y, v_x, v_y, z_x, z_y, F_x, F_y, t_k] at the last update (m, m/s, m, N, s).
+State: discrete [p (2), v (2), z_lag (2, the noise-free lagged command), F (2), t_k, n (2, the noise)] at the last
+update (m, m/s, m, N, s, m).
 Parameters: seed (1), slope [slope_x_rad, slope_y_rad] (2).
 """
 
@@ -80,9 +82,10 @@ _SALT = 0x11F0A1  # separates this stream from other seeded systems with the sam
 G1_MASS_KG = 33.3
 """Total mass of the legs-only G1, kg (docs: drake-facts.md "Robot models")."""
 
-# discrete state layout
-P, V, Z, F, TK = slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8), 8
-STATE_SIZE = 9
+# discrete state layout (and of the "now" cache entry: [p, v, z realized, z_lag, n], Z = its realized ZMP)
+P, V, ZL, F, TK, N = slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8), 8, slice(9, 11)
+Z = slice(4, 6)
+STATE_SIZE = 11
 
 
 @dataclass
@@ -99,9 +102,21 @@ class LipPlantConfig:
     sole_half_width: float = SOLE_HALF_WIDTH
     """Half width of a sole box, m."""
     zmp_lag_sec: float = 0.0
-    """Time constant tau of the realized ZMP's first-order lag behind the command, s (0: none)."""
+    """Time constant tau of the realized ZMP's first-order lag behind the command, s (0: none). Fit to logged G1 runs
+    (spot and forward plans, no forces, measured ZMP against IS-MPC's desired ZMP every 0.01 s after 0.3 s): a lag of
+    0.01 s (the G1's one-period delay) leaves the smallest residual, rms x/y 19.8/6.9 mm (forward) and 9.1/6.8 mm
+    (spot); 0 gives 19.8/7.5 and 9.1/7.4, 0.05 gives 22.9/15.9 and 9.2/16.1. The rest is not a lag: see the noise."""
     zmp_noise_std_m: float = 0.0
-    """Standard deviation of the Gaussian noise on the realized ZMP per period, per axis, m (0: none)."""
+    """Standard deviation of the Gaussian noise on the realized ZMP, per axis (W), m (0: none)."""
+    zmp_noise_correlation_sec: float = 0.0
+    """Correlation time of that noise, s: an Ornstein-Uhlenbeck process sampled every period, n_{k+1} = rho n_k +
+    sqrt(1 - rho^2) std w_k, rho = exp(-T / this) (0: white, a new sample each period). Fit (the residual above, after
+    the 0.01 s lag): lateral (y) std 6.8-6.9 mm with a lag-1 autocorrelation of 0.74-0.76 per 0.01 s (correlation
+    time 32-36 ms); forward (x) std 9.1 mm (spot) / 19.8 mm (forward) with a correlation time of 0.25 / 0.6 s, a slow
+    tracking error rather than noise. So a G1-like setting is zmp_lag_sec 0.01, zmp_noise_std_m 0.007,
+    zmp_noise_correlation_sec 0.04 (both axes share std and time here); the defaults (0) are the ideal whole-body
+    layer. With that setting nominal spot/forward still finish and a 20 N, 0.1 s lateral push at 3 s is lost (seeds
+    0, 1), which the default LIP recovers (the G1 recovers about 25 N)."""
     force_gain: float = 1.0
     """Scale of the external force's effect on the CoM, - (1: F / m)."""
     slope_gravity_gain: float = 0.1
@@ -120,6 +135,7 @@ class LipPlantConfig:
         check.range("sole_half_width", 0.0, 1.0)
         check.range("zmp_lag_sec", 0.0, 10.0)
         check.range("zmp_noise_std_m", 0.0, 1.0)
+        check.range("zmp_noise_correlation_sec", 0.0, 100.0)
         check.range("force_gain", 0.0, 100.0)
         check.range("slope_gravity_gain", 0.0, 100.0)
         check.range("seed", 0, MAX_SEED)
@@ -171,7 +187,7 @@ class LipPlant(SeedParameter, LeafSystem):
         self.DeclareForcedDiscreteUpdateEvent(self._update)
         slope_ticket = self.numeric_parameter_ticket(NumericParameterIndex(self._slope_index))
         self._now = self.DeclareCacheEntry(
-            "lip_now", ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(6)), calc=self._calc_now),
+            "lip_now", ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(10)), calc=self._calc_now),
             prerequisites_of_calc={self.discrete_state_ticket(self._state), self.all_parameters_ticket(),
                                    self._zmp_cmd_port.ticket(), self._zmp_vel_port.ticket(), self._plan_port.ticket(),
                                    self.time_ticket()})
@@ -222,7 +238,7 @@ class LipPlant(SeedParameter, LeafSystem):
         p = np.asarray(com_xy, float)[:2]
         z = p if zmp_xy is None else np.asarray(zmp_xy, float)[:2]
         context.SetDiscreteState(self._state, np.concatenate([p, np.asarray(com_velocity_xy, float)[:2], z,
-                                                              [0.0, 0.0, context.get_time()]]))
+                                                              [0.0, 0.0, context.get_time(), 0.0, 0.0]]))
 
     def set_slope(self, context, slope_x_rad: float, slope_y_rad: float) -> None:
         """Tilts the ground of this context (``models/terrain.py`` convention, rad)."""
@@ -250,38 +266,42 @@ class LipPlant(SeedParameter, LeafSystem):
 
     # ---- calc and events ----------------------------------------------------------------------------
     def _calc_now(self, context, value) -> None:
-        """[p, v, z] (xy each) at the context time t, from the state at t_k (see the module docstring)."""
+        """[p, v, z, z_lag, n] (xy each: CoM, velocity, realized ZMP, noise-free lagged command, noise) at the context
+        time t, from the state at t_k (see the module docstring)."""
         c = self._config
         x = context.get_discrete_state(self._state).get_value()
         t_k, t = float(x[TK]), context.get_time()
         tau = t - t_k
+        plan = self._plan_port.Eval(context)
+        n0 = x[N]
         if tau <= 1e-12:
-            value.set_value(np.array(x[:6]))
+            z = nearest_in_polygon(x[ZL] + n0, self._polygons(plan, t_k))
+            value.set_value(np.concatenate([x[P], x[V], z, x[ZL], n0]))
             return
         zdc = np.asarray(self._zmp_vel_port.Eval(context))[:2]
         zc0 = np.asarray(self._zmp_cmd_port.Eval(context))[:2] - zdc * (tau + self._lookahead)  # command at t_k
-        plan = self._plan_port.Eval(context)
         if c.zmp_lag_sec > 0.0:
             lag = c.zmp_lag_sec
-            z0 = x[Z]
-            z1 = zc0 + zdc * (tau - lag) + (z0 - zc0 + zdc * lag) * math.exp(-tau / lag)
+            zl0 = x[ZL]
+            zl1 = zc0 + zdc * (tau - lag) + (zl0 - zc0 + zdc * lag) * math.exp(-tau / lag)
         else:
-            z0 = zc0
-            z1 = zc0 + zdc * tau
+            zl0, zl1 = zc0, zc0 + zdc * tau
+        n1 = n0
         if c.zmp_noise_std_m > 0.0:
             rng = step_rng(self.get_seed(context), _SALT, period_index(t_k, c.period_sec))
-            z1 = z1 + rng.normal(0.0, c.zmp_noise_std_m, 2) * math.sqrt(min(tau / c.period_sec, 1.0))
-        z0 = nearest_in_polygon(z0, self._polygons(plan, t_k))
-        z1 = nearest_in_polygon(z1, self._polygons(plan, t))
+            rho = math.exp(-c.period_sec / c.zmp_noise_correlation_sec) if c.zmp_noise_correlation_sec > 0 else 0.0
+            n1 = rho * n0 + math.sqrt(1.0 - rho * rho) * c.zmp_noise_std_m * rng.normal(0.0, 1.0, 2)
+        z0 = nearest_in_polygon(zl0 + n0, self._polygons(plan, t_k))
+        z1 = nearest_in_polygon(zl1 + n1, self._polygons(plan, t))
         a_ext = self.slope_acceleration(context) + c.force_gain * x[F] / c.mass_kg
         p1, v1 = lip_period(x[P], x[V], z0, z1, a_ext, self.eta(context), tau)
-        value.set_value(np.concatenate([p1, v1, z1]))
+        value.set_value(np.concatenate([p1, v1, z1, zl1, n1]))
 
     def _update(self, context, discrete_state) -> EventStatus:
         now = self._now.Eval(context)
         force = np.asarray(self._force_port.Eval(context))[:2] if self._force_port.HasValue(context) else (0.0, 0.0)
         discrete_state.get_mutable_vector(self._state).SetFromVector(
-            np.concatenate([now, force, [context.get_time()]]))
+            np.concatenate([now[0:4], now[6:8], force, [context.get_time()], now[8:10]]))
         return EventStatus.Succeeded()
 
     def _ground_height(self, context, xy: np.ndarray) -> tuple[float, np.ndarray]:
