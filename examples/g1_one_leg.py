@@ -35,7 +35,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from leglab.examples.bisection import largest_passing
-from leglab.config import Check, add_config_flag, resolve_config
+from leglab.config import Check, add_config_flag, load_config, resolve_config
 from leglab.diagrams.g1_one_leg import (G1OneLegQpConfig, OneLegRewardConfig, failure_reason, make_g1_one_leg_qp,
                                         with_pushes)
 from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
@@ -245,6 +245,38 @@ def residual_env_config(config: G1OneLegRunConfig) -> G1OneLegTaskEnvConfig:
                                residual=dataclasses.replace(config.env.residual, enabled=True))
 
 
+POLICY_INTERFACE_KEYS = ("lift_foot", "shoulders", "velocity_fraction", "observation")
+"""``env.model`` keys that define what a policy's actions and observations mean: ``run``/``eval`` take them from
+the config.yaml the policy was trained with."""
+
+
+def trained_env_config(policy: str) -> G1OneLegTaskEnvConfig | None:
+    """The ``env`` of the training config next to a policy zip (its folder, or the run folder of a checkpoint:
+    RUN/checkpoints/step_N/model.zip); None when there is none or it is not a one-leg training config."""
+    folder = os.path.dirname(os.path.abspath(policy))
+    for candidate in (folder, os.path.dirname(os.path.dirname(folder))):
+        path = os.path.join(candidate, "config.yaml")
+        if os.path.isfile(path):
+            try:
+                return load_config(G1OneLegTaskConfig, path).env
+            except UsageError:
+                return None
+    return None
+
+
+def with_policy_interface(env: G1OneLegTaskEnvConfig, policy: str, log=print) -> G1OneLegTaskEnvConfig:
+    """``env`` with the policy's ``POLICY_INTERFACE_KEYS`` from its training config (e.g. a policy trained with
+    ``env.model.velocity_fraction=0.03`` runs with it); ``env`` itself when the policy has no config."""
+    trained = trained_env_config(policy)
+    if trained is None:
+        return env
+    changes = {k: getattr(trained.model, k) for k in POLICY_INTERFACE_KEYS
+               if getattr(trained.model, k) != getattr(env.model, k)}
+    for key, value in changes.items():
+        log(f"policy {policy}: env.model.{key} = {value!r} from its training config")
+    return dataclasses.replace(env, model=dataclasses.replace(env.model, **changes)) if changes else env
+
+
 class Controller:
     """One controller under evaluation: ``episode(seed, pushes, duration, record) -> Trace``.
 
@@ -258,11 +290,14 @@ class Controller:
         self.config = config
         self._act = None
         if name == "sac":
-            self._env = dataclasses.replace(config.env, curriculum=OneLegCurriculumConfig())
-            self._act = load_policy(policy or DEFAULT_POLICY, self._env)
+            policy = policy or DEFAULT_POLICY
+            env = dataclasses.replace(config.env, curriculum=OneLegCurriculumConfig())
+            self._env = with_policy_interface(env, policy)
+            self._act = load_policy(policy, self._env)
         elif name == "residual":
-            self._env = residual_env_config(config)
-            self._act = load_policy(policy or DEFAULT_RESIDUAL_POLICY, self._env)
+            policy = policy or DEFAULT_RESIDUAL_POLICY
+            self._env = with_policy_interface(residual_env_config(config), policy)
+            self._act = load_policy(policy, self._env)
 
     def episode(self, seed: int, pushes: list[Push], duration: float, *, record: str | None = None) -> Trace:
         meshcat = None

@@ -344,3 +344,21 @@ def test_residual_env_with_a_zero_action_is_the_qp():
     np.testing.assert_allclose([info["features"][n] for n in FEATURE_NAMES], qp.features[-1], atol=1e-6)
     with pytest.raises(ValueError, match="curriculum"):
         make_env(config, curriculum=OneLegCurriculumConfig(reference_share_start=0.5))
+
+
+def test_run_and_eval_take_the_policy_interface_from_its_training_config(tmp_path):
+    from pydrake.common.yaml import yaml_dump_typed
+
+    from leglab.config import load_config
+    from leglab.examples.g1_one_leg import with_policy_interface
+
+    trained = load_config(G1OneLegTaskConfig, None, ["env.model.velocity_fraction=0.03"])
+    run = tmp_path / "run"
+    (run / "checkpoints" / "step_000000010").mkdir(parents=True)
+    (run / "config.yaml").write_text("# env_id: leglab/G1OneLeg-v0\n" + yaml_dump_typed(trained))
+    lines = []
+    for policy in (run / "final.zip", run / "checkpoints" / "step_000000010" / "model.zip"):
+        env = with_policy_interface(G1OneLegTaskEnvConfig(), str(policy), log=lines.append)
+        assert env.model.velocity_fraction == 0.03 and env.model.reward == trained.env.model.reward
+    assert "env.model.velocity_fraction = 0.03" in lines[0]
+    assert with_policy_interface(G1OneLegTaskEnvConfig(), str(tmp_path / "p.zip")) == G1OneLegTaskEnvConfig()
