@@ -14,9 +14,12 @@ the G1 diagram's names and meanings. The G1-only outputs (inverse-dynamics statu
 plant state) are not exported; ``lip_state`` is.
 
 Differences from the G1 diagram, on purpose:
-  * The whole-body layer is replaced by the ZMP command itself (IS-MPC's desired ZMP and ZMP velocity, read by the
-    LIP at each update: the same one-period delay as the G1's inverse-dynamics QP sees), optionally through
-    ``lip.plant.zmp_lag_sec`` and ``zmp_noise_std_m``.
+  * The whole-body layer is replaced by the ZMP command itself (IS-MPC's desired ZMP and ZMP velocity, applied over
+    each interval without delay, see ``systems/plants/lip_plant.py``), optionally through ``lip.plant.zmp_lag_sec``
+    and the noise ``zmp_noise_std_m`` / ``zmp_noise_correlation_sec`` (G1-fitted values in their docs).
+  * ``lip.period_sec`` can run IS-MPC, the planner, the monitor, the LIP and the random-force sampling at a coarser
+    base period than the G1's 0.01 s (0.05 s: about 13x the G1 env's agent steps per CPU second, 0.01 s: about 3x;
+    ``examples/bench_footstep.py``).
   * Random forces and pushes act on the CoM (the G1's protocol also pushes the feet; here every push moves the CoM
     by F / m), horizontal part only.
   * Slope: the ground normal tilts the pendulum and the in-plane gravity component pushes the CoM downhill (see
@@ -229,8 +232,8 @@ def make_humanoid_lip_walking(config: HumanoidLipWalkingConfig | None = None, *,
         builder.Connect(mpc.get_footstep_plan_output_port(), phase.get_footstep_plan_input_port())
 
     # The LIP and its disturbances (forces on the CoM, N, W).
-    lip = builder.AddNamedSystem("lip", LipPlant(dataclasses.replace(lc.plant, period_sec=lc.period_sec),
-                                                 com_height_m=wc.mpc.h, gravity=wc.mpc.g,
+    lip = builder.AddNamedSystem("lip", LipPlant(lc.plant, com_height_m=wc.mpc.h, gravity=wc.mpc.g,
+                                                 period_sec=lc.period_sec,
                                                  command_lookahead_sec=wc.mpc.reference_lookahead))
     builder.Connect(mpc.get_desired_zmp_position_output_port(), lip.get_zmp_command_input_port())
     builder.Connect(mpc.get_desired_zmp_velocity_output_port(), lip.get_zmp_velocity_command_input_port())

@@ -14,13 +14,16 @@ from gymnasium.utils.env_checker import check_env
 from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
 
-from leglab.diagrams.humanoid_lip_walking import HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking
+from leglab.diagrams.humanoid_footstep import FootstepDiagramConfig, walking_config
+from leglab.diagrams.humanoid_lip_walking import (HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking,
+                                                walking_at_period)
 from leglab.systems.controllers.lip import lip_closed_form, lip_eta
 from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.planners.footstep_plan import FootstepPlan
 from leglab.systems.plants.lip_plant import LipPlant, LipPlantConfig
 from leglab.systems.plants.lip_support import convex_hull, nearest_in_polygon, sole_box, support_polygon
 from leglab.training.tasks.humanoid_footstep import FAILURE_REASONS
+from leglab.training.tasks.humanoid_footstep import make_env as make_g1_env
 from leglab.training.tasks.humanoid_footstep_lip import ENV_ID, make_env
 
 H = 0.66
@@ -119,8 +122,6 @@ def test_slope_pushes_downhill_and_noise_is_seeded():
 
 
 def test_lip_walking_diagram_exports_the_footstep_diagrams_inputs():
-    from leglab.diagrams.humanoid_footstep import FootstepDiagramConfig, walking_config
-
     h = make_humanoid_lip_walking(HumanoidLipWalkingConfig(walking=walking_config(FootstepDiagramConfig(), "spot")))
     names = {h.diagram.get_output_port(i).get_name() for i in range(h.diagram.num_output_ports())}
     assert {"support_foot", "remaining_swing_time", "com", "support_sole_pose", "zmp", "desired_com_velocity",
@@ -183,8 +184,6 @@ def test_small_push_recovered_large_push_fails(lip_env, force_N):
 
 
 def test_spaces_equal_the_g1_envs_and_registered_id():
-    from leglab.training.tasks.humanoid_footstep import make_env as make_g1_env
-
     for kwargs in ({}, {"policy_type": "hybrid", "learned_angular_momentum": False}):
         lip = make_env(plans=["spot"], **kwargs)
         g1 = make_g1_env(plans=["spot"], **kwargs)
@@ -196,9 +195,6 @@ def test_spaces_equal_the_g1_envs_and_registered_id():
 
 
 def test_random_forces_resampled_at_a_coarser_period():
-    from leglab.diagrams.humanoid_footstep import FootstepDiagramConfig, walking_config
-    from leglab.diagrams.humanoid_lip_walking import walking_at_period
-
     wc = walking_config(FootstepDiagramConfig(), "forward")
     coarse = walking_at_period(wc, 0.05)
     rf, rc = wc.random_forces, coarse.random_forces

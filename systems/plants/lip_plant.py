@@ -31,7 +31,7 @@ and t), and the ZMP moves linearly between them.
 
 Timing (no delay): the state holds the LIP at the last update t_k; the outputs are the LIP integrated exactly from
 there to the context time t under that ZMP (direct feedthrough from the command inputs, whose IS-MPC source has
-none), and the periodic update every ``period_sec`` stores them. So IS-MPC at t_{k+1} reads the exact CoM at t_{k+1}
+none), and the periodic update every ``period_sec`` (a constructor argument) stores them. So IS-MPC at t_{k+1} reads the exact CoM at t_{k+1}
 that its own plan of t_k produced, and the ZMP applied over [t_k, t_{k+1}] is the one solved at t_k from the state at
 t_k. (The G1's inverse-dynamics QP reads IS-MPC one control period late; ``zmp_lag_sec`` can stand for that.) The
 external force is sampled at each update and held over the next interval (an ExternalForceSource force reaches the
@@ -95,8 +95,6 @@ class LipPlantConfig:
 
     mass_kg: float = G1_MASS_KG
     """Mass the external forces accelerate, kg."""
-    period_sec: float = 0.01
-    """Update (integration) period T, s (= the IS-MPC period)."""
     sole_half_length: float = SOLE_HALF_LENGTH
     """Half length of a sole box (the ZMP limit), m."""
     sole_half_width: float = SOLE_HALF_WIDTH
@@ -130,7 +128,6 @@ class LipPlantConfig:
 
     def validate(self, check: Check) -> None:
         check.range("mass_kg", 1e-3, 1e6)
-        check.range("period_sec", 1e-4, 1.0)
         check.range("sole_half_length", 0.0, 1.0)
         check.range("sole_half_width", 0.0, 1.0)
         check.range("zmp_lag_sec", 0.0, 10.0)
@@ -161,19 +158,22 @@ class LipPlant(SeedParameter, LeafSystem):
     """3D LIP driven by IS-MPC's ZMP command (see the module docstring)."""
 
     def __init__(self, config: LipPlantConfig | None = None, *, com_height_m: float, gravity: float = GRAVITY,
-                 command_lookahead_sec: float = 0.0):
+                 period_sec: float = 0.01, command_lookahead_sec: float = 0.0):
         """:param com_height_m: h, CoM height above the ground, m (IS-MPC's ``h``).
         :param gravity: g, m/s^2 (IS-MPC's ``g``).
+        :param period_sec: T, the update period (noise sampling), s (the diagram's base period).
         :param command_lookahead_sec: how far ahead of the context time the ``zmp_command`` input is, s (IS-MPC's
             ``reference_lookahead``)."""
         super().__init__()
         self._config = config = config or LipPlantConfig()
         validate_config(config)
-        if not (0.01 <= com_height_m <= 10.0 and 0.1 <= gravity <= 100.0 and 0.0 <= command_lookahead_sec <= 1.0):
-            raise ValueError(f"com_height_m={com_height_m!r}, gravity={gravity!r}, command_lookahead_sec="
-                             f"{command_lookahead_sec!r}; allowed: h in [0.01, 10] m, g in [0.1, 100] m/s^2, "
-                             f"lookahead in [0, 1] s")
+        if not (0.01 <= com_height_m <= 10.0 and 0.1 <= gravity <= 100.0 and 1e-4 <= period_sec <= 1.0
+                and 0.0 <= command_lookahead_sec <= 1.0):
+            raise ValueError(f"com_height_m={com_height_m!r}, gravity={gravity!r}, period_sec={period_sec!r}, "
+                             f"command_lookahead_sec={command_lookahead_sec!r}; allowed: h in [0.01, 10] m, "
+                             f"g in [0.1, 100] m/s^2, period in [1e-4, 1] s, lookahead in [0, 1] s")
         self._h, self._g, self._lookahead = float(com_height_m), float(gravity), float(command_lookahead_sec)
+        self._period = float(period_sec)
         self._normal_memo = ((0.0, 0.0), np.array([0.0, 0.0, 1.0]))
         self._polygons = SupportPolygons(config.sole_half_length, config.sole_half_width)
         self._state = self.DeclareDiscreteState(STATE_SIZE)
@@ -183,7 +183,7 @@ class LipPlant(SeedParameter, LeafSystem):
         self._zmp_vel_port = self.DeclareVectorInputPort("zmp_velocity_command", 3)
         self._plan_port = self.DeclareAbstractInputPort("footstep_plan", AbstractValue.Make(FootstepPlan()))
         self._force_port = self.DeclareVectorInputPort("external_force", 3)
-        self.DeclarePeriodicDiscreteUpdateEvent(config.period_sec, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)
         slope_ticket = self.numeric_parameter_ticket(NumericParameterIndex(self._slope_index))
         self._now = self.DeclareCacheEntry(
@@ -288,8 +288,8 @@ class LipPlant(SeedParameter, LeafSystem):
             zl0, zl1 = zc0, zc0 + zdc * tau
         n1 = n0
         if c.zmp_noise_std_m > 0.0:
-            rng = step_rng(self.get_seed(context), _SALT, period_index(t_k, c.period_sec))
-            rho = math.exp(-c.period_sec / c.zmp_noise_correlation_sec) if c.zmp_noise_correlation_sec > 0 else 0.0
+            rng = step_rng(self.get_seed(context), _SALT, period_index(t_k, self._period))
+            rho = math.exp(-self._period / c.zmp_noise_correlation_sec) if c.zmp_noise_correlation_sec > 0 else 0.0
             n1 = rho * n0 + math.sqrt(1.0 - rho * rho) * c.zmp_noise_std_m * rng.normal(0.0, 1.0, 2)
         z0 = nearest_in_polygon(zl0 + n0, self._polygons(plan, t_k))
         z1 = nearest_in_polygon(zl1 + n1, self._polygons(plan, t))
