@@ -22,7 +22,10 @@ Options: ``approach`` 1/2/3 and ``learn_xi`` (FootstepDisplacement); ``policy_ty
 ``residual_gate`` (the agent acts only while the EnergyObserver detects a disturbance);
 ``learned_angular_momentum`` (e_L = L_des - L in the observation, r_L in the reward; L_des recorded from a
 nominal IS-MPC run and cached as ``training/policies/humanoid_footstep/L_des_<plan>.npz``);
-``frame_stack`` (observations of the last n agent steps, concatenated, by gymnasium's wrappers).
+``frame_stack`` (observations of the last n agent steps, concatenated, by gymnasium's wrappers);
+``model`` "g1" (default) or "lip" (the reduced-order LIP walking diagram, same spaces: leglab/HumanoidFootstepLip-v0,
+``leglab.training.tasks.humanoid_footstep_lip``; ``leglab train humanoid-footstep --set env.model=lip`` trains on it,
+``--set env.lip.period_sec=0.05`` runs it at a coarser base period).
 Train and evaluate with ``leglab train|eval humanoid-footstep`` (``leglab.examples.humanoid_footstep``).
 """
 
@@ -272,8 +275,10 @@ def make_env(config: HumanoidFootstepEnvConfig | None = None, *, meshcat=None, *
 
 
 # --- learned angular momentum: the nominal L_des --------------------------------------------------
-def angular_momentum_path(plan: str) -> str:
-    return os.path.join(POLICY_DIR, f"L_des_{plan}.npz")
+def angular_momentum_path(plan: str, model: str = "g1") -> str:
+    """Cache file of a plan's nominal L_des; each walking model records its own (``L_des_lip_<plan>.npz`` for the
+    LIP, whose angular momentum about the sole has no centroidal part)."""
+    return os.path.join(POLICY_DIR, f"L_des_{plan}.npz" if model == "g1" else f"L_des_{model}_{plan}.npz")
 
 
 def record_angular_momentum(config: HumanoidFootstepEnvConfig, plan: str) -> tuple[np.ndarray, np.ndarray]:
@@ -297,7 +302,7 @@ def record_angular_momentum(config: HumanoidFootstepEnvConfig, plan: str) -> tup
 
 def load_angular_momentum_reference(config: HumanoidFootstepEnvConfig, plan: str):
     """(times, L_des) of a plan from its .npz (recorded and saved on first use)."""
-    path = angular_momentum_path(plan)
+    path = angular_momentum_path(plan, config.model)
     if os.path.isfile(path):
         data = np.load(path)
         return data["times"], data["L_des"]
