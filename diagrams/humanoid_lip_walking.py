@@ -18,7 +18,7 @@ Differences from the G1 diagram, on purpose:
     each interval without delay, see ``systems/plants/lip_plant.py``), optionally through ``lip.plant.zmp_lag_sec``
     and the noise ``zmp_noise_std_m`` / ``zmp_noise_correlation_sec`` (G1-fitted values in their docs).
   * ``lip.period_sec`` can run IS-MPC, the planner, the monitor, the LIP and the random-force sampling at a coarser
-    base period than the G1's 0.01 s (0.05 s: about 13x the G1 env's agent steps per CPU second, 0.01 s: about 3x;
+    base period than the G1's 0.01 s (0.05 s: 13-15x the G1 env's agent steps per CPU second, 0.01 s: about 3x;
     ``examples/bench_footstep.py``).
   * Random forces and pushes act on the CoM (the G1's protocol also pushes the feet; here every push moves the CoM
     by F / m), horizontal part only.

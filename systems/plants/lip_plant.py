@@ -174,7 +174,7 @@ class LipPlant(SeedParameter, LeafSystem):
                              f"g in [0.1, 100] m/s^2, period in [1e-4, 1] s, lookahead in [0, 1] s")
         self._h, self._g, self._lookahead = float(com_height_m), float(gravity), float(command_lookahead_sec)
         self._period = float(period_sec)
-        self._normal_memo = ((0.0, 0.0), np.array([0.0, 0.0, 1.0]))
+        self._ground_memo: tuple = (None, None)
         self._polygons = SupportPolygons(config.sole_half_length, config.sole_half_width)
         self._state = self.DeclareDiscreteState(STATE_SIZE)
         self._seed_index = self.DeclareNumericParameter(BasicVector([float(config.seed)]))
@@ -248,21 +248,28 @@ class LipPlant(SeedParameter, LeafSystem):
         s = context.get_numeric_parameter(self._slope_index).get_value()
         return float(s[0]), float(s[1])
 
-    def ground_normal(self, context) -> np.ndarray:
+    def _ground(self, context) -> tuple:
+        """(n, eta, slope acceleration) of the context's slope: a memo of a pure function of the slope parameter (not
+        of who asks)."""
         slope = self.slope(context)
-        if slope != self._normal_memo[0]:  # a memo of a pure function of the slope (not of who asks)
-            self._normal_memo = (slope, ground_normal(slope_x_rad=slope[0], slope_y_rad=slope[1]))
-        return self._normal_memo[1]
+        if slope != self._ground_memo[0]:
+            n = ground_normal(slope_x_rad=slope[0], slope_y_rad=slope[1])
+            g_W = np.array([0.0, 0.0, -self._g])
+            acc = self._config.slope_gravity_gain * (g_W - (g_W @ n) * n)[:2]
+            self._ground_memo = (slope, (n, math.sqrt(self._g * float(n[2]) / self._h), acc))
+        return self._ground_memo[1]
+
+    def ground_normal(self, context) -> np.ndarray:
+        """Unit normal n of the ground in W."""
+        return self._ground(context)[0]
 
     def eta(self, context) -> float:
         """eta = sqrt(g n_z / h), 1/s."""
-        return math.sqrt(self._g * float(self.ground_normal(context)[2]) / self._h)
+        return self._ground(context)[1]
 
     def slope_acceleration(self, context) -> np.ndarray:
         """xy of the in-plane gravity component times slope_gravity_gain, m/s^2."""
-        n = self.ground_normal(context)
-        g_W = np.array([0.0, 0.0, -self._g])
-        return self._config.slope_gravity_gain * (g_W - (g_W @ n) * n)[:2]
+        return self._ground(context)[2]
 
     # ---- calc and events ----------------------------------------------------------------------------
     def _calc_now(self, context, value) -> None:

@@ -53,23 +53,20 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 def nearest_in_polygon(p: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """The point of the convex polygon ((n, 2), counter-clockwise) nearest to p (2,): p itself when inside."""
     px, py = float(p[0]), float(p[1])
-    n = len(polygon)
-    inside = True
-    best, best_d2 = None, math.inf
-    for i in range(n):
-        ax, ay = polygon[i]
-        bx, by = polygon[(i + 1) % n]
-        ex, ey = bx - ax, by - ay
-        if ex * (py - ay) - ey * (px - ax) < 0.0:
-            inside = False
+    verts = polygon.tolist()
+    n = len(verts)
+    edges = [(verts[i][0], verts[i][1], verts[(i + 1) % n][0] - verts[i][0], verts[(i + 1) % n][1] - verts[i][1])
+             for i in range(n)]
+    if all(ex * (py - ay) - ey * (px - ax) >= 0.0 for ax, ay, ex, ey in edges):
+        return np.array([px, py])
+    best, best_d2 = (px, py), math.inf
+    for ax, ay, ex, ey in edges:
         L2 = ex * ex + ey * ey
         u = 0.0 if L2 <= 0.0 else min(max(((px - ax) * ex + (py - ay) * ey) / L2, 0.0), 1.0)
         qx, qy = ax + u * ex, ay + u * ey
         d2 = (px - qx) ** 2 + (py - qy) ** 2
         if d2 < best_d2:
             best, best_d2 = (qx, qy), d2
-    if inside:
-        return np.array([px, py])
     return np.array(best)
 
 
