@@ -203,3 +203,22 @@ def test_random_forces_resampled_at_a_coarser_period():
     # the probability that a force starts within 0.05 s is unchanged
     assert rc.probability_per_period == pytest.approx(1 - (1 - rf.probability_per_period) ** 5)
     assert dataclasses.replace(wc) == wc and walking_at_period(wc, 0.01) is wc
+
+
+@pytest.mark.parametrize("footsteps", ["fixed", "adaptive"])
+def test_adaptive_footsteps_recover_a_push_fixed_ones_lose(footsteps):
+    """The LIP diagram runs IS-MPC with either footstep mode: a 40 N, 0.1 s lateral push at 3 s on the forward plan is
+    lost with fixed footsteps and recovered with adaptive ones."""
+    wc = walking_config(FootstepDiagramConfig(random_forces=False), "forward")
+    wc = dataclasses.replace(wc, mpc=dataclasses.replace(wc.mpc, footsteps=footsteps),
+                             pushes=[Push(start_sec=3.0, force_W=[0.0, 40.0, 0.0], duration_sec=0.1)])
+    h = make_humanoid_lip_walking(HumanoidLipWalkingConfig(walking=wc))
+    sim = Simulator(h.diagram)
+    ctx = sim.get_mutable_context()
+    h.set_initial_state(ctx)
+    sim.Initialize()
+    t = 0.0
+    while t < h.planner.nominal_plan.t_end + 1.0 and h.termination_name(ctx) == "none":
+        t += 0.1
+        sim.AdvanceTo(t)
+    assert h.termination_name(ctx) == ("plan_finished" if footsteps == "adaptive" else "mpc_failure")
