@@ -17,6 +17,7 @@ from typing import Sequence
 
 from leglab import cli
 from leglab.errors import UsageError
+from leglab.examples.push_battery import comparison_markdown, merge_results, polar_plots, strong_markdown
 from leglab.training.policies import shipped_policy_dir
 
 DOCS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs")
@@ -168,8 +169,6 @@ def footstep_agent(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
 def push_battery(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     """The three IS-MPC controllers side by side (lateral pushes; straight: mid single and double support;
     turning: mid single support), and the polar plots in docs/."""
-    from leglab.examples.push_battery import comparison_markdown, merge_results, polar_plots
-
     runs = [("straight", "mid,ds"), ("turning", "mid")]
     commands, paths = [], []
     for scenario, phases in runs:
@@ -190,8 +189,6 @@ def push_battery(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
 
 def strong_pushes(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     """Success under a 20-80 N push about every 2 s on the validation route, per IS-MPC controller."""
-    from leglab.examples.push_battery import strong_markdown
-
     out = os.path.join(scratch, "strong_pushes")
     argv = ["run", "humanoid-push-study", "--strong-pushes", "1" if quick else "50", "--out", out]
     if quick:
