@@ -82,6 +82,9 @@ def _add_env_flags(parser) -> None:
                          "(env.learned_angular_momentum=true)")
     add_config_flag(parser, "--frame-stack", type=int, example="2", to_sets=lambda v: [f"env.frame_stack={v}"],
                     help="env.frame_stack")
+    add_config_flag(parser, "--model", choices=("g1", "lip"), example="lip", to_sets=lambda v: [f"env.model={v}"],
+                    help="the walking model under IS-MPC: the full G1 or the reduced-order LIP "
+                         "(leglab/HumanoidFootstepLip-v0; env.model)")
 
 
 def add_train_arguments(parser) -> None:
