@@ -72,9 +72,13 @@ class Go2CourseRunConfig:
     """A manual reset (as the QRC allows, and the paper used once): after this long in an unsuccessful recovery the
     robot is put back, standing still, at its last upright pose from at least 2 s before the fall, s (0: never)."""
 
+    max_resets: int = 0
+    """The run ends (not done) at the next fall after this many manual resets (0: no limit)."""
+
     def validate(self, check) -> None:
         check.range("seed", 0, 2**31 - 1)
         check.range("reset_after_sec", 0.0, 3600.0)
+        check.range("max_resets", 0, 10_000)
         check.range("time_limit_sec", 0.1, 3600.0)
         check.range("start_jitter_m", 0.0, 1.0)
         check.range("start_yaw_jitter_rad", 0.0, math.pi)
@@ -165,16 +169,17 @@ def manual_reset(h: Go2CourseHandles, context, q) -> None:
 
 
 def run_course(h: Go2CourseHandles, simulator: Simulator, time_limit_sec: float, *, stop_at_goal: bool = True,
-               reset_after_sec: float = 0.0) -> dict:
+               reset_after_sec: float = 0.0, max_resets: int = 0) -> dict:
     """Advances in SAMPLE_SEC steps until the base passes the goal or the time limit; returns the trace (columns
-    TRACE_COLUMNS) and the outcome. With reset_after_sec > 0, manual resets (see Go2CourseRunConfig)."""
+    TRACE_COLUMNS) and the outcome. With reset_after_sec > 0, manual resets (see Go2CourseRunConfig); with
+    max_resets > 0 the run stops at the first fall after that many resets."""
     context = simulator.get_context()
     nq = h.plant.num_positions()
     rows = []
     goal_time = None
     k = 0
     good = [(0.0, h.output(context, "plant_state")[:nq].copy())]  # (time, q) of upright poses, every 0.5 s
-    recovering_since, resets, falls, mode_before = None, 0, 0, 0.0
+    recovering_since, resets, falls, mode_before, stopped = None, 0, 0, 0.0, False
     while k * SAMPLE_SEC < time_limit_sec - 1e-9:
         k += 1
         simulator.AdvanceTo(k * SAMPLE_SEC)
@@ -183,13 +188,15 @@ def run_course(h: Go2CourseHandles, simulator: Simulator, time_limit_sec: float,
         if mode > 0.5 and mode_before < 0.5:
             falls += 1
             recovering_since = k * SAMPLE_SEC
+            if 0 < max_resets <= resets:
+                stopped = True
         mode_before = mode
         if mode < 0.5:
             recovering_since = None
             if k % 10 == 0 and x[6] > 0.2 and rotation_wb(x[0:4])[2, 2] > math.cos(math.radians(20)):
                 good = (good + [(k * SAMPLE_SEC, x[:nq].copy())])[-20:]
         elif reset_after_sec > 0 and k * SAMPLE_SEC - recovering_since >= reset_after_sec - 1e-9:
-            # the fall was detected 1 s after the tilt began: go back at least 2 s before that
+            # the fall is detected 1 s after the tilt began: go back to a pose from at least 3 s before the detection
             before = [q for t_q, q in good if t_q <= recovering_since - 3.0] or [good[0][1]]
             manual_reset(h, context, before[-1])
             resets += 1
@@ -210,6 +217,8 @@ def run_course(h: Go2CourseHandles, simulator: Simulator, time_limit_sec: float,
             goal_time = k * SAMPLE_SEC
             if stop_at_goal:
                 break
+        if stopped:
+            break
     trace = np.array(rows)
     return dict(trace=trace, goal_time=goal_time, completed=goal_time is not None,
                 sections_reached=min(int(trace[:, TRACE_COLUMNS.index("section")].max()) + 1, len(h.course.sections)),
@@ -300,7 +309,8 @@ def run(args) -> int:
         start_recording(h.visualizer)
         h.diagram.ForcedPublish(simulator.get_context())
     t0 = time.time()
-    result = run_course(h, simulator, config.time_limit_sec, reset_after_sec=config.reset_after_sec)
+    result = run_course(h, simulator, config.time_limit_sec, reset_after_sec=config.reset_after_sec,
+                             max_resets=config.max_resets)
     wall = time.time() - t0
     tr = result["trace"]
     outcome = f"goal at {result['goal_time']:.1f} s" if result["completed"] else \
@@ -394,7 +404,8 @@ def course_experiment(config: Go2CourseEvalConfig, log) -> tuple[str, list[dict]
             reset(h, context, config.seed + i, run_config)
             simulator.Initialize()
             t0 = time.time()
-            r = run_course(h, simulator, config.time_limit_sec, reset_after_sec=config.reset_after_sec)
+            r = run_course(h, simulator, config.time_limit_sec, reset_after_sec=config.reset_after_sec,
+                             max_resets=config.max_resets)
             fired, truth = stuck_events(r["trace"], config.autonomy)
             tp_f, tp_t = match_events(fired, truth)
             e = events[strategy]
