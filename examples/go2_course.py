@@ -19,8 +19,10 @@ it; run i of an experiment uses seed + i. The simulation itself is deterministic
 from __future__ import annotations
 
 import dataclasses
+import glob
 import math
 import os
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -32,7 +34,7 @@ from pydrake.systems.analysis import Simulator
 from scipy import stats
 
 from leglab.config import add_config_flag, resolve_config
-from leglab.diagrams.go2_course import Go2CourseConfig, Go2CourseHandles, make_go2_course
+from leglab.diagrams.go2_course import Go2CourseConfig, Go2CourseHandles, course_of, make_go2_course
 from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
 from leglab.errors import UsageError, check_output_dir, check_output_file
 from leglab.models.course import CourseConfig, section_index
@@ -102,6 +104,9 @@ class Go2CourseEvalConfig(Go2CourseRunConfig):
     """course (course times, completion, stuck precision/recall) and/or falls."""
     out: str = os.path.join("out", "go2_course")
     """Folder of report.md and the per-run CSV."""
+    from_logs: list[str] = field(default_factory=list)
+    """Instead of running: rebuild the course tables from the per-run lines of these eval logs (glob patterns),
+    e.g. of runs split over processes."""
 
     def validate(self, check) -> None:
         super().validate(check)
@@ -390,9 +395,68 @@ def _fmt(m: tuple[float, float, float], digits: int = 1) -> str:
     return f"{m[0]:.{digits}f} [{m[1]:.{digits}f}, {m[2]:.{digits}f}]"
 
 
+RUN_LINE = re.compile(r"course (\S+) seed (\d+): (?:goal ([\d.]+) s|not done, x [\d.-]+ m), sections (\d+), "
+                      r"falls (\d+), resets (\d+), escapes (\d+), stuck fired (\d+) \(matched (\d+)\) / "
+                      r"true (\d+) \(matched (\d+)\)")
+
+
+def rows_from_logs(patterns: list[str]) -> list[dict]:
+    """The course-run rows of ``course_experiment`` read back from its log lines."""
+    rows = []
+    for pattern in patterns:
+        paths = sorted(glob.glob(pattern))
+        if not paths:
+            raise UsageError(f"from_logs: {pattern!r} matches no file")
+        for path in paths:
+            with open(path) as f:
+                for line in f:
+                    m = RUN_LINE.search(line)
+                    if m:
+                        g = m.groups()
+                        rows.append(dict(strategy=g[0], seed=int(g[1]), completed=g[2] is not None,
+                                         time=float(g[2]) if g[2] else None, sections=int(g[3]), falls=int(g[4]),
+                                         resets=int(g[5]), escapes=int(g[6]), stuck_fired=int(g[7]),
+                                         stuck_fired_matched=int(g[8]), stuck_true=int(g[9]),
+                                         stuck_true_matched=int(g[10])))
+    return rows
+
+
+def course_tables(rows: list[dict], strategies: list[str], n_sections: int, time_limit_sec: float) -> str:
+    """The course and stuck-detection tables of a list of run rows."""
+    lines = ["| escape strategy | runs | completed (95 % CI) | mean course time of completed runs, s (95 % CI) | "
+             "mean time, unfinished = limit, s (95 % CI) | mean sections reached | falls / run | manual resets / run | "
+             "escapes / run |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for strategy in strategies:
+        rs = [r for r in rows if r["strategy"] == strategy]
+        if not rs:
+            continue
+        done = [r["time"] for r in rs if r["completed"]]
+        capped = [r["time"] if r["completed"] else time_limit_sec for r in rs]
+        rate = wilson(len(done), len(rs))
+        lines.append(f"| {strategy} | {len(rs)} | {len(done)}/{len(rs)} = {100 * rate[0]:.0f} % "
+                     f"[{100 * rate[1]:.0f}, {100 * rate[2]:.0f}] | {_fmt(mean_interval(done))} | "
+                     f"{_fmt(mean_interval(capped))} | {np.mean([r['sections'] for r in rs]):.1f} / {n_sections} | "
+                     f"{np.mean([r['falls'] for r in rs]):.2f} | {np.mean([r['resets'] for r in rs]):.2f} | "
+                     f"{np.mean([r['escapes'] for r in rs]):.2f} |")
+    lines += ["", "Stuck detection (leg odometry) against the simulator's ground truth (the same rule on the true base "
+              "velocity); a detection and a true event match within 1 s:", "",
+              "| escape strategy | detections | true stuck events | precision (95 % CI) | recall (95 % CI) |",
+              "|---|---|---|---|---|"]
+    for strategy in strategies + ["all"]:
+        rs = [r for r in rows if strategy == "all" or r["strategy"] == strategy]
+        fired, fired_ok = sum(r["stuck_fired"] for r in rs), sum(r["stuck_fired_matched"] for r in rs)
+        true, true_ok = sum(r["stuck_true"] for r in rs), sum(r["stuck_true_matched"] for r in rs)
+        p, rc = wilson(fired_ok, fired), wilson(true_ok, true)
+        lines.append(f"| {strategy} | {fired} | {true} | "
+                     + ("-" if fired == 0 else f"{fired_ok}/{fired} = {p[0]:.2f} [{p[1]:.2f}, {p[2]:.2f}]") + " | "
+                     + ("-" if true == 0 else f"{true_ok}/{true} = {rc[0]:.2f} [{rc[1]:.2f}, {rc[2]:.2f}]") + " |")
+    return "\n".join(lines)
+
+
 def course_experiment(config: Go2CourseEvalConfig, log) -> tuple[str, list[dict]]:
     """Course runs per strategy: times, completion, falls, escapes, stuck precision/recall."""
-    rows, events = [], {s: [0, 0, 0, 0] for s in config.strategies}  # fired, tp_fired, truth, tp_truth
+    rows = []
     for strategy in config.strategies:
         run_config = dataclasses.replace(config, autonomy=dataclasses.replace(
             config.autonomy, escape=dataclasses.replace(config.autonomy.escape, strategy=strategy)))
@@ -408,11 +472,6 @@ def course_experiment(config: Go2CourseEvalConfig, log) -> tuple[str, list[dict]
                              max_resets=config.max_resets)
             fired, truth = stuck_events(r["trace"], config.autonomy)
             tp_f, tp_t = match_events(fired, truth)
-            e = events[strategy]
-            e[0] += len(fired)
-            e[1] += tp_f
-            e[2] += len(truth)
-            e[3] += tp_t
             row = dict(strategy=strategy, seed=config.seed + i, completed=r["completed"], time=r["goal_time"],
                        sections=r["sections_reached"], falls=r["falls"], resets=r["resets"], escapes=r["escapes"],
                        stuck_fired=len(fired), stuck_true=len(truth), stuck_fired_matched=tp_f, stuck_true_matched=tp_t,
@@ -423,33 +482,7 @@ def course_experiment(config: Go2CourseEvalConfig, log) -> tuple[str, list[dict]
                 + f", sections {row['sections']}, falls {row['falls']}, resets {row['resets']}, escapes {row['escapes']}, "
                   f"stuck fired {len(fired)} (matched {tp_f}) / true {len(truth)} (matched {tp_t}), "
                   f"{row['wall']:.0f} s wall")
-    n_sections = len(h.course.sections)
-    lines = ["| escape strategy | runs | completed (95 % CI) | mean course time of completed runs, s (95 % CI) | "
-             "mean time, unfinished = limit, s (95 % CI) | mean sections reached | falls / run | manual resets / run | "
-             "escapes / run |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for strategy in config.strategies:
-        rs = [r for r in rows if r["strategy"] == strategy]
-        done = [r["time"] for r in rs if r["completed"]]
-        capped = [r["time"] if r["completed"] else config.time_limit_sec for r in rs]
-        rate = wilson(len(done), len(rs))
-        lines.append(f"| {strategy} | {len(rs)} | {len(done)}/{len(rs)} = {100 * rate[0]:.0f} % "
-                     f"[{100 * rate[1]:.0f}, {100 * rate[2]:.0f}] | {_fmt(mean_interval(done))} | "
-                     f"{_fmt(mean_interval(capped))} | {np.mean([r['sections'] for r in rs]):.1f} / {n_sections} | "
-                     f"{np.mean([r['falls'] for r in rs]):.2f} | {np.mean([r['resets'] for r in rs]):.2f} | "
-                     f"{np.mean([r['escapes'] for r in rs]):.2f} |")
-    lines += ["", "Stuck detection (leg odometry) against the simulator's ground truth (the same rule on the true base "
-              "velocity); a detection and a true event match within 1 s:", "",
-              "| escape strategy | detections | true stuck events | precision (95 % CI) | recall (95 % CI) |",
-              "|---|---|---|---|---|"]
-    events["all"] = [sum(events[s][j] for s in config.strategies) for j in range(4)]
-    for strategy in config.strategies + ["all"]:
-        e = events[strategy]
-        p, r_ = wilson(e[1], e[0]), wilson(e[3], e[2])
-        lines.append(f"| {strategy} | {e[0]} | {e[2]} | " + ("-" if e[0] == 0 else
-                     f"{e[1]}/{e[0]} = {p[0]:.2f} [{p[1]:.2f}, {p[2]:.2f}]") + " | " + ("-" if e[2] == 0 else
-                     f"{e[3]}/{e[2]} = {r_[0]:.2f} [{r_[1]:.2f}, {r_[2]:.2f}]") + " |")
-    return "\n".join(lines), rows
+    return course_tables(rows, config.strategies, len(h.course.sections), config.time_limit_sec), rows
 
 
 def fall_experiment(config: Go2CourseEvalConfig, log) -> str:
@@ -533,7 +566,13 @@ def evaluate(args) -> int:
     sections = [f"# Go2 course experiments\n\nSlots: {slots}" + (f" ({config.policy_file})" if "policy" in
                                                                    config.autonomy.slots else "") + "."]
     t0 = time.time()
-    if "course" in config.experiments:
+    if config.from_logs:
+        rows = rows_from_logs(config.from_logs)
+        seeds = sorted({r["seed"] for r in rows})
+        sections.append(f"## Course runs ({len(rows)} runs from {', '.join(config.from_logs)}, seeds "
+                        f"{seeds[0] if seeds else '-'}..{seeds[-1] if seeds else '-'}, limit {config.time_limit_sec:g} s)"
+                        f"\n\n{course_tables(rows, config.strategies, len(course_of(config.autonomy).sections), config.time_limit_sec)}")
+    elif "course" in config.experiments:
         table, rows = course_experiment(config, log)
         sections.append(f"## Course runs ({config.runs} seeded runs per strategy, seeds {config.seed}.."
                         f"{config.seed + config.runs - 1}, limit {config.time_limit_sec:g} s)\n\n{table}")
@@ -541,7 +580,7 @@ def evaluate(args) -> int:
             f.write(",".join(rows[0]) + "\n")
             for r in rows:
                 f.write(",".join("" if v is None else str(v) for v in r.values()) + "\n")
-    if "falls" in config.experiments and config.falls > 0:
+    if "falls" in config.experiments and config.falls > 0 and not config.from_logs:
         sections.append(f"## Fall recovery ({config.falls} seeded falls)\n\n{fall_experiment(config, log)}")
     text = "\n\n".join(sections) + f"\n\n({time.time() - t0:.0f} s wall)\n"
     path = os.path.join(config.out, "report.md")

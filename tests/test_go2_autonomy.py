@@ -348,3 +348,8 @@ def test_run_and_eval_go2_course_write_their_outputs(tmp_path, capsys):
                      "--set", "autonomy.slots=[stand,prior,prior]"]) == 0
     report = (out / "report.md").read_text()
     assert "| random_uniform | 1 |" in report and "| flat | 1 |" in report and "precision" in report
+    merged = tmp_path / "merged"  # the same course table rebuilt from the run log
+    assert cli.main(["eval", "go2-course", "--time-limit", "2", "--out", str(merged), "--set",
+                     f"from_logs=[{out / 'eval_runs.log'}]", "--set", "strategies=[random_uniform]"]) == 0
+    row = [line for line in report.splitlines() if line.startswith("| random_uniform | 1 |")][0]
+    assert row in (merged / "report.md").read_text()
