@@ -363,7 +363,9 @@ def stuck_events(trace: np.ndarray, config: Go2CourseConfig) -> tuple[np.ndarray
     escape or a recovery runs) on the simulator's true base velocity instead of the leg odometry."""
     col = {name: trace[:, i] for i, name in enumerate(TRACE_COLUMNS)}
     t = col["t"]
-    fired = t[np.flatnonzero(np.diff(np.r_[0.0, col["stuck"]]) > 0.5)]
+    # every detection starts an escape (the detector is paused during escapes and recoveries), and the stuck flag
+    # is up for only two 0.02 s ticks, shorter than the SAMPLE_SEC log: count the escape starts
+    fired = t[np.flatnonzero(np.diff(np.r_[0.0, col["escape_count"]]) > 0.5)]
     c = config.stuck
     alpha = min(SAMPLE_SEC / c.filter_sec, 1.0) if c.filter_sec > 0 else 1.0
     fx, fy, held, truth = 0.0, 0.0, 0.0, []
