@@ -43,13 +43,12 @@ Exported ports (env diagram): input ``action``; outputs ``observation``, ``rewar
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import Accelerometer, Gyroscope
 
@@ -59,16 +58,15 @@ from leglab.errors import check_range
 from leglab.models.g1 import SOLE_CENTER_F, SOLE_POINTS_F, G1Handles, G1PlantConfig, effort_limits, make_g1_plant
 from leglab.systems.controllers.inverse_dynamics_qp import ContactFoot, InverseDynamicsQp, InverseDynamicsQpConfig
 from leglab.systems.controllers.joint_velocity_command import JointVelocityCommand
-from leglab.systems.controllers.one_leg_balance import (PHASE_HOLD, SIDES, OneLegBalanceConfig,
+from leglab.systems.controllers.one_leg_balance import (SIDES, OneLegBalanceConfig,
                                                         OneLegBalanceController, ResidualTorque)
 from leglab.systems.disturbances.concatenator import SpatialForceConcatenator
 from leglab.systems.disturbances.external_force_source import ExternalForceConfig, ExternalForceSource
 from leglab.systems.disturbances.scheduled_push import Push, ScheduledPushSource
-from leglab.systems.estimators.one_leg_balance_features import FEATURE, FEATURE_NAMES, OneLegBalanceFeatures
+from leglab.systems.estimators.one_leg_balance_features import OneLegBalanceFeatures
+from leglab.systems.policies.one_leg_observation import OneLegObservation, OneLegObservationConfig
+from leglab.systems.rewards.one_leg_reward import OneLegReward, OneLegRewardConfig, failure_reason
 from leglab.systems.sensors.sole_force_sensors import SoleForceSensors
-
-TERM_NAMES = ("foot_height", "contact_points", "com_above_support", "com_distance", "torso_upright")
-"""Reward terms, in the order of the ``reward_terms`` output."""
 
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
 """Gravity in W [m/s^2] (MultibodyPlant's default)."""
@@ -78,183 +76,6 @@ IMU_BODY = "imu_in_torso"
 
 LEG_JOINT_NAMES = ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")
 SHOULDER_JOINT_NAMES = ("shoulder_pitch", "shoulder_roll")
-
-
-# --- the task's reward -----------------------------------------------------------------------------
-@dataclass
-class OneLegRewardConfig:
-    """Multipliers and thresholds of the thesis's one-leg reward (defaults: its runs faithful-universe-363 and
-    clear-dragon-362, table 4.4, with the contact and CoM-above-support rewards on as in table 4.6, except
-    ``com_distance``, scaled to the G1)."""
-
-    foot_height: float = 15.0
-    """Multiplier of the foot-height term [1/m]."""
-    contact_points: float = 1.0
-    """Multiplier of (support sensors in contact / 4)^2 [-]."""
-    com_above_support: float = 1.0
-    """Multiplier of the binary CoM-over-the-shrunken-support-polygon term [-]."""
-    com_distance: float = 8.0
-    """Multiplier of the CoM distance penalty [1/m]. The thesis's 20 scaled by the stance widths: the G1's
-    CoM starts 12 cm from its support sole centre, the Nao's about 5 cm, so 20 would make standing still
-    cost -2.4 per step (more than the other terms pay) and an early fall (-10 once) the best policy."""
-    torso_upright: float = 0.5
-    """Multiplier of cos(torso tilt)^3 [-]."""
-    foot_target_height_m: float = 0.05
-    """Foot height of the largest foot-height reward [m]; the reward falls above it (thesis: 5 cm)."""
-    fail_penalty: float = -10.0
-    """Reward of the step that fails (replaces the sum) [-]."""
-    max_tilt_deg: float = 30.0
-    """The robot has fallen when the torso z axis tilts more than this from W z [deg]."""
-    max_support_lift_m: float = 0.02
-    """The support sole may rise at most this far above its start (z = 0) [m]."""
-    support_shrink: float = 0.5
-    """Scale of the support polygon about its centre for the CoM-above-support term, in (0, 1]."""
-    contact_threshold_N: float = 1.0
-    """A sole sensor is in contact above this normal force [N]."""
-
-    def validate(self, check) -> None:
-        for name in ("foot_height", "contact_points", "com_above_support", "com_distance", "torso_upright"):
-            check.range(name, 0.0, 1e4)
-        check.range("foot_target_height_m", 0.0, 0.5)
-        check.range("fail_penalty", -1e4, 0.0)
-        check.range("max_tilt_deg", 1.0, 90.0)
-        check.range("max_support_lift_m", 1e-4, 0.5)
-        check.range("support_shrink", 0.01, 1.0)
-        check.range("contact_threshold_N", 0.0, 1e3)
-
-
-def foot_height_reward(y: float, target: float) -> float:
-    """The thesis's foot-height term: y up to the target, then 2 target - y (0.1 - y for 5 cm) [m]."""
-    return y if y <= target else 2.0 * target - y
-
-
-def reward_terms(features: np.ndarray, config: OneLegRewardConfig) -> np.ndarray:
-    """The weighted reward terms (``TERM_NAMES`` order) of one step from the features."""
-    f = np.asarray(features, float)
-    cos_tilt = f[FEATURE["torso_cos_tilt"]]
-    raw = np.array([
-        foot_height_reward(f[FEATURE["lift_foot_height"]], config.foot_target_height_m),
-        (f[FEATURE["support_contacts"]] / 4.0) ** 2,
-        f[FEATURE["com_in_support"]],
-        -f[FEATURE["com_distance"]],
-        max(cos_tilt, 0.0) ** 3,
-    ])
-    weights = np.array([config.foot_height, config.contact_points, config.com_above_support, config.com_distance,
-                        config.torso_upright])
-    return weights * raw
-
-
-def failure_reason(features: np.ndarray, config: OneLegRewardConfig) -> str | None:
-    """"fall" (torso tilt past max_tilt_deg), "support_lift" (support sole risen too far) or None."""
-    f = np.asarray(features, float)
-    if f[FEATURE["torso_cos_tilt"]] < math.cos(math.radians(config.max_tilt_deg)):
-        return "fall"
-    if f[FEATURE["support_foot_height"]] > config.max_support_lift_m:
-        return "support_lift"
-    return None
-
-
-def reward(features: np.ndarray, config: OneLegRewardConfig) -> float:
-    """The thesis's R_final: the sum of the weighted terms, or fail_penalty on failure."""
-    if failure_reason(features, config) is not None:
-        return float(config.fail_penalty)
-    return float(np.sum(reward_terms(features, config)))
-
-
-class OneLegReward(LeafSystem):
-    """Reward of the one-leg task from the features.
-
-    Ports:
-      input  ``features``      7  ``OneLegBalanceFeatures`` output.
-      output ``reward``        1  R_final [-].
-      output ``reward_terms``  5  the weighted terms (``TERM_NAMES``), also on a failing step.
-    """
-
-    def __init__(self, config: OneLegRewardConfig):
-        super().__init__()
-        self._config = config
-        self._features = self.DeclareVectorInputPort("features", len(FEATURE_NAMES))
-        self.DeclareVectorOutputPort("reward", 1, lambda c, o: o.SetAtIndex(0, reward(self._features.Eval(c), config)))
-        self.DeclareVectorOutputPort("reward_terms", len(TERM_NAMES),
-                                     lambda c, o: o.SetFromVector(reward_terms(self._features.Eval(c), config)))
-
-    def get_features_input_port(self):
-        return self._features
-
-
-# --- observation -----------------------------------------------------------------------------------
-@dataclass
-class OneLegObservationConfig:
-    """Ranges that map each observation to [-1, 1] (the thesis's formula 3.2; values outside are clipped)."""
-
-    gyro_range_rad_s: float = 8.7
-    """Angular velocity of +-1 [rad/s] (the Nao's gyro range, +-500 deg/s)."""
-    accel_range_m_s2: float = 19.62
-    """Specific force of +-1 [m/s^2] (the Nao's accelerometer range, +-2 g)."""
-    velocity_range_fraction: float = 0.1
-    """Joint velocity of +-1 as a fraction of each joint's maximum velocity (the command cap)."""
-    force_range_N: float = 330.0
-    """Sole sensor force of +1 (0 N maps to -1) [N] (about the robot's weight)."""
-
-    def validate(self, check) -> None:
-        for name in ("gyro_range_rad_s", "accel_range_m_s2", "velocity_range_fraction", "force_range_N"):
-            check.range(name, 1e-6, 1e6)
-
-
-def normalize(value: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """The thesis's formula 3.2, 2 (value - low) / (high - low) - 1, clipped to [-1, 1]."""
-    return np.clip(2.0 * (np.asarray(value, float) - low) / (high - low) - 1.0, -1.0, 1.0)
-
-
-class OneLegObservation(LeafSystem):
-    """Normalized observation: [gyro (3), accelerometer (3), action-joint angles, action-joint velocities,
-    sole forces (8)], each in [-1, 1].
-
-    Ports:
-      input  ``angular_velocity``  3       gyroscope reading, w_WI_I [rad/s].
-      input  ``specific_force``    3       accelerometer reading, in I [m/s^2] (+g when at rest).
-      input  ``plant_state``       nq+nv   plant positions then velocities.
-      input  ``sole_forces``       8       sole sensor forces [N].
-      input  ``phase``             1       the QP schedule's phase (only ``with_phase``: the residual env).
-      output ``observation``       14 + 2 n_a (+ 1 with the phase).
-    """
-
-    def __init__(self, plant: MultibodyPlant, q_index, v_index, q_low, q_high, v_range,
-                 config: OneLegObservationConfig, *, with_phase: bool = False):
-        super().__init__()
-        self._iq = np.asarray(q_index, int)
-        self._iv = np.asarray(v_index, int)
-        self._q_lo, self._q_hi = np.asarray(q_low, float), np.asarray(q_high, float)
-        self._v_range = np.asarray(v_range, float)
-        self._c = config
-        self._nq = plant.num_positions()
-        self._gyro = self.DeclareVectorInputPort("angular_velocity", 3)
-        self._accel = self.DeclareVectorInputPort("specific_force", 3)
-        self._state = self.DeclareVectorInputPort("plant_state", plant.num_positions() + plant.num_velocities())
-        self._forces = self.DeclareVectorInputPort("sole_forces", 2 * len(SOLE_POINTS_F))
-        self._phase = self.DeclareVectorInputPort("phase", 1) if with_phase else None
-        self._size = 6 + 2 * len(self._iq) + 2 * len(SOLE_POINTS_F) + int(with_phase)
-        self.DeclareVectorOutputPort("observation", self._size, self._calc)
-
-    @property
-    def size(self) -> int:
-        return self._size
-
-    def _calc(self, context, output) -> None:
-        c = self._c
-        x = self._state.Eval(context)
-        q, v = x[:self._nq], x[self._nq:]
-        g, a = c.gyro_range_rad_s, c.accel_range_m_s2
-        parts = [
-            np.clip(self._gyro.Eval(context) / g, -1.0, 1.0),
-            np.clip(self._accel.Eval(context) / a, -1.0, 1.0),
-            normalize(q[self._iq], self._q_lo, self._q_hi),
-            normalize(v[self._iv], -self._v_range, self._v_range),
-            normalize(self._forces.Eval(context), 0.0, c.force_range_N),
-        ]
-        if self._phase is not None:  # the QP schedule's phase 0..4 (residual env)
-            parts.append(normalize(self._phase.Eval(context), 0.0, float(PHASE_HOLD)))
-        output.SetFromVector(np.concatenate(parts))
 
 
 # --- configs ---------------------------------------------------------------------------------------

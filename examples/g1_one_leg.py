@@ -36,12 +36,12 @@ from pydrake.systems.analysis import Simulator
 
 from leglab.examples.bisection import largest_passing
 from leglab.config import Check, add_config_flag, load_config, resolve_config
-from leglab.diagrams.g1_one_leg import (G1OneLegQpConfig, OneLegRewardConfig, failure_reason, make_g1_one_leg_qp,
-                                        with_pushes)
+from leglab.diagrams.g1_one_leg import G1OneLegQpConfig, make_g1_one_leg_qp, with_pushes
 from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
 from leglab.errors import UsageError, check_output_dir, check_output_file, check_range
 from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.estimators.one_leg_balance_features import FEATURE
+from leglab.systems.rewards.one_leg_reward import OneLegRewardConfig, failure_reason
 from leglab.training import rllib_runner, sb3_runner
 from leglab.training.sb3_runner import MAX_SEED
 from leglab.training.tasks.g1_one_leg import (ENV_ID, POLICY_DIR, G1OneLegTaskConfig, G1OneLegTaskEnvConfig,

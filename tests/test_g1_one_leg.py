@@ -13,14 +13,15 @@ from pydrake.systems.analysis import Simulator
 
 import leglab  # noqa: F401  registers the env ids
 from leglab import cli
-from leglab.diagrams.g1_one_leg import (TERM_NAMES, G1OneLegQpConfig, OneLegRewardConfig, failure_reason,
-                                        foot_height_reward, make_g1_one_leg_qp, reward, reward_terms)
+from leglab.diagrams.g1_one_leg import G1OneLegQpConfig, make_g1_one_leg_qp
 from leglab.examples.g1_one_leg import (OneLegEvalConfig, Trace, episode_metrics, learning_curve, run_qp_episode,
                                        write_curve)
 from leglab.models.g1 import SOLE_CENTER_F, SOLE_POINTS_F
 from leglab.systems.controllers.joint_velocity_command import JointVelocityCommand, remap_action
 from leglab.systems.controllers.one_leg_balance import OneLegBalanceConfig, ResidualTorque, quintic
 from leglab.systems.estimators.one_leg_balance_features import FEATURE, FEATURE_NAMES, support_rectangle
+from leglab.systems.rewards.one_leg_reward import (TERM_NAMES, OneLegRewardConfig, failure_reason, foot_height_reward,
+                                                 reward, reward_terms)
 from leglab.training.tasks.g1_one_leg import (ENV_ID, POLICY_DIR, G1OneLegTaskConfig, G1OneLegTaskEnvConfig,
                                               OneLegCurriculumConfig, OneLegResidualConfig, make_env)
 

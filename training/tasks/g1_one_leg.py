@@ -42,10 +42,10 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from leglab.config import Check, validate_config
-from leglab.diagrams.g1_one_leg import (TERM_NAMES, G1OneLegEnvConfig, G1OneLegHandles, G1OneLegQpConfig,
-                                        OneLegTermination, failure_reason, make_g1_one_leg_env, make_g1_one_leg_qp,
-                                        make_g1_one_leg_residual_env)
+from leglab.diagrams.g1_one_leg import (G1OneLegEnvConfig, G1OneLegHandles, G1OneLegQpConfig, OneLegTermination,
+                                        make_g1_one_leg_env, make_g1_one_leg_qp, make_g1_one_leg_residual_env)
 from leglab.systems.estimators.one_leg_balance_features import FEATURE_NAMES
+from leglab.systems.rewards.one_leg_reward import TERM_NAMES, failure_reason
 from leglab.training import sb3_runner
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
