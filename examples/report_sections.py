@@ -255,8 +255,10 @@ def ant_study(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     """The Ant study's tables, rows that have runs (``runs/ant_study_reduced``, where ``leglab train ant-study``
     keeps them), ours / the paper's."""
     out = os.path.join(scratch, "ant_study")
-    argv = ["eval", "ant-study", "--report", out, "--runs", "runs/ant_study_reduced", "--episodes",
-            "1" if quick else "3", "--seed", "0"]
+    runs = os.path.join("runs", "ant_study_reduced")
+    argv = ["eval", "ant-study", "--report", out, "--runs", runs, "--episodes", "1" if quick else "3", "--seed", "0"]
+    if not os.path.isdir(runs):  # a fresh checkout: no run trained yet, nothing to evaluate
+        return [argv], f"No Ant study runs found in {runs} (`leglab train ant-study` makes them)."
     leglab(argv)
     with open(os.path.join(out, "report.md")) as f:
         tables = markdown_tables(f.read())
@@ -270,7 +272,7 @@ def ant_study(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
         keys = list(ran[0])
         lines += [f"**{heading}** (ours / paper's)", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
         lines += ["| " + " | ".join(r[k] for k in keys) + " |" for r in ran] + [""]
-    return [argv], "\n".join(lines).strip() or "No Ant study runs found in runs/ant_study_reduced."
+    return [argv], "\n".join(lines).strip() or f"No Ant study runs found in {runs}."
 
 
 # ----- one-leg balance ---------------------------------------------------------------------------------------
