@@ -56,7 +56,7 @@ def test_quick_report_of_every_experiment_section_parses_its_verbs_output(tmp_pa
     """Each table is built from what its verbs print or write: a quick run of every section (the benches and the
     biped's half-hour report aside, they have their own tests) yields a table with data rows."""
     names = ["footstep-agent", "go2", "ant-study", "strong-pushes", "push-battery", "one-leg"]
-    assert cli.main(["report", "--quick", "--jobs", "2", "--out", str(tmp_path), *names]) == 0
+    assert cli.main(["report", "--quick", "--out", str(tmp_path), *names]) == 0
     for name in names:
         text = (tmp_path / f"{name}.md").read_text()
         rows = [line for line in text.splitlines() if line.startswith("| ") and not line.startswith("| ---")]
@@ -77,3 +77,17 @@ def test_biped_table_is_read_from_the_report_files():
     assert len(rows) == 6 and all(len(cells) == 3 for cells in rows.values())
     push = rows["largest hip push / pull (step 10, 0.2 s, 20 more steps)"]
     assert all(c.strip(" |").endswith(" N") and " / −" in c for c in push)
+
+
+@pytest.mark.slow
+def test_jobs_run_sections_in_worker_processes(tmp_path):
+    """--jobs 2 (in a fresh interpreter: worker pools and forking test processes do not mix)."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "leglab.cli", "report", "--quick", "--jobs", "2", "--out",
+                           str(tmp_path), "cartpole", "ant-study"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "(2 processes)" in done.stdout
+    for name in ("cartpole", "ant-study"):
+        assert "Made by `leglab report " + name in (tmp_path / f"{name}.md").read_text()
