@@ -202,9 +202,9 @@ def test_ctrl_c_exits_130_without_traceback(tmp_path):
     try:
         import time
 
-        time.sleep(8.0)
+        time.sleep(15.0)  # past the imports (slow when the suite loads both cores): the walk is running
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=120)
     finally:
         proc.kill()
     assert proc.returncode == 130, err

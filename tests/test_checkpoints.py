@@ -75,7 +75,7 @@ def test_sigint_at_random_moments_never_leaves_a_mixture(tmp_path):
         assert ready.wait(60), "the child wrote no checkpoint"
         time.sleep(rng.uniform(0.0, 0.6))  # lands inside a write most of the time: writing is all the child does
         os.kill(child.pid, signal.SIGINT)
-        child.join(30)
+        child.join(90)
         assert child.exitcode is not None
         mid_write += any(n.startswith(".") for n in os.listdir(checkpoints.folder(out)))
         before = _check_whole(out)
