@@ -198,7 +198,8 @@ def test_negative_values_in_both_spellings(capsys):
 def test_ctrl_c_exits_130_without_traceback(tmp_path):
     """SIGINT in the middle of a walk: exit code 130 (128 + SIGINT), one line, no traceback."""
     proc = subprocess.Popen([sys.executable, "-m", "leglab.cli", "run", "biped3", "--steps", "100000"],
-                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=tmp_path)
+                            stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=tmp_path,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # not the runner's
     try:
         import time
 

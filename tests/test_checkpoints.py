@@ -34,6 +34,7 @@ def _sac_model():
 
 def _write_forever(out: str, ready) -> None:
     """Child process: adds transitions and checkpoints the model, over and over, until interrupted."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # Ctrl-C as in a shell, not the test runner's disposition
     model = _sac_model()
     config = TrainConfig(algo="sac", seed=0)
     rb = model.replay_buffer
