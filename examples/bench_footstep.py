@@ -22,30 +22,27 @@ from leglab.training.tasks.humanoid_footstep import ENV_ID, HumanoidFootstepEnvC
 from leglab.training.tasks.humanoid_footstep_lip import make_env as make_lip_env
 
 
-def _single(steps: int) -> float:
-    env = make_env(plans=["forward"])
+def _rate(env, steps: int, clock) -> float:
+    """Agent steps per second of ``clock`` (wall or process CPU) of one env: zero actions, resets on episode ends
+    (their time included)."""
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape, np.float32)
-    n, t0 = 0, time.perf_counter()
+    n, t0 = 0, clock()
     while n < steps:
         _, _, term, trunc, _ = env.step(zero)
         n += 1
         if term or trunc:
             env.reset(seed=n)
-    return n / (time.perf_counter() - t0)
+    return n / (clock() - t0)
+
+
+def _single(steps: int) -> float:
+    return _rate(make_env(plans=["forward"]), steps, time.perf_counter)
 
 
 def _cpu_rate(env, steps: int) -> float:
-    """Agent steps per CPU second of one env (zero actions; resets on episode ends, their time included)."""
-    env.reset(seed=0)
-    zero = np.zeros(env.action_space.shape, np.float32)
-    n, t0 = 0, time.process_time()
-    while n < steps:
-        _, _, term, trunc, _ = env.step(zero)
-        n += 1
-        if term or trunc:
-            env.reset(seed=n)
-    return n / (time.process_time() - t0)
+    """Agent steps per CPU second of one env."""
+    return _rate(env, steps, time.process_time)
 
 
 def per_core(steps: int) -> list[BenchResult]:
