@@ -52,6 +52,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer
 
 from leglab.config import Check, validate_config
+from leglab.diagrams.humanoid_walking import EXPORTED_OUTPUTS as G1_EXPORTED_OUTPUTS
 from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig
 from leglab.errors import UsageError
 from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
@@ -98,33 +99,14 @@ class HumanoidLipWalkingConfig:
     """The reduced-order plant and its fall bound."""
 
 
+G1_ONLY_OUTPUTS = ("id_status", "id_solve_time", "id_contact_forces", "tau_command", "plant_state")
+"""Outputs of the G1 diagram that a LIP has no counterpart for (the whole-body layer and the plant)."""
+
 EXPORTED_OUTPUTS = {
-    # name: (system key, output port name); the names and meanings of diagrams/humanoid_walking.py
-    "termination_reason": ("monitor", "termination_reason"),
-    "com": ("lip", "com"),
-    "zmp": ("lip", "zmp"),
-    "com_in_support": ("estimator", "com_in_support"),
-    "zmp_in_support": ("estimator", "zmp_in_support"),
-    "support_sole_pose": ("estimator", "support_sole_pose"),
-    "feet_poses": ("estimator", "feet_poses"),
-    "foot_normal_forces": ("estimator", "foot_normal_forces"),
-    "angular_momentum_com": ("estimator", "angular_momentum_com"),
-    "angular_momentum_support": ("estimator", "angular_momentum_support"),
-    "support_foot": ("phase", "support_foot"),
-    "phase": ("phase", "phase"),
-    "remaining_swing_time": ("phase", "remaining_swing_time"),
-    "step_index": ("phase", "step_index"),
-    "plan_finished": ("phase", "plan_finished"),
-    "upcoming_footsteps": ("planner", "upcoming_footsteps"),
-    "nominal_upcoming_footsteps": ("nominal", "nominal_upcoming_footsteps"),
-    "torso_up": ("estimator", "leg_up"),
-    "desired_com_position": ("mpc", "desired_com_position"),
-    "desired_com_velocity": ("mpc", "desired_com_velocity"),
-    "desired_zmp_position": ("mpc", "desired_zmp_position"),
-    "mpc_status": ("mpc", "solver_status"),
-    "mpc_solve_time": ("mpc", "solve_time"),
-    "chosen_footsteps": ("mpc", "chosen_footsteps"),
-    "mpc_time_shift": ("mpc", "time_shift"),
+    # name: (system key, output port name): the names, order and meanings of diagrams/humanoid_walking.py,
+    # the CoM, ZMP and "torso up" (the pendulum's leg) from the LIP's systems, plus the LIP's own state
+    **{name: {"com": ("lip", "com"), "zmp": ("lip", "zmp"), "torso_up": ("estimator", "leg_up")}.get(name, source)
+       for name, source in G1_EXPORTED_OUTPUTS.items() if name not in G1_ONLY_OUTPUTS},
     "lip_state": ("lip", "lip_state"),
 }
 """Diagram outputs exported by ``make_humanoid_lip_walking`` (``torso_up`` is the LIP's virtual-leg direction)."""
