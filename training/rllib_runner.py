@@ -218,7 +218,10 @@ def init_ray(cluster: ClusterConfig) -> bool:
     else:
         need = int(np.ceil(cluster.workers * cluster.cpus_per_worker)) + 1
         try:
-            ray.init(num_cpus=max(need, os.cpu_count() or 1), object_store_memory=200 * 1024**2, **kwargs)
+            # address="local": always a new node of our own. With None, Ray joins whatever cluster
+            # /tmp/ray/ray_current_cluster names (another process's local Ray) and rejects num_cpus.
+            ray.init(address="local", num_cpus=max(need, os.cpu_count() or 1), object_store_memory=200 * 1024**2,
+                     **kwargs)
         except Exception as e:  # Ray raises a bare Exception when its local node does not come up in time
             first = (str(e).strip().splitlines() or [repr(e)])[0]
             raise ResourceUnavailable(f"a local Ray node did not start ({first}); on an overloaded machine, "
