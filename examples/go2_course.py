@@ -31,12 +31,12 @@ import numpy as np
 import torch
 from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import Simulator
-from scipy import stats
 
 from leglab.config import add_config_flag, resolve_config
 from leglab.diagrams.go2_course import Go2CourseConfig, Go2CourseHandles, course_of, make_go2_course
 from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
 from leglab.errors import UsageError, check_output_dir, check_output_file
+from leglab.examples.stats import mean_interval, wilson_interval
 from leglab.models.course import CourseConfig, section_index
 from leglab.models.terrain import set_ground_pose
 from leglab.systems.autonomy.escape_strategy import STRATEGIES
@@ -335,26 +335,11 @@ def run(args) -> int:
 
 
 # --- leglab eval go2-course ---------------------------------------------------------------------
-def mean_interval(values) -> tuple[float, float, float]:
-    """Mean and a 95 % t-interval (mean, low, high); NaN for an empty list."""
-    v = np.asarray(values, float)
-    if len(v) == 0:
-        return math.nan, math.nan, math.nan
-    if len(v) == 1:
-        return float(v[0]), math.nan, math.nan
-    half = float(stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v)))
-    return float(v.mean()), float(v.mean() - half), float(v.mean() + half)
-
-
-def wilson(successes: int, n: int) -> tuple[float, float, float]:
-    """Rate and its 95 % Wilson score interval."""
+def rate_interval(successes: int, n: int) -> tuple[float, float, float]:
+    """Rate and its 95 % Wilson interval (NaN for n = 0)."""
     if n == 0:
         return math.nan, math.nan, math.nan
-    z = 1.959964
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return p, centre - half, centre + half
+    return (successes / n, *wilson_interval(successes, n))
 
 
 def stuck_events(trace: np.ndarray, config: Go2CourseConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -435,7 +420,7 @@ def course_tables(rows: list[dict], strategies: list[str], n_sections: int, time
             continue
         done = [r["time"] for r in rs if r["completed"]]
         capped = [r["time"] if r["completed"] else time_limit_sec for r in rs]
-        rate = wilson(len(done), len(rs))
+        rate = rate_interval(len(done), len(rs))
         lines.append(f"| {strategy} | {len(rs)} | {len(done)}/{len(rs)} = {100 * rate[0]:.0f} % "
                      f"[{100 * rate[1]:.0f}, {100 * rate[2]:.0f}] | {_fmt(mean_interval(done))} | "
                      f"{_fmt(mean_interval(capped))} | {np.mean([r['sections'] for r in rs]):.1f} / {n_sections} | "
@@ -449,7 +434,7 @@ def course_tables(rows: list[dict], strategies: list[str], n_sections: int, time
         rs = [r for r in rows if strategy == "all" or r["strategy"] == strategy]
         fired, fired_ok = sum(r["stuck_fired"] for r in rs), sum(r["stuck_fired_matched"] for r in rs)
         true, true_ok = sum(r["stuck_true"] for r in rs), sum(r["stuck_true_matched"] for r in rs)
-        p, rc = wilson(fired_ok, fired), wilson(true_ok, true)
+        p, rc = rate_interval(fired_ok, fired), rate_interval(true_ok, true)
         lines.append(f"| {strategy} | {fired} | {true} | "
                      + ("-" if fired == 0 else f"{fired_ok}/{fired} = {p[0]:.2f} [{p[1]:.2f}, {p[2]:.2f}]") + " | "
                      + ("-" if true == 0 else f"{true_ok}/{true} = {rc[0]:.2f} [{rc[1]:.2f}, {rc[2]:.2f}]") + " |")
@@ -536,7 +521,7 @@ def fall_experiment(config: Go2CourseEvalConfig, log) -> str:
         n, k_ok = len(outcomes[kind]), int(sum(outcomes[kind]))
         if n == 0:
             continue
-        rate = wilson(k_ok, n)
+        rate = rate_interval(k_ok, n)
         label = "flat" if kind == "flat" else f"slope {config.fall_slope_deg:g} deg"
         lines.append(f"| {label} | {n} | {k_ok}/{n} = {100 * rate[0]:.0f} % [{100 * rate[1]:.0f}, {100 * rate[2]:.0f}] "
                      f"| {_fmt(mean_interval(times[kind]))} |")

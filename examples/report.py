@@ -125,6 +125,8 @@ SECTIONS = {s.name: s for s in (
     Section("bench-footstep", _bench_table("footstep")),
     Section("go2", tables.go2),
     Section("bench-go2", _bench_table("go2")),
+    Section("go2-course", tables.go2_course),
+    Section("go2-falls", tables.go2_falls),
     Section("bench-ray", _bench_table("ray")),
     Section("push-battery", tables.push_battery),
     Section("strong-pushes", tables.strong_pushes),

@@ -250,6 +250,34 @@ def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     return commands, "\n".join(lines)
 
 
+# ----- Go2 course (autonomy) --------------------------------------------------------------------------------
+def _go2_course_report(argv: list[str], out: str) -> str:
+    """Runs ``leglab eval go2-course`` with ``--out out``; its report.md without the title and the wall time."""
+    leglab(argv)
+    with open(os.path.join(out, "report.md")) as f:
+        text = f.read()
+    text = re.sub(r"^# .*\n\n", "", text)
+    text = re.sub(r"^## (.*)$", r"**\1**", text, flags=re.M)  # the README gives the headings
+    return re.sub(r"\n\n\(\d+ s wall\)\s*$", "", text).strip()
+
+
+def go2_course(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """Course runs per escape strategy (completion, course time, falls, escapes) and leg-odometry stuck detection
+    against the simulator's ground truth."""
+    out = os.path.join(scratch, "go2_course")
+    argv = ["eval", "go2-course", "--runs", "1" if quick else "20", "--seed", "0", "--time-limit",
+            "10" if quick else "150", "--set", "max_resets=4", "--set", "experiments=[course]", "--out", out]
+    return [argv], _go2_course_report(argv, out)
+
+
+def go2_falls(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """Fall recovery over seeded falls, half on flat ground, half on a 10 deg slope."""
+    out = os.path.join(scratch, "go2_falls")
+    argv = ["eval", "go2-course", "--falls", "2" if quick else "100", "--seed", "0", "--set", "experiments=[falls]",
+            "--set", "fall_time_sec=" + ("2" if quick else "12"), "--out", out]
+    return [argv], _go2_course_report(argv, out)
+
+
 # ----- Ant study ------------------------------------------------------------------------------------------
 def ant_study(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     """The Ant study's tables, rows that have runs (``runs/ant_study_reduced``, where ``leglab train ant-study``
