@@ -9,6 +9,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from leglab.models.go2 import LEGS, P_BH, Go2PlantConfig, make_go2_plant
 from leglab.systems.quadruped.fall_detector import FallDetector, base_tilt
+from leglab.systems.quadruped.observation import rotation_wb
 from leglab.systems.quadruped.leg_kinematics import foot_jacobian, foot_position, leg_ik, side_sign
 
 
@@ -71,6 +72,27 @@ def test_fall_is_detected_after_the_hold_time():
     simulator.AdvanceTo(1.6)
     assert fall.get_tilt_output_port().Eval(fc)[0] > np.deg2rad(60)
     assert fall.get_fallen_output_port().Eval(fc)[0] == 1.0
+
+
+def test_a_tumbling_base_drifts_its_state_quaternion_and_tilt_and_rotation_ignore_the_length():
+    """A discrete plant does not renormalize the state's quaternion (drake#14800): base_tilt and rotation_wb
+    must agree with Drake's own (normalized) base pose whatever the length."""
+    diagram, go2, _ = _standing_diagram(0.01)
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    pc = go2.plant.GetMyMutableContextFromRoot(context)
+    q = go2.q0.copy()
+    q[6] = 0.6
+    go2.plant.SetPositions(pc, q)
+    v = np.zeros(go2.plant.num_velocities())
+    v[0:3] = [6.0, 2.0, 1.0]  # w_WB: tumbling as it drops
+    go2.plant.SetVelocities(pc, v)
+    simulator.AdvanceTo(0.8)
+    quat = go2.plant.GetPositions(pc)[0:4]
+    assert abs(np.linalg.norm(quat) - 1.0) > 0.01  # the drift this test is about
+    R = go2.plant.EvalBodyPoseInWorld(pc, go2.base).rotation().matrix()
+    assert np.allclose(rotation_wb(quat), R, atol=1e-9)
+    assert base_tilt(quat) == pytest.approx(np.arccos(np.clip(R[2, 2], -1, 1)), abs=1e-9)
 
 
 def test_leg_kinematics_match_drake():

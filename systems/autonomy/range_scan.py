@@ -24,7 +24,8 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 def base_pose_2d(x: np.ndarray, nq: int) -> tuple[float, float, float]:
     """(x, y, yaw) of the base (m, m, rad) from a plant state with q = [qw, qx, qy, qz, x, y, z, ...]."""
     w, qx, qy, qz = x[0:4]
-    yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    n2 = w * w + qx * qx + qy * qy + qz * qz  # the state's quaternion drifts from unit length (see rotation_wb)
+    yaw = math.atan2(2.0 * (w * qz + qx * qy), n2 - 2.0 * (qy * qy + qz * qz))
     return float(x[4]), float(x[5]), yaw
 
 

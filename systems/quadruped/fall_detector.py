@@ -17,9 +17,10 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 
 def base_tilt(quaternion_wxyz: np.ndarray) -> float:
-    """Angle (rad) between the body z axis and the world z axis, for a unit quaternion [w, x, y, z]."""
+    """Angle (rad) between the body z axis and the world z axis, for a quaternion [w, x, y, z] of any nonzero
+    length (a plant state's quaternion drifts from unit length: see ``rotation_wb``)."""
     w, x, y, z = quaternion_wxyz
-    r22 = 1.0 - 2.0 * (x * x + y * y)
+    r22 = 1.0 - 2.0 * (x * x + y * y) / (w * w + x * x + y * y + z * z)
     return float(np.arccos(np.clip(r22, -1.0, 1.0)))
 
 

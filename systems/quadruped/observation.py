@@ -40,8 +40,10 @@ COMMAND_SCALE = np.array([2.0, 2.0, 0.25])
 
 
 def rotation_wb(quaternion_wxyz: np.ndarray) -> np.ndarray:
-    """R_WB (3x3) of a unit quaternion [w, x, y, z]."""
-    w, x, y, z = quaternion_wxyz
+    """R_WB (3x3) of a quaternion [w, x, y, z], normalized here: the quaternion in a discrete plant's state drifts
+    from unit length when the base spins (Drake normalizes before use, drake#14800; about 17 % after 1 s of a
+    tumbling Go2), and the unnormalized formula would then not be a rotation."""
+    w, x, y, z = np.asarray(quaternion_wxyz, float) / np.linalg.norm(quaternion_wxyz)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
