@@ -99,8 +99,9 @@ class CourseConfig:
 
     name: str = "course"
     sections: list[CourseSection] = field(default_factory=list)
-    waypoints_m: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [10.0, 0.0]])
-    """Path [x, y] in W, m (start to goal)."""
+    waypoints_m: list[list[float]] = field(default_factory=lambda: [[0.0, 0.0], [11.0, 0.0]])
+    """Path [x, y] in W, m, from the start to past the goal line: a path follower stops within its goal tolerance
+    of the last waypoint, so a path that ends on the goal line leaves the robot standing just short of it."""
     goal_x_m: float = 10.0
     """The course is done when the base passes this x, m."""
     corridor_width_m: float = 2.0

@@ -272,6 +272,20 @@ def test_shipped_course_has_the_qrc_sections():
     assert course_boxes(small)[0].center_m == [1.5, 0.0, 0.05]
 
 
+def test_the_path_follower_walks_over_the_goal_line_of_every_shipped_course():
+    """The follower stops within goal_tolerance_m of the last waypoint: a path that ended on the goal line left
+    runs standing 0.1 m short of it until the time limit."""
+    c = PathFollowerConfig()
+    angles = np.linspace(-np.pi / 2, np.pi / 2, 37)
+    for name, path in COURSE_FILES.items():
+        course = load_course(path)
+        follower = PathFollower(course.waypoints_m, c, nq=NQ, nv=NV, angles_rad=angles)
+        y_goal = float(np.interp(course.goal_x_m, *np.array(course.waypoints_m).T))
+        for x in (course.goal_x_m - 0.3, course.goal_x_m - 0.05):
+            cmd, _ = follower.command(x, y_goal, 0.0, np.full(37, 2.0))
+            assert cmd[0] > 0.3, (name, x, cmd)
+
+
 # --- closed loop on the simulated Go2 ------------------------------------------------------------
 def _policy_fn():
     model = sb3_runner.load_model(POLICY, observation_space=gym.spaces.Box(-np.inf, np.inf, (202,), np.float32),

@@ -7,7 +7,8 @@ corridor_width_m: 2.0
 wall_height_m: 0.5
 wall_thickness_m: 0.1
 goal_x_m: 13.0
-waypoints_m: [[0.0, 0.0], [4.5, 0.0], [6.0, 0.15], [7.2, -0.1], [8.4, 0.0], [13.0, 0.0]]
+# the path ends 0.8 m past the goal line: the path follower stops 0.2 m before its last waypoint
+waypoints_m: [[0.0, 0.0], [4.5, 0.0], [6.0, 0.15], [7.2, -0.1], [8.4, 0.0], [13.8, 0.0]]
 sections:
   # crossing ramps: two ramps up to 5 cm and down (about 5 deg), diagonal (+-15 deg yaw), staircases of 5 mm slabs
   - name: crossing_ramps
