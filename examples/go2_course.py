@@ -543,6 +543,8 @@ def evaluate(args) -> int:
     check_output_dir("--out", config.out)
     os.makedirs(config.out, exist_ok=True)
     log_path = os.path.join(config.out, "eval_runs.log")
+    if not config.from_logs:  # one run per log: a rerun into the same --out must not be counted twice by from_logs
+        open(log_path, "w").close()
 
     def log(text: str) -> None:
         print(text, flush=True)
