@@ -289,7 +289,12 @@ def ant_study(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
         return [argv], f"No Ant study runs found in {runs} (`leglab train ant-study` makes them)."
     leglab(argv)
     with open(os.path.join(out, "report.md")) as f:
-        tables = markdown_tables(f.read())
+        text = f.read()
+    tables = markdown_tables(text)
+    if not quick:  # the README's learning-curve figure
+        curves = os.path.join(out, "curves_ppo_dr0.png")
+        if os.path.isfile(curves):
+            shutil.copy(curves, os.path.join(DOCS, "ant_study_ppo_curves.png"))
     lines = []
     for heading, rows in tables.items():
         if not heading.startswith("Table"):
@@ -300,6 +305,9 @@ def ant_study(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
         keys = list(ran[0])
         lines += [f"**{heading}** (ours / paper's)", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
         lines += ["| " + " | ".join(r[k] for k in keys) + " |" for r in ran] + [""]
+    claims = text.split("## The paper's claims, checked on these runs", 1)
+    if lines and len(claims) == 2:
+        lines += ["**The paper's claims, checked on these runs**", "", claims[1].strip()]
     return [argv], "\n".join(lines).strip() or f"No Ant study runs found in {runs}."
 
 
