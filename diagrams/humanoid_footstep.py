@@ -29,6 +29,7 @@ from pydrake.systems.primitives import Demultiplexer
 from leglab.config import Check
 from leglab.diagrams.humanoid_lip_walking import HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking
 from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
+from leglab.systems.disturbances.scheduled_push import StrongPushConfig
 from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
 from leglab.systems.policies.footstep_displacement import FootstepDisplacement, FootstepDisplacementConfig
 from leglab.systems.policies.footstep_observation import FootstepObservation
@@ -95,6 +96,9 @@ class FootstepDiagramConfig:
     LIP diagram with the same planner and IS-MPC, diagrams/humanoid_lip_walking.py: for fast pretraining)."""
     lip: LipWalkingConfig = field(default_factory=LipWalkingConfig)
     """The LIP model's plant (lag, noise, force and slope gains) and fall bound (model "lip" only)."""
+    strong_pushes: StrongPushConfig = field(default_factory=StrongPushConfig)
+    """The random strong-push protocol, a new schedule per episode (``enabled``); on the G1 at ``body_name``, on
+    the LIP at its CoM."""
 
     def validate(self, check: Check) -> None:
         check.range("control_period_sec", 1e-3, 1.0)
@@ -143,8 +147,15 @@ def walking_config(config: FootstepDiagramConfig, plan: str):
                                   initial_ds_duration=config.initial_ds_duration,
                                   num_displaced=config.num_displaced, commit="touchdown")
     forces = dataclasses.replace(base.random_forces, probability_per_period=config.force_probability)
+    sp = config.strong_pushes
+    slots = sp.max_pushes(plan_end_bound(config, plan)) if sp.enabled else 0
     return dataclasses.replace(base, planner=planner, random_forces_enabled=bool(config.random_forces),
-                               random_forces=forces)
+                               random_forces=forces, push_slots=slots, push_bodies=[sp.body_name])
+
+
+def plan_end_bound(config: FootstepDiagramConfig, plan: str) -> float:
+    """An upper bound on a plan's end time (s): the initial double support, the segments, a closing step."""
+    return config.initial_ds_duration + sum(seg[0] for seg in PLANS[plan]) + 2.0
 
 
 def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=None,

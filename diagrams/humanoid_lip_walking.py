@@ -223,7 +223,7 @@ def make_humanoid_lip_walking(config: HumanoidLipWalkingConfig | None = None, *,
     forces = builder.AddNamedSystem("forces", Adder(2, 3))
     builder.Connect(forces.get_output_port(), lip.get_external_force_input_port())
     pushes = builder.AddNamedSystem("pushes", ScheduledPushSource(wc.pushes, None,
-                                                                  slots=max(PUSH_SLOTS, len(wc.pushes))))
+                                                                  slots=max(PUSH_SLOTS, len(wc.pushes), wc.push_slots)))
     builder.Connect(pushes.GetOutputPort("force_W"), forces.get_input_port(1))
     random_forces = None
     if wc.random_forces_enabled:

@@ -104,11 +104,17 @@ class HumanoidWalkingConfig:
     """Random forces (bodies, probability per period, magnitudes, seed)."""
     pushes: list[Push] = field(default_factory=list)
     """Scheduled pushes (start, body, force in W, duration)."""
+    push_slots: int = 0
+    """Rows of the push schedule beyond ``pushes``, for schedules drawn per episode (``pushes.set_pushes``); the
+    push source is built when ``pushes`` or this is non-empty."""
+    push_bodies: list[str] = field(default_factory=lambda: ["torso_link"])
+    """Bodies that schedules drawn per episode may push (with ``push_slots``)."""
     terrain_follow: bool = True
     """Swing targets and CoM height follow the measured support-sole height and tilt (the controllers'
     only knowledge of the ground); False uses the plan's z = 0 and flat feet."""
 
     def validate(self, check: Check) -> None:
+        check.range("push_slots", 0, 10_000)
         if abs(self.mpc.dt - self.planner.update_period) > 1e-12 and self.planner.update_period > self.mpc.dt:
             key = check.key("planner") + ".update_period"
             raise ConfigError(key, f"{key}={self.planner.update_period} must be <= mpc.dt={self.mpc.dt}")
@@ -241,8 +247,10 @@ def make_humanoid_walking(config: HumanoidWalkingConfig | None = None, *, meshca
         random_forces = builder.AddNamedSystem("random_forces", ExternalForceSource(config.random_forces, plant))
         builder.Connect(random_forces.get_spatial_forces_output_port(), forces.get_spatial_forces_input_port(0))
     pushes = None
-    if config.pushes:
-        pushes = builder.AddNamedSystem("pushes", ScheduledPushSource(config.pushes, plant))
+    if config.pushes or config.push_slots:
+        pushes = builder.AddNamedSystem("pushes", ScheduledPushSource(
+            config.pushes, plant, slots=max(len(config.pushes), config.push_slots),
+            body_names=config.push_bodies if config.push_slots else ()))
         builder.Connect(pushes.get_spatial_forces_output_port(), forces.get_spatial_forces_input_port(1))
 
     # Planner, MPC, swing trajectories.

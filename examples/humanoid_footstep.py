@@ -171,7 +171,8 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--episodes", type=positive_int, default=50, help="episodes per condition (default 50)")
     parser.add_argument("--seed", type=int, default=1000, help="episode i of every condition uses seed + i")
     parser.add_argument("--plan", default="validation", help=f"plan: {', '.join(PLANS)} (default validation)")
-    parser.add_argument("--conditions", default="forces,slope,both", help="comma list of forces, slope, both")
+    parser.add_argument("--conditions", default="forces,slope,both",
+                        help="comma list of forces, slope, both, strong_pushes")
     parser.add_argument("--plots", metavar="DIR", help="write the IS-MPC report plots here")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
     add_config_flag(parser, "--slope-range", metavar="LO,HI", type=_slope_range, example="1,2",
@@ -262,7 +263,10 @@ def force_instants(source, context, t_end: float) -> list[float]:
 
 
 CONDITIONS = {"forces": dict(random_forces=True, slope="none"), "slope": dict(random_forces=False, slope="range"),
-              "both": dict(random_forces=True, slope="range")}
+              "both": dict(random_forces=True, slope="range"),
+              "strong_pushes": dict(random_forces=False, slope="none", strong_pushes=True)}
+"""Held-out conditions of ``eval humanoid-footstep --conditions``: the random-force protocol, the slope range,
+both, and the random strong-push protocol (``env.strong_pushes``) on flat ground."""
 
 
 def _summary(name: str, stats: list[EpisodeStats]) -> str:
@@ -319,12 +323,15 @@ def evaluate(args) -> int:
         act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)),
                                                        "vecnormalize.pkl"), deterministic=not args.stochastic)
         label = args.policy
-    print(f"{ENV_ID} {label}: approach {base.approach}{' learned xi' if base.learn_xi else ''}, "
+    print(f"{ENV_ID} (model {base.model}) {label}: approach {base.approach}{' learned xi' if base.learn_xi else ''}, "
           f"policy {base.policy_type}, plan {args.plan}, {args.episodes} episodes per condition, "
           f"slope magnitudes uniform in {base.slope_range_deg} deg about x and y (random signs) where on")
     traces = {}
     for cond in conditions:
-        cfg = dataclasses.replace(base, plans=[args.plan], **CONDITIONS[cond])
+        overrides = dict(CONDITIONS[cond])
+        overrides["strong_pushes"] = dataclasses.replace(base.strong_pushes,
+                                                         enabled=bool(overrides.pop("strong_pushes", False)))
+        cfg = dataclasses.replace(base, plans=[args.plan], **overrides)
         env = make_env(cfg)
         if model is not None:
             sb3_runner.check_policy_spaces(args.policy, env.observation_space, env.action_space)

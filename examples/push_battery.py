@@ -38,7 +38,7 @@ from leglab.examples.bisection import largest_passing
 from leglab.errors import UsageError, check_range
 from leglab.examples.humanoid_walk import load_scenario, run_episode, with_disturbances
 from leglab.examples.stats import wilson_interval
-from leglab.systems.disturbances.scheduled_push import Push
+from leglab.systems.disturbances.scheduled_push import Push, StrongPushConfig, strong_push_schedule
 from leglab.systems.planners.footstep_planner import plan_footsteps
 
 CONTROLLERS = ("fixed", "adaptive", "adaptive+timing")
@@ -248,19 +248,10 @@ def polar_plots(results: dict, folder: str) -> list[str]:
 
 
 # ----- strong-push protocol ------------------------------------------------------------------------------
-def strong_pushes(plan, seed: int, *, low: float = 20.0, high: float = 80.0, period: float = 2.0,
-                  first: float = 2.5, jitter: float = 0.8):
-    """The strong-push schedule of one seed: a 0.1 s torso push every ``period`` s from ``first`` s (+ U(0, jitter)),
-    magnitude U(low, high) N, direction U(0, 2 pi), until the plan ends."""
-    rng = np.random.default_rng(seed)
-    pushes, t = [], first
-    while t + jitter < plan.t_end - 0.5:
-        start = t + float(rng.uniform(0.0, jitter))
-        mag, ang = float(rng.uniform(low, high)), float(rng.uniform(0.0, 2 * np.pi))
-        pushes.append(Push(start_sec=start, body_name=PUSH_BODY, force_W=[mag * math.cos(ang), mag * math.sin(ang), 0.0],
-                           duration_sec=PUSH_DURATION))
-        t += period
-    return pushes
+def strong_pushes(plan, seed: int):
+    """The strong-push schedule of one seed (``StrongPushConfig``'s defaults: a 0.1 s torso push every 2 s from
+    2.5 s (+ U(0, 0.8)), magnitude U(20, 80) N, direction U(0, 2 pi), until the plan ends)."""
+    return strong_push_schedule(plan.t_end, np.random.default_rng(seed), StrongPushConfig(body_name=PUSH_BODY))
 
 
 def run_strong_pushes(base, *, controllers, seeds: int, log=print, partial: str | None = None) -> dict:

@@ -172,3 +172,16 @@ def test_frame_stacking_is_gymnasiums_wrapper_oldest_first():
     assert np.array_equal(obs0[:n], obs0[n:])  # padded with the reset observation
     obs1, *_ = env.step(np.zeros(env.action_space.shape, np.float32))
     assert np.array_equal(obs1[:n], obs0[n:]) and not np.array_equal(obs1[n:], obs0[n:])
+
+
+def test_strong_pushes_reach_the_g1_torso():
+    """env.strong_pushes on the full G1 env: a schedule per episode, on the torso (the push source resolved it)."""
+    from leglab.systems.disturbances.scheduled_push import StrongPushConfig
+
+    env = make_env(plans=["spot"], random_forces=False, strong_pushes=StrongPushConfig(enabled=True))
+    env.reset(seed=5)
+    walking = env.unwrapped.current.h.walking
+    source = walking.pushes
+    ctx = source.GetMyContextFromRoot(env.unwrapped.drake_env.context)
+    pushes = source.pushes(ctx)
+    assert len(pushes) >= 2 and all(p.body_name == "torso_link" for p in pushes)

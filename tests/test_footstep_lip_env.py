@@ -18,7 +18,7 @@ from leglab.diagrams.humanoid_footstep import FootstepDiagramConfig, walking_con
 from leglab.diagrams.humanoid_lip_walking import (HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking,
                                                 walking_at_period)
 from leglab.systems.controllers.lip import lip_closed_form, lip_eta
-from leglab.systems.disturbances.scheduled_push import Push
+from leglab.systems.disturbances.scheduled_push import Push, StrongPushConfig, strong_push_schedule
 from leglab.systems.planners.footstep_plan import FootstepPlan
 from leglab.systems.plants.lip_plant import LipPlant, LipPlantConfig
 from leglab.systems.plants.lip_support import convex_hull, nearest_in_polygon, sole_box, support_polygon
@@ -222,3 +222,36 @@ def test_adaptive_footsteps_recover_a_push_fixed_ones_lose(footsteps):
         t += 0.1
         sim.AdvanceTo(t)
     assert h.termination_name(ctx) == ("plan_finished" if footsteps == "adaptive" else "mpc_failure")
+
+
+def test_strong_push_schedule_follows_the_protocol():
+    c = StrongPushConfig()
+    draws = [strong_push_schedule(22.8, np.random.default_rng(seed), c) for seed in range(20)]
+    assert draws[3] == strong_push_schedule(22.8, np.random.default_rng(3), c)  # seeded
+    assert draws[3] != draws[4]
+    for pushes in draws:
+        assert 0 < len(pushes) <= c.max_pushes(22.8)
+        for k, p in enumerate(pushes):
+            lo = c.first_sec + k * c.period_sec
+            assert lo <= p.start_sec <= lo + c.jitter_sec and p.start_sec + p.duration_sec < 22.8 - 0.5
+            assert c.low_n <= np.hypot(*p.force_W[:2]) <= c.high_n and p.force_W[2] == 0.0
+            assert p.body_name == "torso_link" and p.duration_sec == 0.1
+
+
+def test_env_draws_a_strong_push_schedule_per_episode():
+    env = make_env(plans=["forward"], random_forces=False, strong_pushes=StrongPushConfig(enabled=True))
+    schedules = []
+    for seed in (0, 0, 1):
+        env.reset(seed=seed)
+        walking = env.unwrapped.current.h.walking
+        ctx = env.unwrapped.drake_env.context
+        schedules.append(walking.pushes.pushes(walking.pushes.GetMyContextFromRoot(ctx)))
+    assert schedules[0] == schedules[1] and schedules[0] != schedules[2] and len(schedules[0]) >= 2
+    first = schedules[2][0]
+    zero = np.zeros(env.action_space.shape, np.float32)
+    force = walking.pushes.get_force_output_port()
+    while env.unwrapped.drake_env.context.get_time() < first.start_sec + 0.05:
+        _, _, term, trunc, info = env.step(zero)
+        assert not (term or trunc), info
+    applied = force.Eval(walking.pushes.GetMyContextFromRoot(env.unwrapped.drake_env.context))
+    assert np.allclose(applied, first.force_W)

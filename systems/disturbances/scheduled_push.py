@@ -30,6 +30,7 @@ vector input, like the three-link biped's hip).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -67,6 +68,55 @@ class Push:
     """How long the force is applied, in seconds."""
     p_BoBq_B: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     """Application point from the body origin, in metres, body frame."""
+
+
+@dataclass
+class StrongPushConfig:
+    """The random strong-push protocol: a 0.1 s horizontal push about every ``period_sec`` s, magnitude uniform in
+    [low_n, high_n] N, direction uniform in [0, 2 pi) (the push-battery issue's protocol for success rates)."""
+
+    enabled: bool = False
+    """Draw a new schedule per episode (envs) or per seed (studies)."""
+    low_n: float = 20.0
+    """Smallest magnitude, N."""
+    high_n: float = 80.0
+    """Largest magnitude, N."""
+    period_sec: float = 2.0
+    """One push per period, s."""
+    first_sec: float = 2.5
+    """Start of the first period, s (after the initial double support)."""
+    jitter_sec: float = 0.8
+    """Each push starts U(0, jitter_sec) into its period, s (a random gait phase)."""
+    duration_sec: float = 0.1
+    """Duration of each push, s."""
+    body_name: str = "torso_link"
+    """The pushed body (a model without bodies, e.g. the LIP, takes the force on its CoM)."""
+
+    def validate(self, check) -> None:
+        check.range("low_n", 0.0, 1e4)
+        check.range("high_n", self.low_n, 1e4)
+        check.range("period_sec", 0.05, 1e3)
+        check.range("first_sec", 0.0, 1e3)
+        check.range("jitter_sec", 0.0, self.period_sec)
+        check.range("duration_sec", 1e-3, self.period_sec)
+
+    def max_pushes(self, t_end: float) -> int:
+        """An upper bound on the pushes of a schedule for a plan ending at t_end (s): the slots to reserve."""
+        return max(0, math.ceil((t_end - self.first_sec) / self.period_sec) + 1)
+
+
+def strong_push_schedule(t_end: float, rng: np.random.Generator, config: StrongPushConfig) -> list[Push]:
+    """One draw of the strong-push protocol for a plan ending at ``t_end`` (s): pushes every ``period_sec`` from
+    ``first_sec`` (+ U(0, jitter_sec)) while they end at least 0.5 s before t_end."""
+    c = config
+    pushes, t = [], c.first_sec
+    while t + c.jitter_sec < t_end - 0.5:
+        start = t + float(rng.uniform(0.0, c.jitter_sec))
+        mag, ang = float(rng.uniform(c.low_n, c.high_n)), float(rng.uniform(0.0, 2 * np.pi))
+        pushes.append(Push(start_sec=start, body_name=c.body_name, force_W=[mag * math.cos(ang), mag * math.sin(ang),
+                                                                            0.0], duration_sec=c.duration_sec))
+        t += c.period_sec
+    return pushes
 
 
 class ScheduledPushSource(LeafSystem):

@@ -43,6 +43,7 @@ import numpy as np
 from leglab.config import Check, validate_config
 from leglab.diagrams.humanoid_footstep import PLANS, TRAINING_PLANS, FootstepDiagramConfig, make_footstep_diagram
 from leglab.errors import UsageError
+from leglab.systems.disturbances.scheduled_push import strong_push_schedule
 from leglab.systems.estimators.walking_monitor import NONE, PLAN_FINISHED, REASON_NAMES
 from leglab.systems.policies.footstep_observation import E_L, L_XY
 from leglab.training.drake_env import DrakeEnv
@@ -151,6 +152,10 @@ class _PlanEnv:
         if h.walking.random_forces is not None:
             h.walking.random_forces.reset(h.walking.random_forces.GetMyMutableContextFromRoot(context), rng)
         c = self.config
+        if c.strong_pushes.enabled:
+            source = h.walking.pushes
+            source.set_pushes(source.GetMyMutableContextFromRoot(context),
+                              strong_push_schedule(h.nominal_plan.t_end, rng, c.strong_pushes))
         if c.slope == "curriculum":
             self._slope = self.owner.curriculum.sample_slope(rng)
         elif c.slope == "range":
