@@ -30,6 +30,7 @@ from leglab.config import Check
 from leglab.diagrams.humanoid_lip_walking import HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking
 from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
 from leglab.systems.disturbances.scheduled_push import StrongPushConfig
+from leglab.systems.planners.footstep_planner import plan_footsteps
 from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
 from leglab.systems.policies.footstep_displacement import FootstepDisplacement, FootstepDisplacementConfig
 from leglab.systems.policies.footstep_observation import FootstepObservation
@@ -148,14 +149,9 @@ def walking_config(config: FootstepDiagramConfig, plan: str):
                                   num_displaced=config.num_displaced, commit="touchdown")
     forces = dataclasses.replace(base.random_forces, probability_per_period=config.force_probability)
     sp = config.strong_pushes
-    slots = sp.max_pushes(plan_end_bound(config, plan)) if sp.enabled else 0
+    slots = sp.max_pushes(plan_footsteps(planner).t_end) if sp.enabled else 0
     return dataclasses.replace(base, planner=planner, random_forces_enabled=bool(config.random_forces),
                                random_forces=forces, push_slots=slots, push_bodies=[sp.body_name])
-
-
-def plan_end_bound(config: FootstepDiagramConfig, plan: str) -> float:
-    """An upper bound on a plan's end time (s): the initial double support, the segments, a closing step."""
-    return config.initial_ds_duration + sum(seg[0] for seg in PLANS[plan]) + 2.0
 
 
 def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=None,
