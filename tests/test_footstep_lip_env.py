@@ -255,3 +255,24 @@ def test_env_draws_a_strong_push_schedule_per_episode():
         assert not (term or trunc), info
     applied = force.Eval(walking.pushes.GetMyContextFromRoot(env.unwrapped.drake_env.context))
     assert np.allclose(applied, first.force_W)
+
+
+def test_push_curriculum_caps_the_magnitudes_at_the_level():
+    from leglab.training.footstep_reward import CurriculumConfig
+
+    sp = StrongPushConfig(enabled=True)
+    env = make_env(plans=["validation"], random_forces=False, strong_pushes=sp,
+                   curriculum=CurriculumConfig(push_start_fraction=0.25))
+    cap = sp.low_n + 0.25 * (sp.high_n - sp.low_n)
+    mags = []
+    for seed in range(5):
+        env.reset(seed=seed)
+        walking = env.unwrapped.current.h.walking
+        pushes = walking.pushes.pushes(walking.pushes.GetMyContextFromRoot(env.unwrapped.drake_env.context))
+        mags += [np.hypot(*p.force_W[:2]) for p in pushes]
+    assert len(mags) > 20 and sp.low_n <= min(mags) and max(mags) <= cap + 1e-9
+    env.unwrapped.curriculum.level = 100
+    env.reset(seed=0)
+    walking = env.unwrapped.current.h.walking
+    pushes = walking.pushes.pushes(walking.pushes.GetMyContextFromRoot(env.unwrapped.drake_env.context))
+    assert max(np.hypot(*p.force_W[:2]) for p in pushes) > cap

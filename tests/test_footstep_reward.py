@@ -73,3 +73,15 @@ def test_curriculum_levels():
     cur.level = 100
     sx, sy = cur.sample_slope(np.random.default_rng(0))
     assert np.deg2rad(3.4) <= abs(sx) <= np.deg2rad(6.8) and np.deg2rad(3.4) <= abs(sy) <= np.deg2rad(6.8)
+
+
+def test_push_curriculum_opens_the_magnitude_range_with_the_level():
+    assert SlopeCurriculum(CurriculumConfig()).push_range_fraction() == 1.0  # default: no push curriculum
+    cur = SlopeCurriculum(CurriculumConfig(push_start_fraction=0.25))
+    assert cur.push_range_fraction() == pytest.approx(0.25)
+    cur.level = 50
+    assert cur.push_range_fraction() == pytest.approx(0.625)
+    cur.level = 100
+    assert cur.push_range_fraction() == pytest.approx(1.0)
+    off = SlopeCurriculum(CurriculumConfig(enabled=False, push_start_fraction=0.25))
+    assert off.push_range_fraction() == 1.0  # no curriculum: the whole range

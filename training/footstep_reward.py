@@ -221,7 +221,7 @@ def reward_terms(x: RewardInputs, c: FootstepRewardConfig) -> dict[str, float]:
 # --- curriculum --------------------------------------------------------------------------------------
 @dataclass
 class CurriculumConfig:
-    """Slope curriculum of the IS-MPC report."""
+    """Slope curriculum of the IS-MPC report, optionally extended over strong-push magnitude."""
 
     enabled: bool = True
     """Use the curriculum (False: level fixed at initial_level)."""
@@ -239,8 +239,14 @@ class CurriculumConfig:
     """Points subtracted on a failure."""
     level_up_points: int = 6
     """Points needed to level up."""
+    push_start_fraction: float = 1.0
+    """Strong-push magnitudes over the curriculum (with ``env.strong_pushes``): at level 0 they are drawn in
+    [low_n, low_n + push_start_fraction (high_n - low_n)], and the upper end grows linearly to high_n at max_level
+    (1.0: no push curriculum, the whole range from the start). Only with ``slope: curriculum`` (training); a fixed
+    slope setting, as in the held-out evaluations, draws from the whole range."""
 
     def validate(self, check: Check) -> None:
+        check.range("push_start_fraction", 0.0, 1.0)
         check.range("max_level", 1, 10_000)
         check.range("initial_level", 0, self.max_level)
         check.range("slope_min_deg", 0.0, 17.0)
@@ -276,6 +282,12 @@ class SlopeCurriculum:
         """[low, high] of the slope magnitude at the current level, rad."""
         f = self.level / self.config.max_level
         return np.deg2rad(self.config.slope_min_deg) * f, np.deg2rad(self.config.slope_max_deg) * f
+
+    def push_range_fraction(self) -> float:
+        """The share of the strong-push magnitude range [low_n, high_n] open at the current level, 0..1."""
+        c = self.config
+        f = self.level / c.max_level if c.enabled else 1.0
+        return c.push_start_fraction + (1.0 - c.push_start_fraction) * f
 
     def sample_slope(self, rng: np.random.Generator) -> tuple[float, float]:
         """(slope_x_rad, slope_y_rad): magnitudes uniform in the level's range, random signs."""

@@ -153,9 +153,13 @@ class _PlanEnv:
             h.walking.random_forces.reset(h.walking.random_forces.GetMyMutableContextFromRoot(context), rng)
         c = self.config
         if c.strong_pushes.enabled:
+            sp = c.strong_pushes
+            if c.slope == "curriculum":  # the curriculum's level also opens the push magnitude range
+                sp = dataclasses.replace(sp, high_n=sp.low_n + (sp.high_n - sp.low_n)
+                                         * self.owner.curriculum.push_range_fraction())
             source = h.walking.pushes
             source.set_pushes(source.GetMyMutableContextFromRoot(context),
-                              strong_push_schedule(h.nominal_plan.t_end, rng, c.strong_pushes))
+                              strong_push_schedule(h.nominal_plan.t_end, rng, sp))
         if c.slope == "curriculum":
             self._slope = self.owner.curriculum.sample_slope(rng)
         elif c.slope == "range":
