@@ -107,7 +107,8 @@ class StrongPushConfig:
 
 def strong_push_schedule(t_end: float, rng: np.random.Generator, config: StrongPushConfig) -> list[Push]:
     """One draw of the strong-push protocol for a plan ending at ``t_end`` (s): pushes every ``period_sec`` from
-    ``first_sec`` (+ U(0, jitter_sec)) while they end at least 0.5 s before t_end."""
+    ``first_sec`` (+ U(0, jitter_sec)), for every period whose latest possible start (its start + jitter_sec) is
+    more than 0.5 s before t_end."""
     c = config
     pushes, t = [], c.first_sec
     while t + c.jitter_sec < t_end - 0.5:
