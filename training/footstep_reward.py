@@ -36,11 +36,13 @@ Frames: S support-sole frame (origin at the sole centre, yaw of the foot, z up).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from leglab.config import Check, validate_config
+from leglab.systems.disturbances.scheduled_push import StrongPushConfig
 from leglab.systems.estimators.walking_monitor import FALL, FEET_COLLISION, ID_INFEASIBLE, MPC_FAILURE, SIM_FAILURE
 
 # termination reason codes (leglab.systems.estimators.walking_monitor)
@@ -288,6 +290,11 @@ class SlopeCurriculum:
         c = self.config
         f = self.level / c.max_level if c.enabled else 1.0
         return c.push_start_fraction + (1.0 - c.push_start_fraction) * f
+
+    def strong_pushes_at_level(self, config: StrongPushConfig) -> StrongPushConfig:
+        """The strong-push protocol with its magnitude range capped at the current level (``push_range_fraction``)."""
+        return dataclasses.replace(config, high_n=config.low_n + (config.high_n - config.low_n)
+                                   * self.push_range_fraction())
 
     def sample_slope(self, rng: np.random.Generator) -> tuple[float, float]:
         """(slope_x_rad, slope_y_rad): magnitudes uniform in the level's range, random signs."""

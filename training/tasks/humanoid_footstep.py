@@ -155,8 +155,7 @@ class _PlanEnv:
         if c.strong_pushes.enabled:
             sp = c.strong_pushes
             if c.slope == "curriculum":  # the curriculum's level also opens the push magnitude range
-                sp = dataclasses.replace(sp, high_n=sp.low_n + (sp.high_n - sp.low_n)
-                                         * self.owner.curriculum.push_range_fraction())
+                sp = self.owner.curriculum.strong_pushes_at_level(sp)
             source = h.walking.pushes
             source.set_pushes(source.GetMyMutableContextFromRoot(context),
                               strong_push_schedule(h.nominal_plan.t_end, rng, sp))
