@@ -36,6 +36,7 @@ import numpy as np
 
 from leglab.examples.bisection import largest_passing
 from leglab.errors import UsageError, check_range
+from leglab.files import write_json
 from leglab.examples.humanoid_walk import load_scenario, run_episode, with_disturbances
 from leglab.examples.stats import wilson_interval
 from leglab.systems.disturbances.scheduled_push import Push, StrongPushConfig, strong_push_schedule
@@ -106,11 +107,21 @@ def bisect(config, plan, t_push: float, angle_deg: float, high: float, iteration
             "probes": [[m, why] for m, why in r.probes]}
 
 
+def _same_cell(cell: dict | None, t_push: float, high: float, iterations: int) -> bool:
+    """Whether a recorded bisection ``cell`` was run with these settings (push time, bound, halvings)."""
+    if not cell or "t_push" not in cell or len(cell.get("probes", ())) != iterations:
+        return False
+    return abs(cell["t_push"] - t_push) < 1e-9 and abs(cell["probes"][0][0] - 0.5 * high) < 1e-9
+
+
 def run_battery(base, *, controllers, scenarios, phases, directions, high: float, iterations: int, log=print,
-                partial: str | None = None) -> dict:
+                partial: str | None = None, previous: dict | None = None) -> dict:
     """{controller: {scenario: {phase: {angle: bisect result}}}} (see the module docstring). The controllers are
-    the inner loop (an interrupted run has comparable cells); ``partial``: JSON file rewritten after each cell."""
+    the inner loop (an interrupted run has comparable cells); ``partial``: JSON file rewritten after each cell;
+    ``previous``: results of an interrupted run (the same layout), whose cells run with the same push time, bound
+    and halvings are taken as they are instead of run again."""
     results: dict = {c: {s: {p: {} for p in phases} for s in scenarios} for c in controllers}
+    previous = previous or {}
     t0 = time.perf_counter()
     total = len(controllers) * len(scenarios) * len(phases) * len(directions)
     done = 0
@@ -122,16 +133,19 @@ def run_battery(base, *, controllers, scenarios, phases, directions, high: float
                     config = controller_config(scenario_config(base, scenario), controller)
                     plan = plan_footsteps(config.planner)
                     t_push = push_time(plan, step, phase)
-                    r = bisect(config, plan, t_push, angle, high, iterations)
-                    r["t_push"] = t_push
+                    old = previous.get(controller, {}).get(scenario, {}).get(phase, {}).get(str(angle))
+                    if _same_cell(old, t_push, high, iterations):
+                        r = old
+                    else:
+                        r = bisect(config, plan, t_push, angle, high, iterations)
+                        r["t_push"] = t_push
                     results[controller][scenario][phase][str(angle)] = r
                     done += 1
                     log(f"[{done}/{total} {time.perf_counter() - t0:6.0f} s] {controller} {scenario} {phase} "
                         f"{angle:3d} deg (t = {t_push:.2f} s): recovered {r['recovered_N']:.1f} N, "
                         f"fails at {r['failed_N']} ({r['failure']})")
                     if partial is not None:
-                        with open(partial, "w") as f:
-                            json.dump(results, f, indent=2)
+                        write_json(partial, results)
     return results
 
 
@@ -183,6 +197,24 @@ def comparison_markdown(results: dict) -> list[str]:
                 lines.append(f"| {scenario} | {phase} | {angle} deg | " + " | ".join(text) + " |")
     lines.append("| **weakest cell** | | | " + " | ".join(f"**{weakest[c][0]:.1f}** ({weakest[c][1]})"
                                                         for c in controllers) + " |")
+    return lines + [""]
+
+
+def summary_markdown(results: dict) -> list[str]:
+    """One row per controller: the issue's goal cells (lateral pushes at mid single support, both walks), the
+    weakest cell and the median over every cell measured for all the controllers."""
+    controllers = list(results)
+    keys = [(sc, ph, a) for sc, by_p in results[controllers[0]].items() for ph, row in by_p.items() for a in row
+            if all(a in results[c].get(sc, {}).get(ph, {}) for c in controllers)]
+    lines = ["| IS-MPC | lateral, mid single support: min over walks and sides [N] | weakest cell [N] | "
+             "median over cells [N] | cells |", "|---|---|---|---|---|"]
+    for c in controllers:
+        value = {k: results[c][k[0]][k[1]][k[2]]["recovered_N"] for k in keys}
+        mid = [v for (sc, ph, a), v in value.items() if ph == "mid" and a in ("90", "270")]
+        low = min(value, key=value.get)
+        goal = f"{min(mid):.1f}" if mid else "-"
+        lines.append(f"| {c} | {goal} | {value[low]:.1f} ({low[0]} {low[1]} {low[2]} deg) | "
+                     f"{float(np.median(list(value.values()))):.1f} | {len(value)} |")
     return lines + [""]
 
 
@@ -278,8 +310,7 @@ def run_strong_pushes(base, *, controllers, seeds: int, log=print, partial: str 
             lo, hi = wilson_interval(k, len(eps))
             results[controller] = {"success": k, "runs": len(eps), "wilson95": [lo, hi], "episodes": eps}
         if partial is not None:
-            with open(partial, "w") as f:
-                json.dump(results, f, indent=2)
+            write_json(partial, results)
     return results
 
 
@@ -321,6 +352,8 @@ def add_battery_arguments(parser) -> None:
                         help=f"battery directions: {', '.join(DIRECTION_SETS)} or comma-separated degrees")
     parser.add_argument("--battery-max-force", type=float, default=200.0, help="bisection bound, N (default 200)")
     parser.add_argument("--battery-iterations", type=int, default=6, help="bisection steps (default 6: 3.1 N)")
+    parser.add_argument("--resume", action="store_true", help="battery: take the cells of an interrupted run "
+                        "(push_battery.partial.json in --out) that used the same push time, bound and steps")
 
 
 def _directions(text: str) -> tuple[int, ...]:
@@ -346,10 +379,15 @@ def run_battery_args(args, base, out: str, log=print) -> list[str]:
         scenarios = _list(args.scenarios, tuple(SCENARIOS), "--scenarios")
         phases = _list(args.phases, tuple(PHASES), "--phases")
         directions = _directions(args.directions)
+        partial = os.path.join(out, "push_battery.partial.json")
+        previous = None
+        if args.resume and os.path.exists(partial):
+            with open(partial) as f:
+                previous = json.load(f)
         results = run_battery(base, controllers=controllers, scenarios=scenarios, phases=phases,
                               directions=directions, high=args.battery_max_force,
                               iterations=args.battery_iterations, log=log,
-                              partial=os.path.join(out, "push_battery.partial.json"))
+                              partial=partial, previous=previous)
         md = battery_markdown(results, high=args.battery_max_force, iterations=args.battery_iterations)
         with open(os.path.join(out, "push_battery.json"), "w") as f:
             json.dump(results, f, indent=2)

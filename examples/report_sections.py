@@ -10,14 +10,17 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import multiprocessing
 import os
 import re
 import shutil
+from concurrent.futures import ProcessPoolExecutor
 from typing import Sequence
 
 from leglab import cli
 from leglab.errors import UsageError
-from leglab.examples.push_battery import comparison_markdown, merge_results, polar_plots, strong_markdown
+from leglab.examples.push_battery import (battery_markdown, merge_results, polar_plots, strong_markdown,
+                                          summary_markdown)
 from leglab.training.policies import shipped_policy_dir
 
 DOCS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs")
@@ -167,24 +170,33 @@ def footstep_agent(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
 
 # ----- IS-MPC push battery and strong pushes ---------------------------------------------------------------
 def push_battery(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
-    """The three IS-MPC controllers side by side (lateral pushes; straight: mid single and double support;
-    turning: mid single support), and the polar plots in docs/."""
-    runs = [("straight", "mid,ds"), ("turning", "mid")]
+    """The three IS-MPC controllers side by side: the full battery (8 directions x 4 phases, straight and turning
+    walks, one process per walk; ``--resume`` takes the cells of an interrupted report), and the polar plots in
+    docs/."""
     commands, paths = [], []
-    for scenario, phases in runs:
+    for scenario in ("straight", "turning"):
         out = os.path.join(scratch, f"battery_{scenario}")
-        argv = ["run", "humanoid-push-study", "--battery", "--scenarios", scenario, "--phases", phases,
-                "--directions", "lateral", "--out", out]
+        argv = ["run", "humanoid-push-study", "--battery", "--scenarios", scenario, "--out", out]
         if quick:
-            argv += ["--battery-iterations", "1", "--battery-max-force", "10", "--controllers", "fixed"]
-        leglab(argv)
+            argv += ["--phases", "mid", "--directions", "lateral", "--battery-iterations", "1",
+                     "--battery-max-force", "10", "--controllers", "fixed"]
+        else:
+            argv += ["--resume"]
         commands.append(argv)
         paths.append(os.path.join(out, "push_battery.json"))
+    if quick:
+        for argv in commands:
+            leglab(argv)
+    else:
+        with ProcessPoolExecutor(len(commands), mp_context=multiprocessing.get_context("spawn")) as pool:
+            list(pool.map(leglab, commands))
     results = merge_results(paths)
     if not quick:
         for path in polar_plots(results, scratch):
             shutil.copy(path, os.path.join(DOCS, os.path.basename(path)))
-    return commands, "\n".join(comparison_markdown(results)).strip()
+    lines = summary_markdown(results) + battery_markdown(results, high=10.0 if quick else 200.0,
+                                                         iterations=1 if quick else 6)
+    return commands, "\n".join(lines).strip()
 
 
 def strong_pushes(quick: bool, scratch: str) -> tuple[list[list[str]], str]:

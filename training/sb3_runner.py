@@ -56,6 +56,7 @@ from pydrake.common.yaml import yaml_dump_typed
 
 from leglab.config import Check, add_config_flag, int_at_least, load_config, resolve_config, validate_config
 from leglab.errors import UsageError
+from leglab.files import atomic_write
 from leglab.provenance import git_sha
 from leglab.training import checkpoints
 from leglab.training.envs import ENV_IDS_BY_POLICY_FOLDER
@@ -382,29 +383,16 @@ def evaluate(policy, env: gym.Env, episodes: int, seed: int = 0, *, deterministi
 
 
 # --- files -----------------------------------------------------------------------------------
-def _atomic(path: str, write: Callable[[str], None], suffix: str = "") -> None:
-    """write(tmp_path) then os.replace(tmp_path, path); the file gets the user's umask like any output."""
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    tmp = os.path.join(folder, f".tmp-{os.getpid()}-{os.path.basename(path)}{suffix}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def save_model(model, path: str) -> None:
     """Saves an SB3 model atomically to ``path`` (a .zip)."""
-    _atomic(path, lambda tmp: model.save(tmp), suffix=".zip")
+    atomic_write(path, lambda tmp: model.save(tmp), suffix=".zip")
 
 
 def _write_text(path: str, text: str) -> None:
     def write(tmp):
         with open(tmp, "w") as f:
             f.write(text)
-    _atomic(path, write)
+    atomic_write(path, write)
 
 
 def save_checkpoint(model, out: str, config: TrainConfig, wall_s: float, extra: dict | None = None) -> str:
