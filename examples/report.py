@@ -80,24 +80,61 @@ def _push_table(quick: bool, scratch: str) -> tuple[list[str], str]:
     return [argv], re.sub(r"^## .*\n\n", "", text)  # the README gives the heading
 
 
-def _seed_study(quick: bool, scratch: str) -> tuple[list[str], str]:
+SEED_STUDY_CONTROLLERS = {"fixed": [], "adaptive": ["--set", "mpc.footsteps=adaptive"],
+                          "adaptive+timing": ["--set", "mpc.footsteps=adaptive", "--set", "mpc.step_timing.enabled=true"]}
+"""IS-MPC variants of the seed studies: the extra arguments of `leglab run humanoid-push-study`."""
+
+
+def _seed_study_rows(quick: bool, scratch: str, controllers: Sequence[str]) -> tuple[list[list[str]], list, list]:
+    """Runs the seed study of each scenario and controller (in 2 processes when there are several runs); (the
+    commands, [(scenario, controller, rows of push_study.json)])."""
     scenarios = ("walk_on_spot",) if quick else ("straight", "walk_on_spot", "validation_route")
-    commands, rows = [], []
+    runs = []
     for scenario in scenarios:
-        out = os.path.join(scratch, f"seed_study_{scenario}")
-        argv = ["run", "humanoid-push-study", "--seeds", "1" if quick else "20", "--scenario", scenario, "--out", out]
-        leglab(argv)
-        commands.append(argv)
+        for controller in controllers:
+            suffix = "" if controller == "fixed" else "_" + controller.replace("+", "_")
+            out = os.path.join(scratch, f"seed_study_{scenario}{suffix}")
+            argv = ["run", "humanoid-push-study", "--seeds", "1" if quick else "20", "--scenario", scenario,
+                    *SEED_STUDY_CONTROLLERS[controller], "--out", out]
+            runs.append((scenario, controller, argv, out))
+    commands = [argv for _, _, argv, _ in runs]
+    if len(runs) > 1 and not quick:
+        with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+            list(pool.map(leglab, commands))
+    else:
+        for argv in commands:
+            leglab(argv)
+    results = []
+    for scenario, controller, _, out in runs:
         with open(os.path.join(out, "push_study.json")) as f:
-            study = json.load(f)["seed_study"]["rows"]
-        cells = []
-        for r in study.values():
-            fails = ", ".join(f"{v} {k}" for k, v in r["causes"].items() if k != "success")
-            det = " (deterministic)" if r["runs"] == 1 and not quick else ""
-            cells.append(f"{r['success']}/{r['runs']}{det}" + (f" ({fails})" if fails else ""))
-        rows.append(f"| {scenario.replace('_', ' ')} | " + " | ".join(cells) + " |")
-    head = "| scenario | " + " | ".join(study) + " |"
-    return commands, "\n".join([head, "|---|" + "---|" * len(study), *rows])
+            results.append((scenario, controller, json.load(f)["seed_study"]["rows"]))
+    return commands, results
+
+
+def _seed_study_cells(study: dict, quick: bool) -> list[str]:
+    cells = []
+    for r in study.values():
+        fails = ", ".join(f"{v} {k}" for k, v in r["causes"].items() if k != "success")
+        det = " (deterministic)" if r["runs"] == 1 and not quick else ""
+        cells.append(f"{r['success']}/{r['runs']}{det}" + (f" ({fails})" if fails else ""))
+    return cells
+
+
+def _seed_study(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    commands, results = _seed_study_rows(quick, scratch, ["fixed"])
+    rows = [f"| {scenario.replace('_', ' ')} | " + " | ".join(_seed_study_cells(study, quick)) + " |"
+            for scenario, _, study in results]
+    head = "| scenario | " + " | ".join(results[0][2]) + " |"
+    return commands, "\n".join([head, "|---|" + "---|" * len(results[0][2]), *rows])
+
+
+def _seed_study_adaptive(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """The seed study with adaptive footsteps, and with step timing too (issue #12: each stays at 20/20)."""
+    commands, results = _seed_study_rows(quick, scratch, ["adaptive", "adaptive+timing"])
+    rows = [f"| {scenario.replace('_', ' ')} | {controller} | " + " | ".join(_seed_study_cells(study, quick)) + " |"
+            for scenario, controller, study in results]
+    head = "| scenario | IS-MPC | " + " | ".join(results[0][2]) + " |"
+    return commands, "\n".join([head, "|---|---|" + "---|" * len(results[0][2]), *rows])
 
 
 def _bench_table(name: str) -> Callable[[bool, str], tuple[list[str], str]]:
@@ -120,6 +157,7 @@ SECTIONS = {s.name: s for s in (
     Section("bench-walking", _bench_table("walking")),
     Section("push-table", _push_table),
     Section("seed-study", _seed_study),
+    Section("seed-study-adaptive", _seed_study_adaptive),
     Section("biped3", tables.biped3),
     Section("footstep-agent", tables.footstep_agent),
     Section("bench-footstep", _bench_table("footstep")),
