@@ -216,17 +216,24 @@ def evaluation_env_config(config: Go2EnvConfig, episode_sec: float, pushes: int,
                                idle_probability=0.0, pushes_per_episode=pushes, **ranges)
 
 
+def evaluation_task_config(args) -> Go2TaskConfig:
+    """The config ``leglab eval go2`` evaluates in: a policy's own run config (``config.yaml`` next to the policy
+    file: it is evaluated in the env it was trained in), or the defaults for ``--policy-file prior``; then
+    ``--config`` and ``--set`` on top."""
+    base = None
+    if args.policy_file != "prior":
+        saved = os.path.join(os.path.dirname(os.path.abspath(args.policy_file)), "config.yaml")
+        if os.path.isfile(saved):
+            base = load_config(Go2TaskConfig, saved)
+    return resolve_config(Go2TaskConfig, args, base=base)
+
+
 def evaluate(args) -> int:
     import torch
 
     torch.set_num_threads(1)
-    task_config = resolve_config(Go2TaskConfig, args)
     prior_only = args.policy_file == "prior"
-    env_config = task_config.env
-    if not prior_only:
-        saved = os.path.join(os.path.dirname(os.path.abspath(args.policy_file)), "config.yaml")
-        if os.path.isfile(saved):
-            env_config = load_config(Go2TaskConfig, saved).env
+    env_config = evaluation_task_config(args).env
     if args.episodes < 1 or args.episode_sec <= 0 or args.pushes < 0:
         raise UsageError("--episodes >= 1, --episode-sec > 0 and --pushes >= 0 are required")
     command = parse_command(args.command) if args.command else None

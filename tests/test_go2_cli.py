@@ -46,3 +46,20 @@ def test_shipped_policy_loads_and_acts(capsys):
     rc = main(["eval", "go2", "--episodes", "1", "--episode-sec", "1", "--command", "0.3,0,0"])
     assert rc == 0
     assert "training/policies/go2/low_speed_tg.zip" in capsys.readouterr().out
+
+
+def test_eval_of_a_policy_starts_from_its_run_config_and_applies_set_on_top(tmp_path, capsys):
+    """A policy is evaluated in the config of its own config.yaml (here the shipped run's), and --set still applies
+    (before this, --set was dropped for policies: terrain evaluations of a policy ran on flat ground)."""
+    import shutil
+
+    from leglab.training.policies import shipped_policy_dir
+
+    shutil.copy(os.path.join(shipped_policy_dir("go2"), "config.yaml"), tmp_path / "config.yaml")
+    policy = str(tmp_path / "policy.zip")  # not read: --print-config stops first
+    assert main(["eval", "go2", "--policy-file", policy, "--set", "env.terrain.kind=slope", "--print-config"]) == 0
+    text = capsys.readouterr().out
+    assert "kind: slope" in text and "out: out/go2/low_speed_tg" in text
+    assert main(["eval", "go2", "--policy-file", "prior", "--print-config"]) == 0
+    text = capsys.readouterr().out
+    assert "kind: flat" in text and "out: out/go2/low_speed_tg" not in text
