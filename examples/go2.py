@@ -108,6 +108,19 @@ def make_ppo(config: Go2TaskConfig, venv, tensorboard_log: str | None):
                tensorboard_log=tensorboard_log, verbose=0, device="cpu", policy_kwargs=kwargs)
 
 
+def resume_learning_curve(path: str, steps: int) -> float:
+    """Drops the rows of ``learning_curve.csv`` past ``steps`` (rollouts after the checkpoint a run resumes from:
+    they are run again); the wall time [s] of the last row kept (0 when none)."""
+    if not os.path.isfile(path):
+        return 0.0
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    kept = [rows[0]] + [r for r in rows[1:] if int(r[0]) <= steps]
+    with open(path, "w", newline="") as f:
+        csv.writer(f).writerows(kept)
+    return float(kept[-1][1]) if len(kept) > 1 else 0.0
+
+
 def _logger_callback(out: str):
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -122,6 +135,9 @@ def _logger_callback(out: str):
             self.err = []
             self.t0 = time.time()
             self.path = os.path.join(out, "learning_curve.csv")
+
+        def _on_training_start(self) -> None:  # a resumed run continues the curve of its checkpoint
+            self.t0 = time.time() - resume_learning_curve(self.path, self.model.num_timesteps)
 
         def _on_step(self) -> bool:
             for info, done in zip(self.locals.get("infos", []), self.locals.get("dones", [])):

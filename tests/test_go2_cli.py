@@ -36,10 +36,16 @@ def test_train_then_resume(tmp_path, capsys):
             "--set", "train.n_steps=64", "--set", "train.batch_size=32", "--set", "env.episode_time_sec=0.5",
             "--checkpoint-every", "64"]
     assert main(args) == 0
+    import shutil
+
+    shutil.rmtree(os.path.join(out, "checkpoints", "step_000000128"))  # resume from step 64: rollout 128 again
     assert main(["train", "go2", "--steps", "192", "--out", out, "--no-progress", "--resume"]) == 0
     with open(os.path.join(out, "learning_curve.csv")) as f:
         rows = f.read().strip().splitlines()
     assert rows[0].startswith("timesteps") and rows[-1].startswith("192,")
+    steps = [int(r.split(",")[0]) for r in rows[1:]]
+    walls = [float(r.split(",")[1]) for r in rows[1:]]
+    assert steps == [64, 128, 192] and walls == sorted(walls)  # the rolled-back rollout once, the clock continued
 
 
 def test_shipped_policy_loads_and_acts(capsys):
