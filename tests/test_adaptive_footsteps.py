@@ -48,6 +48,43 @@ def test_fixed_mode_is_bit_identical_to_the_recording():
     np.testing.assert_array_equal(record_fixed(), np.load(os.path.join(DATA, "is_mpc_fixed_reference.npy")))
 
 
+def record_adaptive(ticks: int = 450) -> np.ndarray:
+    """Adaptive footsteps on an exact LIP along a short turning G1 plan (its end inside the horizon, so fewer valid
+    slots), pushed at mid single support (the footsteps move 7 cm) and then too hard (softened, infeasible): per
+    second tick the ZMP velocity, status, iterations, the slack and footstep variables, every 15th ZMP variable,
+    every 31st dual and the chosen footsteps (how tests/data/is_mpc_adaptive_reference.npy was recorded, before
+    the tick was sped up)."""
+    plan = plan_footsteps(FootstepPlannerConfig(
+        ss_duration=0.6, ds_duration=0.2, initial_left=[0.0, 0.1185, 0.0], initial_right=[0.0, -0.1185, 0.0],
+        lateral_offset=0.1185, velocity_segments=[[1.6, 0.15, 0.0, 0.3]]))
+    problem = AdaptiveIsMpcProblem(IsMpcConfig(h=0.66, footsteps="adaptive"))
+    cfg, N = problem.config, problem.N
+    Ad, Bd = lip_discrete_matrices(problem.eta, cfg.dt)
+    mid = 0.5 * (plan.footsteps[0, :2] + plan.footsteps[1, :2])
+    xx, xy = np.array([mid[0], 0.0, mid[0]]), np.array([mid[1], 0.0, mid[1]])
+    warm, chosen, first = (None, None), None, None
+    out = []
+    for k in range(ticks):
+        t = k * cfg.dt
+        xy[1] += {300: -0.15, 400: 0.5}.get(k, 0.0)  # m/s
+        sol = problem.solve(xx, xy, plan, t, *warm, chosen=chosen)
+        nxt = plan.first_unlanded(t + cfg.dt)
+        warm = problem.shifted_warm_start(sol.primal, sol.dual, 0 if first is None else nxt - first)
+        first, chosen = nxt, sol.footsteps
+        if k % 2 == 0:
+            out.append(np.concatenate([sol.zmp_velocity, [sol.status, sol.iterations], sol.primal[2 * N:],
+                                       sol.primal[:2 * N:15], sol.dual[::31], sol.footsteps[:, :2].ravel()]))
+        xx, xy = Ad @ xx + Bd * sol.zmp_velocity[0], Ad @ xy + Bd * sol.zmp_velocity[1]
+    return np.array(out)
+
+
+def test_adaptive_mode_is_bit_identical_to_the_recording():
+    """The adaptive-footstep tick (solved, with fewer valid slots at the plan's end, and softened) gives the same
+    QP solutions and footsteps to the last bit as before it was sped up (every README figure was measured on that
+    code)."""
+    np.testing.assert_array_equal(record_adaptive(), np.load(os.path.join(DATA, "is_mpc_adaptive_reference.npy")))
+
+
 def test_zmp_reference_weights_reproduce_the_reference():
     plan = g1_plan([(4.0, 0.15, 0.0, 0.3), (2.0, 0.0, 0.05, 0.0)])
     t = np.linspace(-1.0, plan.t_end + 1.0, 2001)

@@ -325,7 +325,7 @@ class MpcSolution:
 def _osqp_result(text: str, iters: int, x, y):
     """(status, iterations, primal or None, dual or None) from one OSQP solve."""
     status = _osqp_status(text)
-    if status <= MpcStatus.MAX_ITERATIONS and x is not None and np.all(np.isfinite(x)):
+    if status <= MpcStatus.MAX_ITERATIONS and x is not None and np.isfinite(x).all():
         return status, iters, np.array(x), np.array(y)
     return status, iters, None, None
 
@@ -764,6 +764,7 @@ class AdaptiveIsMpcProblem:
         self.num_vars = 2 * N + 2 + 2 * nF
         self.num_constraints = 2 * N + 2 * nF + 4
         self._iz, self._isl, self._ifx, self._ify = 0, 2 * N, 2 * N + 2, 2 * N + 2 + nF
+        self._window: _SlotWindow | None = None
         self._build_patterns()
         self._build_program()
         self._setup_osqp()
@@ -786,41 +787,63 @@ class AdaptiveIsMpcProblem:
                 Fx, Fy, Fx, Fy, Fx[:-1], Fy[:-1], Fx[:-1], Fy[:-1], Zx, Zy, [self._isl, self._isl + 1],
                 [self._isl, self._isl + 1]]
         rows, cols = np.concatenate(rows).astype(int), np.concatenate(cols).astype(int)
-        self._A_perm, self._A_indices, self._A_indptr = _csc_order(rows, cols, (self.num_constraints, self.num_vars))
+        perm, self._A_indices, self._A_indptr = _csc_order(rows, cols, (self.num_constraints, self.num_vars))
         self._A_shape = (self.num_constraints, self.num_vars)
         stab = self.base.stab_row
         self._A_const = np.concatenate([stab, stab, [1.0, 1.0], [1.0, 1.0]])
+        # the entries above, in that order, are [c, s, -s, c, -cB, -sB, sB, -cB, kinematic and constant rows]: each
+        # is +-1 times an entry of [c, s, cB, sB, kinematic and constant rows] (`_A_values`)
+        nB, n_kin = N * nF, 4 * nF + 4 * (nF - 1) + 2 * N + 4
+        seg = np.cumsum([0, N, N, nB, nB])  # starts of c, s, cB, sB, kinematic in the source
+        src, sign = [], []
+        for start, n, sg in ((seg[0], N, 1), (seg[1], N, 1), (seg[1], N, -1), (seg[0], N, 1), (seg[2], nB, -1),
+                             (seg[3], nB, -1), (seg[3], nB, 1), (seg[2], nB, -1), (seg[4], n_kin, 1)):
+            src.append(start + np.arange(n))
+            sign.append(np.full(n, float(sg)))
+        self._A_src, self._A_sign = np.concatenate(src)[perm], np.concatenate(sign)[perm]
         # Hessian (upper triangle): Z-Z band (constant), Z-F (dense), F-F (upper), slack (constant)
         H1 = sp.triu(sp.csc_matrix(self.base.H1)).tocoo()
         self._H1_vals = H1.data
         ju, iu = np.triu_indices(nF)[1], np.triu_indices(nF)[0]
-        self._triu = (iu, ju)
         prow = [H1.row, N + H1.row, np.repeat(k, nF), N + np.repeat(k, nF), self._ifx + iu, self._ify + iu,
                 [self._isl, self._isl + 1]]
         pcol = [H1.col, N + H1.col, self._ifx + jj, self._ify + jj, self._ifx + ju, self._ify + ju,
                 [self._isl, self._isl + 1]]
         prow, pcol = np.concatenate(prow).astype(int), np.concatenate(pcol).astype(int)
-        self._P_perm, self._P_indices, self._P_indptr = _csc_order(prow, pcol, (self.num_vars, self.num_vars))
-        self._slack_P = 2.0 * self.config.stability_slack_weight
+        perm, self._P_indices, self._P_indptr = _csc_order(prow, pcol, (self.num_vars, self.num_vars))
+        slack_P = 2.0 * self.config.stability_slack_weight
+        # the entries above are [H1, H1, ZF, ZF, FF upper, FF upper, slack]: entries of [ZF, FF (F x F, row major),
+        # H1, slack] (`_P_values`)
+        nH, nZF, nFF = self._H1_vals.size, N * nF, nF * nF
+        ff = nZF + iu * nF + ju
+        src = np.concatenate([nZF + nFF + np.arange(nH), nZF + nFF + np.arange(nH), np.arange(nZF), np.arange(nZF),
+                              ff, ff, nZF + nFF + nH + np.arange(2)])
+        self._P_src = src[perm]
+        self._P_const = np.concatenate([self._H1_vals, [slack_P, slack_P]])
         self._half = np.tile([self.config.zmp_half_length, self.config.zmp_half_width], N)
+        self._sample_times = self.config.dt * np.arange(1, N + 1)  # s after the tick of samples 1..N
+        wf = self.config.adaptation.weight_deviation
+        self._wf_eye = 2.0 * wf * np.eye(nF)  # the absolute deviation cost's Hessian
 
-    def _A_values(self, c, s, B, cp, sp_, prev) -> np.ndarray:
-        """Constraint values in pattern order (c, s: box angles (N,); B (N, F); cp, sp_: previous-sole angles (F,);
-        prev (F,): 1 where the previous footstep of a slot is the previous slot)."""
+    def _A_values(self, c, s, B, kin) -> np.ndarray:
+        """Constraint values in pattern order (c, s: box angles (N,); B (N, F); kin: `_kinematic_A_values`)."""
         cB, sB = (c[:, None] * B).ravel(), (s[:, None] * B).ravel()
-        pc, ps = cp[1:] * prev[1:], sp_[1:] * prev[1:]
-        vals = np.concatenate([c, s, -s, c, -cB, -sB, sB, -cB, cp, sp_, -sp_, cp, -pc, -ps, ps, -pc, self._A_const])
-        return vals[self._A_perm]
+        vals = np.concatenate([c, s, cB, sB, kin])[self._A_src]
+        vals *= self._A_sign
+        return vals
 
-    def _P_values(self, B, L=None) -> np.ndarray:
-        """Hessian values in pattern order (B (N, F); L (F, F): the deviation cost's Hessian / (2 w_f), I when
-        None)."""
-        wz, wf = self.config.weight_zmp_tracking, self.config.adaptation.weight_deviation
+    def _kinematic_A_values(self, cp, sp_, prev) -> np.ndarray:
+        """The kinematic and constant rows' part of `_A_values` (cp, sp_: previous-sole angles (F,); prev (F,): 1
+        where the previous footstep of a slot is the previous slot)."""
+        pc, ps = cp[1:] * prev[1:], sp_[1:] * prev[1:]
+        return np.concatenate([cp, sp_, -sp_, cp, -pc, -ps, ps, -pc, self._A_const])
+
+    def _P_values(self, B, wf_L) -> np.ndarray:
+        """Hessian values in pattern order (B (N, F); wf_L (F, F): the deviation cost's Hessian, 2 w_f L)."""
+        wz = self.config.weight_zmp_tracking
         ZF = (-2.0 * wz * B).ravel()
-        FF = 2.0 * wz * (B.T @ B) + 2.0 * wf * (np.eye(self.nF) if L is None else L)
-        FF = FF[self._triu]
-        vals = np.concatenate([self._H1_vals, self._H1_vals, ZF, ZF, FF, FF, [self._slack_P, self._slack_P]])
-        return vals[self._P_perm]
+        FF = 2.0 * wz * (B.T @ B) + wf_L
+        return np.concatenate([ZF, FF.ravel(), self._P_const])[self._P_src]
 
     def _build_program(self) -> None:
         """The QP as a `MathematicalProgram` (its matrices are checked against the persistent OSQP set-up)."""
@@ -834,13 +857,14 @@ class AdaptiveIsMpcProblem:
         self._B0[: N // 2, 0] = 1.0
         self._B0[N // 2:, min(1, nF - 1)] = 1.0
         self._c0, self._s0 = np.ones(N), np.zeros(N)
-        self._cp0, self._sp0, self._prev0 = np.ones(nF), np.zeros(nF), np.ones(nF)
-        P = sp.csc_matrix((self._P_values(self._B0), self._P_indices, self._P_indptr), shape=(self.num_vars,) * 2)
+        self._kin0 = self._kinematic_A_values(np.ones(nF), np.zeros(nF), np.ones(nF))
+        P = sp.csc_matrix((self._P_values(self._B0, self._wf_eye), self._P_indices, self._P_indptr),
+                          shape=(self.num_vars,) * 2)
         prog.AddQuadraticCost((P + P.T - sp.diags(P.diagonal())).toarray(), np.zeros(self.num_vars), x,
                               is_convex=True)
         self.linear_cost = prog.AddLinearCost(np.zeros(self.num_vars), 0.0, x)
-        A = sp.csc_matrix((self._A_values(self._c0, self._s0, self._B0, self._cp0, self._sp0, self._prev0),
-                           self._A_indices, self._A_indptr), shape=self._A_shape).toarray()
+        A = sp.csc_matrix((self._A_values(self._c0, self._s0, self._B0, self._kin0), self._A_indices,
+                           self._A_indptr), shape=self._A_shape).toarray()
         n_in = 2 * N + 2 * nF
         self.inequalities = prog.AddLinearConstraint(A[:n_in], -np.ones(n_in), np.ones(n_in), x)
         self.inequalities.evaluator().set_description("zmp_in_box_and_kinematic_box")
@@ -850,9 +874,10 @@ class AdaptiveIsMpcProblem:
 
     def _setup_osqp(self) -> None:
         P_prog, _, A_prog, _, _ = program_matrices(self.prog)
-        P = sp.csc_matrix((self._P_values(self._B0), self._P_indices, self._P_indptr), shape=(self.num_vars,) * 2)
-        A = sp.csc_matrix((self._A_values(self._c0, self._s0, self._B0, self._cp0, self._sp0, self._prev0),
-                           self._A_indices, self._A_indptr), shape=self._A_shape)
+        P = sp.csc_matrix((self._P_values(self._B0, self._wf_eye), self._P_indices, self._P_indptr),
+                          shape=(self.num_vars,) * 2)
+        A = sp.csc_matrix((self._A_values(self._c0, self._s0, self._B0, self._kin0), self._A_indices,
+                           self._A_indptr), shape=self._A_shape)
         if not (np.allclose(sp.triu(P_prog).toarray(), P.toarray()) and np.allclose(A_prog.toarray(), A.toarray())):
             raise RuntimeError("AdaptiveIsMpcProblem: extracted program matrices differ from the OSQP setup")
         m = self.num_constraints
@@ -873,47 +898,33 @@ class AdaptiveIsMpcProblem:
         """(F,) footstep indices of the decision slots at time t (the first F not landed; may pass the plan's end)."""
         return plan.first_unlanded(t) + np.arange(self.nF)
 
-    def tick_data(self, x0x: np.ndarray, x0y: np.ndarray, plan: FootstepPlan, t: float, chosen: np.ndarray):
-        """QP data of the tick: dict with q, l, u, Ax, Px and the pieces needed to read the solution."""
-        cfg, ad, N, nF, dt = self.config, self.config.adaptation, self.N, self.nF, self.config.dt
+    def _slot_window(self, plan: FootstepPlan, first: int) -> _SlotWindow:
+        """The `_SlotWindow` of ``plan`` with ``first`` the first unlanded footstep (cached: the last one is kept
+        while the plan object and ``first`` stay the same; plans are immutable)."""
+        w = self._window
+        if w is not None and w.plan is plan and w.first == first:
+            return w
+        ad, nF = self.config.adaptation, self.nF
         M = plan.num_footsteps
         nominal = np.asarray(plan.footsteps, float)
-        current = np.array(chosen, float) if chosen is not None else nominal.copy()
-        slots = self.slots(plan, t)
+        slots = first + np.arange(nF)
         valid = slots < M
         vi = np.nonzero(valid)[0]  # the valid slots (a prefix: slot indices increase)
         js = slots[vi]
-        B = np.zeros((N, nF))
-        # B: weights of the decision slots in the ZMP-box centres; r_all: the centres with the current choice
-        B[:, vi], r_all, theta = plan.zmp_reference_slots(t + dt * np.arange(1, N + 1), js, current)
-        cur_slots = np.zeros((nF, 2))
-        cur_slots[vi] = current[js, :2]
-        r_fix = r_all[:, :2] - B @ cur_slots                # the part that does not move with the decision slots
-        c, s = np.cos(theta), np.sin(theta)
-        z0x, z0y = x0x[2], x0y[2]
-        wz, wf = cfg.weight_zmp_tracking, ad.weight_deviation
-        first = int(slots[0])
         step = nominal[js, :2] - nominal[js - 1, :2]        # the planner's steps into the valid slots
+        nom = np.zeros((nF, 2))
         if ad.deviation == "relative":
             # w_f |F_i - F_{i-1} - (F_i^plan - F_{i-1}^plan)|^2: the planner's step from wherever the previous
-            # footstep is (F_{-1}: the last landed one); a rotation keeps the norm, so x and y stay uncoupled.
-            # Slots past the plan's end: identity rows (they are pinned to 0 by their kinematic rows anyway).
-            Dm, nom = np.eye(nF), np.zeros((nF, 2))
+            # footstep is (F_{-1}: the last landed one, added each tick); a rotation keeps the norm, so x and y stay
+            # uncoupled. Slots past the plan's end: identity rows (they are pinned to 0 by their kinematic rows).
+            Dm = np.eye(nF)
             nom[vi] = step
-            if vi.size:
-                nom[0] += current[first - 1, :2]
             later = vi[1:]
             Dm[later, later - 1] = -1.0
-            L, nom = Dm.T @ Dm, Dm.T @ nom
+            wf_L = 2.0 * ad.weight_deviation * (Dm.T @ Dm)
         else:
-            L, nom = None, np.zeros((nF, 2))
+            Dm, wf_L = None, self._wf_eye
             nom[vi] = nominal[js, :2]
-        q = np.concatenate([self.base.q_z0 * z0x - 2.0 * wz * r_fix[:, 0], self.base.q_z0 * z0y - 2.0 * wz * r_fix[:, 1],
-                            [0.0, 0.0], 2.0 * wz * B.T @ r_fix[:, 0] - 2.0 * wf * nom[:, 0],
-                            2.0 * wz * B.T @ r_fix[:, 1] - 2.0 * wf * nom[:, 1]])
-        centre = np.empty(2 * N)
-        centre[0::2] = c * r_fix[:, 0] + s * r_fix[:, 1]
-        centre[1::2] = -s * r_fix[:, 0] + c * r_fix[:, 1]
         # kinematic boxes in the previous footstep's frame: R(theta_prev)^T (F_j - F_{j-1}) in nominal +- box,
         # with the lateral bound keeping the minimum separation on the footstep's own side
         th_prev = np.where(valid, nominal[np.minimum(slots - 1, M - 1), 3], 0.0)
@@ -931,30 +942,82 @@ class AdaptiveIsMpcProblem:
         lo_y = np.where(left, np.maximum(lo_y, sep), lo_y)
         hi_y = np.where(left, np.maximum(hi_y, lo_y), np.minimum(hi_y, -sep))
         lo_y = np.where(left, lo_y, np.minimum(lo_y, hi_y))
-        if vi.size:  # the first slot's box is around the last landed footstep (fixed): its offset moves to the bounds
-            fixed_prev = current[first - 1, :2] if 0 < first <= M else np.zeros(2)
-            off_x = cv[0] * fixed_prev[0] + sv[0] * fixed_prev[1]
-            off_y = -sv[0] * fixed_prev[0] + cv[0] * fixed_prev[1]
-            lo_x[0] += off_x
-            hi_x[0] += off_x
-            lo_y[0] += off_y
-            hi_y[0] += off_y
-        lo, hi = np.zeros(2 * nF), np.zeros(2 * nF)
-        lo[2 * vi], lo[2 * vi + 1], hi[2 * vi], hi[2 * vi + 1] = lo_x, lo_y, hi_x, hi_y
+        # bounds [zmp (2N, per tick), kinematic, stability (per tick), slack]
+        rx = 2 * self.N + 2 * vi  # the x rows of the valid slots' kinematic boxes
+        lo, hi = np.zeros(self.num_constraints), np.zeros(self.num_constraints)
+        lo[rx], lo[rx + 1], hi[rx], hi[rx + 1] = lo_x, lo_y, hi_x, hi_y
+        self._window = w = _SlotWindow(plan, first, M, nominal, slots, valid, js, nom, Dm, wf_L,
+                                       (float(cp[0]), float(spv[0])), lo, hi, self._kinematic_A_values(cp, spv, prev))
+        return w
+
+    def tick_data(self, x0x: np.ndarray, x0y: np.ndarray, plan: FootstepPlan, t: float, chosen: np.ndarray):
+        """QP data of the tick: dict with q, l, u, Ax, Px and the pieces needed to read the solution."""
+        cfg, ad, N, nF = self.config, self.config.adaptation, self.N, self.nF
         info = plan.phase_at(t)
-        if (valid[0] and info.phase == SINGLE_SUPPORT and info.step_index > 0
-                and info.remaining_swing_time < ad.freeze_time):
-            f = current[first, :2]
-            lo[0] = hi[0] = cp[0] * f[0] + spv[0] * f[1]
-            lo[1] = hi[1] = -spv[0] * f[0] + cp[0] * f[1]
-        beq = _stability_rhs(self.base, x0x, x0y, plan, t, current)
-        l = np.concatenate([centre - self._half, lo, beq, [0.0, 0.0]])
-        u = np.concatenate([centre + self._half, hi, beq, [0.0, 0.0]])
-        Ax = self._A_values(c, s, B, cp, spv, prev)
-        Px = self._P_values(B, L)
+        first = info.first_unlanded
+        w = self._slot_window(plan, first)
+        nv = w.js.size  # the valid slots are footsteps first .. first + nv - 1
+        current = np.array(chosen, float) if chosen is not None else w.nominal.copy()
+        # B: weights of the decision slots in the ZMP-box centres; r_all: the centres with the current choice
+        Bv, r_all, theta = plan.zmp_reference_slots(t + self._sample_times, w.js, current)
+        if nv == nF:
+            B = Bv.copy()  # C order
+        else:
+            B = np.zeros((N, nF))
+            B[:, :nv] = Bv
+        cur_slots = np.zeros((nF, 2))
+        cur_slots[:nv] = current[first:first + nv, :2]
+        # the part that does not move with the decision slots
+        r_fix = np.subtract(r_all[:, :2], B @ cur_slots, order="C")
+        c, s = np.cos(theta), np.sin(theta)
+        wz, wf = cfg.weight_zmp_tracking, ad.weight_deviation
+        if w.Dm is not None:  # relative deviation: the first slot's step is from the last landed footstep
+            nom = w.nom.copy()
+            if nv:
+                nom[0] += current[first - 1, :2]
+            nom = w.Dm.T @ nom
+        else:
+            nom = w.nom
+        # q = [q_z0 z0 - 2 w_z r_fix (x, y), 0, 0, 2 w_z B^T r_fix - 2 w_f nom (x, y)]
+        q = np.empty(self.num_vars)
+        np.subtract(np.multiply.outer((x0x[2], x0y[2]), self.base.q_z0), 2.0 * wz * r_fix.T,
+                    out=q[:2 * N].reshape(2, N))
+        q[2 * N:2 * N + 2] = 0.0
+        wB = 2.0 * wz * B.T
+        qF = q[self._ifx:].reshape(2, nF)
+        qF[0], qF[1] = wB @ r_fix[:, 0], wB @ r_fix[:, 1]
+        qF -= 2.0 * wf * nom.T
+        # ZMP boxes: centre R(theta)^T r_fix +- half size; bounds [zmp, kinematic, stability, slack]
+        cr, sr = c[:, None] * r_fix, s[:, None] * r_fix
+        centre = np.empty((N, 2))
+        np.add(cr[:, 0], sr[:, 1], out=centre[:, 0])
+        np.subtract(cr[:, 1], sr[:, 0], out=centre[:, 1])
+        centre = centre.ravel()
+        l, u = w.lo.copy(), w.hi.copy()
+        np.subtract(centre, self._half, out=l[:2 * N])
+        np.add(centre, self._half, out=u[:2 * N])
+        k = 2 * N  # the first slot's kinematic rows
+        if nv:  # the first slot's box is around the last landed footstep (fixed): its offset moves to the bounds
+            cp0, sp0 = w.cs0
+            fx, fy = current[first - 1, :2].tolist() if 0 < first <= w.M else (0.0, 0.0)
+            off_x = cp0 * fx + sp0 * fy
+            off_y = -sp0 * fx + cp0 * fy
+            l[k] += off_x
+            u[k] += off_x
+            l[k + 1] += off_y
+            u[k + 1] += off_y
+            if (info.phase == SINGLE_SUPPORT and info.step_index > 0
+                    and info.remaining_swing_time < ad.freeze_time):
+                fx, fy = current[first, :2].tolist()
+                l[k] = u[k] = cp0 * fx + sp0 * fy
+                l[k + 1] = u[k + 1] = -sp0 * fx + cp0 * fy
+        m = self.num_constraints
+        l[m - 4], l[m - 3] = u[m - 4], u[m - 3] = _stability_rhs(self.base, x0x, x0y, plan, t, current)
+        Ax = self._A_values(c, s, B, w.kin_A)
+        Px = self._P_values(B, w.wf_L)
         r_out = np.empty((N, 4))
         r_out[:, :3], r_out[:, 3] = r_all, theta
-        return dict(q=q, l=l, u=u, Ax=Ax, Px=Px, B=B, r_fix=r_fix, slots=slots, valid=valid, current=current,
+        return dict(q=q, l=l, u=u, Ax=Ax, Px=Px, B=B, r_fix=r_fix, slots=w.slots, valid=w.valid, current=current,
                     r=r_out)
 
     def solve(self, x0x: np.ndarray, x0y: np.ndarray, plan: FootstepPlan, t: float,
@@ -984,8 +1047,7 @@ class AdaptiveIsMpcProblem:
             iters += more
             t2 = time.perf_counter()
         N, dt = self.N, self.config.dt
-        footsteps = d["current"].copy()
-        r = d["r"]
+        footsteps, r = d["current"], d["r"]  # this tick's own arrays
         if x is None:
             zdot = np.zeros(2)
             pred = np.tile([x0x[2], x0y[2]], (N, 1))
@@ -995,14 +1057,13 @@ class AdaptiveIsMpcProblem:
             x[self._ifx:self._ifx + sl.size], x[self._ify:self._ify + sl.size] = footsteps[sl, 0], footsteps[sl, 1]
             y = np.zeros(self.num_constraints)
         else:
-            zdot = np.array([(x[0] - x0x[2]) / dt, (x[N] - x0y[2]) / dt])
-            pred = np.column_stack([x[:N], x[N:2 * N]])
-            valid, slots = d["valid"], d["slots"]
-            Fx, Fy = x[self._ifx:self._ifx + self.nF], x[self._ify:self._ify + self.nF]
-            footsteps[slots[valid], 0], footsteps[slots[valid], 1] = Fx[valid], Fy[valid]
-            r = r.copy()
-            r[:, 0] = d["r_fix"][:, 0] + d["B"] @ Fx
-            r[:, 1] = d["r_fix"][:, 1] + d["B"] @ Fy
+            zdot = np.array([(x.item(0) - x0x.item(2)) / dt, (x.item(N) - x0y.item(2)) / dt])
+            pred = x[:2 * N].reshape(2, N).T.copy()
+            first, nv = self._window.first, self._window.js.size  # tick_data's slots
+            footsteps[first:first + nv, :2] = x[self._ifx:].reshape(2, self.nF)[:, :nv].T
+            r_fix, B = d["r_fix"], d["B"]
+            np.add(r_fix[:, 0], B @ x[self._ifx:self._ify], out=r[:, 0])
+            np.add(r_fix[:, 1], B @ x[self._ify:], out=r[:, 1])
         t3 = time.perf_counter()
         return MpcSolution(status, zdot, pred, r, iters, t2 - t1, t3 - t0, x, y, footsteps)
 
@@ -1024,34 +1085,68 @@ class AdaptiveIsMpcProblem:
         return p, d
 
 
+@dataclass
+class _SlotWindow:
+    """What `AdaptiveIsMpcProblem.tick_data` needs of a plan and its first unlanded footstep (it changes at a
+    touchdown): the decision slots, the planner's footsteps and the parts of the QP they fix."""
+
+    plan: FootstepPlan
+    first: int
+    """Index of the first unlanded footstep (the first slot)."""
+    M: int
+    nominal: np.ndarray
+    """(M, 4) the plan's footsteps."""
+    slots: np.ndarray
+    """(F,) footstep indices of the slots (may pass the plan's end)."""
+    valid: np.ndarray
+    """(F,) slots inside the plan (a prefix)."""
+    js: np.ndarray
+    """Footstep indices of the valid slots."""
+    nom: np.ndarray
+    """(F, 2) deviation targets, m: absolute, the planner's positions; relative, its steps (the last landed
+    footstep is still to be added to the first), to be multiplied by Dm^T."""
+    Dm: np.ndarray | None
+    """(F, F) relative deviation: the step differences (None: absolute)."""
+    wf_L: np.ndarray
+    """(F, F) Hessian of the deviation cost per axis, 2 w_f L."""
+    cs0: tuple[float, float]
+    """cos and sin of the yaw of the footstep before the first slot (0 rad past the plan's end)."""
+    lo: np.ndarray
+    """(num_constraints,) lower bounds: the kinematic rows (without the first slot's offset), 0 elsewhere, m."""
+    hi: np.ndarray
+    """(num_constraints,) upper bounds, as ``lo``."""
+    kin_A: np.ndarray
+    """`AdaptiveIsMpcProblem._kinematic_A_values` of the slots."""
+
+
 def _shifted_one_sample(primal: np.ndarray, dual: np.ndarray, n: int, N: int) -> tuple[np.ndarray, np.ndarray]:
     """A warm start one sample ahead: the x and y input blocks (``n`` values each, first in ``primal``) move by one
     with the last repeated, and the 2N ZMP-box duals by one sample (two rows)."""
-    p = primal.copy()
-    p[: n - 1], p[n - 1] = primal[1:n], primal[n - 1]
-    p[n: 2 * n - 1], p[2 * n - 1] = primal[n + 1:2 * n], primal[2 * n - 1]
+    p = primal.copy()  # the last values stay
+    p[:2 * n].reshape(2, n)[:, :-1] = primal[:2 * n].reshape(2, n)[:, 1:]
     d = dual.copy()
     d[: 2 * N - 2] = dual[2: 2 * N]
     return p, d
 
 
-def _stability_rhs(base: IsMpcProblem, x0x, x0y, plan, t, current) -> np.ndarray:
-    """Right-hand side of the two stability rows (as `IsMpcProblem.tick_data`; the anticipative tail previews the
-    plan with the current footstep choice)."""
+def _stability_rhs(base: IsMpcProblem, x0x, x0y, plan, t, current) -> list[float]:
+    """Right-hand side [x, y] of the two stability rows (as `IsMpcProblem.tick_data`; the anticipative tail
+    previews the plan with the current footstep choice)."""
     cfg, N = base.config, base.N
-    beq = np.empty(2)
+    beq = [0.0, 0.0]
     ref = None
     if cfg.tail == "anticipative":
         A_full, _ = plan.zmp_reference_weights(t + cfg.dt * np.arange(1, N + cfg.anticipative_tail_samples + 1))
         ref = A_full @ current[:, :3]
     for a, x0 in enumerate((x0x, x0y)):
-        rhs = x0[0] + x0[1] / base.eta - x0[2]
+        c0, v0, z0 = x0.tolist()  # Python floats: the same double arithmetic, without numpy's scalar overhead
+        rhs = c0 + v0 / base.eta - z0
         if cfg.tail == "periodic":
             rhs *= 1.0 - base.rho_tail
         elif cfg.tail == "anticipative":
             rr = ref[N - 1:, a]
             rhs -= float(base.tail_w[: len(rr) - 1] @ np.diff(rr)) if len(rr) > 1 else 0.0
-        beq[a] = rhs - base.stab_z0 * x0[2]
+        beq[a] = rhs - base.stab_z0 * z0
     return beq
 
 

@@ -18,6 +18,7 @@ With M == 2 (no steps) the ZMP centre stays at mid(F_0, F_1) and the plan is fin
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,6 +56,11 @@ class PhaseInfo:
     """The other foot (swinging in single support)."""
     finished: bool
     """True after the final double support."""
+
+    @property
+    def first_unlanded(self) -> int:
+        """Index of the first footstep not touched down yet (see `FootstepPlan.first_unlanded`)."""
+        return self.step_index + 1 + (1 if self.phase == DOUBLE_SUPPORT else 0)
 
 
 @dataclass
@@ -106,7 +112,8 @@ class FootstepPlan:
         M = self.num_footsteps
         if M <= 2 or t < self.t_first_step:
             return 0
-        return int(min(M - 2, 1 + np.floor((t - self.t_first_step) / self.step_duration + 1e-12)))
+        x = (t - self.t_first_step) / self.step_duration + 1e-12
+        return int(min(M - 2, 1 + (math.floor(x) if math.isfinite(x) else x)))  # np.floor's value, without its cost
 
     def phase_at(self, t: float) -> PhaseInfo:
         """Step index, phase, times and feet at time t (s)."""
@@ -129,10 +136,14 @@ class FootstepPlan:
 
         Cached on first use: treat a plan as immutable (use `with_footsteps` for a changed copy).
         """
-        cache = self.__dict__.get("_keyframe_cache")
-        if cache is None:
-            cache = self.__dict__["_keyframe_cache"] = self._compute_keyframes()
-        return cache
+        return self._cached("_keyframe_cache", self._compute_keyframes)
+
+    def _cached(self, name: str, compute):
+        """``compute()``, cached in the instance under ``name`` on first use."""
+        value = self.__dict__.get(name)
+        if value is None:
+            value = self.__dict__[name] = compute()
+        return value
 
     def _compute_keyframes(self) -> tuple[np.ndarray, np.ndarray]:
         F = np.array(self.footsteps, dtype=float)
@@ -161,10 +172,19 @@ class FootstepPlan:
     def _keyframe_sources(self) -> np.ndarray:
         """(K, M) weights of the footsteps in each keyframe pose of `_keyframes` (x, y, z part): keyframe i is
         sum_j S[i, j] F_j (a sole, or the midpoint of two). Cached on first use, as the keyframes."""
-        cache = self.__dict__.get("_keyframe_sources_cache")
-        if cache is None:
-            cache = self.__dict__["_keyframe_sources_cache"] = self._compute_keyframe_sources()
-        return cache
+        return self._cached("_keyframe_sources_cache", self._compute_keyframe_sources)
+
+    def _slot_tables(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(edges, sources^T, increasing) for `zmp_reference_slots`, cached as the keyframes: ``edges`` are the
+        keyframe times with the first and last replaced by -inf and inf, so that ``edges.searchsorted(t, "right")
+        - 1`` is the keyframe segment of t clamped to the first and last; sources^T: `_keyframe_sources` transposed
+        (M, K), C order; ``increasing``: the keyframe times strictly increase (no empty segment)."""
+        def compute():
+            kt = self._keyframes()[0]
+            edges = kt.copy()
+            edges[0], edges[-1] = -np.inf, np.inf
+            return edges, self._keyframe_sources().T.copy(), bool(np.all(np.diff(kt) > 0.0))
+        return self._cached("_slot_tables_cache", compute)
 
     def _compute_keyframe_sources(self) -> np.ndarray:
         M = self.num_footsteps
@@ -205,30 +225,40 @@ class FootstepPlan:
         """(B (n, S), r (n, 3), theta (n,)) for IS-MPC with adaptive footsteps, without the (n, M) weight matrix:
         B = ``zmp_reference_weights(times)[0][:, slots]`` (the weights of the footsteps ``slots``, indices < M) and
         r the ZMP-box centres (x, y, z) of the plan with its footstep poses replaced by ``footsteps`` (M, >= 3), i.e.
-        ``A @ footsteps[:, :3]`` up to rounding; theta as `zmp_reference_weights`."""
+        ``A @ footsteps[:, :3]`` up to rounding; theta as `zmp_reference_weights`. B and r are views (transposed) of
+        one array."""
         kt, kp = self._keyframes()
         S = self._keyframe_sources()
         times = np.asarray(times, dtype=float)
         ns = len(slots)
-        # [weights of the slots | keyframe positions with these footsteps], interpolated together
-        X = np.concatenate([S[:, slots], S @ np.asarray(footsteps, dtype=float)[:, :3]], axis=1)
+        edges, ST, increasing = self._slot_tables()
+        # [weights of the slots | keyframe positions with these footsteps] (transposed: one row per column),
+        # interpolated together
+        XT = np.concatenate([ST.take(slots, axis=0), (S @ np.asarray(footsteps, dtype=float)[:, :3]).T])
         n = times.size
         if kt.size == 1:
-            Y = np.repeat(X, n, axis=0)
+            Y = np.repeat(XT.T, n, axis=0)
             return Y[:, :ns], Y[:, ns:], np.full(n, kp[0, 3])
-        i = np.minimum(np.maximum(np.searchsorted(kt, times, side="right") - 1, 0), kt.size - 2)
-        k0, k1 = kt[i], kt[i + 1]
-        span = k1 - k0
-        alpha = np.where(span > 0, (times - k0) / np.where(span > 0, span, 1.0), 1.0)
-        alpha = np.minimum(np.maximum(alpha, 0.0), 1.0)[:, None]
-        Y = (1.0 - alpha) * X[i] + alpha * X[i + 1]
-        return Y[:, :ns], Y[:, ns:], np.interp(times, kt, kp[:, 3])
+        i1 = edges.searchsorted(times, side="right")  # the segment i1 - 1 (as zmp_reference_weights' i)
+        i = i1 - 1
+        k0 = kt[i]
+        span = kt[i1] - k0
+        if increasing:  # every span > 0: the guards of zmp_reference_weights would change nothing
+            alpha = (times - k0) / span
+        else:
+            alpha = np.where(span > 0, (times - k0) / np.where(span > 0, span, 1.0), 1.0)
+        np.minimum(np.maximum(alpha, 0.0, out=alpha), 1.0, out=alpha)
+        Y = XT.take(i, axis=1)
+        Y *= 1.0 - alpha
+        Y1 = XT.take(i1, axis=1)
+        Y1 *= alpha
+        Y += Y1
+        return Y[:ns].T, Y[ns:].T, np.interp(times, kt, kp[:, 3])
 
     def first_unlanded(self, t: float) -> int:
         """Index of the first footstep that has not touched down at time t (s): s + 1 in single support of step
         s, s + 2 in its double support (the swing target of step s lands at the start of its double support)."""
-        info = self.phase_at(t)
-        return info.step_index + 1 + (1 if info.phase == DOUBLE_SUPPORT else 0)
+        return self.phase_at(t).first_unlanded
 
     def zmp_reference(self, times: np.ndarray) -> np.ndarray:
         """(len(times), 4): centre [x, y, z, theta] of the ZMP constraint box at each time (s).
