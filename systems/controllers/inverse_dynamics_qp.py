@@ -359,7 +359,11 @@ class InverseDynamicsQp(LeafSystem):
         self._P[np.arange(nv, nx), np.arange(nv, nx)] = self._config.w_regularization
         self._g = np.zeros(nx)
         self._A[self._r_dyn, nv:nv + nu] = -self._B
-        self._diag_v = np.arange(nv)
+        # the vdot cost block and its diagonal as a view (the posture and regularisation terms add to it in place)
+        self._Pv = np.zeros((nv, nv))
+        self._gv = np.zeros(nv)
+        self._Pv_diag = self._Pv.reshape(-1)[::nv + 1]
+        self._iq_sel, self._iv_sel = _as_slice(self._iq_act), _as_slice(self._iv_act)
         self._box_cache = {}
         # The in-place updates send values in (column, row) order: the CSC order of these patterns.
         if P0.nnz != len(pr) or A0.nnz != len(rows):
@@ -386,7 +390,7 @@ class InverseDynamicsQp(LeafSystem):
         """(l, u) of the bound rows [vdot; tau; f] for a contact mode (one pair per mode, built on first use):
         stance points have 0 <= f_z <= max_normal_force and free tangential forces (the friction rows bound them),
         swing points f = 0."""
-        key = tuple(bool(b) for b in stance)
+        key = tuple(np.asarray(stance, bool).tolist())
         cached = self._box_cache.get(key)
         if cached is None:
             nv, nf, c = self._nv, self._nf, self._config
@@ -428,8 +432,9 @@ class InverseDynamicsQp(LeafSystem):
         a_com_cmd = com_d[6:9] + c.com_kp * (com_d[0:3] - p_com) + c.com_kd * (com_d[3:6] - v_com)
 
         # Cost on vdot (the only dense block; tau and f carry the regularisation alone, constant in self._P).
-        Pv = np.zeros((nv, nv))
-        gv = np.zeros(nv)
+        Pv, gv = self._Pv, self._gv
+        Pv.fill(0.0)
+        gv.fill(0.0)
 
         def add_task(J, target, w):  # w |J vdot - target|^2
             Pv[:] += w * (J.T @ J)
@@ -476,12 +481,12 @@ class InverseDynamicsQp(LeafSystem):
         alpha = c.torso_kp * rotation_error(RotationMatrix(RollPitchYaw(rpy_torso)), R_WT) - c.torso_kd * (J_T @ v)
         add_task(J_T, alpha - Jdv_T, c.w_torso)
         # Posture (actuated joints), then the regularisation on the vdot diagonal.
-        iq, iv = self._iq_act, self._iv_act
+        iq, iv = self._iq_sel, self._iv_sel
         a_post = c.posture_kp * (self._q_nominal[iq] - q[iq]) - c.posture_kd * v[iv]
-        Pv[iv, iv] += c.w_posture
+        diag = self._Pv_diag
+        diag[iv] += c.w_posture
         gv[iv] += -c.w_posture * a_post
-        diag = self._diag_v
-        Pv[diag, diag] += c.w_regularization
+        diag += c.w_regularization
         P, g = self._P, self._g
         P[:nv, :nv] = Pv
         g[:nv] = gv
@@ -530,6 +535,13 @@ class InverseDynamicsQp(LeafSystem):
         if xd[self._s_good] < 0.5:
             tau = c.fallback_kp * (self._q_nominal[self._iq_act] - q[self._iq_act]) - c.fallback_kd * v[self._iv_act]
             xd[self._s_tau] = np.clip(np.nan_to_num(tau), -self._tau_max, self._tau_max)
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """The same selection as a slice when the indices are consecutive (a view instead of a fancy-index copy)."""
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 def _translation(p):

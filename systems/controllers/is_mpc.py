@@ -494,6 +494,8 @@ class IsMpcProblem:
         self._A_trig = np.array(trig)[perm]
         self._A_row = np.array(rows)[perm] // 2  # sample index (0-based) of each entry
         self._half = np.tile([config.zmp_half_length, config.zmp_half_width], N)
+        n_ref = N + (nt if config.tail == "anticipative" else 0)
+        self._sample_times = dt * np.arange(1, n_ref + 1)  # s after the tick of the reference samples 1..n_ref
         self._theta = None
         self._build_program()
         self._osqp = None
@@ -590,9 +592,8 @@ class IsMpcProblem:
     # ---- one tick -----------------------------------------------------------------------------------
     def tick_data(self, x0x: np.ndarray, x0y: np.ndarray, plan: FootstepPlan, t: float):
         """(q, l, u, theta, ref): the QP data of the tick at time t (s) from LIP states x0 = [c, cdot, z]."""
-        cfg, N, dt = self.config, self.N, self.config.dt
-        n_ref = N + (cfg.anticipative_tail_samples if cfg.tail == "anticipative" else 0)
-        ref = plan.zmp_reference(t + dt * np.arange(1, n_ref + 1))
+        cfg, N = self.config, self.N
+        ref = plan.zmp_reference(t + self._sample_times)
         r = ref[:N]
         z0x, z0y = x0x[2], x0y[2]
         if self._q_r_diag is None:

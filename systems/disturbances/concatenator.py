@@ -40,6 +40,7 @@ class SpatialForceConcatenator(LeafSystem):
             "spatial_forces",
             lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
             self._calc,
+            prerequisites_of_calc={self.all_input_ports_ticket()},  # not recomputed at every plant step
         )
 
     def get_spatial_forces_input_port(self, i: int):
