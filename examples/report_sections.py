@@ -17,6 +17,8 @@ import shutil
 from concurrent.futures import ProcessPoolExecutor
 from typing import Sequence
 
+import numpy as np
+
 from leglab import cli
 from leglab.errors import UsageError
 from leglab.examples.push_battery import (battery_markdown, merge_results, polar_plots, strong_markdown,
@@ -196,7 +198,8 @@ def push_battery(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
             shutil.copy(path, os.path.join(DOCS, os.path.basename(path)))
     lines = summary_markdown(results) + battery_markdown(results, high=10.0 if quick else 200.0,
                                                          iterations=1 if quick else 6)
-    return commands, "\n".join(lines).strip()
+    text = re.sub(r"^### (.*)$", r"**\1**", "\n".join(lines), flags=re.M)  # the README gives the headings
+    return commands, text.strip()
 
 
 def strong_pushes(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
@@ -224,42 +227,82 @@ def _go2_eval(argv: list[str]) -> dict[str, tuple[int, str, str, int]]:
     return rows
 
 
+GO2_SCRATCH_POLICY = os.path.join(shipped_policy_dir("go2"), "scratch", "low_speed_scratch.zip")
+"""PPO from scratch (no prior), the same run settings and agent steps as the shipped prior + residual policy."""
+
+
 def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
-    """The trotting prior alone and the shipped low-speed policy on the same seeded episodes: tracking per speed
-    bin, pushes, and the prior on rough terrain."""
-    policy = os.path.join(shipped_policy_dir("go2"), "low_speed_tg.zip")
+    """The trotting prior alone, the shipped low-speed policy (prior + residual) and PPO from scratch at the same
+    agent steps, on the same seeded episodes: tracking per speed bin, pushes, and rough terrain none was trained on;
+    the two runs' learning curves in docs/ (not quick)."""
+    who = {"prior alone": "prior", "prior + residual": os.path.join(shipped_policy_dir("go2"), "low_speed_tg.zip"),
+           "PPO from scratch": GO2_SCRATCH_POLICY}
     episodes, seconds = ("2", "2") if quick else ("20", "10")
     commands = []
-    tracking = {}
-    for who, file in (("prior alone", "prior"), ("low-speed policy", policy)):
-        argv = ["eval", "go2", "--policy-file", file, "--episodes", episodes, "--episode-sec", seconds, "--seed", "0"]
-        tracking[who] = _go2_eval(argv)
-        commands.append(argv)
-    lines = ["| what | episodes | prior alone: RMSE v_xy (m/s) / w_z (rad/s), falls | "
-             "low-speed policy: RMSE v_xy / w_z, falls |", "|---|---|---|---|"]
-    bins = list(tracking["prior alone"])
-    for b in bins:
-        p, q = tracking["prior alone"][b], tracking["low-speed policy"].get(b)
+
+    def run(extra: list[str]) -> dict:
+        results = {}
+        for name, file in who.items():
+            argv = ["eval", "go2", "--policy-file", file, *extra, "--seed", "0"]
+            results[name] = _go2_eval(argv)
+            commands.append(argv)
+        return results
+
+    def cells(results: dict, b: str) -> str:
+        out = []
+        for name in who:
+            r = results[name].get(b)
+            out.append(f"{r[1]} / {r[2]}, {r[3]}" if r else "-")
+        return " | ".join(out)
+
+    lines = ["| what | episodes | " + " | ".join(f"{n}: RMSE v_xy (m/s) / w_z (rad/s), falls" for n in who) + " |",
+             "|---|---|" + "---|" * len(who)]
+    tracking = run(["--episodes", episodes, "--episode-sec", seconds])
+    for b in tracking["prior alone"]:
         label = "all commands" if b == "overall" else f"commanded \\|v_xy\\| in {b} m/s"
-        lines.append(f"| {label} | {p[0]} | {p[1]} / {p[2]}, {p[3]} | "
-                     + (f"{q[1]} / {q[2]}, {q[3]}" if q else "-") + " |")
-    pushes = {}
-    for who, file in (("prior alone", "prior"), ("low-speed policy", policy)):
-        argv = ["eval", "go2", "--policy-file", file, "--episodes", "1" if quick else "10", "--pushes",
-                "2" if quick else "10", "--command", "0.3,0,0", "--seed", "0"]
-        pushes[who] = _go2_eval(argv)["overall"]
-        commands.append(argv)
-    p, q = pushes["prior alone"], pushes["low-speed policy"]
-    lines.append(f"| 0.3 m/s forward, {'2' if quick else '10'} pushes of 50 N for 0.1 s per episode | {p[0]} | "
-                 f"{p[1]} / {p[2]}, {p[3]} | {q[1]} / {q[2]}, {q[3]} |")
+        lines.append(f"| {label} | {tracking['prior alone'][b][0]} | {cells(tracking, b)} |")
+    n_push = "2" if quick else "10"
+    pushes = run(["--episodes", "1" if quick else "10", "--pushes", n_push, "--command", "0.3,0,0"])
+    lines.append(f"| 0.3 m/s forward, {n_push} pushes of 50 N for 0.1 s per episode | "
+                 f"{pushes['prior alone']['overall'][0]} | {cells(pushes, 'overall')} |")
     for kind in ("slope", "steps", "obstacles"):
-        argv = ["eval", "go2", "--policy-file", "prior", "--episodes", "1" if quick else "4", "--episode-sec",
-                "2" if quick else "8", "--command", "0.3,0,0", "--seed", "0", "--set", f"env.terrain.kind={kind}"]
-        r = _go2_eval(argv)["overall"]
-        commands.append(argv)
-        lines.append(f"| terrain `{kind}` (env.terrain defaults), 0.3 m/s forward | {r[0]} | {r[1]} / {r[2]}, {r[3]} "
-                     "| not trained |")
+        terrain = run(["--episodes", "1" if quick else "4", "--episode-sec", "2" if quick else "8", "--command",
+                       "0.3,0,0", "--set", f"env.terrain.kind={kind}"])
+        lines.append(f"| terrain `{kind}` (env.terrain defaults), 0.3 m/s forward | "
+                     f"{terrain['prior alone']['overall'][0]} | {cells(terrain, 'overall')} |")
+    if not quick:
+        curves = {"prior + residual": os.path.join(shipped_policy_dir("go2"), "learning_curve.csv"),
+                  "PPO from scratch": os.path.join(os.path.dirname(GO2_SCRATCH_POLICY), "learning_curve.csv")}
+        go2_learning_curves(curves, os.path.join(DOCS, "go2_prior_vs_scratch.png"))
     return commands, "\n".join(lines)
+
+
+def go2_learning_curves(csv_by_name: dict[str, str], path: str, window: int = 20) -> str:
+    """Episode length, fall share and tracking RMSE of training rollouts against agent steps, one line per run
+    (running means over ``window`` rollouts), as a PNG at ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    for name, csv in csv_by_name.items():
+        data = np.genfromtxt(csv, delimiter=",", names=True)
+        steps = data["timesteps"]
+        for ax, key, label in zip(axes, ("mean_length", "fall_fraction", "tracking_rmse_xy"),
+                                  ("episode length [agent steps]", "episodes ending in a fall [-]",
+                                   "tracking RMSE v_xy [m/s]")):
+            y = np.convolve(data[key], np.ones(window) / window, mode="valid")
+            ax.plot(steps[window - 1:], y, label=name)
+            ax.set_xlabel("agent steps")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+    axes[0].legend()
+    fig.suptitle("Go2 low-speed policy: trotting prior + residual vs PPO from scratch (training rollouts)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 # ----- Go2 course (autonomy) --------------------------------------------------------------------------------
