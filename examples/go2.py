@@ -10,12 +10,14 @@ import csv
 import dataclasses
 import os
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from leglab.config import Check, add_config_flag, load_config, resolve_config
 from leglab.errors import UsageError
+from leglab.examples.stats import wilson_interval
 from leglab.training import checkpoints, rllib_runner, sb3_runner
 from leglab.training.asymmetric_policy import AsymmetricActorCriticPolicy
 from leglab.training.drake_env import DrakeEnv
@@ -268,7 +270,7 @@ def evaluate(args) -> int:
     stats = run_evaluation(env, act, args.episodes, args.seed)
     print(f"{ENV_ID} {args.policy_file}  policy {env_config.policy}  prior {env_config.locomotion.prior}  "
           f"{args.episodes} episodes of {args.episode_sec:g} s, seed {args.seed}, pushes/episode {args.pushes}")
-    print(format_evaluation(stats))
+    print(format_evaluation(stats, stationary=env_config.policy == "stationary"))
     if args.plots:
         for path in write_plots(stats["trace"], args.plots):
             print(f"wrote {path}")
@@ -305,13 +307,15 @@ def run_evaluation(env: DrakeEnv, act, episodes: int, seed: int) -> dict:
         e = np.array(errs) if errs else np.full((1, 3), np.nan)
         rows.append(dict(command=cmd, rmse_xy=float(np.sqrt(np.mean(np.sum(e[:, :2] ** 2, axis=1)))),
                          rmse_wz=float(np.sqrt(np.mean(e[:, 2] ** 2))), fall=falls, reason=info["reason"],
-                         pushes=int(env.task.config.pushes_per_episode)))
+                         time=float(info["time"]), pushes=int(env.task.config.pushes_per_episode)))
         if i == 0:
             trace = dict(t=np.array(t_list), measured=np.array(meas), command=cmd)
     return dict(rows=rows, trace=trace)
 
 
-def format_evaluation(stats: dict) -> str:
+def format_evaluation(stats: dict, stationary: bool = False) -> str:
+    """The tracking table per speed bin, the episodes' end reasons and, for the stationary (recovery) policy, the
+    share of episodes that stood up (95 % Wilson interval) and their mean time to stand [s]."""
     rows = stats["rows"]
     lines = ["speed bin |c_xy| m/s   episodes   RMSE v_xy (m/s)   RMSE w_z (rad/s)   falls"]
     speeds = np.array([np.linalg.norm(r["command"][:2]) for r in rows])
@@ -326,6 +330,14 @@ def format_evaluation(stats: dict) -> str:
     pushes = sum(r["pushes"] for r in rows)
     if pushes:
         lines.append(f"pushes {pushes}, episodes that fell {sum(r['fall'] for r in rows)}/{len(rows)}")
+    ends = Counter(r["reason"] or "running" for r in rows)
+    lines.append("ends: " + ", ".join(f"{reason} {n}" for reason, n in sorted(ends.items())))
+    if stationary:
+        up = [r["time"] for r in rows if r["reason"] == "stood_up"]
+        lo, hi = wilson_interval(len(up), len(rows))
+        when = f", mean time to stand {np.mean(up):.2f} s" if up else ""
+        lines.append(f"stood up: {len(up)}/{len(rows)} = {100 * len(up) / len(rows):.0f} % "
+                     f"[{100 * lo:.0f}, {100 * hi:.0f}] (95 % Wilson){when}")
     return "\n".join(lines)
 
 

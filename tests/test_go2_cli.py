@@ -69,3 +69,16 @@ def test_eval_of_a_policy_starts_from_its_run_config_and_applies_set_on_top(tmp_
     assert main(["eval", "go2", "--policy-file", "prior", "--print-config"]) == 0
     text = capsys.readouterr().out
     assert "kind: flat" in text and "out: out/go2/low_speed_tg" not in text
+
+
+def test_eval_of_the_stationary_policy_reports_how_many_stood_up(capsys):
+    """The recovery goal's measure: each episode starts fallen and ends "stood_up" or at the time limit."""
+    rc = main(["eval", "go2", "--policy-file", "prior", "--policy", "stationary", "--episodes", "2",
+               "--episode-sec", "1", "--seed", "0", "--set", "env.locomotion.prior=tg"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    ends = [line for line in out.splitlines() if line.startswith("ends: ")]
+    stood = [line for line in out.splitlines() if line.startswith("stood up: ")]
+    assert len(ends) == 1 and len(stood) == 1
+    k = int(stood[0].split()[2].split("/")[0])
+    assert stood[0].split()[2] == f"{k}/2" and ("stood_up" in ends[0]) == (k > 0)
