@@ -63,6 +63,20 @@ TRAINING_PLANS = ["spot", "forward", "backward", "left", "right", "turn_left", "
 
 
 @dataclass
+class FootstepMpcConfig:
+    """Which IS-MPC the agent works with (the walking config's ``mpc.footsteps`` / ``mpc.step_timing.enabled``)."""
+
+    footsteps: str = "fixed"
+    """"fixed": IS-MPC walks the planner's (displaced) footsteps; "adaptive": it places them itself around the
+    displaced plan (the agent is then a residual on the model-based stepping controller)."""
+    step_timing: bool = False
+    """Feasibility-driven step timing adaptation."""
+
+    def validate(self, check: Check) -> None:
+        check.choice("footsteps", ("fixed", "adaptive"))
+
+
+@dataclass
 class FootstepDiagramConfig:
     """The outer diagram: displacement approach, policy type, gates, random forces, energy observer (SI units)."""
 
@@ -100,6 +114,8 @@ class FootstepDiagramConfig:
     strong_pushes: StrongPushConfig = field(default_factory=StrongPushConfig)
     """The random strong-push protocol, a new schedule per episode (``enabled``); on the G1 at ``body_name``, on
     the LIP at its CoM."""
+    mpc: FootstepMpcConfig = field(default_factory=FootstepMpcConfig)
+    """IS-MPC with fixed or adaptive footsteps, step timing on or off."""
 
     def validate(self, check: Check) -> None:
         check.range("control_period_sec", 1e-3, 1.0)
@@ -150,7 +166,9 @@ def walking_config(config: FootstepDiagramConfig, plan: str):
     forces = dataclasses.replace(base.random_forces, probability_per_period=config.force_probability)
     sp = config.strong_pushes
     slots = sp.max_pushes(plan_footsteps(planner).t_end) if sp.enabled else 0
-    return dataclasses.replace(base, planner=planner, random_forces_enabled=bool(config.random_forces),
+    mpc = dataclasses.replace(base.mpc, footsteps=config.mpc.footsteps, step_timing=dataclasses.replace(
+        base.mpc.step_timing, enabled=bool(config.mpc.step_timing)))
+    return dataclasses.replace(base, planner=planner, mpc=mpc, random_forces_enabled=bool(config.random_forces),
                                random_forces=forces, push_slots=slots, push_bodies=[sp.body_name])
 
 

@@ -14,7 +14,7 @@ from gymnasium.utils.env_checker import check_env
 from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
 
-from leglab.diagrams.humanoid_footstep import FootstepDiagramConfig, walking_config
+from leglab.diagrams.humanoid_footstep import FootstepDiagramConfig, FootstepMpcConfig, walking_config
 from leglab.diagrams.humanoid_lip_walking import (HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking,
                                                 walking_at_period)
 from leglab.systems.controllers.lip import lip_closed_form, lip_eta
@@ -207,11 +207,12 @@ def test_random_forces_resampled_at_a_coarser_period():
 
 @pytest.mark.parametrize("footsteps", ["fixed", "adaptive"])
 def test_adaptive_footsteps_recover_a_push_fixed_ones_lose(footsteps):
-    """The LIP diagram runs IS-MPC with either footstep mode: a 40 N, 0.1 s lateral push at 3 s on the forward plan is
-    lost with fixed footsteps and recovered with adaptive ones."""
-    wc = walking_config(FootstepDiagramConfig(random_forces=False), "forward")
-    wc = dataclasses.replace(wc, mpc=dataclasses.replace(wc.mpc, footsteps=footsteps),
-                             pushes=[Push(start_sec=3.0, force_W=[0.0, 40.0, 0.0], duration_sec=0.1)])
+    """The LIP diagram runs IS-MPC in the footstep mode of the env config (``env.mpc.footsteps``): a 40 N, 0.1 s
+    lateral push at 3 s on the forward plan is lost with fixed footsteps and recovered with adaptive ones."""
+    wc = walking_config(FootstepDiagramConfig(random_forces=False, mpc=FootstepMpcConfig(footsteps=footsteps)),
+                        "forward")
+    assert wc.mpc.footsteps == footsteps and not wc.mpc.step_timing.enabled and wc.mpc.h == H
+    wc = dataclasses.replace(wc, pushes=[Push(start_sec=3.0, force_W=[0.0, 40.0, 0.0], duration_sec=0.1)])
     h = make_humanoid_lip_walking(HumanoidLipWalkingConfig(walking=wc))
     sim = Simulator(h.diagram)
     ctx = sim.get_mutable_context()
@@ -222,6 +223,17 @@ def test_adaptive_footsteps_recover_a_push_fixed_ones_lose(footsteps):
         t += 0.1
         sim.AdvanceTo(t)
     assert h.termination_name(ctx) == ("plan_finished" if footsteps == "adaptive" else "mpc_failure")
+
+
+def test_env_mpc_config_reaches_is_mpc_and_bad_values_are_refused():
+    from leglab.config import validate_config
+    from leglab.errors import ConfigError
+
+    wc = walking_config(FootstepDiagramConfig(mpc=FootstepMpcConfig(footsteps="adaptive", step_timing=True)), "spot")
+    assert wc.mpc.footsteps == "adaptive" and wc.mpc.step_timing.enabled
+    assert walking_config(FootstepDiagramConfig(), "spot").mpc == walking_config(FootstepDiagramConfig(), "spot").mpc
+    with pytest.raises(ConfigError, match="mpc.footsteps.*'sometimes'"):
+        validate_config(FootstepDiagramConfig(mpc=FootstepMpcConfig(footsteps="sometimes")), "env.")
 
 
 def test_strong_push_schedule_follows_the_protocol():

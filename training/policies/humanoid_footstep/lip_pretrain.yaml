@@ -1,0 +1,26 @@
+# Issue #13 pretraining on the reduced-order LIP env (leglab/HumanoidFootstepLip-v0): where stepping matters.
+#   leglab train humanoid-footstep --config training/policies/humanoid_footstep/lip_pretrain.yaml --out DIR [--resume]
+# The hybrid Gaussian-Bernoulli policy displacing the fixed plan (approach 3, xi 0.9); IS-MPC at 0.05 s on the LIP
+# (about 12x the G1 env's agent steps per CPU second); the random-force protocol, the strong-push protocol with its
+# upper magnitude opened by the curriculum (20 N at level 0 -> 20-80 N at level 100), slopes of the report's own
+# experiments (magnitudes up to 1-4 deg about x and y at the top level).
+train:
+  algo: ppo
+  total_steps: 2000000
+  envs: 2
+  seed: 13
+  checkpoint_every: 50000
+env:
+  model: lip
+  approach: 3
+  policy_type: hybrid
+  lip:
+    period_sec: 0.05
+  strong_pushes:
+    enabled: true
+  curriculum:
+    slope_min_deg: 1.0
+    slope_max_deg: 4.0
+    push_start_fraction: 0.0
+  reward:
+    w_f1: 0.0
