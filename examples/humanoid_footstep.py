@@ -183,6 +183,12 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--constant-action", metavar="A0,A1,...",
                         help="evaluate this constant normalized action in place of --policy (a probe: does any fixed "
                              "displacement help?); the env config then comes from --config/--set and the flags")
+    parser.add_argument("--curve", metavar="RUN",
+                        help="evaluate every checkpoint of training run RUN (its checkpoints/ and kept/) in place of "
+                             "--policy, on the env of RUN/config.yaml (then --config/--set, flags): learning_curve.csv "
+                             "and .png into --report")
+    parser.add_argument("--every", type=positive_int, default=1, help="with --curve: every N-th checkpoint (default 1)")
+    parser.add_argument("--report", metavar="DIR", help="with --curve: where the learning curve goes")
     _add_env_flags(parser)
 
 
@@ -310,8 +316,16 @@ def evaluate(args) -> int:
     for c in conditions:
         check_choice("--conditions entry", c, tuple(CONDITIONS))
     constant = getattr(args, "constant_action", None)
-    saved = None if constant else load_policy_task_config(args.policy)
+    curve = getattr(args, "curve", None)
+    if curve:
+        saved = load_policy_task_config(os.path.join(curve, "config.yaml"))
+    else:
+        saved = None if constant else load_policy_task_config(args.policy)
     base = resolve_config(HumanoidFootstepTaskConfig, args, base=saved).env
+    if curve:
+        from leglab.examples.footstep_learning_curve import evaluate_curve
+
+        return evaluate_curve(args, base, conditions)
     if constant:
         model, act = None, _constant_policy(constant, base)
         label = f"constant action [{constant}]"

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 
 import gymnasium
 import numpy as np
@@ -288,3 +289,38 @@ def test_push_curriculum_caps_the_magnitudes_at_the_level():
     walking = env.unwrapped.current.h.walking
     pushes = walking.pushes.pushes(walking.pushes.GetMyContextFromRoot(env.unwrapped.drake_env.context))
     assert max(np.hypot(*p.force_W[:2]) for p in pushes) > cap
+
+
+def test_curve_evaluates_every_kept_checkpoint(tmp_path, capsys):
+    """``eval humanoid-footstep --curve RUN``: a short LIP run (checkpoints at 32, 64, 96 steps, the rotation keeps
+    two; a copy of the first in RUN/kept) gives one CSV row per checkpoint and condition beside IS-MPC alone."""
+    import csv
+    import shutil
+
+    from leglab import cli
+    from leglab.training import checkpoints
+
+    out = str(tmp_path / "run")
+    assert cli.main(["train", "humanoid-footstep", "--model", "lip", "--set", "train.n_steps=32",
+                     "--set", "train.batch_size=32", "--checkpoint-every", "32", "--set", "env.plans=[spot]",
+                     "--envs", "1", "--out", out, "--no-progress", "--policy-type", "hybrid",
+                     "--steps", "32"]) == 0
+    shutil.copytree(checkpoints.latest(out).path, os.path.join(out, "kept", "step_000000032"))
+    assert cli.main(["train", "humanoid-footstep", "--model", "lip", "--set", "train.n_steps=32",
+                     "--set", "train.batch_size=32", "--checkpoint-every", "32", "--set", "env.plans=[spot]",
+                     "--envs", "1", "--out", out, "--no-progress", "--policy-type", "hybrid",
+                     "--steps", "96", "--resume"]) == 0
+    report = str(tmp_path / "curve")
+    assert cli.main(["eval", "humanoid-footstep", "--curve", out, "--plan", "spot", "--conditions",
+                     "strong_pushes,forces", "--episodes", "2", "--seed", "7", "--report", report]) == 0
+    with open(os.path.join(report, "learning_curve.csv")) as f:
+        rows = list(csv.DictReader(f))
+    for cond in ("strong_pushes", "forces"):
+        mine = [r for r in rows if r["condition"] == cond]
+        assert [(r["controller"], int(r["agent_steps"])) for r in mine] == [
+            ("IS-MPC", 0), ("agent", 32), ("agent", 64), ("agent", 96)]
+        assert all(0 <= int(r["successes"]) <= int(r["episodes"]) == 2 for r in mine)
+        assert all(float(r["wall_s"]) > 0 for r in mine if r["controller"] == "agent")
+    assert os.path.getsize(os.path.join(report, "learning_curve.png")) > 0
+    assert "IS-MPC alone" in capsys.readouterr().out
+    assert cli.main(["eval", "humanoid-footstep", "--curve", str(tmp_path / "none"), "--report", report]) == 2

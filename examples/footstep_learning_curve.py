@@ -1,0 +1,128 @@
+r"""``leglab eval humanoid-footstep --curve RUN``: held-out success of every kept checkpoint of a training run.
+
+The training logs' ``curriculum/success`` is measured at the curriculum level of the moment, so it cannot show
+learning. This evaluates each checkpoint of ``RUN/checkpoints`` and of ``RUN/kept`` (copies of checkpoints that
+the run's rotation removed) on fixed held-out conditions and seeds, beside IS-MPC alone on the same seeds::
+
+    leglab eval humanoid-footstep --curve out/footstep_lip_pretrain --conditions strong_pushes,forces \
+        --episodes 20 --seed 5000 --report out/curve          # the env of the run's config.yaml
+    leglab eval humanoid-footstep --curve out/footstep_lip_pretrain --model g1 ...   # zero-shot on the G1
+
+Writes ``learning_curve.csv`` (one row per checkpoint and condition: agent steps, training wall time, successes,
+episodes, Wilson interval) and ``learning_curve.png`` (success against agent steps and against wall time) into
+``--report``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+
+from leglab.errors import UsageError, check_output_dir
+from leglab.examples.stats import wilson_interval
+from leglab.training import checkpoints
+from leglab.training.tasks.humanoid_footstep import make_env
+
+
+def curve_checkpoints(run_dir: str, every: int = 1) -> list[tuple[int, float, str]]:
+    """(agent steps, training wall time [s], checkpoint folder) of the complete checkpoints of a run, in
+    ``run_dir/checkpoints`` and ``run_dir/kept``, oldest first; every ``every``-th one, always with the newest."""
+    found: dict[int, tuple[float, str]] = {}
+    for base in (checkpoints.folder(run_dir), os.path.join(run_dir, "kept")):
+        if not os.path.isdir(base):
+            continue
+        for name in sorted(os.listdir(base)):
+            manifest = os.path.join(base, name, checkpoints.MANIFEST)
+            if not name.startswith("step_") or not os.path.isfile(manifest):
+                continue
+            with open(manifest) as f:
+                meta = json.load(f)
+            found.setdefault(int(meta["timesteps"]), (float(meta.get("wall_s", 0.0)), os.path.join(base, name)))
+    if not found:
+        raise UsageError(f"--curve {run_dir!r}: no checkpoints in {checkpoints.folder(run_dir)} or "
+                         f"{os.path.join(run_dir, 'kept')}")
+    steps = sorted(found)
+    picked = steps[::max(1, every)]
+    if picked[-1] != steps[-1]:
+        picked.append(steps[-1])
+    return [(k, *found[k]) for k in picked]
+
+
+def evaluate_curve(args, base, conditions: list[str]) -> int:
+    """Evaluates every picked checkpoint of ``args.curve`` under ``conditions`` (the eval verb's env ``base``)."""
+    from tqdm import tqdm
+
+    from leglab.examples.humanoid_footstep import CONDITIONS, load_policy, run_episode
+    from leglab.training import sb3_runner
+
+    if not args.report:
+        raise UsageError("--curve needs --report DIR (where learning_curve.csv and .png go)")
+    check_output_dir("--report", args.report)
+    picked = curve_checkpoints(args.curve, args.every)
+    print(f"learning curve of {args.curve}: {len(picked)} checkpoints, model {base.model}, plan {args.plan}, "
+          f"{args.episodes} episodes per condition from seed {args.seed}")
+    rows = []
+    for cond in conditions:
+        overrides = dict(CONDITIONS[cond])
+        overrides["strong_pushes"] = dataclasses.replace(base.strong_pushes,
+                                                         enabled=bool(overrides.pop("strong_pushes", False)))
+        env = make_env(dataclasses.replace(base, plans=[args.plan], **overrides))
+        seeds = range(args.seed, args.seed + args.episodes)
+        baseline = sum(run_episode(env, None, s, args.plan).success for s in seeds)
+        lo, hi = wilson_interval(baseline, args.episodes)
+        print(f"{cond}: IS-MPC alone {baseline}/{args.episodes} [{100 * lo:.0f}-{100 * hi:.0f}] %")
+        print("| agent steps | wall [h] | agent success | 95 % Wilson |\n|---|---|---|---|")
+        rows.append((cond, "IS-MPC", 0, 0.0, baseline, args.episodes, lo, hi))
+        for steps, wall, folder in tqdm(picked, desc=cond, unit="checkpoint", file=sys.stderr):
+            model = load_policy(os.path.join(folder, "model.zip"), env)
+            act = sb3_runner.policy_fn(model, os.path.join(folder, "vecnormalize.pkl"))
+            k = sum(run_episode(env, act, s, args.plan).success for s in seeds)
+            lo, hi = wilson_interval(k, args.episodes)
+            rows.append((cond, "agent", steps, wall, k, args.episodes, lo, hi))
+            print(f"| {steps} | {wall / 3600:.2f} | {k}/{args.episodes} | [{100 * lo:.0f}, {100 * hi:.0f}] % |",
+                  flush=True)
+        env.close()
+    for path in write_curve(rows, args.report, f"{base.model}, plan {args.plan}"):
+        print(f"curve: {path}")
+    return 0
+
+
+def write_curve(rows: list[tuple], folder: str, title: str) -> list[str]:
+    """learning_curve.csv and learning_curve.png of ``evaluate_curve``'s rows into ``folder``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(folder, exist_ok=True)
+    csv = os.path.join(folder, "learning_curve.csv")
+    with open(csv, "w") as f:
+        f.write("condition,controller,agent_steps,wall_s,successes,episodes,wilson_lo,wilson_hi\n")
+        for cond, who, steps, wall, k, n, lo, hi in rows:
+            f.write(f"{cond},{who},{steps},{wall:.1f},{k},{n},{lo:.4f},{hi:.4f}\n")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for cond in dict.fromkeys(r[0] for r in rows):
+        agent = [r for r in rows if r[0] == cond and r[1] == "agent"]
+        base = [r for r in rows if r[0] == cond and r[1] == "IS-MPC"]
+        for ax, x in zip(axes, (lambda r: r[2], lambda r: r[3] / 3600)):
+            line, = ax.plot([x(r) for r in agent], [r[4] / r[5] for r in agent], "o-", ms=3, label=f"agent, {cond}")
+            ax.fill_between([x(r) for r in agent], [r[6] for r in agent], [r[7] for r in agent],
+                            color=line.get_color(), alpha=0.15)
+            if base:
+                ax.axhline(base[0][4] / base[0][5], color=line.get_color(), ls="--", lw=1,
+                           label=f"IS-MPC alone, {cond}")
+    axes[0].set_xlabel("agent steps")
+    axes[1].set_xlabel("training wall time [h]")
+    axes[0].set_ylabel("held-out success (95 % Wilson band)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.set_ylim(-0.02, 1.02)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    png = os.path.join(folder, "learning_curve.png")
+    fig.savefig(png, dpi=90)
+    plt.close(fig)
+    return [csv, png]
