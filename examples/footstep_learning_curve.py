@@ -1,8 +1,9 @@
 r"""``leglab eval humanoid-footstep --curve RUN``: held-out success of every kept checkpoint of a training run.
 
 The training logs' ``curriculum/success`` is measured at the curriculum level of the moment, so it cannot show
-learning. This evaluates each checkpoint of ``RUN/checkpoints`` and of ``RUN/kept`` (copies of checkpoints that
-the run's rotation removed) on fixed held-out conditions and seeds, beside IS-MPC alone on the same seeds::
+learning. This evaluates each checkpoint of ``RUN/checkpoints`` (a run trained with ``train.keep_checkpoints=0``
+keeps them all) and of ``RUN/kept`` (copies of checkpoints that the rotation removed) on fixed held-out conditions
+and seeds, beside IS-MPC alone on the same seeds::
 
     leglab eval humanoid-footstep --curve out/footstep_lip_pretrain --conditions strong_pushes,forces \
         --episodes 20 --seed 5000 --report out/curve          # the env of the run's config.yaml

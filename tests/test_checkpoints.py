@@ -149,6 +149,16 @@ def test_no_previous_checkpoint_is_said(tmp_path):
         checkpoints.latest(out)
 
 
+@pytest.mark.parametrize("keep", [0, 2])
+def test_rotation_keeps_the_newest_or_all(tmp_path, keep):
+    out = str(tmp_path / "run")
+    for step in (10, 20, 30, 40):
+        checkpoints.save(out, step, {"model.zip": lambda p: open(p, "wb").write(b"x")}, {"algo": "ppo"}, keep=keep)
+    names = sorted(os.listdir(checkpoints.folder(out)))
+    assert names == ([f"step_{s:09d}" for s in (10, 20, 30, 40)] if keep == 0 else ["step_000000030", "step_000000040"])
+    assert checkpoints.latest(out).timesteps == 40
+
+
 def _train(argv, capsys):
     try:
         rc = cli.main(argv)

@@ -2,7 +2,7 @@
 
 Layout of a run directory ``out``::
 
-    out/checkpoints/step_000012000/   a complete checkpoint (the newest KEEP are kept)
+    out/checkpoints/step_000012000/   a complete checkpoint (the newest KEEP are kept; ``keep=0``: all)
         manifest.json                 {"timesteps", "algo", ..., "files": {name: {"bytes", "sha256"}}}
         model.zip, replay_buffer.pkl, vecnormalize.pkl   (the parts a run has)
 
@@ -90,6 +90,7 @@ def save(out: str, timesteps: int, parts: dict[str, Callable[[str], None]], meta
 
     :param parts: file name -> ``write(path)`` (e.g. ``{"model.zip": model.save}``).
     :param meta: JSON-serializable fields of the manifest ("algo" at least); "timesteps" and "files" are added.
+    :param keep: the newest complete checkpoints kept after this one is written (0: all).
     """
     base = folder(out)
     os.makedirs(base, exist_ok=True)
@@ -115,7 +116,7 @@ def save(out: str, timesteps: int, parts: dict[str, Callable[[str], None]], meta
         _remove(final)
     os.rename(tmp, final)
     _fsync_dir(base)
-    for old in _complete_names(base)[:-keep]:
+    for old in _complete_names(base)[:-keep] if keep > 0 else []:
         _remove(os.path.join(base, old))
     return final
 

@@ -90,6 +90,8 @@ class TrainConfig:
     """Episodes per periodic evaluation."""
     checkpoint_every: int = 10_000
     """Checkpoint every this many env steps (0 = only at the end)."""
+    keep_checkpoints: int = 2
+    """Newest complete checkpoints kept (0: all of them, e.g. for a learning curve over checkpoints)."""
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
     """Hidden layer sizes of actor and critic."""
     learning_rate: float = 1e-3
@@ -135,6 +137,7 @@ class TrainConfig:
         check.range("eval_every", 0, MAX_STEPS)
         check.range("eval_episodes", 1, 100_000)
         check.range("checkpoint_every", 0, MAX_STEPS)
+        check.range("keep_checkpoints", 0, 1_000_000)
         check.range("net_arch", 1, 65_536)
         if not self.net_arch:
             check.fail("net_arch", "needs one or more positive layer sizes, e.g. [64, 64]")
@@ -411,7 +414,7 @@ def save_checkpoint(model, out: str, config: TrainConfig, wall_s: float, extra: 
     if config.algo in OFF_POLICY:
         meta["replay_buffer_transitions"] = int(model.replay_buffer.size())
     meta.update(extra or {})
-    return checkpoints.save(out, int(model.num_timesteps), parts, meta)
+    return checkpoints.save(out, int(model.num_timesteps), parts, meta, keep=config.keep_checkpoints)
 
 
 def load_checkpoint(out: str, venv, *, tensorboard_log: str | None, custom_objects: dict | None = None):

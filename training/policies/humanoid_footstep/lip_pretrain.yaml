@@ -10,6 +10,7 @@ train:
   envs: 2
   seed: 13
   checkpoint_every: 50000
+  keep_checkpoints: 0        # every checkpoint stays: `leglab eval humanoid-footstep --curve` evaluates them
 env:
   model: lip
   approach: 3
