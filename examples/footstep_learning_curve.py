@@ -10,7 +10,7 @@ and seeds, beside IS-MPC alone on the same seeds::
     leglab eval humanoid-footstep --curve out/footstep_lip_pretrain --model g1 ...   # zero-shot on the G1
 
 Writes ``learning_curve.csv`` (one row per checkpoint and condition: agent steps, training wall time, successes,
-episodes, Wilson interval) and ``learning_curve.png`` (success against agent steps and against wall time) into
+episodes, Wilson interval, mean footsteps landed: the finer measure while success is rare) and ``learning_curve.png`` (success against agent steps and against wall time) into
 ``--report``.
 """
 
@@ -20,6 +20,8 @@ import dataclasses
 import json
 import os
 import sys
+
+import numpy as np
 
 from leglab.errors import UsageError, check_output_dir
 from leglab.examples.stats import wilson_interval
@@ -71,19 +73,22 @@ def evaluate_curve(args, base, conditions: list[str]) -> int:
                                                          enabled=bool(overrides.pop("strong_pushes", False)))
         env = make_env(dataclasses.replace(base, plans=[args.plan], **overrides))
         seeds = range(args.seed, args.seed + args.episodes)
-        baseline = sum(run_episode(env, None, s, args.plan).success for s in seeds)
-        lo, hi = wilson_interval(baseline, args.episodes)
-        print(f"{cond}: IS-MPC alone {baseline}/{args.episodes} [{100 * lo:.0f}-{100 * hi:.0f}] %")
-        print("| agent steps | wall [h] | agent success | 95 % Wilson |\n|---|---|---|---|")
-        rows.append((cond, "IS-MPC", 0, 0.0, baseline, args.episodes, lo, hi))
+        stats = [run_episode(env, None, s, args.plan) for s in seeds]
+        k, landed = sum(s.success for s in stats), float(np.mean([s.footsteps_landed for s in stats]))
+        lo, hi = wilson_interval(k, args.episodes)
+        print(f"{cond}: IS-MPC alone {k}/{args.episodes} [{100 * lo:.0f}-{100 * hi:.0f}] %, "
+              f"footsteps landed {landed:.1f}")
+        print("| agent steps | wall [h] | agent success | 95 % Wilson | footsteps landed (mean) |\n|---|---|---|---|---|")
+        rows.append((cond, "IS-MPC", 0, 0.0, k, args.episodes, lo, hi, landed))
         for steps, wall, folder in tqdm(picked, desc=cond, unit="checkpoint", file=sys.stderr):
             model = load_policy(os.path.join(folder, "model.zip"), env)
             act = sb3_runner.policy_fn(model, os.path.join(folder, "vecnormalize.pkl"))
-            k = sum(run_episode(env, act, s, args.plan).success for s in seeds)
+            stats = [run_episode(env, act, s, args.plan) for s in seeds]
+            k, landed = sum(s.success for s in stats), float(np.mean([s.footsteps_landed for s in stats]))
             lo, hi = wilson_interval(k, args.episodes)
-            rows.append((cond, "agent", steps, wall, k, args.episodes, lo, hi))
-            print(f"| {steps} | {wall / 3600:.2f} | {k}/{args.episodes} | [{100 * lo:.0f}, {100 * hi:.0f}] % |",
-                  flush=True)
+            rows.append((cond, "agent", steps, wall, k, args.episodes, lo, hi, landed))
+            tqdm.write(f"| {steps} | {wall / 3600:.2f} | {k}/{args.episodes} | [{100 * lo:.0f}, {100 * hi:.0f}] % | "
+                       f"{landed:.1f} |", file=sys.stdout)
         env.close()
     for path in write_curve(rows, args.report, f"{base.model}, plan {args.plan}"):
         print(f"curve: {path}")
@@ -100,27 +105,33 @@ def write_curve(rows: list[tuple], folder: str, title: str) -> list[str]:
     os.makedirs(folder, exist_ok=True)
     csv = os.path.join(folder, "learning_curve.csv")
     with open(csv, "w") as f:
-        f.write("condition,controller,agent_steps,wall_s,successes,episodes,wilson_lo,wilson_hi\n")
-        for cond, who, steps, wall, k, n, lo, hi in rows:
-            f.write(f"{cond},{who},{steps},{wall:.1f},{k},{n},{lo:.4f},{hi:.4f}\n")
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+        f.write("condition,controller,agent_steps,wall_s,successes,episodes,wilson_lo,wilson_hi,footsteps_landed\n")
+        for cond, who, steps, wall, k, n, lo, hi, landed in rows:
+            f.write(f"{cond},{who},{steps},{wall:.1f},{k},{n},{lo:.4f},{hi:.4f},{landed:.2f}\n")
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex="col")
+    xs = (lambda r: r[2], lambda r: r[3] / 3600)
     for cond in dict.fromkeys(r[0] for r in rows):
         agent = [r for r in rows if r[0] == cond and r[1] == "agent"]
         base = [r for r in rows if r[0] == cond and r[1] == "IS-MPC"]
-        for ax, x in zip(axes, (lambda r: r[2], lambda r: r[3] / 3600)):
-            line, = ax.plot([x(r) for r in agent], [r[4] / r[5] for r in agent], "o-", ms=3, label=f"agent, {cond}")
-            ax.fill_between([x(r) for r in agent], [r[6] for r in agent], [r[7] for r in agent],
-                            color=line.get_color(), alpha=0.15)
+        for col, x in enumerate(xs):
+            line, = axes[0, col].plot([x(r) for r in agent], [r[4] / r[5] for r in agent], "o-", ms=3,
+                                      label=f"agent, {cond}")
+            axes[0, col].fill_between([x(r) for r in agent], [r[6] for r in agent], [r[7] for r in agent],
+                                      color=line.get_color(), alpha=0.15)
+            axes[1, col].plot([x(r) for r in agent], [r[8] for r in agent], "o-", ms=3, color=line.get_color())
             if base:
-                ax.axhline(base[0][4] / base[0][5], color=line.get_color(), ls="--", lw=1,
-                           label=f"IS-MPC alone, {cond}")
-    axes[0].set_xlabel("agent steps")
-    axes[1].set_xlabel("training wall time [h]")
-    axes[0].set_ylabel("held-out success (95 % Wilson band)")
-    for ax in axes:
+                axes[0, col].axhline(base[0][4] / base[0][5], color=line.get_color(), ls="--", lw=1,
+                                     label=f"IS-MPC alone, {cond}")
+                axes[1, col].axhline(base[0][8], color=line.get_color(), ls="--", lw=1)
+    axes[1, 0].set_xlabel("agent steps")
+    axes[1, 1].set_xlabel("training wall time [h]")
+    axes[0, 0].set_ylabel("held-out success (95 % Wilson band)")
+    axes[1, 0].set_ylabel("footsteps landed (mean)")
+    for ax in axes.flat:
         ax.grid(True, alpha=0.3)
+    for ax in axes[0]:
         ax.set_ylim(-0.02, 1.02)
-    axes[0].legend(fontsize=7)
+    axes[0, 0].legend(fontsize=7)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     png = os.path.join(folder, "learning_curve.png")
