@@ -148,6 +148,11 @@ def _verify(path: str) -> Checkpoint:
     return Checkpoint(path, meta)
 
 
+def read(path: str) -> Checkpoint:
+    """The checkpoint folder at ``path`` (verified against its manifest); UsageError naming a broken file."""
+    return _verify(path)
+
+
 def latest(out: str) -> Checkpoint | None:
     """The newest checkpoint of run ``out`` (verified), None if the run has none.
 

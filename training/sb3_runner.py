@@ -52,9 +52,8 @@ from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
-from pydrake.common.yaml import yaml_dump_typed
 
-from leglab.config import Check, add_config_flag, int_at_least, load_config, resolve_config, validate_config
+from leglab.config import Check, add_config_flag, config_yaml, int_at_least, load_config, resolve_config, validate_config
 from leglab.errors import UsageError
 from leglab.files import atomic_write
 from leglab.provenance import git_sha
@@ -92,6 +91,11 @@ class TrainConfig:
     """Checkpoint every this many env steps (0 = only at the end)."""
     keep_checkpoints: int = 2
     """Newest complete checkpoints kept (0: all of them, e.g. for a learning curve over checkpoints)."""
+    init_from: str = ""
+    """Warm start of a new run (e.g. fine-tuning a policy pretrained on a reduced-order model): a checkpoint folder
+    (its model.zip, and vecnormalize.pkl when there is one) or a model .zip whose policy weights start this run; this
+    run's own settings apply and its agent steps count from 0. Same algorithm and spaces. A resumed run continues
+    from its own newest checkpoint (its saved init_from is then only a record of where it started)."""
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
     """Hidden layer sizes of actor and critic."""
     learning_rate: float = 1e-3
@@ -567,6 +571,7 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
     torch.set_num_threads(config.torch_threads)
     out = config.out
     ckpt = checkpoints.latest(out) if resume else None
+    init = _init_source(config) if config.init_from and not resume else None
     if resume:
         if ckpt is None:
             raise UsageError(f"--resume: no checkpoint in {out!r} (expected {checkpoints.folder(out)}/step_*/)")
@@ -579,12 +584,15 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
     venv = make_vec_env(env_id, config.envs, config.seed, env_kwargs)
     tb = os.path.join(out, "tb")
     try:
-        venv = normalized_vec_env(config, venv, ckpt.file("vecnormalize.pkl") if ckpt else None)
+        stats = ckpt.file("vecnormalize.pkl") if ckpt else (init[1] if init else None)
+        venv = normalized_vec_env(config, venv, stats)
         if ckpt is not None:
             model, _ = load_checkpoint(out, venv, tensorboard_log=tb, custom_objects=custom_objects)
             wall_before = float(ckpt.meta.get("wall_s", 0.0))
         else:
             model = (model_factory or make_model)(config, venv, tb)
+            if init is not None:
+                _load_weights(model, init[0], custom_objects)
             wall_before = 0.0
         _write_text(os.path.join(out, "config.yaml"), _config_yaml(config, task_config, env_id))
 
@@ -605,6 +613,40 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
     return final
 
 
+def _init_source(config: TrainConfig) -> tuple[str, str | None]:
+    """(model.zip, vecnormalize.pkl or None) of ``train.init_from``; UsageError naming it when it is neither a
+    complete checkpoint folder nor a model zip, or is of another algorithm."""
+    path = config.init_from
+    if os.path.isdir(path):
+        ckpt = checkpoints.read(path) if os.path.isfile(os.path.join(path, checkpoints.MANIFEST)) else None
+        model = ckpt.file("model.zip") if ckpt else None
+        if model is None:
+            raise UsageError(f"train.init_from={path!r}: not a checkpoint folder (expected {checkpoints.MANIFEST} "
+                             f"and model.zip in it)")
+        stats = ckpt.file("vecnormalize.pkl")
+    elif os.path.isfile(path):
+        model = path
+        stats = os.path.join(os.path.dirname(os.path.abspath(path)), "vecnormalize.pkl")
+        stats = stats if os.path.isfile(stats) else None
+    else:
+        raise UsageError(f"train.init_from={path!r}: no such checkpoint folder or model zip")
+    algo = _saved_algo(_read_zip_data(model))
+    if algo != config.algo:
+        raise UsageError(f"train.init_from={path!r}: a {algo or 'non-SB3'} model, this run trains {config.algo!r}")
+    return model, stats
+
+
+def _load_weights(model, path: str, custom_objects: dict | None) -> None:
+    """Copies the policy parameters of the model zip at ``path`` into ``model`` (spaces checked)."""
+    check_policy_spaces(path, model.observation_space, model.action_space)
+    source = _algo_class(_saved_algo(_read_zip_data(path))).load(path, device="cpu", custom_objects=custom_objects)
+    try:
+        model.policy.load_state_dict(source.policy.state_dict())
+    except RuntimeError as e:
+        raise UsageError(f"train.init_from={path!r}: its network does not fit this run's "
+                         f"({str(e).splitlines()[0]})") from None
+
+
 def _check_writable_dir(path: str, name: str) -> None:
     """UsageError unless ``path`` is (or can be made) a writable directory; checked before any work."""
     try:
@@ -616,10 +658,7 @@ def _check_writable_dir(path: str, name: str) -> None:
 
 
 def _config_yaml(config: TrainConfig, task_config: Any, env_id: str) -> str:
-    if task_config is not None and dataclasses.is_dataclass(task_config):
-        text = yaml_dump_typed(task_config)
-    else:
-        text = yaml_dump_typed(config)
+    text = config_yaml(task_config if task_config is not None and dataclasses.is_dataclass(task_config) else config)
     return f"# env_id: {env_id}  seed: {config.seed}  git_sha: {git_sha()}\n" + text
 
 
@@ -642,6 +681,9 @@ def add_train_arguments(parser, *, default_out: str = "runs/default") -> None:
                 example="500")
     _train_flag(parser, "--checkpoint-every", "checkpoint_every", "env steps between checkpoints", type=int,
                 example="500")
+    _train_flag(parser, "--init-from", "init_from", "start a new run from the weights of a checkpoint folder or "
+                "model zip (a warm start, e.g. fine-tuning a pretrained policy)", metavar="PATH",
+                example="runs/x/checkpoints/step_000001000")
     add_config_flag(parser, "--no-progress", to_sets=lambda _: ["train.progress=false"], example=None,
                     help="no progress bar (train.progress=false)", takes_value=False)
     parser.add_argument("--resume", action="store_true",
