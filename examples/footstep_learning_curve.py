@@ -20,12 +20,13 @@ import dataclasses
 import json
 import os
 import sys
+from typing import Callable
 
 import numpy as np
 
 from leglab.errors import UsageError, check_output_dir
 from leglab.examples.stats import wilson_interval
-from leglab.training import checkpoints
+from leglab.training import checkpoints, sb3_runner
 from leglab.training.tasks.humanoid_footstep import make_env
 
 
@@ -53,12 +54,11 @@ def curve_checkpoints(run_dir: str, every: int = 1) -> list[tuple[int, float, st
     return [(k, *found[k]) for k in picked]
 
 
-def evaluate_curve(args, base, conditions: list[str]) -> int:
-    """Evaluates every picked checkpoint of ``args.curve`` under ``conditions`` (the eval verb's env ``base``)."""
+def evaluate_curve(args, base, conditions: list[str], *, condition_overrides: dict, run_episode: Callable,
+                   load_policy: Callable) -> int:
+    """Evaluates every picked checkpoint of ``args.curve`` under ``conditions`` (the eval verb's env ``base``; the
+    verb's ``CONDITIONS`` table, episode runner and policy loader, so both evaluate alike)."""
     from tqdm import tqdm
-
-    from leglab.examples.humanoid_footstep import CONDITIONS, load_policy, run_episode
-    from leglab.training import sb3_runner
 
     if not args.report:
         raise UsageError("--curve needs --report DIR (where learning_curve.csv and .png go)")
@@ -68,7 +68,7 @@ def evaluate_curve(args, base, conditions: list[str]) -> int:
           f"{args.episodes} episodes per condition from seed {args.seed}")
     rows = []
     for cond in conditions:
-        overrides = dict(CONDITIONS[cond])
+        overrides = dict(condition_overrides[cond])
         overrides["strong_pushes"] = dataclasses.replace(base.strong_pushes,
                                                          enabled=bool(overrides.pop("strong_pushes", False)))
         env = make_env(dataclasses.replace(base, plans=[args.plan], **overrides))

@@ -26,6 +26,7 @@ from stable_baselines3 import PPO
 from leglab.config import Check, add_config_flag, load_config, resolve_config
 from leglab.diagrams.humanoid_footstep import PLANS
 from leglab.errors import UsageError, check_choice, check_output_dir, check_range
+from leglab.examples.footstep_learning_curve import evaluate_curve
 from leglab.examples.stats import wilson_interval
 from leglab.systems.disturbances import external_force_source as efs
 from leglab.systems.disturbances._common import step_rng
@@ -323,9 +324,8 @@ def evaluate(args) -> int:
         saved = None if constant else load_policy_task_config(args.policy)
     base = resolve_config(HumanoidFootstepTaskConfig, args, base=saved).env
     if curve:
-        from leglab.examples.footstep_learning_curve import evaluate_curve
-
-        return evaluate_curve(args, base, conditions)
+        return evaluate_curve(args, base, conditions, condition_overrides=CONDITIONS, run_episode=run_episode,
+                              load_policy=load_policy)
     if constant:
         model, act = None, _constant_policy(constant, base)
         label = f"constant action [{constant}]"
