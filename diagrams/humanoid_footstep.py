@@ -71,9 +71,15 @@ class FootstepMpcConfig:
     displaced plan (the agent is then a residual on the model-based stepping controller)."""
     step_timing: bool = False
     """Feasibility-driven step timing adaptation."""
+    failure_sec: float = 0.0
+    """How long IS-MPC may stay infeasible before the episode ends as ``mpc_failure``, s (the walking monitor's
+    ``mpc_failure_duration``). Meanwhile it walks its softened plan (``on_infeasible: soften``), so a footstep
+    displacement can restore feasibility; 0 (the push battery's rule): the first infeasible solve ends it, which
+    a strong push causes within one IS-MPC tick, before any displacement can act."""
 
     def validate(self, check: Check) -> None:
         check.choice("footsteps", ("fixed", "adaptive"))
+        check.range("failure_sec", 0.0, 100.0)
 
 
 @dataclass
@@ -168,7 +174,9 @@ def walking_config(config: FootstepDiagramConfig, plan: str):
     slots = sp.max_pushes(plan_footsteps(planner).t_end) if sp.enabled else 0
     mpc = dataclasses.replace(base.mpc, footsteps=config.mpc.footsteps, step_timing=dataclasses.replace(
         base.mpc.step_timing, enabled=bool(config.mpc.step_timing)))
-    return dataclasses.replace(base, planner=planner, mpc=mpc, random_forces_enabled=bool(config.random_forces),
+    monitor = dataclasses.replace(base.monitor, mpc_failure_duration=config.mpc.failure_sec)
+    return dataclasses.replace(base, planner=planner, mpc=mpc, monitor=monitor,
+                               random_forces_enabled=bool(config.random_forces),
                                random_forces=forces, push_slots=slots, push_bodies=[sp.body_name])
 
 

@@ -237,6 +237,29 @@ def test_env_mpc_config_reaches_is_mpc_and_bad_values_are_refused():
         validate_config(FootstepDiagramConfig(mpc=FootstepMpcConfig(footsteps="sometimes")), "env.")
 
 
+def test_failure_sec_lets_is_mpc_walk_its_softened_plan_before_the_episode_ends():
+    """``env.mpc.failure_sec``: with 0 a 70 N lateral push ends the LIP walk as mpc_failure at the first infeasible
+    solve; with 1 s IS-MPC walks its softened plan on, and the walk ends later (as a fall or a later failure)."""
+    ends = {}
+    for failure_sec in (0.0, 1.0):
+        wc = walking_config(FootstepDiagramConfig(random_forces=False, mpc=FootstepMpcConfig(failure_sec=failure_sec)),
+                            "forward")
+        assert wc.monitor.mpc_failure_duration == failure_sec
+        wc = dataclasses.replace(wc, pushes=[Push(start_sec=3.0, force_W=[0.0, 70.0, 0.0], duration_sec=0.1)])
+        h = make_humanoid_lip_walking(HumanoidLipWalkingConfig(walking=wc))
+        sim = Simulator(h.diagram)
+        ctx = sim.get_mutable_context()
+        h.set_initial_state(ctx)
+        sim.Initialize()
+        t = 0.0
+        while t < h.planner.nominal_plan.t_end + 1.0 and h.termination_name(ctx) == "none":
+            t += 0.05
+            sim.AdvanceTo(t)
+        ends[failure_sec] = (h.termination_name(ctx), t)
+    assert ends[0.0][0] == "mpc_failure" and 3.0 < ends[0.0][1] < 3.3
+    assert ends[1.0][1] > ends[0.0][1] + 0.3
+
+
 def test_strong_push_schedule_follows_the_protocol():
     c = StrongPushConfig()
     draws = [strong_push_schedule(22.8, np.random.default_rng(seed), c) for seed in range(20)]

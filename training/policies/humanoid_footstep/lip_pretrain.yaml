@@ -3,7 +3,10 @@
 # The hybrid Gaussian-Bernoulli policy displacing the fixed plan (approach 3, xi 0.9); IS-MPC at 0.05 s on the LIP
 # (about 12x the G1 env's agent steps per CPU second); the random-force protocol, the strong-push protocol with its
 # upper magnitude opened by the curriculum (20 N at level 0 -> 20-80 N at level 100), slopes of the report's own
-# experiments (magnitudes up to 1-4 deg about x and y at the top level).
+# experiments (magnitudes up to 1-4 deg about x and y at the top level). IS-MPC may stay infeasible for 1 s
+# before the episode ends (env.mpc.failure_sec): with the push battery's rule (the first infeasible solve ends it)
+# a strong push ended the episode within one IS-MPC tick, before any displacement could act, and a first run
+# (0.4 M steps) learned to leave the footsteps alone (act decision off, displacement std 0.135 -> 0.027).
 train:
   algo: ppo
   total_steps: 2000000
@@ -19,6 +22,8 @@ env:
     period_sec: 0.05
   strong_pushes:
     enabled: true
+  mpc:
+    failure_sec: 1.0         # IS-MPC may stay infeasible (walking its softened plan) 1 s before mpc_failure
   curriculum:
     slope_min_deg: 1.0
     slope_max_deg: 4.0
