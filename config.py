@@ -67,6 +67,13 @@ class Check:
             label = self.key(name) if values is not value else f"{self.key(name)}[{i}]"
             self._wrap(name, lambda v=v, label=label: check_range(label, v, low, high))
 
+    def interval(self, name: str, low: float | None = None, high: float | None = None) -> None:
+        """Field ``name`` is a list [lo, hi] with low <= lo <= hi <= high."""
+        self.range(name, low, high)
+        value = getattr(self.config, name)
+        if len(value) != 2 or value[0] > value[1]:
+            self.fail(name, "needs [low, high] with low <= high")
+
     def bounded(self, *names: str, limit: float = 1e6) -> None:
         """Fields with no natural range (weights, gains, offsets) are still finite and within +-limit."""
         for name in names:

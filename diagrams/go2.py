@@ -15,7 +15,8 @@ Exported ports (names are the contract of ``leglab/Go2Velocity-v0``):
 | ``action`` (input) | 12 or 13 | residual joint targets in [-1, 1] (x action_scale rad); with the prior + the   |
 |                    |          | frequency offset (x frequency_scale_hz)                                       |
 | ``observation`` | actor + 10 | [actor (4 x 45 or 4 x 48, see Go2Observation), base velocity in B x 2 (3),     |
-|                 |            | friction, added mass (kg), payload (kg), payload position (3, m), latency (s)] |
+|                 | (+ N)      | friction, added mass (kg), payload (kg), payload position (3, m), latency (s), |
+|                 |            | with ``heights`` the N encoded terrain heights around the base (HeightScan)]   |
 | ``reward_terms`` | len(TERMS) | Go2RewardTerms, unweighted |
 | ``fallen`` | 1 | FallDetector (tilt > fall_tilt_deg for fall_hold_sec) |
 | ``tilt`` | 1 | base tilt, rad |
@@ -24,6 +25,8 @@ Exported ports (names are the contract of ``leglab/Go2Velocity-v0``):
 
 The command (3: vx, vy in m/s, wz in rad/s) comes from a CommandSchedule whose commands are a Context
 parameter (``set_command``); the domain-randomization values shown to the critic are another (``set_privileged``).
+HeightScan computes the terrain heights from the plant's terrain boxes and the ground body's pose (X_WG, a
+Context parameter of the plant re-tilted per episode), so they follow every terrain the plant holds.
 """
 
 from __future__ import annotations
@@ -36,10 +39,12 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexe
 
 from leglab.diagrams.recording import add_meshcat
 from leglab.models.go2 import P_BH, LEGS, Go2Handles, Go2PlantConfig, make_go2_plant
+from leglab.models.terrain import TerrainSurface
 from leglab.systems.disturbances.scheduled_push import ScheduledPushSource
 from leglab.systems.quadruped.action_latency import ActionLatency
 from leglab.systems.quadruped.command_schedule import CommandSchedule
 from leglab.systems.quadruped.fall_detector import FallDetector
+from leglab.systems.quadruped.height_scan import HeightScan, HeightScanConfig
 from leglab.systems.quadruped.observation import BaseVelocityInBase, Go2Observation
 from leglab.systems.quadruped.reward_terms import Go2RewardTerms
 from leglab.systems.quadruped.trotting_generator import TrottingGenerator, TrottingGeneratorConfig
@@ -121,10 +126,14 @@ class Go2LocomotionHandles:
     fall: FallDetector
     tg: TrottingGenerator | None = None
     pushes: ScheduledPushSource | None = None
+    height_scan: HeightScan | None = None
+    """The critic's terrain heights (only with ``heights`` enabled)."""
     meshcat: object = None
     visualizer: object = None
     actor_size: int = 0
     """Entries of ``observation`` the actor sees (the rest is the critic's privileged part)."""
+    privileged_size: int = 0
+    """Entries of ``observation`` after the actor's: the base velocity (3), PRIVILEGED_NAMES, the heights (N)."""
 
     @property
     def plant(self):
@@ -148,8 +157,10 @@ class Go2LocomotionHandles:
         self.privileged.get_mutable_source_value(ctx).SetFromVector(np.asarray(values, float))
 
 
-def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=None) -> Go2LocomotionHandles:
-    """Builds the Go2 locomotion diagram (see the module docstring); ``meshcat`` adds a visualizer."""
+def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=None,
+                        heights: HeightScanConfig | None = None) -> Go2LocomotionHandles:
+    """Builds the Go2 locomotion diagram (see the module docstring); ``meshcat`` adds a visualizer, an enabled
+    ``heights`` the terrain heights to the observation."""
     config = config or Go2LocomotionConfig()
     builder = DiagramBuilder()
     go2 = make_go2_plant(builder, config.plant)
@@ -202,10 +213,17 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     base_velocity = builder.AddNamedSystem("base_velocity_B", BaseVelocityInBase(nq, nv, scale=BASE_VELOCITY_SCALE))
     builder.Connect(plant.get_state_output_port(), base_velocity.get_input_port())
     privileged = builder.AddNamedSystem("privileged", ConstantVectorSource(np.zeros(len(PRIVILEGED_NAMES))))
-    obs_mux = builder.AddNamedSystem("observation_mux", Multiplexer([observation.size, 3, len(PRIVILEGED_NAMES)]))
-    builder.Connect(observation.get_observation_output_port(), obs_mux.get_input_port(0))
-    builder.Connect(base_velocity.get_output_port(), obs_mux.get_input_port(1))
-    builder.Connect(privileged.get_output_port(), obs_mux.get_input_port(2))
+    parts = [observation.get_observation_output_port(), base_velocity.get_output_port(), privileged.get_output_port()]
+    scan = None
+    if heights is not None and heights.enabled:
+        scan = builder.AddNamedSystem("height_scan", HeightScan(
+            heights, TerrainSurface(config.plant.terrain_boxes), base_body=go2.base.index(),
+            ground_body=plant.GetBodyByName("ground").index(), poses_model=plant.get_body_poses_output_port().Allocate()))
+        builder.Connect(plant.get_body_poses_output_port(), scan.get_body_poses_input_port())
+        parts.append(scan.get_heights_output_port())
+    obs_mux = builder.AddNamedSystem("observation_mux", Multiplexer([port.size() for port in parts]))
+    for i, port in enumerate(parts):
+        builder.Connect(port, obs_mux.get_input_port(i))
     builder.ExportOutput(obs_mux.get_output_port(), "observation")
 
     penalized = [plant.GetBodyByName(f"{leg}_{kind}", go2.model).index() for leg in LEGS for kind in ("thigh", "calf")]
@@ -245,6 +263,6 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     diagram.set_name("go2_locomotion")
     return Go2LocomotionHandles(diagram=diagram, go2=go2, config=config, command=command, privileged=privileged,
                                 latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg,
-                                pushes=pushes,
-                                meshcat=meshcat, visualizer=visualizer, actor_size=observation.size)
+                                pushes=pushes, height_scan=scan, meshcat=meshcat, visualizer=visualizer,
+                                actor_size=observation.size, privileged_size=sum(port.size() for port in parts[1:]))
 

@@ -1,4 +1,5 @@
-"""Ground for the plants: a (possibly sloped) plane with friction, unknown to the controllers.
+"""Ground for the plants: a (possibly sloped) plane with friction, unknown to the controllers; the height of the
+terrain's top surface (the plane and upright boxes on it) at many points at once (``TerrainSurface``).
 
 The ground is a Drake ``HalfSpace`` (collision) plus a large thin box (visual) on a massless body
 ``{name}`` welded to a ``FixedOffsetFrame`` ``{name}_frame`` of the world. The frame's pose is a
@@ -26,12 +27,15 @@ Usage::
     z = ground_height(0.5, 0.0, slope_x_rad=..., slope_y_rad=...)   # for placing a robot
     set_ground_pose(plant, plant_context, slope_x_rad=0.05)          # re-tilt one context
     X_WG = ground_pose_in_context(plant, plant_context)
+    surface = TerrainSurface(boxes)                                  # TerrainBox-like boxes
+    h = surface.heights(xy_W, X_WG)                                  # (N,) world z of the top surface, m
 """
 
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 from pydrake.geometry import Box, HalfSpace
@@ -84,8 +88,60 @@ def ground_height(
     x: float, y: float, *, slope_x_rad: float = 0.0, slope_y_rad: float = 0.0, height_m: float = 0.0
 ) -> float:
     """World z (m) of the ground surface above the world point (x, y)."""
-    n = ground_normal(slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad)
-    return float(height_m - (n[0] * x + n[1] * y) / n[2])
+    X_WG = ground_pose(slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad, height_m=height_m)
+    return float(plane_heights(np.array([[x, y]], float), X_WG)[0])
+
+
+def plane_heights(xy_W: np.ndarray, X_WG: RigidTransform) -> np.ndarray:
+    """World z (m) of the plane z_G = 0 of the frame G (pose X_WG, not vertical) above each world point (x, y):
+    the rows of ``xy_W`` (N x 2, m). Returns (N,)."""
+    R, p = X_WG.rotation().matrix(), X_WG.translation()
+    n = R[:, 2]
+    return p[2] - ((xy_W[:, 0] - p[0]) * n[0] + (xy_W[:, 1] - p[1]) * n[1]) / n[2]
+
+
+class TerrainSurface:
+    """World z of a terrain's top surface: the ground plane (pose X_WG, which may change per context) and upright
+    boxes welded to the world (yaw only, like ``leglab.models.go2.TerrainBox``: ``center_m``, ``size_m``,
+    ``yaw_rad`` in W), the highest of them where they overlap; a box's top is flat at center z + size z / 2.
+
+    Vectorized: a query tests only the boxes whose bounding rectangle in W meets that of its points (found through
+    the boxes sorted by centre x), so a grid around the robot costs about the same among the ~800 obstacle boxes
+    as among a few stair steps (tens of microseconds)."""
+
+    def __init__(self, boxes: Sequence = ()):
+        rows = np.array([[b.center_m[0], b.center_m[1], b.center_m[2] + 0.5 * b.size_m[2], 0.5 * b.size_m[0],
+                          0.5 * b.size_m[1], b.yaw_rad] for b in boxes], float).reshape(-1, 6)
+        rows = rows[np.argsort(rows[:, 0], kind="stable")]
+        # sorted by centre x: centres (M, 2) and tops (M,) in W, m
+        self.center_xy, self.top_z = rows[:, 0:2], rows[:, 2]
+        half, c, s = rows[:, 3:5], np.cos(rows[:, 5]), np.sin(rows[:, 5])
+        # box coordinates in units of the half sides, u = D_b R_b^T (p_W - c_b) (|u| <= 1 over the box):
+        # rows [c, s] / half_x and [-s, c] / half_y of D_b R_b^T (M, 2, 2), and D_b R_b^T c_b (M, 2)
+        self._to_box = np.stack([np.column_stack([c, s]) / half[:, :1], np.column_stack([-s, c]) / half[:, 1:]],
+                                axis=1)
+        self._box_offset = np.einsum("bij,bj->bi", self._to_box, self.center_xy)
+        # half sides of each box's bounding rectangle in W (M, 2), m
+        self._extent = np.column_stack([np.abs(c) * half[:, 0] + np.abs(s) * half[:, 1],
+                                        np.abs(s) * half[:, 0] + np.abs(c) * half[:, 1]])
+        self._reach_x = float(self._extent[:, 0].max()) if len(rows) else 0.0
+
+    def heights(self, xy_W: np.ndarray, X_WG: RigidTransform) -> np.ndarray:
+        """World z (m) of the top surface above each row (x, y) of ``xy_W`` (N x 2, m in W), with the ground plane
+        at X_WG (``ground_pose_in_context``); a point on a box's edge counts as over it. Returns (N,)."""
+        xy = np.asarray(xy_W, float).reshape(-1, 2)
+        z = plane_heights(xy, X_WG)
+        if len(self.top_z) == 0:
+            return z
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
+        i0, i1 = np.searchsorted(self.center_xy[:, 0], (lo[0] - self._reach_x, hi[0] + self._reach_x))
+        meets = np.abs(self.center_xy[i0:i1] - 0.5 * (lo + hi)) <= self._extent[i0:i1] + 0.5 * (hi - lo)
+        near = i0 + np.flatnonzero(meets[:, 0] & meets[:, 1])
+        if len(near) == 0:
+            return z
+        u = np.abs(xy @ self._to_box[near].reshape(-1, 2).T - self._box_offset[near].ravel())  # (N, 2 k)
+        over = np.maximum(u[:, 0::2], u[:, 1::2]) <= 1.0
+        return np.maximum(z, np.where(over, self.top_z[near], -np.inf).max(axis=1))
 
 
 def add_ground(

@@ -7,4 +7,6 @@
 - Go2Observation (observation): the QRC 2024 Go2 paper's 45-entry actor observation and three EMAs of it.
 - Go2RewardTerms (reward_terms): legged_gym's and the paper's reward terms, one entry each.
 - FallDetector (fall_detector): tilt beyond a limit held for a time (the paper: 60 deg for 1 s).
+- HeightScan (height_scan): terrain heights on a grid around the base (legged_gym's measured heights), for the
+  critic.
 """

@@ -3,8 +3,10 @@ CLI task ``leglab train|eval go2``.
 
 Episode: ``episode_time_sec`` of 20 ms agent steps (50 Hz) on the diagram of ``leglab.diagrams.go2``.
 Observation: [actor (4 x 45, or 4 x 48 with the trotting prior: s_t and three EMAs), privileged (10: base velocity
-in B, friction, added mass, payload mass and position, latency)]; the actor of the asymmetric policy
-(``leglab.training.asymmetric_policy``) sees only the first part. Action: 12 residual joint targets (+ the gait
+in B, friction, added mass, payload mass and position, latency; with ``critic_heights.enabled`` + the terrain
+heights on a grid around the base, 77 by default: ``leglab.systems.quadruped.height_scan``)]; the actor of the
+asymmetric policy (``leglab.training.asymmetric_policy``) sees only the first part, whose size
+(``actor_observation_size``) the heights leave unchanged. Action: 12 residual joint targets (+ the gait
 frequency offset with the prior) in [-1, 1].
 
 Reward: sum_i w_i term_i dt over ``leglab.systems.quadruped.reward_terms.TERMS`` (+ w_termination on a
@@ -44,6 +46,7 @@ from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, make_
 from leglab.models.go2 import TerrainBox, standing_positions
 from leglab.models.terrain import set_ground_pose
 from leglab.systems.disturbances.scheduled_push import Push
+from leglab.systems.quadruped.height_scan import HeightScanConfig
 from leglab.systems.quadruped.observation import rotation_wb
 from leglab.systems.quadruped.reward_terms import TERM_INDEX, TERMS
 from leglab.training.drake_env import DrakeEnv
@@ -115,10 +118,7 @@ class Go2RandomizationConfig:
     def validate(self, check: Check) -> None:
         for name, low, high in (("added_mass_kg", -5.0, 20.0), ("friction", 0.0, 5.0), ("payload_kg", 0.0, 10.0),
                                 ("torque_multiplier", 0.1, 10.0), ("latency_sec", 0.0, 0.2)):
-            check.range(name, low, high)
-            value = getattr(self, name)
-            if len(value) != 2 or value[0] > value[1]:
-                check.fail(name, "needs [low, high] with low <= high")
+            check.interval(name, low, high)
         check.range("payload_position_m", 0.0, 0.5)
 
 
@@ -209,6 +209,8 @@ class Go2EnvConfig:
     """Domain randomization."""
     terrain: Go2TerrainConfig = field(default_factory=Go2TerrainConfig)
     """Flat ground, slopes, box steps or obstacles."""
+    critic_heights: HeightScanConfig = field(default_factory=HeightScanConfig)
+    """Terrain heights around the base in the critic's privileged inputs (off by default)."""
     terminate_on_fall: bool = True
     """End the episode when the fall detector fires (the paper's locomotion policies do not; never for the
     stationary policy, which starts fallen)."""
@@ -245,10 +247,7 @@ class Go2EnvConfig:
             if key not in WEIGHT_NAMES:
                 check.fail("reward_weights", f"unknown term {key!r}; allowed: {', '.join(WEIGHT_NAMES)}")
         for name, bound in (("command_vx", 3.0), ("command_vy", 3.0), ("command_wz", 5.0)):
-            check.range(name, -bound, bound)
-            value = getattr(self, name)
-            if len(value) != 2 or value[0] > value[1]:
-                check.fail(name, "needs [low, high] with low <= high")
+            check.interval(name, -bound, bound)
         check.range("zero_command_probability", 0.0, 1.0)
         check.range("initial_joint_noise_rad", 0.0, 1.0)
         check.range("idle_probability", 0.0, 1.0)
@@ -470,7 +469,7 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
     if boxes:
         plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + boxes)
         config = dataclasses.replace(config, locomotion=dataclasses.replace(loco, plant=plant))
-    handles = make_go2_locomotion(config.locomotion, meshcat=meshcat)
+    handles = make_go2_locomotion(config.locomotion, meshcat=meshcat, heights=config.critic_heights)
     task = Go2Task(config, handles)
     return DrakeEnv(
         handles.diagram, action_port="action", observation_port="observation", reward=task.reward,
