@@ -12,11 +12,14 @@ import dataclasses
 import time
 
 import numpy as np
+from pydrake.math import RigidTransform
 
 from leglab.bench import BenchResult, vec_env_steps_per_sec
 from leglab.training.sb3_runner import make_vec_env, normalized_vec_env
 from leglab.examples.go2 import Go2TaskConfig, make_ppo
-from leglab.training.tasks.go2 import ENV_ID, Go2EnvConfig, make_env
+from leglab.models.terrain import TerrainSurface
+from leglab.systems.quadruped.height_scan import HeightScanConfig
+from leglab.training.tasks.go2 import ENV_ID, Go2EnvConfig, Go2TerrainConfig, make_env, terrain_boxes
 
 
 def _config(time_step: float, prior: str = "tg"):
@@ -64,6 +67,21 @@ def _ppo(steps: int, time_step: float, n_envs: int = 2) -> float:
         venv.close()
 
 
+def _terrain_heights(calls: int) -> float:
+    """Median time of one TerrainSurface.heights call [s] for the critic's default grid among the obstacle field's
+    boxes (the largest terrain), over 5 runs of ``calls`` calls."""
+    surface = TerrainSurface(terrain_boxes(Go2TerrainConfig(kind="obstacles")))
+    xy = HeightScanConfig().points_H() + [1.0, 0.0]  # the grid 1 m into the field
+    surface.heights(xy, RigidTransform())
+    runs = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            surface.heights(xy, RigidTransform())
+        runs.append((time.perf_counter() - t0) / calls)
+    return float(np.median(runs))
+
+
 def bench(quick: bool) -> list[BenchResult]:
     steps = 100 if quick else 500
     out = []
@@ -83,4 +101,8 @@ def bench(quick: bool) -> list[BenchResult]:
     ppo = _ppo(256 if quick else 2048, 0.01)
     out.append(BenchResult("go2 PPO x2 envs, 10 ms, with updates: steps/s", ppo, "/s",
                            note="asymmetric actor-critic, 5 epochs, 2 rollouts"))
+    per_call = _terrain_heights(50 if quick else 500)
+    out.append(BenchResult("critic terrain heights (env.critic_heights), obstacles: one call", per_call * 1e3, "ms",
+                           note=f"{len(terrain_boxes(Go2TerrainConfig(kind='obstacles')))} boxes, the default grid; "
+                                "once per 20 ms agent step"))
     return out

@@ -1,7 +1,6 @@
 """The terrain heights of the Go2 critic (env.critic_heights): TerrainSurface against Drake's geometry, the encoded
 heights on flat ground, box stairs and slopes, the observation size, the env checks, bad config values."""
 
-import time
 
 import numpy as np
 import pytest
@@ -183,18 +182,3 @@ def test_a_grid_too_fine_is_refused_on_the_command_line(capsys):
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "env.critic_heights.spacing_m=0.01" in err and "at most 4096" in err
-
-
-def test_height_computation_is_cheap():
-    """TerrainSurface.heights of the default grid among the ~700 obstacle boxes: tens of microseconds (the bound
-    leaves room for a busy machine)."""
-    surface = TerrainSurface(terrain_boxes(Go2TerrainConfig(kind="obstacles")))
-    xy, X_WG = _grid_W(0.12, -0.07, 0.5), RigidTransform()
-    surface.heights(xy, X_WG)
-    best = np.inf
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(200):
-            surface.heights(xy, X_WG)
-        best = min(best, (time.perf_counter() - t0) / 200)
-    assert best < 5e-4
