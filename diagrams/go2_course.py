@@ -13,10 +13,13 @@ Locomotion slots (``slots``: stationary, low speed, high speed), each one of
   ``policy``  a trained prior + residual policy (``policy`` argument: observation -> action, e.g. the shipped
               low-speed policy): Go2Observation as in ``leglab.diagrams.go2`` (nominal privileged inputs), its
               action held by ``PolicyAction``; targets = prior + action_scale * residual, and its frequency offset
-              drives the prior (so ``prior`` and ``policy`` do not mix among the slots).
-There is no trained high-speed or stationary policy in leglab: the defaults put the same walking controller in
-the low- and high-speed slots and the scripted stand in the stationary one. The switcher still decides, and its
-index is logged.
+              drives the prior (so ``prior`` and ``policy`` do not mix among the slots),
+  ``stationary_policy``  a trained stationary (stand-up) policy (``stationary_policy`` argument, prior none): its
+              own Go2Observation (zero command, no phase, its EMAs) and PolicyAction at 50 Hz; targets = nominal
+              pose + its action_scale * action. In the stationary slot it is also the STAND phase of recovery.
+The defaults put the same walking controller in the low- and high-speed slots and the scripted stand in the
+stationary one (there is no trained high-speed policy). The switcher still decides, and its index is logged.
+Neither policy sees the env's actuation latency (the action applies from the agent step it is computed at).
 
 Exported outputs (all sampled by ``leglab run go2-course`` for its timeline):
 
@@ -45,6 +48,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -70,7 +74,7 @@ from leglab.systems.quadruped.observation import BaseVelocityInBase, Go2Observat
 from leglab.systems.quadruped.trotting_generator import TrottingGenerator, TrottingGeneratorConfig
 
 
-SLOT_KINDS = ("stand", "prior", "policy")
+SLOT_KINDS = ("stand", "prior", "policy", "stationary_policy")
 PRIVILEGED_NOMINAL = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.015]
 """The critic inputs of leglab.diagrams.go2 (friction, added mass, payload, its position, latency) at nominal."""
 BASE_VELOCITY_SCALE = 2.0
@@ -111,7 +115,7 @@ class Go2CourseConfig:
     plant: Go2PlantConfig = field(default_factory=_plant_default)
     """The plant; the course's boxes are added to its terrain_boxes (10 ms step: the low-speed policy's)."""
     slots: list[str] = field(default_factory=lambda: ["stand", "prior", "prior"])
-    """Controllers of the stationary, low-speed and high-speed slots: stand, prior or policy."""
+    """Controllers of the stationary, low-speed and high-speed slots: stand, prior, policy or stationary_policy."""
     tg: TrottingGeneratorConfig = field(default_factory=TrottingGeneratorConfig)
     """The trotting prior (the ``prior`` slots, and under a ``policy``'s residual)."""
     agent_period_sec: float = 0.02
@@ -171,6 +175,21 @@ def course_of(config: Go2CourseConfig) -> CourseConfig:
 
 
 @dataclass
+class StationaryPolicy:
+    """A trained stationary (stand-up) policy of ``leglab train go2 --policy stationary --prior none``, as its
+    env ran it: targets = nominal pose + action_scale * action (12 joints), zero command, no gait phase."""
+
+    act: Callable
+    """Observation (observation_size, the env's layout, unnormalized) -> action (12, in [-1, 1])."""
+    action_scale: float
+    """Joint target per unit action, rad (its env.locomotion.action_scale)."""
+    ema_alphas: list[float]
+    """Its observation EMA coefficients, per agent step (env.locomotion.ema_alphas)."""
+    observation_size: int
+    """Entries of its observation: actor 4 x 45, base velocity (3), privileged (7), any critic heights."""
+
+
+@dataclass
 class Go2CourseHandles:
     """Named systems of the Go2 course diagram."""
 
@@ -192,6 +211,10 @@ class Go2CourseHandles:
     selector: LocomotionSelector
     observation: Go2Observation | None = None
     policy: PolicyAction | None = None
+    stationary_observation: Go2Observation | None = None
+    """The ``stationary_policy`` slot's observation (prior none: no phase, zero command)."""
+    stationary_action: PolicyAction | None = None
+    """The ``stationary_policy`` slot's held action (12, normalized)."""
     meshcat: object = None
     visualizer: object = None
 
@@ -207,22 +230,54 @@ class Go2CourseHandles:
         self.escape.set_seed(self.escape.GetMyMutableContextFromRoot(root_context), seed)
 
     def initialize(self, root_context) -> None:
-        """After the plant state is set: the observation's EMAs start from the current state."""
-        if self.observation is not None:
-            self.observation.reset(self.observation.GetMyMutableContextFromRoot(root_context))
+        """After the plant state is set: the observations' EMAs start from the current state."""
+        for observation in (self.observation, self.stationary_observation):
+            if observation is not None:
+                observation.reset(observation.GetMyMutableContextFromRoot(root_context))
 
     def output(self, root_context, name: str) -> np.ndarray:
         """The value of an exported output port now."""
         return self.diagram.GetOutputPort(name).Eval(root_context)
 
 
+def _add_policy(builder: DiagramBuilder, prefix: str, act: Callable, observation: Go2Observation, state, *, nq: int,
+                nv: int, observation_size: int, period_sec: float) -> PolicyAction:
+    """Feeds ``observation`` (its command and phase inputs connected by the caller) with the plant state and
+    closes its previous-action loop through a PolicyAction of ``act`` on the env's observation layout: [actor,
+    base velocity in B x BASE_VELOCITY_SCALE (3), PRIVILEGED_NOMINAL, zeros up to ``observation_size`` (critic-only
+    entries such as terrain heights: the actor does not see them)]. Systems are named ``prefix`` + their role."""
+    n_privileged = observation_size - observation.size - 3
+    if n_privileged < len(PRIVILEGED_NOMINAL):
+        raise UsageError(f"policy observation size {observation_size} < actor {observation.size} + 3 + "
+                         f"{len(PRIVILEGED_NOMINAL)} privileged entries: not a Go2 policy of this layout")
+    builder.Connect(state, observation.get_plant_state_input_port())
+    base_velocity = builder.AddNamedSystem(f"{prefix}base_velocity_scaled",
+                                           BaseVelocityInBase(nq, nv, scale=BASE_VELOCITY_SCALE))
+    builder.Connect(state, base_velocity.get_input_port())
+    values = np.r_[PRIVILEGED_NOMINAL, np.zeros(n_privileged - len(PRIVILEGED_NOMINAL))]
+    privileged = builder.AddNamedSystem(f"{prefix}privileged", ConstantVectorSource(values))
+    obs_mux = builder.AddNamedSystem(f"{prefix}observation_mux", Multiplexer([observation.size, 3, n_privileged]))
+    builder.Connect(observation.get_observation_output_port(), obs_mux.get_input_port(0))
+    builder.Connect(base_velocity.get_output_port(), obs_mux.get_input_port(1))
+    builder.Connect(privileged.get_output_port(), obs_mux.get_input_port(2))
+    system = builder.AddNamedSystem(f"{prefix}policy", PolicyAction(
+        act, observation_size=observation_size, action_size=observation.action_size, period_sec=period_sec))
+    builder.Connect(obs_mux.get_output_port(), system.get_observation_input_port())
+    builder.Connect(system.get_action_output_port(), observation.get_action_input_port())
+    return system
+
+
 def make_go2_course(config: Go2CourseConfig | None = None, *, meshcat=None, course: CourseConfig | None = None,
-                    policy=None) -> Go2CourseHandles:
+                    policy: Callable | None = None,
+                    stationary_policy: StationaryPolicy | None = None) -> Go2CourseHandles:
     """Builds the course diagram (see the module docstring); ``course`` overrides ``config.course`` (tests);
-    ``policy`` (observation -> action) fills the ``policy`` slots."""
+    ``policy`` (observation -> action) fills the ``policy`` slots, ``stationary_policy`` the ``stationary_policy``
+    slot."""
     config = config or Go2CourseConfig()
     if "policy" in config.slots and policy is None:
         raise UsageError("slots name a policy but none was given (e.g. --policy training/policies/go2/low_speed_tg.zip)")
+    if "stationary_policy" in config.slots and stationary_policy is None:
+        raise UsageError("slots name stationary_policy but no stationary policy was given")
     course = course if course is not None else course_of(config)
     builder = DiagramBuilder()
     plant_config = dataclasses.replace(config.plant, terrain_boxes=list(config.plant.terrain_boxes)
@@ -281,30 +336,18 @@ def make_go2_course(config: Go2CourseConfig | None = None, *, meshcat=None, cour
     builder.Connect(recovery.get_mode_output_port(), paused.get_input_port(1))
     builder.Connect(paused.get_output_port(), stuck.get_paused_input_port())
 
-    observation = policy_system = None
+    observation = policy_system = stationary_observation = stationary_system = None
     slot_ports = {"stand": stand.get_joint_targets_output_port(), "prior": tg.get_joint_targets_output_port()}
     if "policy" in config.slots:
         n_a = 13
         observation = builder.AddNamedSystem("observation", Go2Observation(
             nq=nq, nv=nv, q_indices=go2.q_indices, v_indices=go2.v_indices, q_nominal=go2.q_nominal_joints,
             action_size=n_a, phase_size=2, period_sec=config.agent_period_sec, alphas=tuple(config.ema_alphas)))
-        builder.Connect(state, observation.get_plant_state_input_port())
         builder.Connect(command, observation.get_command_input_port())
         builder.Connect(tg.get_phase_output_port(), observation.get_phase_input_port())
-        base_velocity = builder.AddNamedSystem("base_velocity_scaled", BaseVelocityInBase(nq, nv,
-                                                                                          scale=BASE_VELOCITY_SCALE))
-        builder.Connect(state, base_velocity.get_input_port())
-        privileged = builder.AddNamedSystem("privileged", ConstantVectorSource(np.array(PRIVILEGED_NOMINAL)))
-        obs_mux = builder.AddNamedSystem("observation_mux", Multiplexer([observation.size, 3,
-                                                                         len(PRIVILEGED_NOMINAL)]))
-        builder.Connect(observation.get_observation_output_port(), obs_mux.get_input_port(0))
-        builder.Connect(base_velocity.get_output_port(), obs_mux.get_input_port(1))
-        builder.Connect(privileged.get_output_port(), obs_mux.get_input_port(2))
-        policy_system = builder.AddNamedSystem("policy", PolicyAction(
-            policy, observation_size=observation.size + 3 + len(PRIVILEGED_NOMINAL), action_size=n_a,
-            period_sec=config.agent_period_sec))
-        builder.Connect(obs_mux.get_output_port(), policy_system.get_observation_input_port())
-        builder.Connect(policy_system.get_action_output_port(), observation.get_action_input_port())
+        policy_system = _add_policy(builder, "", policy, observation, state, nq=nq, nv=nv,
+                                    observation_size=observation.size + 3 + len(PRIVILEGED_NOMINAL),
+                                    period_sec=config.agent_period_sec)
         split = builder.AddNamedSystem("action_split", Demultiplexer([12, 1]))
         builder.Connect(policy_system.get_action_output_port(), split.get_input_port())
         residual = builder.AddNamedSystem("residual_scale", Gain(config.action_scale, 12))
@@ -319,6 +362,22 @@ def make_go2_course(config: Go2CourseConfig | None = None, *, meshcat=None, cour
     else:
         zero_offset = builder.AddNamedSystem("frequency_offset", ConstantVectorSource(np.zeros(1)))
         builder.Connect(zero_offset.get_output_port(), tg.get_frequency_offset_input_port())
+    if "stationary_policy" in config.slots:
+        sp = stationary_policy
+        stationary_observation = builder.AddNamedSystem("stationary_observation", Go2Observation(
+            nq=nq, nv=nv, q_indices=go2.q_indices, v_indices=go2.v_indices, q_nominal=go2.q_nominal_joints,
+            action_size=12, phase_size=0, period_sec=config.agent_period_sec, alphas=tuple(sp.ema_alphas)))
+        zero_command = builder.AddNamedSystem("stationary_command", ConstantVectorSource(np.zeros(3)))
+        builder.Connect(zero_command.get_output_port(), stationary_observation.get_command_input_port())
+        stationary_system = _add_policy(builder, "stationary_", sp.act, stationary_observation, state, nq=nq, nv=nv,
+                                        observation_size=sp.observation_size, period_sec=config.agent_period_sec)
+        stationary_scale = builder.AddNamedSystem("stationary_action_scale", Gain(sp.action_scale, 12))
+        builder.Connect(stationary_system.get_action_output_port(), stationary_scale.get_input_port())
+        nominal = builder.AddNamedSystem("stationary_nominal_pose", ConstantVectorSource(go2.q_nominal_joints))
+        stationary_targets = builder.AddNamedSystem("stationary_targets", Adder(2, 12))
+        builder.Connect(nominal.get_output_port(), stationary_targets.get_input_port(0))
+        builder.Connect(stationary_scale.get_output_port(), stationary_targets.get_input_port(1))
+        slot_ports["stationary_policy"] = stationary_targets.get_output_port()
 
     selector = builder.AddNamedSystem("locomotion_selector", LocomotionSelector())
     builder.Connect(switcher.get_policy_index_output_port(), selector.get_policy_index_input_port())
@@ -353,5 +412,5 @@ def make_go2_course(config: Go2CourseConfig | None = None, *, meshcat=None, cour
     return Go2CourseHandles(diagram=diagram, go2=go2, config=config, course=course, tg=tg, stand=stand,
                             switcher=switcher, fall=fall, recovery=recovery, contact=contact, odometry=odometry,
                             stuck=stuck, escape=escape, scan=scan, path=path, selector=selector, observation=observation,
-                            policy=policy_system, meshcat=meshcat,
-                            visualizer=visualizer)
+                            policy=policy_system, stationary_observation=stationary_observation,
+                            stationary_action=stationary_system, meshcat=meshcat, visualizer=visualizer)

@@ -6,8 +6,10 @@ randomized escape, path following with potential-field obstacle avoidance; ``leg
     leglab eval go2-course --runs 20 --falls 100 --seed 0        # markdown tables in out/go2_course/report.md
 
 Locomotion: the shipped low-speed prior + residual policy (``training/policies/go2/low_speed_tg.zip``) fills the
-low- and high-speed slots and the scripted StandController the stationary one (there is no trained high-speed or
-stationary policy); ``--set autonomy.slots=[stand,prior,prior]`` runs the trotting prior alone.
+low- and high-speed slots and the scripted StandController the stationary one (there is no trained high-speed
+policy); ``--set autonomy.slots=[stand,prior,prior]`` runs the trotting prior alone, and
+``--set autonomy.slots=[stationary_policy,prior,prior] --set stationary_policy_file=PATH.zip`` a trained stationary
+policy (default ``training/policies/go2/stationary/model.zip``) in the stationary slot and the recovery's STAND.
 
 Randomness: one root ``seed`` per run: it seeds the escape draws (a Context parameter of EscapeStrategy) and the
 start pose jitter (``start_jitter_m``, ``start_yaw_jitter_rad``, the gait phase), from numpy Generators made from
@@ -32,10 +34,12 @@ import torch
 from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
-from leglab.config import add_config_flag, resolve_config
-from leglab.diagrams.go2_course import Go2CourseConfig, Go2CourseHandles, course_of, make_go2_course
+from leglab.config import add_config_flag, load_config, resolve_config
+from leglab.diagrams.go2_course import (Go2CourseConfig, Go2CourseHandles, StationaryPolicy, course_of,
+                                        make_go2_course)
 from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
 from leglab.errors import UsageError, check_output_dir, check_output_file
+from leglab.examples.go2 import Go2TaskConfig
 from leglab.examples.stats import mean_interval, wilson_interval
 from leglab.models.course import CourseConfig, section_index
 from leglab.models.terrain import set_ground_pose
@@ -44,9 +48,13 @@ from leglab.systems.autonomy.locomotion_selector import SLOT_NAMES
 from leglab.systems.autonomy.recovery_sequence import NORMAL
 from leglab.systems.quadruped.observation import rotation_wb
 from leglab.training import sb3_runner
+from leglab.training.tasks.go2 import actor_observation_size
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHIPPED_POLICY = os.path.join("training", "policies", "go2", "low_speed_tg.zip")
+STATIONARY_POLICY = os.path.join("training", "policies", "go2", "stationary", "model.zip")
+"""The shipped stationary policy of ``leglab train go2 --policy stationary --prior none`` (vecnormalize.pkl and
+config.yaml beside it), for the ``stationary_policy`` slot."""
 OBSERVATION_SIZE = 202
 """Size of the Go2 policy's observation (192 actor + 3 base velocity + 7 privileged)."""
 ACTION_SIZE = 13
@@ -62,6 +70,9 @@ class Go2CourseRunConfig:
     """The course diagram (course file, slots, behaviour systems)."""
     policy_file: str = SHIPPED_POLICY
     """SB3 zip of ``leglab train go2`` for the ``policy`` slots (relative paths from the repository root)."""
+    stationary_policy_file: str = STATIONARY_POLICY
+    """SB3 zip of ``leglab train go2 --policy stationary --prior none`` for the ``stationary_policy`` slot, with its
+    vecnormalize.pkl and config.yaml in the same folder (relative paths from the repository root)."""
     seed: int = 0
     """Root seed of the run (escape draws, start jitter)."""
     time_limit_sec: float = 300.0
@@ -119,12 +130,18 @@ class Go2CourseEvalConfig(Go2CourseRunConfig):
 
 
 # --- building and running ----------------------------------------------------------------------
+def _repo_file(key: str, path: str) -> str:
+    """``path`` as given or from the repository root; UsageError naming ``key`` when it is no file."""
+    full = path if os.path.isabs(path) or os.path.exists(path) else os.path.join(ROOT, path)
+    if not os.path.isfile(full):
+        raise UsageError(f"{key}={path!r}: no such file")
+    return full
+
+
 def load_policy(path: str):
     """observation -> action of an SB3 zip (+ its vecnormalize.pkl), for the ``policy`` slots."""
     torch.set_num_threads(1)
-    full = path if os.path.isabs(path) or os.path.exists(path) else os.path.join(ROOT, path)
-    if not os.path.isfile(full):
-        raise UsageError(f"policy_file={path!r}: no such file")
+    full = _repo_file("policy_file", path)
     model = sb3_runner.load_model(full, observation_space=gym.spaces.Box(-np.inf, np.inf, (OBSERVATION_SIZE,),
                                                                           np.float32),
                                   action_space=gym.spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32))
@@ -132,9 +149,36 @@ def load_policy(path: str):
     return sb3_runner.policy_fn(model, norm if os.path.isfile(norm) else None)
 
 
+def load_stationary_policy(path: str) -> StationaryPolicy:
+    """The ``stationary_policy`` slot from an SB3 zip and the vecnormalize.pkl (applied to every observation) and
+    config.yaml (action scale, EMAs) beside it; UsageError naming the first missing file, or for a policy that is not
+    a stationary one without the prior."""
+    torch.set_num_threads(1)
+    full = _repo_file("stationary_policy_file", path)
+    folder = os.path.dirname(full)
+    norm, saved = os.path.join(folder, "vecnormalize.pkl"), os.path.join(folder, "config.yaml")
+    for needed in (norm, saved):
+        if not os.path.isfile(needed):
+            raise UsageError(f"stationary_policy_file={path!r}: {needed} is missing (it belongs beside the zip)")
+    env = load_config(Go2TaskConfig, saved).env
+    if env.policy != "stationary" or env.locomotion.prior != "none":
+        raise UsageError(f"stationary_policy_file={path!r}: {saved} trains env.policy={env.policy}, "
+                         f"prior {env.locomotion.prior}; needs a stationary policy with prior none")
+    model = sb3_runner.load_model(full)
+    if model.action_space.shape != (12,) or getattr(model.policy, "actor_size", None) != actor_observation_size(env):
+        raise UsageError(f"stationary_policy_file={path!r}: action {model.action_space.shape}, actor size "
+                         f"{getattr(model.policy, 'actor_size', None)}; needs 12 and {actor_observation_size(env)}")
+    return StationaryPolicy(act=sb3_runner.policy_fn(model, norm), action_scale=env.locomotion.action_scale,
+                            ema_alphas=list(env.locomotion.ema_alphas),
+                            observation_size=int(model.observation_space.shape[0]))
+
+
 def build(config: Go2CourseRunConfig, *, meshcat=None, course: CourseConfig | None = None) -> Go2CourseHandles:
-    policy = load_policy(config.policy_file) if "policy" in config.autonomy.slots else None
-    return make_go2_course(config.autonomy, meshcat=meshcat, course=course, policy=policy)
+    slots = config.autonomy.slots
+    policy = load_policy(config.policy_file) if "policy" in slots else None
+    stationary = load_stationary_policy(config.stationary_policy_file) if "stationary_policy" in slots else None
+    return make_go2_course(config.autonomy, meshcat=meshcat, course=course, policy=policy,
+                           stationary_policy=stationary)
 
 
 def reset(h: Go2CourseHandles, context, seed: int, config: Go2CourseRunConfig) -> None:
@@ -552,8 +596,9 @@ def evaluate(args) -> int:
             f.write(text + "\n")
 
     slots = ", ".join(f"{n}: {k}" for n, k in zip(SLOT_NAMES, config.autonomy.slots))
-    sections = [f"# Go2 course experiments\n\nSlots: {slots}" + (f" ({config.policy_file})" if "policy" in
-                                                                   config.autonomy.slots else "") + "."]
+    files = [f for kind, f in (("policy", config.policy_file), ("stationary_policy", config.stationary_policy_file))
+             if kind in config.autonomy.slots]
+    sections = [f"# Go2 course experiments\n\nSlots: {slots}" + (f" ({', '.join(files)})" if files else "") + "."]
     t0 = time.time()
     if config.from_logs:
         rows = rows_from_logs(config.from_logs)

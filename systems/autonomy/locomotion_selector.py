@@ -1,11 +1,11 @@
 """`LocomotionSelector`: the joint targets of the policy in use, or of the recovery sequence.
 
     recovery mode RELAX  -> the recovery's reduced-torque targets
-    recovery mode STAND  -> the stationary policy's targets
+    recovery mode STAND  -> the stationary slot's targets (slot 0: the scripted stand or a stationary policy)
     otherwise            -> the targets of slot policy_index (0 stationary, 1 low speed, 2 high speed)
 
 Which controller fills a slot is the diagram's choice (e.g. the trotting prior alone in the low- and high-speed
-slots and a scripted stand in the stationary one: there is no trained high-speed or stationary policy).
+slots and a scripted stand or the trained stationary policy in the stationary one).
 
 Ports:
   input  policy_index       1   from PolicySwitcher
