@@ -20,7 +20,7 @@ from leglab.examples.go2 import Go2TaskConfig, make_ppo
 from leglab.examples.go2_course import STATIONARY_POLICY, Go2CourseRunConfig, build, load_stationary_policy
 from leglab.models.course import CourseConfig
 from leglab.systems.autonomy.recovery_sequence import STAND
-from leglab.training.tasks.go2 import actor_observation_size
+from leglab.training.tasks.go2 import actor_observation_size, make_env
 
 OBSERVATION_SIZE = 190
 """The stationary env's observation: actor 4 x 45, base velocity (3), privileged (7)."""
@@ -39,13 +39,18 @@ class _Spaces(gym.Env):
         return np.zeros(OBSERVATION_SIZE, np.float32), 0.0, False, False, {}
 
 
+def _stationary_config(*sets: str) -> Go2TaskConfig:
+    """``leglab train go2 --policy stationary --prior none`` with ``sets`` on top."""
+    return load_config(Go2TaskConfig, sets=["env.policy=stationary", "env.locomotion.prior=none",
+                                            "env.locomotion.action_scale=0.5", *sets])
+
+
 def _save_policy(folder) -> str:
     """An untrained PPO of ``leglab train go2 --policy stationary --prior none`` (small nets), its VecNormalize with
     non-trivial statistics and its config.yaml in ``folder``; returns the zip's path."""
     torch.set_num_threads(1)
-    config = load_config(Go2TaskConfig, sets=["env.policy=stationary", "env.locomotion.prior=none",
-                                              "env.locomotion.action_scale=0.5", "env.locomotion.ema_alphas=[0.3, 0.6, 0.9]",
-                                              "train.net_arch=[16]", "policy.critic_arch=[16]", "policy.log_std_init=0.0"])
+    config = _stationary_config("env.locomotion.ema_alphas=[0.3, 0.6, 0.9]", "train.net_arch=[16]",
+                                "policy.critic_arch=[16]", "policy.log_std_init=0.0")
     assert actor_observation_size(config.env) + 3 + 7 == OBSERVATION_SIZE
     venv = VecNormalize(DummyVecEnv([_Spaces]))
     rng = np.random.default_rng(0)
@@ -96,6 +101,29 @@ def test_the_stationary_policy_drives_the_stationary_slot_and_the_recovery_stand
         assert np.all(np.abs(seen[-1][:12] - (q - nominal)) < 0.1) and np.all(seen[-1][30:33] == 0.0)
     sim.AdvanceTo(3.0)
     assert np.all(np.isfinite(h.output(context, "plant_state")))
+
+
+def test_the_slot_observes_as_the_stationary_env(tmp_path):
+    """From the env's state after a few steps of a fallen start: the same s_t (up to the previous action) and base
+    velocity; at the env's reset (EMAs from the state, previous action zero) the same whole observation."""
+    env = make_env(_stationary_config("env.randomization.enabled=false").env)  # privileged inputs at nominal
+    stationary = load_stationary_policy(_save_policy(str(tmp_path)))
+    h = make_go2_course(Go2CourseConfig(slots=["stationary_policy", "prior", "prior"]), stationary_policy=stationary,
+                        course=CourseConfig(sections=[], waypoints_m=[[0.0, 0.0], [1.0, 0.0]], goal_x_m=1.0,
+                                            corridor_width_m=0))
+    context = h.diagram.CreateDefaultContext()
+    mux = h.diagram.GetSubsystemByName("stationary_observation_mux")
+    rng = np.random.default_rng(1)
+    obs, _ = env.reset(seed=3)
+    for steps in (0, 5):
+        for _ in range(steps):
+            obs, *_ = env.step(rng.uniform(-1.0, 1.0, 12).astype(np.float32))
+        x = env.handles.plant.GetPositionsAndVelocities(env.handles.plant_context(env.context))
+        h.plant.SetPositionsAndVelocities(h.plant_context(context), x)
+        h.initialize(context)
+        ours = mux.get_output_port().Eval(mux.GetMyContextFromRoot(context))
+        same = np.r_[0:33, 180:190] if steps else np.arange(OBSERVATION_SIZE)
+        np.testing.assert_allclose(ours[same], obs[same], atol=1e-5)
 
 
 def test_a_missing_stationary_policy_file_is_a_one_line_error(tmp_path):
