@@ -15,9 +15,11 @@ from gymnasium.utils.env_checker import check_env
 from pydrake.common.value import AbstractValue
 from pydrake.systems.analysis import Simulator
 
+from leglab.config import validate_config
 from leglab.diagrams.humanoid_footstep import FootstepDiagramConfig, FootstepMpcConfig, walking_config
 from leglab.diagrams.humanoid_lip_walking import (HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking,
                                                 walking_at_period)
+from leglab.errors import ConfigError
 from leglab.systems.controllers.lip import lip_closed_form, lip_eta
 from leglab.systems.disturbances.scheduled_push import Push, StrongPushConfig, strong_push_schedule
 from leglab.systems.planners.footstep_plan import FootstepPlan
@@ -206,14 +208,10 @@ def test_random_forces_resampled_at_a_coarser_period():
     assert dataclasses.replace(wc) == wc and walking_at_period(wc, 0.01) is wc
 
 
-@pytest.mark.parametrize("footsteps", ["fixed", "adaptive"])
-def test_adaptive_footsteps_recover_a_push_fixed_ones_lose(footsteps):
-    """The LIP diagram runs IS-MPC in the footstep mode of the env config (``env.mpc.footsteps``): a 40 N, 0.1 s
-    lateral push at 3 s on the forward plan is lost with fixed footsteps and recovered with adaptive ones."""
-    wc = walking_config(FootstepDiagramConfig(random_forces=False, mpc=FootstepMpcConfig(footsteps=footsteps)),
-                        "forward")
-    assert wc.mpc.footsteps == footsteps and not wc.mpc.step_timing.enabled and wc.mpc.h == H
-    wc = dataclasses.replace(wc, pushes=[Push(start_sec=3.0, force_W=[0.0, 40.0, 0.0], duration_sec=0.1)])
+def _walk_pushed(wc, force_y_n: float, *, step_sec: float) -> tuple[str, float]:
+    """(termination reason, time s) of the LIP walk of ``wc`` with a lateral 0.1 s push of ``force_y_n`` N at 3 s,
+    advanced in steps of ``step_sec`` until it ends or 1 s past the plan."""
+    wc = dataclasses.replace(wc, pushes=[Push(start_sec=3.0, force_W=[0.0, force_y_n, 0.0], duration_sec=0.1)])
     h = make_humanoid_lip_walking(HumanoidLipWalkingConfig(walking=wc))
     sim = Simulator(h.diagram)
     ctx = sim.get_mutable_context()
@@ -221,15 +219,23 @@ def test_adaptive_footsteps_recover_a_push_fixed_ones_lose(footsteps):
     sim.Initialize()
     t = 0.0
     while t < h.planner.nominal_plan.t_end + 1.0 and h.termination_name(ctx) == "none":
-        t += 0.1
+        t += step_sec
         sim.AdvanceTo(t)
-    assert h.termination_name(ctx) == ("plan_finished" if footsteps == "adaptive" else "mpc_failure")
+    return h.termination_name(ctx), t
+
+
+@pytest.mark.parametrize("footsteps", ["fixed", "adaptive"])
+def test_adaptive_footsteps_recover_a_push_fixed_ones_lose(footsteps):
+    """The LIP diagram runs IS-MPC in the footstep mode of the env config (``env.mpc.footsteps``): a 40 N, 0.1 s
+    lateral push at 3 s on the forward plan is lost with fixed footsteps and recovered with adaptive ones."""
+    wc = walking_config(FootstepDiagramConfig(random_forces=False, mpc=FootstepMpcConfig(footsteps=footsteps)),
+                        "forward")
+    assert wc.mpc.footsteps == footsteps and not wc.mpc.step_timing.enabled and wc.mpc.h == H
+    reason, _ = _walk_pushed(wc, 40.0, step_sec=0.1)
+    assert reason == ("plan_finished" if footsteps == "adaptive" else "mpc_failure")
 
 
 def test_env_mpc_config_reaches_is_mpc_and_bad_values_are_refused():
-    from leglab.config import validate_config
-    from leglab.errors import ConfigError
-
     wc = walking_config(FootstepDiagramConfig(mpc=FootstepMpcConfig(footsteps="adaptive", step_timing=True)), "spot")
     assert wc.mpc.footsteps == "adaptive" and wc.mpc.step_timing.enabled
     assert walking_config(FootstepDiagramConfig(), "spot").mpc == walking_config(FootstepDiagramConfig(), "spot").mpc
@@ -245,17 +251,7 @@ def test_failure_sec_lets_is_mpc_walk_its_softened_plan_before_the_episode_ends(
         wc = walking_config(FootstepDiagramConfig(random_forces=False, mpc=FootstepMpcConfig(failure_sec=failure_sec)),
                             "forward")
         assert wc.monitor.mpc_failure_duration == failure_sec
-        wc = dataclasses.replace(wc, pushes=[Push(start_sec=3.0, force_W=[0.0, 70.0, 0.0], duration_sec=0.1)])
-        h = make_humanoid_lip_walking(HumanoidLipWalkingConfig(walking=wc))
-        sim = Simulator(h.diagram)
-        ctx = sim.get_mutable_context()
-        h.set_initial_state(ctx)
-        sim.Initialize()
-        t = 0.0
-        while t < h.planner.nominal_plan.t_end + 1.0 and h.termination_name(ctx) == "none":
-            t += 0.05
-            sim.AdvanceTo(t)
-        ends[failure_sec] = (h.termination_name(ctx), t)
+        ends[failure_sec] = _walk_pushed(wc, 70.0, step_sec=0.05)
     assert ends[0.0][0] == "mpc_failure" and 3.0 < ends[0.0][1] < 3.3
     assert ends[1.0][1] > ends[0.0][1] + 0.3
 
