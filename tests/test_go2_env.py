@@ -197,3 +197,45 @@ def test_terrain_from_boxes_and_per_episode_slopes():
     e_steps = make_env(_config(terrain=Go2TerrainConfig(kind="steps", steps=2)))
     world = e_steps.handles.plant.world_body()
     assert len(e_steps.handles.plant.GetCollisionGeometriesForBody(world)) == 8
+
+
+def _stand_up_episode(stood_up_reward: str):
+    """A stationary episode that starts level (blend 1), zero action: the PD pose lands it on four feet."""
+    config = Go2EnvConfig(policy="stationary", episode_time_sec=4.0, fallen_start_blend=1.0,
+                          stood_up_reward=stood_up_reward)
+    config.locomotion.prior = "none"
+    env = make_env(config)
+    env.reset(seed=1)
+    for k in range(int(4.0 / 0.02)):
+        obs, reward, terminated, truncated, info = env.step(np.zeros(12, np.float32))
+        if terminated or truncated:
+            return k + 1, reward, info, terminated
+    return k + 1, reward, info, False
+
+
+def test_standing_up_pays_the_rest_of_the_episode():
+    """With ``remaining`` the stood_up step adds its own reward once per agent step left to the limit, so standing
+    up early never forfeits return; ``bonus`` adds only the termination weight."""
+    w_termination = reward_weights("stationary", 1)["termination"]
+    results = {}
+    for mode in ("remaining", "bonus"):
+        steps, reward, info, terminated = _stand_up_episode(mode)
+        assert terminated and steps < 200
+        step_reward = max(sum(v for k, v in info["reward_terms"].items() if k != "termination"), 0.0)
+        assert step_reward > 0.1  # standing on four feet pays (feet_contact, joint_pose, body_pose)
+        results[mode] = (steps, reward, step_reward)
+    steps, reward, step_reward = results["remaining"]
+    assert reward == pytest.approx(step_reward + w_termination + (200 - steps) * step_reward, rel=1e-9)
+    assert results["bonus"][1] == pytest.approx(results["bonus"][2] + w_termination, rel=1e-9)
+    assert results["bonus"][0] == steps  # the same episode: only the last reward differs
+
+
+def test_folded_fallen_starts_take_the_recovery_pose():
+    config = Go2EnvConfig(policy="stationary", episode_time_sec=0.1, fallen_start_folded_probability=1.0)
+    config.locomotion.prior = "none"
+    env = make_env(config)
+    env.reset(seed=3)
+    h = env.handles
+    q = h.plant.GetPositions(h.plant_context(env.context))[h.go2.q_indices]
+    folded = np.clip([0.0, 1.2, -2.6] * 4, h.go2.position_lower, h.go2.position_upper)
+    assert np.max(np.abs(q - folded)) <= 0.2 + 1e-9

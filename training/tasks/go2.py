@@ -45,6 +45,7 @@ from leglab.config import Check, validate_config
 from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, make_go2_locomotion
 from leglab.models.go2 import TerrainBox, standing_positions
 from leglab.models.terrain import set_ground_pose
+from leglab.systems.autonomy.recovery_sequence import FOLDED_POSE
 from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.quadruped.height_scan import HeightScanConfig
 from leglab.systems.quadruped.observation import rotation_wb
@@ -55,6 +56,7 @@ from leglab.training.policies import shipped_policy_dir
 ENV_ID = "leglab/Go2Velocity-v0"
 POLICIES = ("low_speed", "high_speed", "stationary")
 POLICY_DIR = shipped_policy_dir("go2")
+STOOD_UP_REWARDS = ("remaining", "bonus")
 
 _TABLE4_TERMS = ("action_rate", "ang_vel_xy", "collision", "dof_acc", "dof_pos_limits", "lin_vel_z", "orientation",
                  "tracking_ang_vel", "torque_limits", "torques", "termination", "body_pose", "joint_pose",
@@ -231,6 +233,14 @@ class Go2EnvConfig:
     """Stationary policy: base height of the random fallen start, m (the paper: 0.35)."""
     fallen_start_blend: float = 0.5
     """Stationary policy: Nlerp coefficient between a random and the level orientation (the paper: 0.5)."""
+    fallen_start_folded_probability: float = 0.0
+    """Stationary policy: share of fallen starts whose joints are the recovery sequence's folded pose (RELAX hands
+    the robot over in it) plus +-0.2 rad noise, instead of uniform in 90 % of each joint's range."""
+    stood_up_reward: str = "remaining"
+    """Stationary policy, reward of the ``stood_up`` step: ``remaining`` adds the step's reward times the agent
+    steps left to the time limit (the return the episode would have scored standing there to the end), ``bonus``
+    only the termination weight. With ``bonus`` ending the episode forfeits the rest of it, and lying still with
+    the joints near nominal (joint_pose) pays more than standing up: the first 1 M-step policy learned that."""
     pushes_per_episode: int = 0
     """Random pushes on the base per episode (evaluation: 0.1 s of push_force_N in a random horizontal direction
     at uniformly random times after the first second)."""
@@ -255,6 +265,8 @@ class Go2EnvConfig:
         check.range("stand_up_hold_sec", 0.0, 10.0)
         check.range("fallen_start_height_m", 0.1, 2.0)
         check.range("fallen_start_blend", 0.0, 1.0)
+        check.range("fallen_start_folded_probability", 0.0, 1.0)
+        check.choice("stood_up_reward", STOOD_UP_REWARDS)
         check.range("pushes_per_episode", 0, 1000)
         check.range("push_force_N", 0.0, 1000.0)
         check.range("push_duration_sec", 0.0, 1.0)
@@ -398,6 +410,9 @@ class Go2Task:
             mid = 0.5 * (go2.position_lower + go2.position_upper)
             half = 0.45 * (go2.position_upper - go2.position_lower)
             joints = rng.uniform(mid - half, mid + half)
+            if rng.uniform() < c.fallen_start_folded_probability:
+                joints = np.clip(np.asarray(FOLDED_POSE) + rng.uniform(-0.2, 0.2, 12), go2.position_lower,
+                                 go2.position_upper)
             level = np.array([1.0, 0.0, 0.0, 0.0])
             rand = _random_quaternion(rng)
             if rand @ level < 0:
@@ -441,6 +456,9 @@ class Go2Task:
             total = max(total, 0.0)
         if self.last_reason and self.w_termination:
             total += self.w_termination
+        if self.last_reason == "stood_up" and self.config.stood_up_reward == "remaining":
+            steps_left = int(round((self.config.episode_time_sec - context.get_time()) / self.dt))
+            total += max(steps_left, 0) * max(float(weighted.sum()), 0.0)
         self.last_weighted = weighted
         return total
 
