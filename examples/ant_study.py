@@ -4,7 +4,7 @@ Muknahallipatna 2023), with and without domain randomization.
     leglab train ant-study                                    # the local reduced grid, in order, resumable
     leglab train ant-study --grid examples/ant_study_full.yaml --runs runs/ant_study_full   # the full protocol
     leglab train ant-study --only ppo_v2_dr0_s0               # one run of the grid
-    leglab eval ant-study --report out/ant_study [--runs runs/ant_study_reduced] [--episodes 3] [--seed 0]
+    leglab eval ant-study --report out/ant_study [--runs training/policies/ant_study] [--episodes 3] [--seed 0]
 
 A grid file (YAML) lists blocks of runs; each block is the product of its lists::
 
@@ -47,7 +47,9 @@ from leglab.training.tasks import ant_sensors as task
 HERE = os.path.dirname(os.path.abspath(__file__))
 REDUCED_GRID = os.path.join(HERE, "ant_study_reduced.yaml")
 FULL_GRID = os.path.join(HERE, "ant_study_full.yaml")
-DEFAULT_RUNS = "runs/ant_study_reduced"
+DEFAULT_RUNS = "training/policies/ant_study"
+"""The reduced grid's runs are shipped results: their final policies, curves and metrics are committed (the
+checkpoints, with SAC's and TD3's replay buffers, stay out of git: a run cut short resumes within its session)."""
 ALGOS = ("ppo", "td3", "sac")
 SENSORS = ("v0", "v1", "v2", "v3", "v4", "v5", "v6")
 METRICS = ("vx", "vx_var", "vy", "vy_var", "quaternion_rmsd")

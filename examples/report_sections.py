@@ -21,6 +21,7 @@ import numpy as np
 
 from leglab import cli
 from leglab.errors import UsageError
+from leglab.examples.ant_study import DEFAULT_RUNS as ANT_STUDY_RUNS
 from leglab.examples.push_battery import (battery_markdown, merge_results, polar_plots, strong_markdown,
                                           summary_markdown)
 from leglab.training.policies import shipped_policy_dir
@@ -335,10 +336,10 @@ def go2_falls(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
 
 # ----- Ant study ------------------------------------------------------------------------------------------
 def ant_study(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
-    """The Ant study's tables, rows that have runs (``runs/ant_study_reduced``, where ``leglab train ant-study``
+    """The Ant study's tables, rows that have runs (``ANT_STUDY_RUNS``, where ``leglab train ant-study``
     keeps them), ours / the paper's."""
     out = os.path.join(scratch, "ant_study")
-    runs = os.path.join("runs", "ant_study_reduced")
+    runs = ANT_STUDY_RUNS
     argv = ["eval", "ant-study", "--report", out, "--runs", runs, "--episodes", "1" if quick else "3", "--seed", "0"]
     if not os.path.isdir(runs):  # a fresh checkout: no run trained yet, nothing to evaluate
         return [argv], f"No Ant study runs found in {runs} (`leglab train ant-study` makes them)."
