@@ -233,6 +233,9 @@ class Go2EnvConfig:
     """Stationary policy: base height of the random fallen start, m (the paper: 0.35)."""
     fallen_start_blend: float = 0.5
     """Stationary policy: Nlerp coefficient between a random and the level orientation (the paper: 0.5)."""
+    fallen_start_uniform_probability: float = 0.0
+    """Stationary policy: share of fallen starts with a uniformly random orientation (blend 0) instead; the Go2
+    course's falls leave the robot at 70-180 deg tilt, outside the blend-0.5 starts (at most 90 deg)."""
     fallen_start_folded_probability: float = 0.0
     """Stationary policy: share of fallen starts whose joints are the recovery sequence's folded pose (RELAX hands
     the robot over in it) plus +-0.2 rad noise, instead of uniform in 90 % of each joint's range."""
@@ -265,6 +268,7 @@ class Go2EnvConfig:
         check.range("stand_up_hold_sec", 0.0, 10.0)
         check.range("fallen_start_height_m", 0.1, 2.0)
         check.range("fallen_start_blend", 0.0, 1.0)
+        check.range("fallen_start_uniform_probability", 0.0, 1.0)
         check.range("fallen_start_folded_probability", 0.0, 1.0)
         check.choice("stood_up_reward", STOOD_UP_REWARDS)
         check.range("pushes_per_episode", 0, 1000)
@@ -410,14 +414,16 @@ class Go2Task:
             mid = 0.5 * (go2.position_lower + go2.position_upper)
             half = 0.45 * (go2.position_upper - go2.position_lower)
             joints = rng.uniform(mid - half, mid + half)
-            if rng.uniform() < c.fallen_start_folded_probability:
+            if c.fallen_start_folded_probability > 0 and rng.uniform() < c.fallen_start_folded_probability:
                 joints = np.clip(np.asarray(FOLDED_POSE) + rng.uniform(-0.2, 0.2, 12), go2.position_lower,
                                  go2.position_upper)
             level = np.array([1.0, 0.0, 0.0, 0.0])
             rand = _random_quaternion(rng)
             if rand @ level < 0:
                 rand = -rand
-            quat = (1 - c.fallen_start_blend) * rand + c.fallen_start_blend * level
+            uniform = c.fallen_start_uniform_probability > 0 and rng.uniform() < c.fallen_start_uniform_probability
+            blend = 0.0 if uniform else c.fallen_start_blend
+            quat = (1 - blend) * rand + blend * level
             quat /= np.linalg.norm(quat)
             q = go2.q0.copy()
             q[go2.q_indices] = joints
