@@ -76,7 +76,9 @@ class Go2TaskConfig:
 def _env_flags(parser) -> None:
     add_config_flag(parser, "--policy", choices=POLICIES, example="low_speed",
                     to_sets=lambda v: [f"env.policy={v}"] + (["env.command_vx=[0.0, 0.0]", "env.command_vy=[0.0, 0.0]",
-                                                              "env.command_wz=[0.0, 0.0]", "env.episode_time_sec=10.0"]
+                                                              "env.command_wz=[0.0, 0.0]", "env.episode_time_sec=10.0",
+                                                              # Table 4's +1 (the fall cost is for locomotion)
+                                                              "env.reward_weights={termination: 1.0}"]
                                                              if v == "stationary" else []),
                     help="which of the paper's policies (env.policy; stationary also zeroes the commands, 10 s)")
     add_config_flag(parser, "--prior", choices=("tg", "none"), example="tg",

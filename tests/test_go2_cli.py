@@ -82,3 +82,15 @@ def test_eval_of_the_stationary_policy_reports_how_many_stood_up(capsys):
     assert len(ends) == 1 and len(stood) == 1
     k = int(stood[0].split()[2].split("/")[0])
     assert stood[0].split()[2] == f"{k}/2" and ("stood_up" in ends[0]) == (k > 0)
+
+
+def test_the_stationary_policy_is_paid_for_standing_up_and_the_walkers_pay_for_falls(capsys):
+    """The training default's fall cost (-1) is for the locomotion policies; the stationary policy's episodes end by
+    standing up, which Table 4 pays +1."""
+    weights = {}
+    for policy in ("stationary", "low_speed"):
+        assert main(["train", "go2", "--policy", policy, "--print-config"]) == 0
+        text = capsys.readouterr().out
+        block = text[text.index("reward_weights:"):].splitlines()
+        weights[policy] = block[1].strip()
+    assert weights == {"stationary": "termination: 1.0", "low_speed": "termination: -1.0"}
