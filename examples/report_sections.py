@@ -229,6 +229,9 @@ def _go2_eval(argv: list[str]) -> dict[str, tuple[int, str, str, int]]:
 
 
 GO2_SCRATCH_POLICY = os.path.join(shipped_policy_dir("go2"), "scratch", "low_speed_scratch.zip")
+GO2_CONTINUED_POLICY = os.path.join(shipped_policy_dir("go2"), "low_speed_tg_continued", "model.zip")
+"""The shipped low-speed policy trained on from its 401 k checkpoint (``--init-from``): its run counts steps from 0."""
+GO2_CONTINUED_FROM_STEPS = 401408
 """PPO from scratch (no prior), the same run settings and agent steps as the shipped prior + residual policy."""
 
 
@@ -237,7 +240,7 @@ def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     agent steps, on the same seeded episodes: tracking per speed bin, pushes, and rough terrain none was trained on;
     the two runs' learning curves in docs/ (not quick)."""
     who = {"prior alone": "prior", "prior + residual": os.path.join(shipped_policy_dir("go2"), "low_speed_tg.zip"),
-           "PPO from scratch": GO2_SCRATCH_POLICY}
+           "PPO from scratch": GO2_SCRATCH_POLICY, "prior + residual, trained on": GO2_CONTINUED_POLICY}
     episodes, seconds = ("2", "2") if quick else ("20", "10")
     commands = []
 
@@ -272,24 +275,27 @@ def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
         lines.append(f"| terrain `{kind}` (env.terrain defaults), 0.3 m/s forward | "
                      f"{terrain['prior alone']['overall'][0]} | {cells(terrain, 'overall')} |")
     if not quick:
-        curves = {"prior + residual": os.path.join(shipped_policy_dir("go2"), "learning_curve.csv"),
-                  "PPO from scratch": os.path.join(os.path.dirname(GO2_SCRATCH_POLICY), "learning_curve.csv")}
+        curves = {"prior + residual": (os.path.join(shipped_policy_dir("go2"), "learning_curve.csv"), 0),
+                  "PPO from scratch": (os.path.join(os.path.dirname(GO2_SCRATCH_POLICY), "learning_curve.csv"), 0),
+                  "prior + residual, trained on": (os.path.join(os.path.dirname(GO2_CONTINUED_POLICY),
+                                                                "learning_curve.csv"), GO2_CONTINUED_FROM_STEPS)}
         go2_learning_curves(curves, os.path.join(DOCS, "go2_prior_vs_scratch.png"))
     return commands, "\n".join(lines)
 
 
-def go2_learning_curves(csv_by_name: dict[str, str], path: str, window: int = 20) -> str:
+def go2_learning_curves(csv_by_name: dict[str, tuple[str, int]], path: str, window: int = 20) -> str:
     """Episode length, fall share and tracking RMSE of training rollouts against agent steps, one line per run
-    (running means over ``window`` rollouts), as a PNG at ``path``."""
+    (name -> (learning_curve.csv, agent steps before the run's first step)), running means over ``window``
+    rollouts, as a PNG at ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    for name, csv in csv_by_name.items():
+    for name, (csv, offset) in csv_by_name.items():
         data = np.genfromtxt(csv, delimiter=",", names=True)
-        steps = data["timesteps"]
+        steps = data["timesteps"] + offset
         for ax, key, label in zip(axes, ("mean_length", "fall_fraction", "tracking_rmse_xy"),
                                   ("episode length [agent steps]", "episodes ending in a fall [-]",
                                    "tracking RMSE v_xy [m/s]")):
