@@ -229,10 +229,11 @@ def _go2_eval(argv: list[str]) -> dict[str, tuple[int, str, str, int]]:
 
 
 GO2_SCRATCH_POLICY = os.path.join(shipped_policy_dir("go2"), "scratch", "low_speed_scratch.zip")
+"""PPO from scratch (no prior), the same run settings and agent steps as the shipped prior + residual policy."""
 GO2_CONTINUED_POLICY = os.path.join(shipped_policy_dir("go2"), "low_speed_tg_continued", "model.zip")
 """The shipped low-speed policy trained on from its 401 k checkpoint (``--init-from``): its run counts steps from 0."""
 GO2_CONTINUED_FROM_STEPS = 401408
-"""PPO from scratch (no prior), the same run settings and agent steps as the shipped prior + residual policy."""
+"""Agent steps of that checkpoint (the x offset of the continued run's learning curve)."""
 
 
 def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
