@@ -45,5 +45,6 @@ BENCHES: dict[str, Entry] = {
     "biped3": Entry("three-link biped simulation rate", "leglab.examples.bench_biped3"),
     "ant": Entry("Ant sensor env agent steps/s per configuration, with and without domain randomization", "leglab.examples.ant_study"),
     "go2": Entry("Go2 env agent steps/s (5 and 10 ms plant steps), 2 workers, PPO with updates", "leglab.examples.bench_go2"),
+    "sb3": Entry("SB3 gradient step of SAC, TD3 and PPO: default vs fused Adam", "leglab.examples.bench_sb3"),
     "ray": Entry("cart-pole env steps/s: RLlib with 1 and 2 env runners vs SB3 SubprocVecEnv", "leglab.examples.bench_ray"),
 }

@@ -57,7 +57,8 @@ def _default_env() -> Go2EnvConfig:
     env.locomotion.plant.time_step = 0.01  # passes the 5 ms tests too (tests/test_go2_model.py, test_go2_prior.py)
     # Falls end episodes here (the paper's locomotion policies run on): a fall costs 1 (Table 4: 0), else lying
     # down and falling early both earn the clipped 0 and the few samples of this budget teach nothing about it.
-    env.reward_weights = {"termination": -1.0}
+    # The stationary policy ignores it (Table 4's +1 for standing up).
+    env.fall_cost = 1.0
     return env
 
 
@@ -76,9 +77,7 @@ class Go2TaskConfig:
 def _env_flags(parser) -> None:
     add_config_flag(parser, "--policy", choices=POLICIES, example="low_speed",
                     to_sets=lambda v: [f"env.policy={v}"] + (["env.command_vx=[0.0, 0.0]", "env.command_vy=[0.0, 0.0]",
-                                                              "env.command_wz=[0.0, 0.0]", "env.episode_time_sec=10.0",
-                                                              # Table 4's +1 (the fall cost is for locomotion)
-                                                              "env.reward_weights={termination: 1.0}"]
+                                                              "env.command_wz=[0.0, 0.0]", "env.episode_time_sec=10.0"]
                                                              if v == "stationary" else []),
                     help="which of the paper's policies (env.policy; stationary also zeroes the commands, 10 s)")
     add_config_flag(parser, "--prior", choices=("tg", "none"), example="tg",
@@ -105,6 +104,8 @@ def make_ppo(config: Go2TaskConfig, venv, tensorboard_log: str | None):
     arch = dict(pi=[int(n) for n in t.net_arch], vf=[int(n) for n in p.critic_arch])
     kwargs = dict(actor_size=actor_size, net_arch=arch,
                   activation_fn=torch.nn.ELU if p.activation == "elu" else torch.nn.Tanh, log_std_init=p.log_std_init)
+    if sb3_runner.optimizer_kwargs(t) is not None:
+        kwargs["optimizer_kwargs"] = sb3_runner.optimizer_kwargs(t)
     return PPO(AsymmetricActorCriticPolicy, venv, n_steps=t.n_steps, batch_size=t.batch_size, n_epochs=t.n_epochs,
                ent_coef=0.0 if t.ent_coef is None else float(t.ent_coef), learning_rate=t.learning_rate,
                gamma=t.gamma, gae_lambda=0.95, clip_range=0.2, max_grad_norm=1.0, seed=t.seed,

@@ -114,6 +114,8 @@ def make_ppo(config: HumanoidFootstepTaskConfig, venv, tensorboard_log: str | No
     if config.env.policy_type == "hybrid":
         policy = HybridActorCriticPolicy
         kwargs["act_logit_init"] = config.act_logit_init
+    if sb3_runner.optimizer_kwargs(t) is not None:
+        kwargs["optimizer_kwargs"] = sb3_runner.optimizer_kwargs(t)
     return PPO(policy, venv, n_steps=t.n_steps, batch_size=t.batch_size, n_epochs=t.n_epochs,
                ent_coef=0.0 if t.ent_coef in (None, "auto") else float(t.ent_coef), learning_rate=t.learning_rate,
                gamma=t.gamma, seed=t.seed, tensorboard_log=tensorboard_log, verbose=0, device="cpu",

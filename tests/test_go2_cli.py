@@ -85,12 +85,23 @@ def test_eval_of_the_stationary_policy_reports_how_many_stood_up(capsys):
 
 
 def test_the_stationary_policy_is_paid_for_standing_up_and_the_walkers_pay_for_falls(capsys):
-    """The training default's fall cost (-1) is for the locomotion policies; the stationary policy's episodes end by
-    standing up, which Table 4 pays +1."""
-    weights = {}
-    for policy in ("stationary", "low_speed"):
-        assert main(["train", "go2", "--policy", policy, "--print-config"]) == 0
-        text = capsys.readouterr().out
-        block = text[text.index("reward_weights:"):].splitlines()
-        weights[policy] = block[1].strip()
-    assert weights == {"stationary": "termination: 1.0", "low_speed": "termination: -1.0"}
+    """The training default's fall cost (1) is for the locomotion policies; the stationary policy's episodes end by
+    standing up, which Table 4 pays +1, whether it is chosen by --policy or by --set env.policy alone; an explicit
+    reward_weights.termination (the shipped runs' configs) still wins."""
+    import yaml
+
+    from leglab.training.policies import shipped_policy_dir
+    from leglab.training.tasks.go2 import reward_weights
+
+    def termination(*argv):
+        assert main(["train", "go2", *argv, "--print-config"]) == 0
+        env = yaml.safe_load(capsys.readouterr().out)["env"]
+        return reward_weights(env["policy"], env["stage"], env["reward_weights"], env["fall_cost"])["termination"]
+
+    assert termination("--policy", "stationary") == 1.0
+    assert termination("--set", "env.policy=stationary") == 1.0
+    assert termination("--policy", "low_speed") == -1.0
+    assert termination("--set", "env.policy=high_speed") == -1.0
+    assert termination("--set", "env.fall_cost=0") == 0.0
+    shipped = os.path.join(shipped_policy_dir("go2"), "stationary", "config.yaml")
+    assert termination("--config", shipped) == -1.0  # as it was trained (before the fall cost was locomotion-only)

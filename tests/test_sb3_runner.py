@@ -90,3 +90,48 @@ def test_init_from_refuses_bad_sources(tmp_path, case, message):
               "algo": os.path.join(SHIPPED_DIR, "cartpole", "policy.zip")}[case]
     with pytest.raises(UsageError, match=message):
         train(_ppo(tmp_path, "run", init_from=source), "Pendulum-v1")
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+def test_fused_optimizer_is_the_same_adam_up_to_rounding(algo):
+    """``train.fused_optimizer`` builds every Adam of the model as torch's fused kernel (PPO keeps SB3's eps 1e-5),
+    and a few updates from the same seed land on the same weights as the default Adam, up to rounding."""
+    import gymnasium as gym
+    import numpy as np
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from leglab.training.sb3_runner import TrainConfig, make_model
+
+    def trained(fused: bool):
+        config = TrainConfig(algo=algo, net_arch=[16, 16], n_steps=64, batch_size=32, n_epochs=2, learning_starts=32,
+                             buffer_size=1000, fused_optimizer=fused, seed=3)
+        venv = DummyVecEnv([lambda: gym.make("Pendulum-v1")])
+        model = make_model(config, venv, None)
+        model.learn(128)
+        optimizers = ([model.policy.optimizer] if algo == "ppo"
+                      else [model.actor.optimizer, model.critic.optimizer])
+        return model, optimizers
+
+    model, optimizers = trained(True)
+    assert all(o.defaults["fused"] for o in optimizers)
+    if algo == "ppo":
+        assert optimizers[0].defaults["eps"] == 1e-5
+    reference, ref_optimizers = trained(False)
+    assert not any(o.defaults.get("fused") for o in ref_optimizers)
+    a = np.concatenate([p.detach().numpy().ravel() for p in model.policy.parameters()])
+    b = np.concatenate([p.detach().numpy().ravel() for p in reference.policy.parameters()])
+    initial = np.concatenate([p.detach().numpy().ravel()
+                              for p in make_model(TrainConfig(algo=algo, net_arch=[16, 16], seed=3, n_steps=64,
+                                                              batch_size=32, buffer_size=1000),
+                                                  DummyVecEnv([lambda: gym.make("Pendulum-v1")]), None)
+                              .policy.parameters()])
+    assert not np.allclose(a, initial, atol=1e-4)  # it trained
+    np.testing.assert_allclose(a, b, atol=2e-4)
+
+
+def test_fused_optimizer_is_refused_by_the_rllib_backend():
+    from leglab.training.rllib_runner import ClusterConfig, algorithm_config
+    from leglab.training.sb3_runner import TrainConfig
+
+    with pytest.raises(UsageError, match="fused_optimizer=true is an SB3 option"):
+        algorithm_config(TrainConfig(algo="ppo", fused_optimizer=True), "leglab/CartPole-v0", None, ClusterConfig())

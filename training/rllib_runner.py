@@ -21,6 +21,7 @@ Mapping of ``leglab.training.sb3_runner.TrainConfig`` onto RLlib (SB3's defaults
     batch_size      PPO minibatch / SAC batch; n_epochs -> num_epochs; ent_coef -> entropy_coeff
     normalize_observations -> RLlib's MeanStdFilter connector (state in the checkpoint, synced over runners)
     normalize_rewards      -> gymnasium's NormalizeReward wrapper in each sub-env (running std of the return)
+    fused_optimizer SB3 only (true -> exit 2)
 
 Run directory (``TrainConfig.out``)::
 
@@ -127,6 +128,8 @@ def algorithm_config(train: TrainConfig, env_id: str, env_kwargs: dict | None, c
     if train.algo not in RLLIB_ALGOS:
         raise UsageError(f"train.algo={train.algo!r} is not on RLlib's new API stack here; allowed with "
                          f"--backend rllib: {', '.join(RLLIB_ALGOS)} (td3/ddpg: use --backend sb3)")
+    if train.fused_optimizer:
+        raise UsageError("train.fused_optimizer=true is an SB3 option; allowed with --backend rllib: false")
     validate_config(cluster)
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 

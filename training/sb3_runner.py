@@ -132,6 +132,11 @@ class TrainConfig:
     """Show a tqdm progress bar."""
     torch_threads: int = 1
     """torch.set_num_threads."""
+    fused_optimizer: bool = False
+    """Adam as torch's fused CPU kernel (torch >= 2.4): the same update rule in one kernel over all parameters,
+    equal to the default implementation up to rounding. `leglab bench sb3` (the Ant study's Table 3 settings, on the
+    shared 2-core machine): gradient steps 1.10-1.22x faster for SAC, TD3 and PPO. Off by default so that runs made
+    before it repeat exactly."""
 
     def validate(self, check: Check) -> None:
         check.choice("algo", ALGOS)
@@ -161,6 +166,8 @@ class TrainConfig:
         check.range("ent_coef", 0.0, 10.0)
         check.range("action_noise", 0.0, 10.0)
         check.range("torch_threads", 1, 64)
+        if self.fused_optimizer and not fused_adam_available():
+            check.fail("fused_optimizer", "needs torch >= 2.4 (fused Adam on the CPU); allowed here: false")
         if self.normalize_rewards and not self.normalize_observations:
             check.fail("normalize_rewards", "needs normalize_observations=true (one VecNormalize does both)")
 
@@ -234,6 +241,22 @@ def _algo_class(algo: str):
     return {"sac": sb3.SAC, "ppo": sb3.PPO, "td3": sb3.TD3, "ddpg": sb3.DDPG}[algo]
 
 
+def fused_adam_available() -> bool:
+    """Whether this torch has a fused Adam for CPU tensors (torch >= 2.4)."""
+    import torch
+
+    major, minor = (int(p) for p in torch.__version__.split("+")[0].split(".")[:2])
+    return (major, minor) >= (2, 4)
+
+
+def optimizer_kwargs(config: TrainConfig) -> dict[str, Any] | None:
+    """SB3 ``policy_kwargs["optimizer_kwargs"]`` for ``config`` (None: SB3's defaults). PPO keeps SB3's Adam eps of
+    1e-5 (set by its policy only when no optimizer_kwargs are given)."""
+    if not config.fused_optimizer:
+        return None
+    return {"fused": True, **({"eps": 1e-5} if config.algo == "ppo" else {})}
+
+
 def make_model(config: TrainConfig, venv, tensorboard_log: str | None):
     """A fresh SB3 model for ``config.algo`` on ``venv``."""
     from stable_baselines3.common.noise import NormalActionNoise
@@ -242,14 +265,16 @@ def make_model(config: TrainConfig, venv, tensorboard_log: str | None):
     common: dict[str, Any] = dict(learning_rate=config.learning_rate, gamma=config.gamma, seed=config.seed,
                                   tensorboard_log=tensorboard_log, verbose=0, device="cpu")
     arch = [int(n) for n in config.net_arch]
+    opt = optimizer_kwargs(config)
+    extra = {} if opt is None else {"optimizer_kwargs": opt}
     if config.algo == "ppo":
         ent = 0.0 if config.ent_coef is None else float(config.ent_coef)
         return cls("MlpPolicy", venv, n_steps=config.n_steps, batch_size=config.batch_size,
-                   n_epochs=config.n_epochs, ent_coef=ent, policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch)),
-                   **common)
+                   n_epochs=config.n_epochs, ent_coef=ent,
+                   policy_kwargs=dict(net_arch=dict(pi=arch, vf=arch), **extra), **common)
     off = dict(buffer_size=config.buffer_size, learning_starts=config.learning_starts,
                batch_size=config.batch_size, train_freq=config.train_freq, gradient_steps=config.gradient_steps,
-               policy_kwargs=dict(net_arch=arch))
+               policy_kwargs=dict(net_arch=arch, **extra))
     if config.algo == "sac":
         ent = "auto" if config.ent_coef is None else float(config.ent_coef)
         return cls("MlpPolicy", venv, ent_coef=ent, **off, **common)

@@ -339,6 +339,8 @@ def sac_model_factory(sac: OneLegSacConfig):
         policy_kwargs: dict = dict(net_arch=[int(n) for n in config.net_arch])
         if sac.use_sde:
             policy_kwargs["log_std_init"] = sac.log_std_init
+        if sb3_runner.optimizer_kwargs(config) is not None:
+            policy_kwargs["optimizer_kwargs"] = sb3_runner.optimizer_kwargs(config)
         return SAC("MlpPolicy", venv, learning_rate=config.learning_rate, gamma=config.gamma, seed=config.seed,
                    tensorboard_log=tensorboard_log, verbose=0, device="cpu", buffer_size=config.buffer_size,
                    learning_starts=config.learning_starts, batch_size=config.batch_size,

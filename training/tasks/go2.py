@@ -87,12 +87,18 @@ WEIGHT_NAMES = TERMS + ("termination",)
 """Every weight a config may set: the reward-term entries and the termination term."""
 
 
-def reward_weights(policy: str, stage: int, overrides: dict[str, float] | None = None) -> dict[str, float]:
+def reward_weights(policy: str, stage: int, overrides: dict[str, float] | None = None,
+                   fall_cost: float = 0.0) -> dict[str, float]:
     """Table 4 of the QRC 2024 Go2 paper for ``policy`` and ``stage`` (1 or 2), with ``overrides`` applied; terms
-    the table does not list (tracking_lin_vel, feet_air_time, base_contact) weigh 0."""
+    the table does not list (tracking_lin_vel, feet_air_time, base_contact) weigh 0. ``fall_cost`` sets the
+    termination weight of the locomotion policies to -fall_cost (Table 4: 0; their episodes end only by falling);
+    the stationary policy keeps Table 4's +1 (its episodes end by standing up). An override of ``termination``
+    wins over both."""
     column = _COLUMN[(policy, stage)]
     weights = {name: 0.0 for name in WEIGHT_NAMES}
     weights.update({name: values[column] for name, values in _TABLE4.items()})
+    if policy != "stationary":
+        weights["termination"] = -float(fall_cost)
     weights.update(overrides or {})
     return weights
 
@@ -197,6 +203,10 @@ class Go2EnvConfig:
     """Episode length, s (the paper: 40 low speed, 20 high speed, 10 stationary; shorter here for the budget)."""
     reward_weights: dict[str, float] = field(default_factory=dict)
     """Overrides of the Table 4 weights by term name (see WEIGHT_NAMES)."""
+    fall_cost: float = 0.0
+    """Low- and high-speed policies: the reward of a fall (or base contact) that ends the episode is -fall_cost
+    (their termination weight; Table 4: 0). The stationary policy ignores it: it starts fallen and its termination
+    weight (Table 4: +1) pays standing up. ``reward_weights.termination`` overrides it."""
     only_positive_rewards: bool = True
     """Clip negative step rewards to 0 (legged_gym's default)."""
     command_vx: list[float] = field(default_factory=lambda: [-1.0, 1.0])
@@ -256,6 +266,7 @@ class Go2EnvConfig:
         check.choice("policy", POLICIES)
         check.range("stage", 1, 2)
         check.range("episode_time_sec", 0.02, 3600.0)
+        check.range("fall_cost", 0.0, 1e6)
         for key in self.reward_weights:
             if key not in WEIGHT_NAMES:
                 check.fail("reward_weights", f"unknown term {key!r}; allowed: {', '.join(WEIGHT_NAMES)}")
@@ -304,7 +315,7 @@ class Go2Task:
     def __init__(self, config: Go2EnvConfig, handles: Go2LocomotionHandles):
         self.config = config
         self.handles = handles
-        self.weights = reward_weights(config.policy, config.stage, config.reward_weights)
+        self.weights = reward_weights(config.policy, config.stage, config.reward_weights, config.fall_cost)
         self.w = np.array([self.weights[name] for name in TERMS])
         self.w_termination = self.weights["termination"]
         self.dt = config.locomotion.agent_period_sec
