@@ -488,12 +488,63 @@ def report_markdown(rows: list[dict], figures: list[str], args) -> str:
     lines += [f"![{os.path.basename(f)}]({os.path.basename(f)})" for f in figures] or ["No episode logs yet."]
     lines += ["", "Training-episode return against env steps (stochastic policy), mean over repeats; the band spans "
               "the repeats (min to max). The paper's Figures 4-9 plot the same quantity to 3 M steps.", ""]
-    lines += ["## The paper's claims, checked on these runs", ""] + claims(agg) + [""]
+    lines += ["## The paper's claims, checked on these runs", ""] + claims(agg, rows) + [""]
     return "\n".join(lines)
 
 
-def claims(agg: dict) -> list[str]:
-    """Each claim of the paper with what these runs say (or that they cannot say)."""
+RUNNING_MEAN_EPISODES = 20
+"""Training episodes in the running mean of the return that the convergence measures use."""
+COMMON_LEVEL = 0.9
+"""Convergence: env steps until the running-mean return first reaches this share of the lowest best running mean
+among the compared runs (a level every one of them reaches)."""
+
+
+def running_mean_curve(folder: str, window: int = RUNNING_MEAN_EPISODES) -> tuple[np.ndarray, np.ndarray]:
+    """(env steps, running mean of the last ``window`` training-episode returns) of a run; empty if it has fewer
+    episodes than ``window``."""
+    steps, returns = read_curve(folder)
+    if returns.size < window:
+        return np.zeros(0), np.zeros(0)
+    mean = np.convolve(returns, np.ones(window) / window, mode="valid")
+    return steps[window - 1:], mean
+
+
+def steps_to_reach(steps: np.ndarray, values: np.ndarray, level: float) -> int | None:
+    """First env step at which ``values`` reaches ``level`` (None: never)."""
+    hit = np.flatnonzero(values >= level)
+    return int(steps[hit[0]]) if hit.size else None
+
+
+def convergence(rows: list[dict], groups: list[tuple[str, bool, str]]) -> tuple[float, dict] | None:
+    """Time to a common level for the run groups (algo, randomize, sensors): the level is COMMON_LEVEL x the lowest
+    of the groups' best running-mean returns (mean over each group's repeats); per group, the mean over repeats of
+    the env steps to reach it, and the group's best. None if a group has no curve."""
+    curves: dict = {}
+    for g in groups:
+        cs = [running_mean_curve(r["folder"]) for r in rows
+              if (r["algo"], bool(r["randomize"]), r["sensors"]) == g and "folder" in r]
+        cs = [c for c in cs if c[1].size]
+        if not cs:
+            return None
+        curves[g] = cs
+    best = {g: float(np.mean([c[1].max() for c in cs])) for g, cs in curves.items()}
+    level = COMMON_LEVEL * min(best.values())
+    out = {}
+    for g, cs in curves.items():
+        reached = [steps_to_reach(c[0], c[1], level) for c in cs]
+        out[g] = dict(best=best[g], steps=None if None in reached else float(np.mean(reached)),
+                      end=min(int(c[0][-1]) for c in cs))
+    return level, out
+
+
+def _ksteps(x: float | None) -> str:
+    return "never" if x is None else f"{x / 1000:.0f} k"
+
+
+def claims(agg: dict, rows: list[dict] | None = None) -> list[str]:
+    """Each claim of the paper with what these runs say (or that they cannot say); ``rows`` (with their run
+    folders) give the learning curves for the convergence claims 4 and 5."""
+    rows = rows or []
     def vx(algo, s, dr=False):
         e = agg.get((algo, dr, s))
         return None if e is None else e["vx"]
@@ -535,12 +586,41 @@ def claims(agg: dict) -> list[str]:
                                                           for a in ALGOS if a in low_algos) + " (v_x [m/s]).")
     else:
         out.append("3. *PPO best on v0/v1.* Not testable: v0/v1 runs of fewer than two algorithms.")
-    out.append("4. *TD3 slowest to converge.* " + ("Compare the learning curves." if any(k[0] == "td3" for k in agg)
-                                                  else "Not testable: no TD3 runs."))
+    speed = []
+    for s in SENSORS:
+        algos = [a for a in ALGOS if (a, False, s) in agg]
+        if "td3" not in algos or len(algos) < 2:
+            continue
+        conv = convergence(rows, [(a, False, s) for a in algos])
+        if conv is None:
+            continue
+        level, per = conv
+        reach = {a: per[(a, False, s)]["steps"] for a in algos}
+        slowest = max(algos, key=lambda a: float("inf") if reach[a] is None else reach[a])
+        speed.append(f"{s}, to a running-mean return of {level:.0f}: " + ", ".join(
+            f"{a.upper()} {_ksteps(reach[a])} (best {per[(a, False, s)]['best']:.0f})" for a in algos)
+            + f"; slowest {slowest.upper()}: the claim {'holds' if slowest == 'td3' else 'does not hold'}")
+    out.append("4. *TD3 slowest to converge.* " + (
+        "; ".join(speed) + f" (env steps until the mean return of {RUNNING_MEAN_EPISODES} training episodes first "
+        f"reaches {COMMON_LEVEL:.0%} of the lowest best among the compared algorithms; mean over repeats)." if speed
+        else "Not testable: no configuration with TD3 and another algorithm."))
     dr = [(a, s) for (a, r, s) in agg if r and (a, False, s) in agg]
-    out.append("5. *DR lowers the maximum reward and slows PPO by about 300 k steps.* " + (", ".join(
-        f"{a.upper()} {s}: return {agg[(a, False, s)]['return']:.0f} without, {agg[(a, True, s)]['return']:.0f} with DR"
-        for a, s in dr) if dr else "Not testable: no pair of runs with and without DR."))
+    text = []
+    for a, s in dr:
+        line = (f"{a.upper()} {s}: final return {agg[(a, False, s)]['return']:.0f} without, "
+                f"{agg[(a, True, s)]['return']:.0f} with DR")
+        conv = convergence(rows, [(a, False, s), (a, True, s)])
+        if conv is not None:
+            level, per = conv
+            without, with_dr = per[(a, False, s)], per[(a, True, s)]
+            line += (f"; best running-mean return {without['best']:.0f} without, {with_dr['best']:.0f} with; "
+                     f"running mean {level:.0f} reached at {_ksteps(without['steps'])} without, "
+                     f"{_ksteps(with_dr['steps'])} with DR")
+            if without["steps"] is not None and with_dr["steps"] is not None:
+                line += f" (DR slower by {_ksteps(with_dr['steps'] - without['steps'])})"
+        text.append(line)
+    out.append("5. *DR lowers the maximum reward and slows PPO by about 300 k steps.* " + (
+        "; ".join(text) + "." if text else "Not testable: no pair of runs with and without DR."))
     return out
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -41,7 +42,7 @@ def test_bad_grid_is_a_usage_error(tmp_path):
         load_grid(str(tmp_path / "missing.yaml"))
 
 
-def _fake_run(runs, name, vx, curve_steps):
+def _fake_run(runs, name, vx, curve_steps, curve=lambda s: 100 + s / 1000):
     folder = runs / name
     folder.mkdir(parents=True)
     algo, sensors, dr, seed = name.split("_")
@@ -50,7 +51,7 @@ def _fake_run(runs, name, vx, curve_steps):
                    timesteps=curve_steps[-1])
     (folder / "metrics.json").write_text(json.dumps(metrics))
     (folder / "final.zip").write_text("not read by the report when metrics.json exists")
-    lines = ["env_steps,return,length,reason,mean_vx"] + [f"{s},{100 + s / 1000:.1f},1000,time_limit,0.1"
+    lines = ["env_steps,return,length,reason,mean_vx"] + [f"{s},{curve(s):.1f},1000,time_limit,0.1"
                                                          for s in curve_steps]
     (folder / "episodes.csv").write_text("\n".join(lines) + "\n")
 
@@ -70,6 +71,39 @@ def test_report_on_existing_runs(tmp_path):
     assert "| v2 | 2, 20k |" in text
     assert "PPO v6: does not walk" in text
     assert os.path.isfile(tmp_path / "report" / "curves_ppo_dr0.png")
+
+
+def test_steps_to_reach():
+    steps, values = np.array([10, 20, 30, 40]), np.array([1.0, 3.0, 2.0, 5.0])
+    assert ant_study.steps_to_reach(steps, values, 2.5) == 20
+    assert ant_study.steps_to_reach(steps, values, 5.0) == 40
+    assert ant_study.steps_to_reach(steps, values, 6.0) is None
+
+
+def test_convergence_claims_from_the_learning_curves(tmp_path):
+    """Claim 4 (TD3 slowest) and claim 5 (DR slows learning) are measured on the training curves: env steps until
+    the running-mean return reaches 90 % of the lowest best among the compared runs."""
+    runs = tmp_path / "runs"
+    steps = list(range(1000, 101000, 1000))
+    _fake_run(runs, "sac_v2_dr0_s0", 0.45, steps, lambda s: min(s / 100, 500.0))  # reaches 500 at 50 k
+    _fake_run(runs, "td3_v2_dr0_s0", 0.45, steps, lambda s: min(s / 200, 500.0))  # at 100 k
+    _fake_run(runs, "ppo_v2_dr0_s0", 0.45, steps, lambda s: min(s / 100, 500.0))
+    _fake_run(runs, "ppo_v2_dr1_s0", 0.40, steps, lambda s: min(max(s - 30_000, 0) / 100, 400.0))  # 30 k later
+    rows = [dict(algo=n.split("_")[0], sensors="v2", randomize=n.endswith("dr1_s0"), folder=str(runs / n))
+            for n in ("sac_v2_dr0_s0", "td3_v2_dr0_s0", "ppo_v2_dr0_s0", "ppo_v2_dr1_s0")]
+    level, per = ant_study.convergence(rows, [("sac", False, "v2"), ("td3", False, "v2")])
+    td3_best = np.mean([min(s / 200, 500.0) for s in steps[-20:]])  # its last 20 episodes: its best running mean
+    assert level == pytest.approx(0.9 * td3_best)
+    assert per[("sac", False, "v2")]["steps"] < per[("td3", False, "v2")]["steps"]
+    level, per = ant_study.convergence(rows, [("ppo", False, "v2"), ("ppo", True, "v2")])
+    assert level == pytest.approx(0.9 * 400.0)
+    delay = per[("ppo", True, "v2")]["steps"] - per[("ppo", False, "v2")]["steps"]
+    assert delay == pytest.approx(30_000, abs=1000)
+    args = AntStudyConfig(runs=str(runs), report=str(tmp_path / "report"), episodes=1, seed=0)
+    assert ant_study.evaluate(args) == 0
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "slowest TD3: the claim holds" in text
+    assert re.search(r"\(DR slower by (29|30|31) k\)", text)
 
 
 def test_report_without_runs_folder_is_a_usage_error(tmp_path):
