@@ -4,6 +4,7 @@ Muknahallipatna 2023), with and without domain randomization.
     leglab train ant-study                                    # the local reduced grid, in order, resumable
     leglab train ant-study --grid examples/ant_study_full.yaml --runs runs/ant_study_full   # the full protocol
     leglab train ant-study --only ppo_v2_dr0_s0               # one run of the grid
+    leglab train ant-study --grid examples/ant_study_full.yaml --runs /nfs/ant --address auto   # on a Ray cluster
     leglab eval ant-study --report out/ant_study [--runs training/policies/ant_study] [--episodes 3] [--seed 0]
 
 A grid file (YAML) lists blocks of runs; each block is the product of its lists::
@@ -40,7 +41,7 @@ import yaml
 from leglab.bench import BenchResult
 from leglab.config import add_config_flag, resolve_annotations, resolve_config
 from leglab.errors import UsageError
-from leglab.training import sb3_runner
+from leglab.training import rllib_runner, sb3_runner
 from leglab.examples import ant as verb
 from leglab.training.tasks import ant_sensors as task
 
@@ -309,11 +310,22 @@ class AntStudyConfig:
     (0: one run after the other). Gives comparable partial results when time runs out."""
     seed: int = 0
     """Evaluation episode i is reset with seed + i."""
+    address: str = ""
+    """Train the runs as Ray tasks, each run in its own worker process with the same SB3 code as locally (RLlib has
+    no TD3): ``local`` starts a Ray on this machine, ``auto`` or ``HOST:PORT`` joins a running cluster, whose
+    nodes must all see ``runs`` (NFS). Empty: one run after another in this process."""
+    cpus_per_run: float = 1.0
+    """Logical CPUs Ray reserves for each run (its torch runs one thread)."""
 
     def validate(self, check) -> None:
         check.range("episodes", 1, 1000)
         check.range("seed", 0, 2**31 - 1)
         check.range("slice_steps", 0, None)
+        if not self.cpus_per_run > 0:
+            check.fail("cpus_per_run", f"cpus_per_run={self.cpus_per_run} is out of range; allowed: > 0")
+        if self.address and self.slice_steps:
+            check.fail("slice_steps", "is the local round robin; with an address every run trains to its end in "
+                                      "its own Ray worker (allowed with address: 0)")
 
 
 def _study_flags(parser, *, train: bool) -> None:
@@ -332,6 +344,9 @@ def _study_flags(parser, *, train: bool) -> None:
         add_config_flag(parser, "--only", to_sets=lambda v, c: [f"only={json.dumps(list(c.only) + [v])}"],
                         example="ppo_v2_dr0_s0", metavar="NAME",
                         help="train only this run of the grid (only; repeatable), e.g. ppo_v2_dr0_s0")
+        add_config_flag(parser, "--address", to_sets=lambda v: [f"address={v}"], example="auto", metavar="ADDR",
+                        help="train the runs as Ray tasks: local (a Ray on this machine), auto or HOST:PORT (a "
+                             "cluster; --runs on shared storage) (address)")
     else:
         add_config_flag(parser, "--report", to_sets=lambda v: [f"report={v}"], example="out/x", metavar="DIR",
                         help="report folder (report; default out/ant_study)")
@@ -359,6 +374,8 @@ def train(args) -> int:
             print(f"{r.name:22s} leglab train ant {sets}")
         print(f"{len(runs)} runs, {sum(r.steps for r in runs):,} env steps")
         return 0
+    if config.address:
+        return 1 if train_on_ray(runs, config) else 0
     slice_steps = config.slice_steps or max(r.steps for r in runs)
     upto = slice_steps
     while True:
@@ -376,6 +393,57 @@ def train(args) -> int:
             print(f"    {time.time() - t0:.0f} s{done}", flush=True)
         upto += slice_steps
     return 0
+
+
+def _train_run_task(run: Run, runs_dir: str, eval_episodes: int, env_changes: dict | None,
+                    train_changes: dict | None) -> dict:
+    """Body of one Ray task: `train_run` in a worker process; the run's metrics and where it ran."""
+    import ray
+
+    out = train_run(run, runs_dir, eval_episodes=eval_episodes, env_changes=env_changes, train_changes=train_changes)
+    return dict(name=run.name, metrics=_read_json(os.path.join(out, "metrics.json")) or {},
+                node=ray.get_runtime_context().get_node_id(), pid=os.getpid())
+
+
+def train_on_ray(runs: list[Run], config: AntStudyConfig, *, env_changes: dict | None = None,
+                 train_changes: dict | None = None) -> list[str]:
+    """Trains every unfinished run of ``runs`` as one Ray task (``config.cpus_per_run`` CPUs each, as many at a time
+    as the cluster has CPUs), on a local Ray (``config.address == "local"``) or the cluster at ``config.address``.
+    Each task is `train_run` into ``config.runs``/NAME, so a run resumes from its checkpoints as it does locally.
+    Prints each run as it ends; returns the names of the runs that failed (each with its error printed)."""
+    ray = rllib_runner.require_ray()
+    cluster = rllib_runner.ClusterConfig(address=None if config.address == "local" else config.address,
+                                         workers=len(runs), cpus_per_worker=config.cpus_per_run)
+    started = rllib_runner.init_ray(cluster)
+    runs_dir = os.path.abspath(config.runs)
+    pending = [r for r in runs if not is_finished(os.path.join(runs_dir, r.name))]
+    print(f"{len(pending)} of {len(runs)} runs to train on Ray ({ray.cluster_resources().get('CPU', 0):g} CPUs, "
+          f"{config.cpus_per_run:g} per run) into {runs_dir}", flush=True)
+    task = ray.remote(_train_run_task).options(
+        num_cpus=config.cpus_per_run, max_retries=0,
+        runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
+    t0 = time.time()
+    refs = {task.remote(r, runs_dir, config.episodes, env_changes, train_changes): r for r in pending}
+    failed: list[str] = []
+    try:
+        while refs:
+            [ref], _ = ray.wait(list(refs), num_returns=1)
+            run = refs.pop(ref)
+            try:
+                result = ray.get(ref)
+            except Exception as e:  # a failed run is reported, the others go on
+                failed.append(run.name)
+                first = (str(e).strip().splitlines() or [repr(e)])[-1]
+                print(f"[{len(pending) - len(refs)}/{len(pending)}] {run.name} FAILED: {first}", flush=True)
+                continue
+            m = result["metrics"]
+            done = f"vx {m['vx']:.3f}  return {m['return']:.1f}" if m else "no metrics"
+            print(f"[{len(pending) - len(refs)}/{len(pending)}] {run.name} finished: {done}  "
+                  f"({time.time() - t0:.0f} s; node {result['node'][:8]}, pid {result['pid']})", flush=True)
+    finally:
+        if started:
+            ray.shutdown()
+    return failed
 
 
 # --- CLI: leglab eval ant-study --report DIR -------------------------------------------------------------

@@ -133,3 +133,31 @@ def test_train_one_tiny_run_and_report_it(tmp_path):
     report = AntStudyConfig(runs=str(runs), report=str(tmp_path / "report"), episodes=1, seed=0)
     assert ant_study.evaluate(report) == 0
     assert "| v1 | 1, 300 |" in (tmp_path / "report" / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_grid_on_a_local_ray(tmp_path, capsys):
+    """`leglab train ant-study --address local` trains each run of the grid as a Ray task in a worker process, with
+    the same SB3 code as the local runner (TD3 included, which RLlib lacks); finished runs are skipped."""
+    runs = [Run("td3", "v1", False, 0, 200), Run("sac", "v1", False, 1, 200)]
+    config = AntStudyConfig(runs=str(tmp_path / "runs"), address="local", episodes=1)
+    kw = dict(env_changes={"episode_steps": 100}, train_changes={"train_freq": 100, "gradient_steps": 10,
+                                                                "batch_size": 32, "learning_starts": 50})
+    assert ant_study.train_on_ray(runs, config, **kw) == []
+    out = capsys.readouterr().out
+    pids = set()
+    for r in runs:
+        metrics = json.loads((tmp_path / "runs" / r.name / "metrics.json").read_text())
+        assert metrics["timesteps"] == 200 and np.isfinite(metrics["vx"])
+        line = next(line for line in out.splitlines() if f"{r.name} finished" in line)
+        pids.add(int(line.rsplit("pid ", 1)[1].rstrip(")")))
+    assert os.getpid() not in pids  # trained in Ray workers, not here
+    assert ant_study.train_on_ray(runs, config, **kw) == []
+    assert "0 of 2 runs to train" in capsys.readouterr().out
+
+
+def test_ray_address_and_round_robin_exclude_each_other():
+    from leglab.config import validate_config
+
+    with pytest.raises(UsageError, match="slice_steps"):
+        validate_config(AntStudyConfig(address="auto", slice_steps=50_000))
