@@ -4,7 +4,7 @@
     plant_state, foot contacts -> LegOdometry -> StuckDetector (2 s) -> EscapeStrategy -> command
     command -> PolicySwitcher (50 Hz) -> policy index          command -> TrottingGenerator (the gait prior)
     plant_state -> FallDetector (60 deg, 1 s) -> RecoverySequence (relax, stand, retry)
-    LocomotionSelector: RELAX targets | stationary slot (StandController) | low / high slot (TrottingGenerator)
+    LocomotionSelector: RELAX/ROLL/RISE targets | stationary slot (StandController) | low / high slot (TrottingGenerator)
       -> desired_state [q_target, 0] -> plant (SAP implicit PD, Kp 28, Kd 0.7)
 
 Locomotion slots (``slots``: stationary, low speed, high speed), each one of
@@ -28,9 +28,9 @@ Exported outputs (all sampled by ``leglab run go2-course`` for its timeline):
 | ``command`` | 3 | the command applied (escape or navigation), [vx, vy (m/s), wz (rad/s)] |
 | ``navigation_command`` | 3 | the path follower's command |
 | ``policy_index`` | 1 | the switcher's choice: 0 stationary, 1 low speed, 2 high speed |
-| ``active_policy`` | 1 | the slot applied (3: recovery RELAX) |
+| ``active_policy`` | 1 | the slot applied (3: recovery RELAX, ROLL or RISE) |
 | ``fallen`` | 1 | FallDetector |
-| ``recovery_mode`` | 1 | 0 normal, 1 relax, 2 stand |
+| ``recovery_mode`` | 1 | 0 normal, 1 relax, 2 stand, 3 roll, 4 rise |
 | ``recovery_attempts`` | 1 | RELAX entries so far |
 | ``stuck`` | 1 | StuckDetector |
 | ``odometry_speed`` | 1 | filtered leg-odometry speed, m/s |

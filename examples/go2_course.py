@@ -296,7 +296,7 @@ def write_timeline(result: dict, h: Go2CourseHandles, path: str, title: str) -> 
     ax = axes[1]
     ax.step(t, col["active_policy"], where="post")
     ax.set_yticks([0, 1, 2, 3])
-    ax.set_yticklabels([f"{n} ({k})" for n, k in zip(SLOT_NAMES, h.config.slots)] + ["recovery relax"], fontsize=7)
+    ax.set_yticklabels([f"{n} ({k})" for n, k in zip(SLOT_NAMES, h.config.slots)] + ["recovery relax/roll"], fontsize=7)
     ax.set_ylabel("policy in use")
     ax = axes[2]
     ax.fill_between(t, 0, col["escaping"], step="post", alpha=0.4, label="escaping")

@@ -23,10 +23,11 @@ from leglab.systems.autonomy.path_follower import PathFollower, PathFollowerConf
 from leglab.systems.autonomy.policy_switcher import (HIGH_SPEED, LOW_SPEED, STATIONARY, PolicySwitcher,
                                                      PolicySwitcherConfig, next_policy)
 from leglab.systems.autonomy.range_scan import RangeScan, cast_rays
-from leglab.systems.autonomy.recovery_sequence import NORMAL, RELAX, STAND, RecoveryConfig, RecoverySequence
+from leglab.systems.autonomy.recovery_sequence import (FOLDED_POSE, NORMAL, RELAX, RISE, ROLL, STAND, RecoveryConfig,
+                                                       RecoverySequence, mirrored_pose)
 from leglab.systems.autonomy.stand_controller import StandController
 from leglab.systems.autonomy.stuck_detector import StuckDetector, StuckDetectorConfig
-from leglab.systems.quadruped.fall_detector import FallDetector
+from leglab.systems.quadruped.fall_detector import FallDetector, gravity_in_base
 from leglab.systems.quadruped.leg_kinematics import foot_jacobian, foot_position, side_sign
 from leglab.systems.quadruped.observation import rotation_wb
 from leglab.training import sb3_runner
@@ -90,27 +91,130 @@ def test_fall_detection_timing(roll_deg, fires):
     assert fall.get_fallen_output_port().Eval(context)[0] == (1.0 if fires else 0.0)
 
 
-def test_recovery_relaxes_stands_and_retries():
-    c = RecoveryConfig(relax_sec=1.0, stand_timeout_sec=2.0)
+def test_recovery_relaxes_rolls_rises_stands_and_retries():
+    """The mode machine on constructed inputs: a robot held lying on its side relaxes, rolls (the lower side's legs
+    push, since it is on a side), rolls again while still tilted (at most roll_repeats more), rises, stands, and
+    relaxes again when the stand times out; upright, it returns to NORMAL."""
+    c = RecoveryConfig(relax_sec=1.0, stand_timeout_sec=2.0, roll_prep_sec=0.5, roll_push_sec=0.1, roll_hold_sec=0.3,
+                       roll_fold_sec=0.3, roll_repeats=1, rise_sec=0.5, rise_hold_sec=0.5)
     rec = RecoverySequence(c, nq=NQ, nv=NV, q_indices=np.arange(7, 19))
     context = rec.CreateDefaultContext()
-    lying = _state(np.deg2rad(90))
-    rec.get_plant_state_input_port().FixValue(context, lying)
+    rec.get_plant_state_input_port().FixValue(context, _state(np.deg2rad(90)))  # roll +90: the right side is down
     rec.get_fallen_input_port().FixValue(context, [1.0])
     _advance(rec, context, 0.5)
     assert rec.get_mode_output_port().Eval(context)[0] == RELAX
     targets = rec.get_joint_targets_output_port().Eval(context)
     # reduced torque: the target lies torque_fraction of the way from q to the folded pose
     np.testing.assert_allclose(targets, c.torque_fraction * np.array(c.folded_pose), atol=1e-12)
-    _advance(rec, context, 1.5)
+    _advance(rec, context, 1.0 + c.roll_prep_sec + 0.06)  # prepared, pushing
+    assert rec.get_mode_output_port().Eval(context)[0] == ROLL
+    prep = mirrored_pose(c.roll_prep_pose)  # the right (lower) legs push
+    np.testing.assert_allclose(rec.roll_targets(c.roll_prep_sec, 1), prep)
+    np.testing.assert_allclose(rec.roll_targets(c.roll_prep_sec + c.roll_push_sec, 1), mirrored_pose(c.roll_push_pose))
+    one_roll = c.roll_prep_sec + c.roll_push_sec + c.roll_hold_sec + c.roll_fold_sec
+    _advance(rec, context, 1.0 + one_roll + 0.1)  # still tilted: the repeat
+    assert rec.get_mode_output_port().Eval(context)[0] == ROLL
+    _advance(rec, context, 1.0 + 2 * one_roll + 0.1)
+    assert rec.get_mode_output_port().Eval(context)[0] == RISE
+    _advance(rec, context, 1.0 + 2 * one_roll + c.rise_sec + c.rise_hold_sec + 0.1)
     assert rec.get_mode_output_port().Eval(context)[0] == STAND
-    _advance(rec, context, 3.5)  # not upright within the 2 s timeout: relax again
-    assert rec.get_mode_output_port().Eval(context)[0] == RELAX
+    _advance(rec, context, 1.0 + 2 * one_roll + c.rise_sec + c.rise_hold_sec + c.stand_timeout_sec + 0.1)
+    assert rec.get_mode_output_port().Eval(context)[0] == RELAX  # not upright within the timeout: again
     assert rec.get_attempts_output_port().Eval(context)[0] == 2
     rec.get_plant_state_input_port().FixValue(context, _state(0.0))  # upright now
     rec.get_fallen_input_port().FixValue(context, [0.0])
-    _advance(rec, context, 6.0)
+    _advance(rec, context, 12.0)
     assert rec.get_mode_output_port().Eval(context)[0] == NORMAL
+
+
+def test_recovery_starts_when_the_robot_stays_tilted_without_a_detected_fall():
+    """A robot lying at 40 deg (on its hips and legs, below the fall detector's 60 deg) starts a recovery after
+    tilted_sec; standing tilted at 30 deg (the stance's sag on a 10 deg slope) does not."""
+    c = RecoveryConfig(tilted_sec=3.0)
+    rec = RecoverySequence(c, nq=NQ, nv=NV, q_indices=np.arange(7, 19))
+    for roll, mode in ((40.0, RELAX), (30.0, NORMAL)):
+        context = rec.CreateDefaultContext()
+        rec.get_plant_state_input_port().FixValue(context, _state(np.deg2rad(roll)))
+        rec.get_fallen_input_port().FixValue(context, [0.0])
+        _advance(rec, context, 2.9)
+        assert rec.get_mode_output_port().Eval(context)[0] == NORMAL
+        _advance(rec, context, 3.1)
+        assert rec.get_mode_output_port().Eval(context)[0] == mode
+
+
+def test_gravity_in_base_and_mirrored_poses():
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        rpy = RollPitchYaw(*rng.uniform(-3, 3, 3))
+        q = rpy.ToQuaternion()
+        wxyz = 1.3 * np.array([q.w(), q.x(), q.y(), q.z()])  # any length (a plant state's drifts)
+        R = rpy.ToRotationMatrix().matrix()
+        np.testing.assert_allclose(gravity_in_base(wxyz), R.T @ [0.0, 0.0, -1.0], atol=1e-12)
+    pose = np.arange(12.0) + 1.0  # FL, FR, RL, RR x [hip, thigh, calf]
+    np.testing.assert_array_equal(mirrored_pose(pose), [-4, 5, 6, -1, 2, 3, -10, 11, 12, -7, 8, 9])
+    np.testing.assert_array_equal(mirrored_pose(mirrored_pose(pose)), pose)
+
+
+def test_rise_levels_the_stance_on_a_slope():
+    """level_stance lengthens the downhill legs: with the left side 10 deg down, the left feet end lower in B than
+    the right ones by level_gain x the height the level plane asks for; level: the rise pose itself."""
+    rec = RecoverySequence(RecoveryConfig(), nq=NQ, nv=NV, q_indices=np.arange(7, 19))
+    np.testing.assert_allclose(rec.level_stance(np.array([0.0, 0.0, -1.0])), nominal_joint_vector(), atol=1e-9)
+    a = np.deg2rad(10.0)
+    q = rec.level_stance(np.array([0.0, math.sin(a), -math.cos(a)]))  # gravity toward +y: the left side is down
+    z = {leg: foot_position(q[3 * i:3 * i + 3], side_sign(leg))[2] for i, leg in enumerate(LEGS)}
+    z0 = {leg: foot_position(nominal_joint_vector()[3 * i:3 * i + 3], side_sign(leg)) for i, leg in enumerate(LEGS)}
+    for leg in LEGS:
+        y = P_BH[leg][1] + z0[leg][1]
+        expected = z0[leg][2] - RecoveryConfig().level_gain * math.tan(a) * y
+        assert z[leg] == pytest.approx(expected, abs=1e-3)
+    assert z["FL"] < z["FR"] and z["RL"] < z["RR"]
+
+
+@pytest.mark.parametrize("roll_deg", [170.0, -170.0, 95.0])
+def test_recovery_rights_a_go2_from_its_back_and_side(roll_deg):
+    """The Go2 plant dropped on its back (either way) or its side, under FallDetector + RecoverySequence alone:
+    the roll-over lands it on its belly, it rises, and the recovery ends upright within 12 s in one attempt."""
+    from pydrake.math import RigidTransform
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, Multiplexer
+
+    from leglab.models.go2 import Go2PlantConfig, make_go2_plant
+    from leglab.systems.quadruped.fall_detector import base_tilt
+
+    builder = DiagramBuilder()
+    go2 = make_go2_plant(builder, Go2PlantConfig(time_step=0.01))
+    plant = go2.plant
+    state = plant.get_state_output_port(go2.model)
+    fall = builder.AddSystem(FallDetector(NQ + NV, period_sec=0.02))
+    rec = builder.AddSystem(RecoverySequence(RecoveryConfig(), nq=NQ, nv=NV, q_indices=go2.q_indices - 7))
+    mux = builder.AddSystem(Multiplexer([12, 12]))
+    zeros = builder.AddSystem(ConstantVectorSource(np.zeros(12)))
+    builder.Connect(state, fall.get_input_port())
+    builder.Connect(fall.get_fallen_output_port(), rec.get_fallen_input_port())
+    builder.Connect(state, rec.get_plant_state_input_port())
+    builder.Connect(rec.get_joint_targets_output_port(), mux.get_input_port(0))
+    builder.Connect(zeros.get_output_port(), mux.get_input_port(1))
+    builder.Connect(mux.get_output_port(), plant.get_desired_state_input_port(go2.model))
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    context = sim.get_mutable_context()
+    pc = plant.GetMyMutableContextFromRoot(context)
+    plant.SetPositions(pc, go2.model, np.concatenate([[1, 0, 0, 0, 0, 0, 0], list(FOLDED_POSE)]))
+    plant.SetFreeBodyPose(pc, go2.base, RigidTransform(RollPitchYaw(np.deg2rad(roll_deg), 0.1, 0.5), [0, 0, 0.25]))
+    sim.Initialize()
+    rc = rec.GetMyContextFromRoot(context)
+    modes, tilt = set(), []
+    for k in range(1, 241):  # 0.05 s samples; the harness has no locomotion slot, so it stops at the hand-over
+        sim.AdvanceTo(0.05 * k)
+        mode = int(rec.get_mode_output_port().Eval(rc)[0])
+        if modes >= {RELAX, RISE} and mode == NORMAL:
+            break
+        modes.add(mode)
+        tilt.append(base_tilt(plant.GetPositions(pc, go2.model)[0:4]))
+    assert mode == NORMAL, f"modes visited {sorted(modes)}"
+    assert ROLL in modes and rec.get_attempts_output_port().Eval(rc)[0] == 1
+    assert max(tilt[-19:]) < np.deg2rad(25.0)  # upright for the last second of RISE
 
 
 def test_stand_controller_ramps_between_righting_and_nominal():

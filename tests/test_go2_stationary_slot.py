@@ -83,7 +83,7 @@ def test_the_stationary_policy_drives_the_stationary_slot_and_the_recovery_stand
     sim = Simulator(h.diagram)
     context = sim.get_context()
     recovery = h.recovery.GetMyMutableContextFromRoot(context)
-    recovery.SetDiscreteState(0, [STAND, 0.0, 0.0, 1.0])  # as after a RELAX: the stationary policy stands
+    recovery.SetDiscreteState(0, [STAND, 0.0, 0.0, 1.0, 0.0, -1.0, 0.0])  # after a RISE: the stationary policy stands
     h.initialize(context)
     sim.Initialize()
     policy, selector, nominal = h.stationary_action, h.selector, h.go2.q_nominal_joints

@@ -1,6 +1,7 @@
 """`LocomotionSelector`: the joint targets of the policy in use, or of the recovery sequence.
 
     recovery mode RELAX  -> the recovery's reduced-torque targets
+    recovery mode ROLL, RISE -> the recovery's roll-over and rise targets (full stiffness)
     recovery mode STAND  -> the stationary slot's targets (slot 0: the scripted stand or a stationary policy)
     otherwise            -> the targets of slot policy_index (0 stationary, 1 low speed, 2 high speed)
 
@@ -15,14 +16,14 @@ Ports:
   input  low_speed_targets  12  rad
   input  high_speed_targets 12  rad
   output joint_targets     12   rad, to the plant's desired state
-  output active_policy      1   the slot applied (0, 1, 2) or 3 during RELAX
+  output active_policy      1   the slot applied (0, 1, 2) or 3 during RELAX, ROLL and RISE
 """
 
 from __future__ import annotations
 
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from leglab.systems.autonomy.recovery_sequence import RELAX, STAND
+from leglab.systems.autonomy.recovery_sequence import RELAX, RISE, ROLL, STAND
 
 SLOT_NAMES = ("stationary", "low_speed", "high_speed")
 RECOVERY_RELAX_SLOT = 3
@@ -60,7 +61,7 @@ class LocomotionSelector(LeafSystem):
 
     def active(self, context) -> int:
         mode = int(round(self._mode.Eval(context)[0]))
-        if mode == RELAX:
+        if mode in (RELAX, ROLL, RISE):
             return RECOVERY_RELAX_SLOT
         if mode == STAND:
             return 0

@@ -24,6 +24,14 @@ def base_tilt(quaternion_wxyz: np.ndarray) -> float:
     return float(np.arccos(np.clip(r22, -1.0, 1.0)))
 
 
+def gravity_in_base(quaternion_wxyz: np.ndarray) -> np.ndarray:
+    """The unit direction of gravity (world -z) in the base frame B, R_WB^T [0, 0, -1], for a quaternion [w, x, y, z]
+    of any nonzero length."""
+    w, x, y, z = quaternion_wxyz
+    n = w * w + x * x + y * y + z * z
+    return -np.array([2.0 * (x * z - w * y), 2.0 * (y * z + w * x), n - 2.0 * (x * x + y * y)]) / n
+
+
 class FallDetector(LeafSystem):
     """Tilt held beyond a limit (see the module docstring)."""
 
