@@ -4,8 +4,11 @@ implicit PD in the plant; observation, privileged critic inputs, reward terms an
     action (exported input, normalized)
       -> ActionLatency (per-episode delay, a Context parameter)
       -> [residual (12), frequency (1, prior only)]
-    q_target = base + action_scale * residual,   base = TrottingGenerator joint targets (prior "tg")
-                                                        or the nominal pose (prior "none")
+    q_target = base + action_scale * residual,   base = TrottingGenerator joint targets (prior "tg"),
+                                                        the nominal pose (prior "none"), or the
+                                                        RecoverySequence's targets (prior "recovery": relax,
+                                                        roll over, rise and hold the stance; the stationary
+                                                        policy's prior)
       -> desired_state [q_target, 0] -> plant (Kp 28, Kd 0.7, clamped to the effort limits)
 
 Exported ports (names are the contract of ``leglab/Go2Velocity-v0``):
@@ -40,6 +43,7 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexe
 from leglab.diagrams.recording import add_meshcat
 from leglab.models.go2 import P_BH, LEGS, Go2Handles, Go2PlantConfig, make_go2_plant
 from leglab.models.terrain import TerrainSurface
+from leglab.systems.autonomy.recovery_sequence import RecoveryConfig, RecoverySequence
 from leglab.systems.disturbances.scheduled_push import ScheduledPushSource
 from leglab.systems.quadruped.action_latency import ActionLatency
 from leglab.systems.quadruped.command_schedule import CommandSchedule
@@ -49,7 +53,7 @@ from leglab.systems.quadruped.observation import BaseVelocityInBase, Go2Observat
 from leglab.systems.quadruped.reward_terms import Go2RewardTerms
 from leglab.systems.quadruped.trotting_generator import TrottingGenerator, TrottingGeneratorConfig
 
-PRIORS = ("tg", "none")
+PRIORS = ("tg", "none", "recovery")
 PRIVILEGED_NAMES = ("friction", "added_mass_kg", "payload_kg", "payload_x_m", "payload_y_m", "payload_z_m",
                     "latency_sec")
 """The domain-randomization values in the critic's observation (after the base velocity)."""
@@ -66,9 +70,12 @@ class Go2LocomotionConfig:
     agent_period_sec: float = 0.02
     """Policy period, s (the QRC 2024 Go2 paper: 50 Hz)."""
     prior: str = "tg"
-    """"tg": the trotting trajectory generator under the residual; "none": residual around the nominal pose."""
+    """"tg": the trotting trajectory generator under the residual; "none": residual around the nominal pose;
+    "recovery": the scripted recovery (RecoverySequence) under the residual, for the stationary policy."""
     tg: TrottingGeneratorConfig = field(default_factory=TrottingGeneratorConfig)
     """The trotting prior."""
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    """The recovery prior (prior "recovery"); its fall input is this diagram's fall detector."""
     action_scale: float = 0.25
     """Joint target per unit action, rad (legged_gym: 0.25)."""
     frequency_scale_hz: float = 1.0
@@ -125,6 +132,8 @@ class Go2LocomotionHandles:
     rewards: Go2RewardTerms
     fall: FallDetector
     tg: TrottingGenerator | None = None
+    recovery: RecoverySequence | None = None
+    """The recovery prior (prior "recovery")."""
     pushes: ScheduledPushSource | None = None
     height_scan: HeightScan | None = None
     """The critic's terrain heights (only with ``heights`` enabled)."""
@@ -177,8 +186,17 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     builder.Connect(latency.get_delayed_action_output_port(), split.get_input_port())
     residual = builder.AddNamedSystem("residual_scale", Gain(config.action_scale, 12))
     builder.Connect(split.get_output_port(0), residual.get_input_port())
-    tg = None
-    if config.prior == "tg":
+    fall = builder.AddNamedSystem("fall_detector", FallDetector(
+        nq + nv, period_sec=dt, tilt_limit_rad=np.deg2rad(config.fall_tilt_deg), hold_sec=config.fall_hold_sec))
+    builder.Connect(plant.get_state_output_port(), fall.get_plant_state_input_port())
+    tg = recovery = None
+    if config.prior == "recovery":
+        recovery = builder.AddNamedSystem("recovery_prior", RecoverySequence(
+            config.recovery, nq=nq, nv=nv, q_indices=go2.q_indices, stance_when_normal=True))
+        builder.Connect(fall.get_fallen_output_port(), recovery.get_fallen_input_port())
+        builder.Connect(plant.get_state_output_port(), recovery.get_plant_state_input_port())
+        base_port = recovery.get_joint_targets_output_port()
+    elif config.prior == "tg":
         tg = builder.AddNamedSystem("trotting_generator",
                                     TrottingGenerator(config.tg, period_sec=config.plant.time_step))
         builder.Connect(command.get_output_port(), tg.get_command_input_port())
@@ -243,9 +261,6 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     builder.ConnectInput("action", rewards.get_action_input_port())
     builder.ExportOutput(rewards.get_reward_terms_output_port(), "reward_terms")
 
-    fall = builder.AddNamedSystem("fall_detector", FallDetector(
-        nq + nv, period_sec=dt, tilt_limit_rad=np.deg2rad(config.fall_tilt_deg), hold_sec=config.fall_hold_sec))
-    builder.Connect(plant.get_state_output_port(), fall.get_plant_state_input_port())
     builder.ExportOutput(fall.get_fallen_output_port(), "fallen")
     builder.ExportOutput(fall.get_tilt_output_port(), "tilt")
 
@@ -262,7 +277,7 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     diagram = builder.Build()
     diagram.set_name("go2_locomotion")
     return Go2LocomotionHandles(diagram=diagram, go2=go2, config=config, command=command, privileged=privileged,
-                                latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg,
+                                latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg, recovery=recovery,
                                 pushes=pushes, height_scan=scan, meshcat=meshcat, visualizer=visualizer,
                                 actor_size=observation.size, privileged_size=sum(port.size() for port in parts[1:]))
 

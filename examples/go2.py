@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from leglab.config import Check, add_config_flag, load_config, resolve_config
+from leglab.diagrams.go2 import PRIORS
 from leglab.errors import UsageError
 from leglab.examples.stats import wilson_interval
 from leglab.training import checkpoints, rllib_runner, sb3_runner
@@ -80,11 +81,11 @@ def _env_flags(parser) -> None:
                                                               "env.command_wz=[0.0, 0.0]", "env.episode_time_sec=10.0"]
                                                              if v == "stationary" else []),
                     help="which of the paper's policies (env.policy; stationary also zeroes the commands, 10 s)")
-    add_config_flag(parser, "--prior", choices=("tg", "none"), example="tg",
+    add_config_flag(parser, "--prior", choices=PRIORS, example="tg",
                     to_sets=lambda v: [f"env.locomotion.prior={v}"] + (["env.locomotion.action_scale=0.5"]
                                                                       if v == "none" else []),
-                    help="trotting-generator prior under the residual, or none (env.locomotion.prior; none "
-                         "also sets env.locomotion.action_scale=0.5 rad)")
+                    help="trotting-generator prior under the residual, none, or the scripted recovery (stationary "
+                         "policy only) (env.locomotion.prior; none also sets env.locomotion.action_scale=0.5 rad)")
     add_config_flag(parser, "--stage", type=int, choices=(1, 2), example="1",
                     to_sets=lambda v: [f"env.stage={v}"], help="training stage: Table 4/5 column (env.stage)")
 
@@ -203,7 +204,8 @@ SPEED_BINS = (0.0, 0.35, 0.7, 1.2)
 
 def add_eval_arguments(parser) -> None:
     parser.add_argument("--policy-file", metavar="PATH|prior", default=os.path.join(POLICY_DIR, "low_speed_tg.zip"),
-                        help="SB3 zip of a trained Go2 policy, or 'prior' for the trotting prior alone (zero action)")
+                        help="SB3 zip of a trained Go2 policy, or 'prior' for the prior alone (zero action: the "
+                             "trotting prior, or with --prior recovery the scripted recovery)")
     parser.add_argument("--episodes", type=int, default=20, help="episodes (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i")
     parser.add_argument("--episode-sec", type=float, default=10.0, help="episode length, s (default 10)")
@@ -261,8 +263,9 @@ def evaluate(args) -> int:
     env_config = evaluation_env_config(env_config, args.episode_sec, args.pushes, command)
     env = make_env(env_config)
     if prior_only:
-        if env_config.locomotion.prior != "tg":
-            raise UsageError("--policy-file prior needs the trotting prior (--prior tg)")
+        if env_config.locomotion.prior == "none":
+            raise UsageError("--policy-file prior needs a prior (--prior tg, or --prior recovery for the stationary "
+                             "policy); with --prior none there is none")
         act = lambda obs: np.zeros(env.action_space.shape, np.float32)  # noqa: E731
     elif rllib_runner.is_rllib_checkpoint(args.policy_file):  # a `leglab train go2 --backend rllib` run
         act = rllib_runner.load_policy_fn(args.policy_file, observation_space=env.observation_space,

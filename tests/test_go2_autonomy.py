@@ -187,7 +187,7 @@ def test_recovery_rights_a_go2_from_its_back_and_side(roll_deg):
     plant = go2.plant
     state = plant.get_state_output_port(go2.model)
     fall = builder.AddSystem(FallDetector(NQ + NV, period_sec=0.02))
-    rec = builder.AddSystem(RecoverySequence(RecoveryConfig(), nq=NQ, nv=NV, q_indices=go2.q_indices - 7))
+    rec = builder.AddSystem(RecoverySequence(RecoveryConfig(), nq=NQ, nv=NV, q_indices=go2.q_indices))
     mux = builder.AddSystem(Multiplexer([12, 12]))
     zeros = builder.AddSystem(ConstantVectorSource(np.zeros(12)))
     builder.Connect(state, fall.get_input_port())

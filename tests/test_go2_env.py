@@ -239,3 +239,33 @@ def test_folded_fallen_starts_take_the_recovery_pose():
     q = h.plant.GetPositions(h.plant_context(env.context))[h.go2.q_indices]
     folded = np.clip([0.0, 1.2, -2.6] * 4, h.go2.position_lower, h.go2.position_upper)
     assert np.max(np.abs(q - folded)) <= 0.2 + 1e-9
+
+
+def test_recovery_prior_stands_a_fallen_start_up_with_zero_action():
+    """``env.locomotion.prior=recovery`` (the stationary policy's prior): the episode starts the scripted recovery
+    at once (RELAX, attempt 1), the action is a 12-joint residual, and with zero action a uniformly-oriented fallen
+    start ends ``stood_up``; the walking policies refuse this prior."""
+    from leglab.config import validate_config
+    from leglab.errors import UsageError
+    from leglab.systems.autonomy.recovery_sequence import NORMAL, RELAX, RISE
+
+    config = Go2EnvConfig(policy="stationary", episode_time_sec=10.0, fallen_start_uniform_probability=1.0)
+    config.locomotion.prior = "recovery"
+    config.locomotion.plant.time_step = 0.01
+    env = make_env(config)
+    assert env.action_space.shape == (12,)
+    env.reset(seed=4)
+    h = env.handles
+    rec = h.recovery.GetMyContextFromRoot(env.context)
+    assert h.recovery.get_mode_output_port().Eval(rec)[0] == RELAX
+    assert h.recovery.get_attempts_output_port().Eval(rec)[0] == 1
+    for _ in range(500):
+        _, _, terminated, truncated, info = env.step(np.zeros(12, np.float32))
+        if terminated or truncated:
+            break
+    assert terminated and env.task.last_reason == "stood_up"
+    assert h.recovery.get_mode_output_port().Eval(rec)[0] in (RISE, NORMAL)  # standing in the (levelled) stance
+    walking = Go2EnvConfig(policy="low_speed")
+    walking.locomotion.prior = "recovery"
+    with pytest.raises(UsageError, match="'recovery' is the stationary policy's prior"):
+        validate_config(walking)

@@ -34,7 +34,8 @@ Ports:
   input  fallen          1       from FallDetector
   input  plant_state     nq + nv
   output mode            1       0 NORMAL, 1 RELAX, 2 STAND, 3 ROLL, 4 RISE
-  output joint_targets  12       the RELAX, ROLL and RISE targets (rad, JOINTS order; meaningful in those modes)
+  output joint_targets  12       the RELAX, ROLL and RISE targets (rad, JOINTS order; meaningful in those modes,
+                                 and in NORMAL the levelled stance when built with stance_when_normal)
   output attempts        1       RELAX entries so far
 """
 
@@ -156,9 +157,14 @@ when the roll's fold began (-1: not yet), rolls repeated in this attempt."""
 class RecoverySequence(LeafSystem):
     """Relax, stand, retry (see the module docstring)."""
 
-    def __init__(self, config: RecoveryConfig | None = None, *, nq: int, nv: int, q_indices):
+    def __init__(self, config: RecoveryConfig | None = None, *, nq: int, nv: int, q_indices,
+                 stance_when_normal: bool = False):
+        """:param q_indices: plant position index of each joint (JOINTS order).
+        :param stance_when_normal: in NORMAL output the levelled rise pose instead of the RELAX targets (the
+            sequence as the stationary policy's prior: after standing up it holds the stance)."""
         super().__init__()
         self.config = config or RecoveryConfig()
+        self.stance_when_normal = bool(stance_when_normal)
         self.nq = int(nq)
         self.q_indices = np.asarray(q_indices, int)
         self.q_pose = np.asarray(self.config.folded_pose, float)
@@ -237,6 +243,13 @@ class RecoverySequence(LeafSystem):
                 m[_MODE], m[_T], m[_ATTEMPTS] = RELAX, 0.0, m[_ATTEMPTS] + 1
         discrete_state.get_mutable_vector(self._memory).SetFromVector(m)
 
+    def start(self, context) -> None:
+        """Starts a recovery now (RELAX, one more attempt), as a detected fall would: e.g. at the reset of an episode
+        that begins fallen."""
+        m = context.get_discrete_state(self._memory).get_value().copy()
+        m[_MODE], m[_T], m[_UPRIGHT_T], m[_ATTEMPTS] = RELAX, 0.0, 0.0, m[_ATTEMPTS] + 1
+        context.SetDiscreteState(self._memory, m)
+
     def _start_roll(self, m: np.ndarray, quaternion: np.ndarray, repeats: float) -> None:
         """Enters ROLL in memory ``m``. On the back (tilt above roll_back_tilt_deg) the legs of the upper side push
         (the robot rolls over its lower edge onto its belly); on a side, those of the lower side (it rolls onto its
@@ -258,8 +271,11 @@ class RecoverySequence(LeafSystem):
         if mode == ROLL:
             output.SetFromVector(self.roll_targets(m[_T], int(m[_SIDE]), m[_FOLD_T]))
             return
-        if mode == RISE:
+        if mode == RISE or (mode == NORMAL and self.stance_when_normal):
             c = self.config
+            if mode == NORMAL:
+                output.SetFromVector(self.level_stance(gravity_in_base(self._state.Eval(context)[0:4])))
+                return
             stance = self.level_stance(gravity_in_base(self._state.Eval(context)[0:4]))
             output.SetFromVector(_blend(self.q_pose, stance, m[_T] / c.rise_sec if c.rise_sec > 0 else 1.0))
             return

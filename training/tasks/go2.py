@@ -267,6 +267,9 @@ class Go2EnvConfig:
         check.range("stage", 1, 2)
         check.range("episode_time_sec", 0.02, 3600.0)
         check.range("fall_cost", 0.0, 1e6)
+        if self.locomotion.prior == "recovery" and self.policy != "stationary":
+            check.fail("locomotion.prior", f"'recovery' is the stationary policy's prior (policy={self.policy!r}); "
+                                           "allowed for the walking policies: tg, none")
         for key in self.reward_weights:
             if key not in WEIGHT_NAMES:
                 check.fail("reward_weights", f"unknown term {key!r}; allowed: {', '.join(WEIGHT_NAMES)}")
@@ -385,6 +388,8 @@ class Go2Task:
         plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
         if h.tg is not None:
             h.tg.set_phase(h.tg.GetMyMutableContextFromRoot(context), rng.uniform(0, 2 * np.pi))
+        if h.recovery is not None:  # the episode starts fallen: the recovery prior starts at once
+            h.recovery.start(h.recovery.GetMyMutableContextFromRoot(context))
         if h.pushes is not None:
             h.pushes.set_pushes(h.pushes.GetMyMutableContextFromRoot(context), self.draw_pushes(rng))
         h.observation.reset(h.observation.GetMyMutableContextFromRoot(context))
