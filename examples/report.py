@@ -166,6 +166,7 @@ SECTIONS = {s.name: s for s in (
     Section("go2-course", tables.go2_course),
     Section("go2-falls", tables.go2_falls),
     Section("bench-ray", _bench_table("ray")),
+    Section("bench-sb3", _bench_table("sb3")),
     Section("push-battery", tables.push_battery),
     Section("strong-pushes", tables.strong_pushes),
     Section("ant-study", tables.ant_study),

@@ -135,7 +135,7 @@ class TrainConfig:
     fused_optimizer: bool = False
     """Adam as torch's fused CPU kernel (torch >= 2.4): the same update rule in one kernel over all parameters,
     equal to the default implementation up to rounding. `leglab bench sb3` (the Ant study's Table 3 settings, on the
-    shared 2-core machine): gradient steps 1.10-1.22x faster for SAC, TD3 and PPO. Off by default so that runs made
+    shared 2-core machine): gradient steps 1.12-1.23x faster for SAC, TD3 and PPO. Off by default so that runs made
     before it repeat exactly."""
 
     def validate(self, check: Check) -> None:
