@@ -81,7 +81,7 @@ class RecoveryConfig:
     folded_pose: list[float] = field(default_factory=lambda: list(FOLDED_POSE))
     """RELAX target pose, rad (JOINTS order)."""
     stand_timeout_sec: float = 5.0
-    """Retry when not upright this long after RELAX (after ROLL when it ran), s."""
+    """STAND: retry (RELAX again) when the robot is not upright this long after STAND began, s."""
     tilted_sec: float = 3.0
     """NORMAL: start a recovery when the base is tilted above tilted_deg this long, s (0: only on falls)."""
     tilted_deg: float = 35.0
@@ -102,9 +102,9 @@ class RecoveryConfig:
     roll_righted_tilt_deg: float = 60.0
     """The push ends once the base tilt falls below this, deg."""
     roll_fold_sec: float = 1.0
-    """Time to fold all legs after the push, before STAND, s."""
+    """Time to fold all legs after the push, before RISE (or the next roll), s."""
     rise_pose: list[float] = field(default_factory=lambda: nominal_joint_vector().tolist())
-    """RISE: the pose the legs move to from the folded pose before STAND, rad (default: the nominal stance)."""
+    """RISE: the pose the legs move to from the folded pose, rad (default: the nominal stance)."""
     rise_sec: float = 1.0
     """RISE: time of that move, s (the stance pose applied at once throws the robot over on a slope)."""
     rise_hold_sec: float = 3.0
