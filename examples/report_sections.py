@@ -8,6 +8,7 @@ verbs print or write (their markdown files and JSON), never from stored figures.
 from __future__ import annotations
 
 import contextlib
+import glob
 import io
 import json
 import multiprocessing
@@ -354,10 +355,10 @@ def ant_study(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     with open(os.path.join(out, "report.md")) as f:
         text = f.read()
     tables = markdown_tables(text)
-    if not quick:  # the README's learning-curve figure
-        curves = os.path.join(out, "curves_ppo_dr0.png")
-        if os.path.isfile(curves):
-            shutil.copy(curves, os.path.join(DOCS, "ant_study_ppo_curves.png"))
+    if not quick:  # the README's learning-curve figures, one per algorithm (and with DR)
+        for curves in sorted(glob.glob(os.path.join(out, "curves_*_dr*.png"))):
+            algo, dr = os.path.basename(curves)[len("curves_"):-len(".png")].split("_")
+            shutil.copy(curves, os.path.join(DOCS, f"ant_study_{algo}_curves{'_dr' if dr == 'dr1' else ''}.png"))
     lines = []
     for heading, rows in tables.items():
         if not heading.startswith("Table"):
