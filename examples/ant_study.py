@@ -644,8 +644,14 @@ def claims(agg: dict, rows: list[dict] | None = None) -> list[str]:
         line = ", ".join(f"{a.upper()} {s}: {'walks' if walks(a, s) else 'does not walk'} (v_x {vx(a, s):.2f} m/s)"
                          for a, s in imu)
         missing = [a.upper() for a in ALGOS if not any(k == a for k, _ in imu)]
-        out.append(f"2. *Only SAC walks with IMU inputs (v5, v6).* {line}; walking = average v_x > {WALKING_VX} m/s."
-                   + (f" No v5/v6 runs of {', '.join(missing)}: the comparison is incomplete." if missing else ""))
+        sac_walks = any(walks(a, s) for a, s in imu if a == "sac")
+        others_walk = any(walks(a, s) for a, s in imu if a != "sac")
+        verdict = ("the claim holds" if sac_walks and not others_walk else
+                   "not supported: SAC does not walk on them either" if not sac_walks and not others_walk else
+                   "does not hold: another algorithm walks on them")
+        out.append(f"2. *Only SAC walks with IMU inputs (v5, v6).* {line}; walking = average v_x > {WALKING_VX} m/s"
+                   + (f". No v5/v6 runs of {', '.join(missing)}: the comparison is incomplete." if missing
+                      else f": {verdict}."))
     else:
         out.append("2. *Only SAC walks with IMU inputs.* Not testable: no v5/v6 runs.")
     low_algos = {a for a in ALGOS for s in ("v0", "v1") if vx(a, s) is not None}

@@ -17,7 +17,7 @@ import numpy as np
 
 from leglab.config import Check, add_config_flag, load_config, resolve_config
 from leglab.diagrams.go2 import PRIORS
-from leglab.errors import UsageError
+from leglab.errors import UsageError, check_range
 from leglab.examples.stats import wilson_interval
 from leglab.training import checkpoints, rllib_runner, sb3_runner
 from leglab.training.asymmetric_policy import AsymmetricActorCriticPolicy
@@ -257,8 +257,9 @@ def evaluate(args) -> int:
     torch.set_num_threads(1)
     prior_only = args.policy_file == "prior"
     env_config = evaluation_task_config(args).env
-    if args.episodes < 1 or args.episode_sec <= 0 or args.pushes < 0:
-        raise UsageError("--episodes >= 1, --episode-sec > 0 and --pushes >= 0 are required")
+    check_range("--episodes", args.episodes, 1)
+    check_range("--episode-sec", args.episode_sec, 1e-3)
+    check_range("--pushes", args.pushes, 0)
     command = parse_command(args.command) if args.command else None
     env_config = evaluation_env_config(env_config, args.episode_sec, args.pushes, command)
     env = make_env(env_config)

@@ -73,6 +73,25 @@ def test_report_on_existing_runs(tmp_path):
     assert os.path.isfile(tmp_path / "report" / "curves_ppo_dr0.png")
 
 
+def test_imu_claim_verdict(tmp_path):
+    """Claim 2 (only SAC walks with IMU inputs) gets a verdict once every algorithm has a v5/v6 run."""
+    def claim_two(cells):
+        runs = tmp_path / f"runs{len(list(tmp_path.iterdir()))}"
+        for name, vx in cells.items():
+            _fake_run(runs, name, vx, [1000, 2000])
+        args = AntStudyConfig(runs=str(runs), report=str(runs / "report"), episodes=1, seed=0)
+        assert ant_study.evaluate(args) == 0
+        text = (runs / "report" / "report.md").read_text()
+        return next(line for line in text.splitlines() if line.startswith("2. "))
+
+    line = claim_two({"sac_v6_dr0_s0": 0.45, "ppo_v6_dr0_s0": 0.02})
+    assert "No v5/v6 runs of TD3" in line and "the claim holds" not in line
+    assert "the claim holds" in claim_two({"sac_v6_dr0_s0": 0.45, "ppo_v6_dr0_s0": 0.02, "td3_v6_dr0_s0": 0.1})
+    assert "not supported: SAC does not walk" in claim_two({"sac_v6_dr0_s0": 0.01, "ppo_v6_dr0_s0": 0.02,
+                                                           "td3_v6_dr0_s0": 0.1})
+    assert "does not hold" in claim_two({"sac_v6_dr0_s0": 0.45, "ppo_v6_dr0_s0": 0.4, "td3_v6_dr0_s0": 0.1})
+
+
 def test_steps_to_reach():
     steps, values = np.array([10, 20, 30, 40]), np.array([1.0, 3.0, 2.0, 5.0])
     assert ant_study.steps_to_reach(steps, values, 2.5) == 20
