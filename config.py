@@ -114,6 +114,21 @@ def validate_config(config: Any, prefix: str = "") -> None:
         own(Check(config, prefix))
 
 
+def replace_fields(config: T, overrides: dict[str, Any], nested: str | None = None) -> T:
+    """``config`` with fields replaced by name (the keyword overrides of a task's ``make_env``): its own fields,
+    and, with ``nested``, those of its sub-config of that name. Raises TypeError naming unknown names."""
+    own = {f.name for f in dataclasses.fields(config)}
+    sub = getattr(config, nested) if nested else None
+    inner = {f.name for f in dataclasses.fields(sub)} if sub is not None else set()
+    unknown = set(overrides) - own - inner
+    if unknown:
+        raise TypeError(f"make_env: unknown keyword(s) {sorted(unknown)}; allowed: {sorted(own | inner)}")
+    changes = {k: v for k, v in overrides.items() if k in own}
+    if inner and any(k in inner for k in overrides):
+        changes[nested] = dataclasses.replace(sub, **{k: v for k, v in overrides.items() if k in inner})
+    return dataclasses.replace(config, **changes)
+
+
 # --- loading -------------------------------------------------------------------------------------
 def resolve_annotations(cls: type) -> None:
     """Replaces string annotations (``from __future__ import annotations``) of a dataclass, and of

@@ -6,7 +6,7 @@ import dataclasses
 
 import pytest
 
-from leglab.config import dump_config, load_config
+from leglab.config import dump_config, load_config, replace_fields
 from leglab.errors import UsageError, check_choice, check_range
 
 
@@ -74,3 +74,15 @@ def test_checks():
         check_range("x", 2, 0.0, 1.0)
     with pytest.raises(UsageError, match="allowed: a, b"):
         check_choice("mode", "c", ["a", "b"])
+
+
+def test_replace_fields_by_name_own_and_nested():
+    """The keyword overrides of the tasks' make_env: own fields and a sub-config's, unknown names refused."""
+    c = replace_fields(Outer(), {"steps": 3, "gain": 2.5}, nested="inner")
+    assert c == Outer(steps=3, inner=Inner(gain=2.5))
+    assert replace_fields(Outer(), {}, nested="inner") == Outer()
+    assert replace_fields(Outer(), {"steps": 4}) == Outer(steps=4)
+    with pytest.raises(TypeError, match=r"unknown keyword\(s\) \['gain'\]"):
+        replace_fields(Outer(), {"gain": 2.0})  # no nested config named: only its own fields
+    with pytest.raises(TypeError, match="allowed: .*'gain'.*'steps'"):
+        replace_fields(Outer(), {"nope": 1}, nested="inner")

@@ -36,7 +36,7 @@ from pydrake.geometry import ProximityProperties, RoleAssign
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.multibody.tree import SpatialInertia
 
-from leglab.config import validate_config
+from leglab.config import replace_fields, validate_config
 from leglab.diagrams.ant import CONFIGURATIONS, AntConfig, AntDiagram, make_ant
 from leglab.models.ant import ACTUATED_JOINTS, TORSO_BODY, AntModelConfig
 from leglab.systems.sensors.floating_base import canonical_quaternion
@@ -162,14 +162,6 @@ def reward_terms(action: np.ndarray, joint_rates: np.ndarray, v_WB_W: np.ndarray
         "drift": weights.w_drift * abs(float(v_WB_W[1])),
         "quaternion": weights.w_quaternion * float(np.sum(np.abs(UPRIGHT - q))),
     }
-
-
-def _overrides(config: AntEnvConfig, overrides: dict) -> AntEnvConfig:
-    names = {f.name for f in dataclasses.fields(AntEnvConfig)}
-    unknown = set(overrides) - names
-    if unknown:
-        raise TypeError(f"make_env: unknown keyword(s) {sorted(unknown)}; allowed: {sorted(names)}")
-    return dataclasses.replace(config, **overrides)
 
 
 class AntTask:
@@ -311,7 +303,7 @@ class AntTask:
 def make_env(config: AntEnvConfig | None = None, *, render_mode: str | None = None, **overrides) -> DrakeEnv:
     """Builds leglab/AntSensors-v0. ``overrides`` replace AntEnvConfig fields by name (``sensors="v4"``,
     ``randomize=True``)."""
-    config = _overrides(config or AntEnvConfig(), overrides)
+    config = replace_fields(config or AntEnvConfig(), overrides)
     validate_config(config, "env.")
     diagram_config = AntConfig(model=config.model, sensors=config.sensors, noise=config.noise,
                                noise_period_sec=config.agent_step_sec, randomizable=config.randomize)

@@ -38,7 +38,7 @@ import gymnasium as gym
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, SimulatorConfig
 
-from leglab.config import Check, validate_config
+from leglab.config import Check, replace_fields, validate_config
 from leglab.diagrams.biped3 import (Biped3Config, fall_reason, make_biped3,
                                     simulate_walk)
 from leglab.systems.biped3.pd_controller import virtual_constraint_torques
@@ -228,13 +228,7 @@ def make_env(config: Biped3EnvConfig | None = None, *, meshcat=None, render_mode
     """Builds a Biped3Link DrakeEnv. ``overrides`` replace Biped3EnvConfig or Biped3RewardConfig
     fields by name (e.g. ``make_env(w_mimic=0.05, success_steps=0)``)."""
     config = config or Biped3EnvConfig()
-    env_fields = {f.name for f in dataclasses.fields(Biped3EnvConfig)}
-    reward_fields = {f.name for f in dataclasses.fields(Biped3RewardConfig)}
-    unknown = set(overrides) - env_fields - reward_fields
-    if unknown:
-        raise TypeError(f"make_env: unknown keyword(s) {sorted(unknown)}; allowed: {sorted(env_fields | reward_fields)}")
-    reward = dataclasses.replace(config.reward, **{k: v for k, v in overrides.items() if k in reward_fields})
-    config = dataclasses.replace(config, reward=reward, **{k: v for k, v in overrides.items() if k in env_fields})
+    config = replace_fields(config, overrides, nested="reward")
     validate_config(config)
     model = config.model
     cycle = pd_limit_cycle(model) if config.reset_on_limit_cycle else np.zeros((0, 6))

@@ -11,11 +11,10 @@ Trained and evaluated by ``leglab train|eval cartpole`` (``leglab.examples.cart_
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from dataclasses import dataclass, field
 
-from leglab.config import Check, validate_config
+from leglab.config import Check, replace_fields, validate_config
 from leglab.diagrams.cart_pole import CartPoleConfig, CartPoleReset, CartPoleTermination, make_cart_pole
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
@@ -46,13 +45,7 @@ def make_env(config: CartPoleEnvConfig | None = None, *, meshcat=None, render_mo
     """Builds a cart-pole DrakeEnv. ``overrides`` replace CartPoleEnvConfig or CartPoleConfig fields
     by name (e.g. ``make_env(pushes=True, episode_time_sec=5)``)."""
     config = config or CartPoleEnvConfig()
-    env_fields = {f.name for f in dataclasses.fields(CartPoleEnvConfig)}
-    model_fields = {f.name for f in dataclasses.fields(CartPoleConfig)}
-    unknown = set(overrides) - env_fields - model_fields
-    if unknown:
-        raise TypeError(f"make_env: unknown keyword(s) {sorted(unknown)}; allowed: {sorted(env_fields | model_fields)}")
-    model = dataclasses.replace(config.model, **{k: v for k, v in overrides.items() if k in model_fields})
-    config = dataclasses.replace(config, model=model, **{k: v for k, v in overrides.items() if k in env_fields})
+    config = replace_fields(config, overrides, nested="model")
     validate_config(config)
     handles = make_cart_pole(config.model, meshcat=meshcat)
     return DrakeEnv(

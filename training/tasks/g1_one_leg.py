@@ -41,7 +41,7 @@ import gymnasium as gym
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from leglab.config import Check, validate_config
+from leglab.config import Check, replace_fields, validate_config
 from leglab.diagrams.g1_one_leg import (G1OneLegEnvConfig, G1OneLegHandles, G1OneLegQpConfig, OneLegTermination,
                                         make_g1_one_leg_env, make_g1_one_leg_qp, make_g1_one_leg_residual_env)
 from leglab.systems.estimators.one_leg_balance_features import FEATURE_NAMES
@@ -245,13 +245,7 @@ def make_env(config: G1OneLegTaskEnvConfig | None = None, *, meshcat=None, rende
     """Builds a G1 one-leg DrakeEnv. ``overrides`` replace G1OneLegTaskEnvConfig or G1OneLegEnvConfig fields by
     name (e.g. ``make_env(shoulders=True, episode_time_sec=5)``)."""
     config = config or G1OneLegTaskEnvConfig()
-    env_fields = {f.name for f in dataclasses.fields(G1OneLegTaskEnvConfig)}
-    model_fields = {f.name for f in dataclasses.fields(G1OneLegEnvConfig)}
-    unknown = set(overrides) - env_fields - model_fields
-    if unknown:
-        raise TypeError(f"make_env: unknown keyword(s) {sorted(unknown)}; allowed: {sorted(env_fields | model_fields)}")
-    model = dataclasses.replace(config.model, **{k: v for k, v in overrides.items() if k in model_fields})
-    config = dataclasses.replace(config, model=model, **{k: v for k, v in overrides.items() if k in env_fields})
+    config = replace_fields(config, overrides, nested="model")
     validate_config(config)
     if config.residual.enabled:
         handles = make_g1_one_leg_residual_env(config.qp, lift_foot=config.model.lift_foot,

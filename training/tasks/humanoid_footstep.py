@@ -40,7 +40,7 @@ import gymnasium as gym
 from gymnasium.wrappers import FlattenObservation, FrameStackObservation
 import numpy as np
 
-from leglab.config import Check, validate_config
+from leglab.config import Check, replace_fields, validate_config
 from leglab.diagrams.humanoid_footstep import PLANS, TRAINING_PLANS, FootstepDiagramConfig, make_footstep_diagram
 from leglab.errors import UsageError
 from leglab.systems.disturbances.scheduled_push import strong_push_schedule
@@ -271,11 +271,7 @@ def make_env(config: HumanoidFootstepEnvConfig | None = None, *, meshcat=None, *
     FrameStackObservation, padded with the reset observation, then FlattenObservation); the footstep env
     itself is ``env.unwrapped``."""
     config = config or HumanoidFootstepEnvConfig()
-    names = {f.name for f in dataclasses.fields(HumanoidFootstepEnvConfig)}
-    unknown = set(overrides) - names
-    if unknown:
-        raise TypeError(f"make_env: unknown keyword(s) {sorted(unknown)}; allowed: {sorted(names)}")
-    config = dataclasses.replace(config, **overrides)
+    config = replace_fields(config, overrides)
     env = HumanoidFootstepEnv(config, meshcat=meshcat)
     if config.frame_stack > 1:
         env = FlattenObservation(FrameStackObservation(env, config.frame_stack, padding_type="reset"))
