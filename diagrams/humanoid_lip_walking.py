@@ -53,12 +53,12 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexe
 
 from leglab.config import Check, validate_config
 from leglab.diagrams.humanoid_walking import EXPORTED_OUTPUTS as G1_EXPORTED_OUTPUTS
-from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig
+from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, WalkingDiagramOutputs
 from leglab.errors import UsageError
 from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
 from leglab.systems.disturbances.external_force_source import ExternalForceSource
 from leglab.systems.disturbances.scheduled_push import ScheduledPushSource
-from leglab.systems.estimators.walking_monitor import REASON_NAMES, WalkingMonitor
+from leglab.systems.estimators.walking_monitor import WalkingMonitor
 from leglab.systems.planners.footstep_planner import FootstepPlanner, PlanPhase
 from leglab.systems.planners.nominal_upcoming_footsteps import NominalUpcomingFootsteps
 from leglab.systems.plants.lip_plant import LipPlant, LipPlantConfig
@@ -113,7 +113,7 @@ EXPORTED_OUTPUTS = {
 
 
 @dataclass
-class HumanoidLipWalkingHandles:
+class HumanoidLipWalkingHandles(WalkingDiagramOutputs):
     """Named pieces of the LIP walking diagram (the attributes the footstep env reads match
     ``HumanoidWalkingHandles``)."""
 
@@ -149,16 +149,6 @@ class HumanoidLipWalkingHandles:
             self.plant.set_seed(self.plant.GetMyMutableContextFromRoot(root_context), int(seed))
             if self.random_forces is not None:
                 self.random_forces.set_seed(self.random_forces.GetMyMutableContextFromRoot(root_context), int(seed))
-
-    def output(self, name: str, root_context) -> np.ndarray:
-        """Value of an exported output in the diagram's root context."""
-        return np.array(self.diagram.GetOutputPort(name).Eval(root_context))
-
-    def termination_reason(self, root_context) -> int:
-        return int(self.output("termination_reason", root_context)[0])
-
-    def termination_name(self, root_context) -> str:
-        return REASON_NAMES[self.termination_reason(root_context)]
 
 
 def lip_mpc_config(mpc: IsMpcConfig, period_sec: float) -> IsMpcConfig:

@@ -157,8 +157,22 @@ EXPORTED_OUTPUTS = {
 """Diagram outputs exported by ``make_humanoid_walking`` (for runs, plots and the footstep agent)."""
 
 
+class WalkingDiagramOutputs:
+    """Reads of a walking diagram's exported outputs, shared by the G1 and LIP walking handles (``self.diagram``)."""
+
+    def output(self, name: str, root_context) -> np.ndarray:
+        """Value of an exported output in the diagram's root context."""
+        return np.array(self.diagram.GetOutputPort(name).Eval(root_context))
+
+    def termination_reason(self, root_context) -> int:
+        return int(self.output("termination_reason", root_context)[0])
+
+    def termination_name(self, root_context) -> str:
+        return REASON_NAMES[self.termination_reason(root_context)]
+
+
 @dataclass
-class HumanoidWalkingHandles:
+class HumanoidWalkingHandles(WalkingDiagramOutputs):
     """Named pieces of the walking diagram."""
 
     diagram: Diagram
@@ -203,16 +217,6 @@ class HumanoidWalkingHandles:
             plant.SetPositions(pc, standing_positions_on_ground(plant, X_WG, self.g1.q0))
         if seed is not None and self.random_forces is not None:
             self.random_forces.set_seed(self.random_forces.GetMyMutableContextFromRoot(root_context), int(seed))
-
-    def output(self, name: str, root_context) -> np.ndarray:
-        """Value of an exported output in the diagram's root context."""
-        return np.array(self.diagram.GetOutputPort(name).Eval(root_context))
-
-    def termination_reason(self, root_context) -> int:
-        return int(self.output("termination_reason", root_context)[0])
-
-    def termination_name(self, root_context) -> str:
-        return REASON_NAMES[self.termination_reason(root_context)]
 
 
 LOGGED_OUTPUTS = ("com", "zmp", "desired_zmp_position", "desired_com_position", "mpc_solve_time", "id_solve_time",
