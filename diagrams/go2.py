@@ -9,7 +9,8 @@ implicit PD in the plant; observation, privileged critic inputs, reward terms an
                                                         RecoverySequence's targets (prior "recovery": relax,
                                                         roll over, rise and hold the stance; the stationary
                                                         policy's prior)
-      -> desired_state [q_target, 0] -> plant (Kp 28, Kd 0.7, clamped to the effort limits)
+      -> desired_state [q_target, 0] -> [PdTorqueScale, with torque_scaling: the PD torque x m]
+      -> plant (Kp 28, Kd 0.7, clamped to the effort limits)
 
 Exported ports (names are the contract of ``leglab/Go2Velocity-v0``):
 
@@ -43,6 +44,7 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexe
 from leglab.diagrams.recording import add_meshcat
 from leglab.models.go2 import P_BH, LEGS, Go2Handles, Go2PlantConfig, make_go2_plant
 from leglab.models.terrain import TerrainSurface
+from leglab.systems.actuators.pd_torque_scale import PdTorqueScale
 from leglab.systems.autonomy.recovery_sequence import RecoveryConfig, RecoverySequence
 from leglab.systems.disturbances.scheduled_push import ScheduledPushSource
 from leglab.systems.quadruped.action_latency import ActionLatency
@@ -94,6 +96,9 @@ class Go2LocomotionConfig:
     """Commands held per episode (the last one stays after command_count periods)."""
     push_slots: int = 0
     """Pushes on the base one episode can hold (0: no push source in the diagram)."""
+    torque_scaling: bool = False
+    """Put a PdTorqueScale before the plant's desired state: the PD torque times a per-episode factor (the paper's
+    stage-2 torque multiplier, ``set_torque_scale``); off, the desired state goes to the plant unchanged."""
 
     def validate(self, check) -> None:
         check.range("agent_period_sec", 0.001, 0.1)
@@ -135,6 +140,8 @@ class Go2LocomotionHandles:
     recovery: RecoverySequence | None = None
     """The recovery prior (prior "recovery")."""
     pushes: ScheduledPushSource | None = None
+    torque_scale: PdTorqueScale | None = None
+    """The PD torque multiplier (only with ``torque_scaling``)."""
     height_scan: HeightScan | None = None
     """The critic's terrain heights (only with ``heights`` enabled)."""
     meshcat: object = None
@@ -159,6 +166,12 @@ class Go2LocomotionHandles:
     def get_command(self, root_context) -> np.ndarray:
         """The command at the context's time."""
         return self.command.get_command_output_port().Eval(self.command.GetMyContextFromRoot(root_context))
+
+    def set_torque_scale(self, root_context, scale: float) -> None:
+        """Scales the joint PD torque by ``scale`` (needs ``torque_scaling``)."""
+        if self.torque_scale is None:
+            raise ValueError("set_torque_scale needs a diagram built with torque_scaling=True")
+        self.torque_scale.set_scale(self.torque_scale.GetMyMutableContextFromRoot(root_context), scale)
 
     def set_privileged(self, root_context, values) -> None:
         """Sets the PRIVILEGED_NAMES values shown to the critic."""
@@ -217,7 +230,15 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     desired = builder.AddNamedSystem("desired_state", Multiplexer([12, 12]))
     builder.Connect(targets.get_output_port(), desired.get_input_port(0))
     builder.Connect(zeros.get_output_port(), desired.get_input_port(1))
-    builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(go2.model))
+    torque_scale = None
+    if config.torque_scaling:
+        torque_scale = builder.AddNamedSystem("pd_torque_scale", PdTorqueScale(go2.q_indices, go2.v_indices, nq, nv))
+        builder.Connect(desired.get_output_port(), torque_scale.get_desired_state_input_port())
+        builder.Connect(plant.get_state_output_port(), torque_scale.get_plant_state_input_port())
+        builder.Connect(torque_scale.get_scaled_desired_state_output_port(),
+                        plant.get_desired_state_input_port(go2.model))
+    else:
+        builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(go2.model))
     builder.ExportOutput(targets.get_output_port(), "joint_targets")
 
     observation = builder.AddNamedSystem("observation", Go2Observation(
@@ -278,6 +299,6 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     diagram.set_name("go2_locomotion")
     return Go2LocomotionHandles(diagram=diagram, go2=go2, config=config, command=command, privileged=privileged,
                                 latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg, recovery=recovery,
-                                pushes=pushes, height_scan=scan, meshcat=meshcat, visualizer=visualizer,
+                                pushes=pushes, torque_scale=torque_scale, height_scan=scan, meshcat=meshcat, visualizer=visualizer,
                                 actor_size=observation.size, privileged_size=sum(port.size() for port in parts[1:]))
 

@@ -17,7 +17,7 @@ from leglab.training.tasks.go2 import ENV_ID, Go2EnvConfig, actor_observation_si
 
 
 def _config(**changes) -> Go2EnvConfig:
-    config = Go2EnvConfig(episode_time_sec=1.0, **changes)
+    config = Go2EnvConfig(**{"episode_time_sec": 1.0, **changes})
     config.locomotion.plant.time_step = 0.01
     return config
 
@@ -101,6 +101,34 @@ def test_randomization_reaches_the_plant(env):
     assert mu.static_friction() == pytest.approx(d["friction"])
     assert h.latency.delay(h.latency.GetMyContextFromRoot(env.context)) == pytest.approx(d["latency_sec"])
     assert 0.015 <= d["latency_sec"] <= 0.035 and 0.05 <= d["friction"] <= 1.5
+
+
+def test_stage_two_torque_multiplier_scales_the_pd_torque():
+    """Stage 2 draws the paper's torque multiplier into a PdTorqueScale; the standing robot's PD sag (gravity over
+    the PD stiffness) grows as 1/m, so the PD torque is m times that of the same joint error."""
+    config = _config(stage=2, episode_time_sec=2.0)
+    config.locomotion.prior = "none"
+    env = make_env(config)
+    assert env.handles.torque_scale is not None and make_env(_config()).handles.torque_scale is None
+    draws = []
+    for seed in range(5):
+        env.reset(seed=seed)
+        draws.append(env.task.draw["torque_multiplier"])
+        assert env.handles.torque_scale.get_scale(env.handles.torque_scale.GetMyContextFromRoot(env.context)) == \
+            draws[-1]
+    assert all(0.95 <= m <= 1.05 for m in draws) and len(set(draws)) == 5
+
+    def sag(m):
+        env.reset(seed=3)
+        env.handles.set_torque_scale(env.context, m)
+        for _ in range(75):  # 1.5 s standing still
+            env.step(np.zeros(env.action_space.shape, np.float32))
+        h = env.handles
+        q = h.plant.GetPositions(h.plant_context(env.context))[h.go2.q_indices]
+        target = h.diagram.GetOutputPort("joint_targets").Eval(env.context)
+        return np.abs(target - q)[[1, 2, 4, 5, 7, 8, 10, 11]].mean()  # thighs and calves: the loaded joints
+
+    assert sag(0.5) / sag(1.0) == pytest.approx(2.0, rel=0.1)
 
 
 def test_action_latency_delays_by_the_parameter():

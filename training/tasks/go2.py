@@ -16,7 +16,7 @@ Every weighted term is in ``info["reward_terms"]`` and logged as ``reward/<term>
 
 Domain randomization per episode (the paper's Table 5): added base mass [-1, 5] kg, friction [0.05, 1.5] (every
 robot and ground geometry, combined friction = the draw), payload [0, 1] kg within +-0.1 m of the base origin,
-torque multiplier [0.95, 1.05] (second stage only; not implemented yet), latency [15, 35] ms; soft joint-position
+torque multiplier [0.95, 1.05] (second stage only: ``PdTorqueScale``), latency [15, 35] ms; soft joint-position
 limit 0.9 (reward).
 
 Ends: ``fall`` (tilt > 60 deg for 1 s, the paper's detector) and ``base_contact`` (legged_gym's Go2 config)
@@ -118,8 +118,8 @@ class Go2RandomizationConfig:
     payload_position_m: float = 0.1
     """The payload is placed uniformly within +-this of the base origin on each axis, m."""
     torque_multiplier: list[float] = field(default_factory=lambda: [0.95, 1.05])
-    """Scale of the PD torque, second training stage only (the paper: 1 in the first). Not implemented yet: stage 2
-    needs [1, 1] (pydrake binds no per-context PdControllerGains)."""
+    """Scale of the joint PD torque, second training stage only (the paper: 1 in the first); drawn per episode into
+    a PdTorqueScale (the desired state moved so the PD torque scales: pydrake binds no per-context PD gains)."""
     latency_sec: list[float] = field(default_factory=lambda: [0.015, 0.035])
     """Actuation latency, s."""
 
@@ -289,9 +289,6 @@ class Go2EnvConfig:
         check.range("push_force_N", 0.0, 1000.0)
         check.range("push_duration_sec", 0.0, 1.0)
         r = self.randomization
-        if self.stage == 2 and r.enabled and list(r.torque_multiplier) != [1.0, 1.0]:
-            check.fail("randomization", "the torque multiplier of stage 2 is not implemented (pydrake binds no "
-                                        "per-context PD gains); set env.randomization.torque_multiplier=[1.0, 1.0]")
         if r.latency_sec[1] > self.locomotion.max_latency_sec + 1e-12:
             check.fail("randomization", f"latency_sec high {r.latency_sec[1]:g} s exceeds locomotion.max_latency_sec "
                                         f"{self.locomotion.max_latency_sec:g} s")
@@ -369,6 +366,8 @@ class Go2Task:
             p.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
             go2.scene_graph.AssignRole(sg_context, plant.get_source_id(), g, p, RoleAssign.kReplace)
         h.latency.set_delay(h.latency.GetMyMutableContextFromRoot(context), draw["latency_sec"])
+        if h.torque_scale is not None:
+            h.set_torque_scale(context, draw["torque_multiplier"])
         h.set_privileged(context, [draw["friction"], draw["added_mass_kg"], draw["payload_kg"], draw["payload_x_m"],
                                    draw["payload_y_m"], draw["payload_z_m"], draw["latency_sec"]])
         # terrain: the ground plane tilted per episode (a Context parameter of the plant)
@@ -497,6 +496,12 @@ class Go2Task:
                 "base_position": x[4:7].copy()}
 
 
+def uses_torque_multiplier(config: Go2EnvConfig) -> bool:
+    """Whether episodes draw a PD torque multiplier (stage 2 with randomization and a range other than [1, 1])."""
+    r = config.randomization
+    return config.stage == 2 and r.enabled and list(r.torque_multiplier) != [1.0, 1.0]
+
+
 def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: str | None = None) -> DrakeEnv:
     """Builds the Go2 env from a config (validated)."""
     config = config or Go2EnvConfig()
@@ -504,6 +509,9 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
     loco = config.locomotion
     if config.pushes_per_episode > 0 and loco.push_slots < config.pushes_per_episode:
         loco = dataclasses.replace(loco, push_slots=config.pushes_per_episode)
+        config = dataclasses.replace(config, locomotion=loco)
+    if uses_torque_multiplier(config) and not loco.torque_scaling:
+        loco = dataclasses.replace(loco, torque_scaling=True)
         config = dataclasses.replace(config, locomotion=loco)
     boxes = terrain_boxes(config.terrain)
     if boxes:
