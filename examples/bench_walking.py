@@ -41,8 +41,9 @@ import scipy.sparse as sp
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 
 from leglab.bench import BenchResult
-from leglab.systems.controllers.is_mpc import (AdaptiveIsMpcProblem, IsMpcConfig, IsMpcProblem, MpcStatus, OsqpSettings,
-                                               geometric_blocks)
+from leglab.systems.controllers.adaptive_is_mpc_problem import AdaptiveIsMpcProblem
+from leglab.systems.controllers.is_mpc_problem import (IsMpcConfig, IsMpcProblem, MpcStatus, OsqpSettings,
+                                                      geometric_blocks)
 from leglab.systems.controllers.lip import lip_discrete_matrices, stability_weights
 from leglab.systems.planners.footstep_planner import FootstepPlannerConfig, plan_footsteps
 
@@ -305,7 +306,7 @@ _ADAPTIVE_TICK = r"""
 import json, sys
 import numpy as np
 from leglab.examples.bench_walking import run_adaptive_is_mpc
-from leglab.systems.controllers.is_mpc import IsMpcConfig
+from leglab.systems.controllers.is_mpc import IsMpcConfig  # the import both trees have
 r = run_adaptive_is_mpc(IsMpcConfig(footsteps="adaptive"), int(sys.argv[1]))
 print(json.dumps(dict(tick=float(np.median(r["tick"])), tick_cpu=float(np.median(r["tick_cpu"])),
                       solve=float(np.median(r["solve"])), iterations=float(np.median(r["iterations"])))))

@@ -11,7 +11,8 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
 from leglab.errors import UsageError
-from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig, IsMpcProblem, MpcStatus, geometric_blocks
+from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
+from leglab.systems.controllers.is_mpc_problem import IsMpcProblem, MpcStatus, geometric_blocks
 from leglab.systems.controllers.lip import lip_continuous_matrices, lip_discrete_matrices, stability_weights
 from leglab.systems.planners.footstep_plan import FootstepPlan
 from leglab.systems.planners.footstep_planner import FootstepPlanner, FootstepPlannerConfig, plan_footsteps

@@ -20,7 +20,7 @@ from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoi
 from leglab.errors import ConfigError
 from leglab.examples.bench_walking import BASELINE_COMMIT, PREVIOUS_COMMIT
 from leglab.models.g1 import G1PlantConfig, make_g1_plant
-from leglab.systems.controllers.is_mpc import PersistentOsqp
+from leglab.systems.controllers.is_mpc_problem import PersistentOsqp
 from leglab.systems.controllers.walking_reference import WalkingReference
 from leglab.systems.estimators.walking_state_estimator import SharedPlantContext
 from leglab.systems.planners.footstep_plan import FootstepPlan, _mid_pose, wrap_angle

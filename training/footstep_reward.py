@@ -46,7 +46,7 @@ from leglab.systems.disturbances.scheduled_push import StrongPushConfig
 from leglab.systems.estimators.walking_monitor import FALL, FEET_COLLISION, ID_INFEASIBLE, MPC_FAILURE, SIM_FAILURE
 
 # termination reason codes (leglab.systems.estimators.walking_monitor)
-# IS-MPC status codes (leglab.systems.controllers.is_mpc.MpcStatus)
+# IS-MPC status codes (leglab.systems.controllers.is_mpc_problem.MpcStatus)
 MPC_INACCURATE, MPC_MAX_ITERATIONS = 1, 2
 
 
