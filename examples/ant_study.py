@@ -563,8 +563,11 @@ def report_markdown(rows: list[dict], figures: list[str], args) -> str:
 RUNNING_MEAN_EPISODES = 20
 """Training episodes in the running mean of the return that the convergence measures use."""
 COMMON_LEVEL = 0.9
-"""Convergence: env steps until the running-mean return first reaches this share of the lowest best running mean
-among the compared runs (a level every one of them reaches)."""
+"""Learning speed with and without DR (claim 5): env steps until the running-mean return first reaches this share
+of the lowest best running mean among the compared runs (a level every one of them reaches)."""
+PLATEAU_SHARE = 0.9
+"""Convergence (claim 4): env steps until the running-mean return first covers this share of its own rise, from its
+first value to its best."""
 
 
 def running_mean_curve(folder: str, window: int = RUNNING_MEAN_EPISODES) -> tuple[np.ndarray, np.ndarray]:
@@ -603,6 +606,20 @@ def convergence(rows: list[dict], groups: list[tuple[str, bool, str]]) -> tuple[
         out[g] = dict(best=best[g], steps=None if None in reached else float(np.mean(reached)),
                       end=min(int(c[0][-1]) for c in cs))
     return level, out
+
+
+def plateau(rows: list[dict], group: tuple[str, bool, str]) -> dict | None:
+    """Time to converge of a run group (algo, randomize, sensors): per repeat, the env steps until the running mean
+    first covers PLATEAU_SHARE of its rise from its first value to its best; mean over repeats, with the mean first
+    and best running means. None if the group has no curve."""
+    cs = [running_mean_curve(r["folder"]) for r in rows
+          if (r["algo"], bool(r["randomize"]), r["sensors"]) == group and "folder" in r]
+    cs = [c for c in cs if c[1].size]
+    if not cs:
+        return None
+    steps = [steps_to_reach(c[0], c[1], c[1][0] + PLATEAU_SHARE * (c[1].max() - c[1][0])) for c in cs]
+    return dict(steps=float(np.mean(steps)), start=float(np.mean([c[1][0] for c in cs])),
+                best=float(np.mean([c[1].max() for c in cs])))
 
 
 def _ksteps(x: float | None) -> str:
@@ -665,26 +682,26 @@ def claims(agg: dict, rows: list[dict] | None = None) -> list[str]:
         algos = [a for a in ALGOS if (a, False, s) in agg]
         if "td3" not in algos or len(algos) < 2:
             continue
-        conv = convergence(rows, [(a, False, s) for a in algos])
-        if conv is None:
+        per = {a: plateau(rows, (a, False, s)) for a in algos}
+        if None in per.values():
             continue
-        level, per = conv
-        reach = {a: per[(a, False, s)]["steps"] for a in algos}
-        slowest = max(algos, key=lambda a: float("inf") if reach[a] is None else reach[a])
-        speed.append(f"{s}, to a running-mean return of {level:.0f}: " + ", ".join(
-            f"{a.upper()} {_ksteps(reach[a])} (best {per[(a, False, s)]['best']:.0f})" for a in algos)
+        slowest = max(algos, key=lambda a: per[a]["steps"])
+        speed.append(f"{s}: " + ", ".join(
+            f"{a.upper()} {_ksteps(per[a]['steps'])} ({per[a]['start']:.0f} → {per[a]['best']:.0f})" for a in algos)
             + f"; slowest {slowest.upper()}: the claim {'holds' if slowest == 'td3' else 'does not hold'}")
     out.append("4. *TD3 slowest to converge.* " + (
         "; ".join(speed) + f" (env steps until the mean return of {RUNNING_MEAN_EPISODES} training episodes first "
-        f"reaches {COMMON_LEVEL:.0%} of the lowest best among the compared algorithms; mean over repeats)." if speed
-        else "Not testable: no configuration with TD3 and another algorithm."))
+        f"covers {PLATEAU_SHARE:.0%} of its rise from its first value to its best, in brackets; mean over repeats)."
+        if speed else "Not testable: no configuration with TD3 and another algorithm."))
     dr = [(a, s) for (a, r, s) in agg if r and (a, False, s) in agg]
     text = []
     for a, s in dr:
         line = (f"{a.upper()} {s}: final return {agg[(a, False, s)]['return']:.0f} without, "
                 f"{agg[(a, True, s)]['return']:.0f} with DR")
         conv = convergence(rows, [(a, False, s), (a, True, s)])
-        if conv is not None:
+        if conv is not None and conv[0] <= 0:
+            line += "; no common level: a best running-mean return is not positive"
+        elif conv is not None:
             level, per = conv
             without, with_dr = per[(a, False, s)], per[(a, True, s)]
             line += (f"; best running-mean return {without['best']:.0f} without, {with_dr['best']:.0f} with; "

@@ -101,7 +101,8 @@ def test_steps_to_reach():
 
 def test_convergence_claims_from_the_learning_curves(tmp_path):
     """Claim 4 (TD3 slowest) and claim 5 (DR slows learning) are measured on the training curves: env steps until
-    the running-mean return reaches 90 % of the lowest best among the compared runs."""
+    the running-mean return covers 90 % of its own rise (claim 4), or reaches 90 % of the lowest best among the
+    compared runs (claim 5)."""
     runs = tmp_path / "runs"
     steps = list(range(1000, 101000, 1000))
     _fake_run(runs, "sac_v2_dr0_s0", 0.45, steps, lambda s: min(s / 100, 500.0))  # reaches 500 at 50 k
@@ -114,6 +115,12 @@ def test_convergence_claims_from_the_learning_curves(tmp_path):
     td3_best = np.mean([min(s / 200, 500.0) for s in steps[-20:]])  # its last 20 episodes: its best running mean
     assert level == pytest.approx(0.9 * td3_best)
     assert per[("sac", False, "v2")]["steps"] < per[("td3", False, "v2")]["steps"]
+    sac, td3 = ant_study.plateau(rows, ("sac", False, "v2")), ant_study.plateau(rows, ("td3", False, "v2"))
+    assert sac["steps"] < td3["steps"] and sac["best"] == pytest.approx(500.0)
+    # a run that only falls has its best at its start: it converged at once
+    _fake_run(runs, "td3_v6_dr0_s0", 0.0, steps, lambda s: -s / 1000)
+    row = dict(algo="td3", sensors="v6", randomize=False, folder=str(runs / "td3_v6_dr0_s0"))
+    assert ant_study.plateau([row], ("td3", False, "v6"))["steps"] == steps[19]
     level, per = ant_study.convergence(rows, [("ppo", False, "v2"), ("ppo", True, "v2")])
     assert level == pytest.approx(0.9 * 400.0)
     delay = per[("ppo", True, "v2")]["steps"] - per[("ppo", False, "v2")]["steps"]
