@@ -230,15 +230,13 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     desired = builder.AddNamedSystem("desired_state", Multiplexer([12, 12]))
     builder.Connect(targets.get_output_port(), desired.get_input_port(0))
     builder.Connect(zeros.get_output_port(), desired.get_input_port(1))
-    torque_scale = None
+    desired_port, torque_scale = desired.get_output_port(), None
     if config.torque_scaling:
         torque_scale = builder.AddNamedSystem("pd_torque_scale", PdTorqueScale(go2.q_indices, go2.v_indices, nq, nv))
-        builder.Connect(desired.get_output_port(), torque_scale.get_desired_state_input_port())
+        builder.Connect(desired_port, torque_scale.get_desired_state_input_port())
         builder.Connect(plant.get_state_output_port(), torque_scale.get_plant_state_input_port())
-        builder.Connect(torque_scale.get_scaled_desired_state_output_port(),
-                        plant.get_desired_state_input_port(go2.model))
-    else:
-        builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(go2.model))
+        desired_port = torque_scale.get_scaled_desired_state_output_port()
+    builder.Connect(desired_port, plant.get_desired_state_input_port(go2.model))
     builder.ExportOutput(targets.get_output_port(), "joint_targets")
 
     observation = builder.AddNamedSystem("observation", Go2Observation(

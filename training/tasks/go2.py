@@ -506,17 +506,11 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
     """Builds the Go2 env from a config (validated)."""
     config = config or Go2EnvConfig()
     validate_config(config, "env.")
-    loco = config.locomotion
-    if config.pushes_per_episode > 0 and loco.push_slots < config.pushes_per_episode:
-        loco = dataclasses.replace(loco, push_slots=config.pushes_per_episode)
-        config = dataclasses.replace(config, locomotion=loco)
-    if uses_torque_multiplier(config) and not loco.torque_scaling:
-        loco = dataclasses.replace(loco, torque_scaling=True)
-        config = dataclasses.replace(config, locomotion=loco)
-    boxes = terrain_boxes(config.terrain)
-    if boxes:
-        plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + boxes)
-        config = dataclasses.replace(config, locomotion=dataclasses.replace(loco, plant=plant))
+    loco = config.locomotion  # what the env needs of its diagram: push slots, the torque scale, the terrain
+    plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + terrain_boxes(config.terrain))
+    config = dataclasses.replace(config, locomotion=dataclasses.replace(
+        loco, push_slots=max(loco.push_slots, config.pushes_per_episode), plant=plant,
+        torque_scaling=loco.torque_scaling or uses_torque_multiplier(config)))
     handles = make_go2_locomotion(config.locomotion, meshcat=meshcat, heights=config.critic_heights)
     task = Go2Task(config, handles)
     return DrakeEnv(
