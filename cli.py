@@ -8,7 +8,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import re
+import signal
 import sys
+import threading
 from types import ModuleType
 from typing import Callable, Sequence
 
@@ -99,8 +101,40 @@ def verb_parser(verb: str, name: str, rest: Sequence[str] = ()) -> tuple[argpars
     return parser, module.evaluate
 
 
+class _InterruptWatch:
+    """Remembers a Ctrl-C while a command runs.
+
+    Python raises KeyboardInterrupt in whatever it is running when SIGINT arrives; inside a pybind11 argument
+    conversion (a LeafSystem callback handing numpy an array, say) pybind reports that as a TypeError instead.
+    Any error raised after a Ctrl-C is therefore the interruption, not a bug to print a traceback for.
+    """
+
+    def __init__(self) -> None:
+        self.seen = threading.Event()
+        self._previous = None
+
+    def __enter__(self) -> "_InterruptWatch":
+        main_thread = threading.current_thread() is threading.main_thread()
+        if main_thread and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self._previous = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def _on_sigint(self, signum, frame) -> None:
+        self.seen.set()
+        raise KeyboardInterrupt
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    with _InterruptWatch() as interrupt:
+        return _dispatch(argv, interrupt)
+
+
+def _dispatch(argv: list[str], interrupt: _InterruptWatch) -> int:
     try:
         if not argv or argv[0] in ("-h", "--help"):
             print(f"usage: leglab {{{','.join(VERBS)}}} ...\n  leglab list   shows what exists")
@@ -130,6 +164,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"leglab: unavailable: {' '.join(str(e).split())}", file=sys.stderr)
         return EXIT_UNAVAILABLE
     except KeyboardInterrupt:
+        print("leglab: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception:
+        if not interrupt.seen.is_set():
+            raise
         print("leglab: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 

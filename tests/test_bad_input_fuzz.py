@@ -210,3 +210,27 @@ def test_ctrl_c_exits_130_without_traceback(tmp_path):
         proc.kill()
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "interrupted" in err
+
+
+def test_ctrl_c_turned_into_another_error_still_exits_130(monkeypatch, capsys):
+    """pybind11 reports a KeyboardInterrupt raised inside an argument conversion as a TypeError (seen in CI): an
+    error after a Ctrl-C is the interruption; the same error without one is still raised."""
+
+    def handler_interrupted_in_conversion(args):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+        except KeyboardInterrupt:
+            raise TypeError("SetFromVector(): incompatible function arguments") from None
+
+    def handler_with_bug(args):
+        raise TypeError("a real bug")
+
+    for handler, interrupted in ((handler_interrupted_in_conversion, True), (handler_with_bug, False)):
+        monkeypatch.setattr(cli, "verb_parser", lambda verb, name, rest, h=handler: (cli.argparse.ArgumentParser(), h))
+        if interrupted:
+            assert cli.main(["run", "biped3"]) == cli.EXIT_INTERRUPTED
+            assert "leglab: interrupted" in capsys.readouterr().err
+        else:
+            with pytest.raises(TypeError, match="a real bug"):
+                cli.main(["run", "biped3"])
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
