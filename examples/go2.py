@@ -198,8 +198,9 @@ def train(args) -> int:
 
 
 # --- evaluation -------------------------------------------------------------------------------
-SPEED_BINS = (0.0, 0.35, 0.7, 1.2)
-"""Bins of the commanded planar speed |(vx, vy)|, m/s, for the per-bin tracking RMSE."""
+SPEED_BINS = (0.0, 0.35, 0.7, 1.2, 1.7, 2.3)
+"""Bins of the commanded planar speed |(vx, vy)|, m/s, for the per-bin tracking RMSE (the low-speed goal's commands
+reach 1.12 m/s; the last two bins are the high-speed policy's, trained up to 2 m/s)."""
 
 
 def add_eval_arguments(parser) -> None:

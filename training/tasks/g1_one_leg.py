@@ -299,11 +299,21 @@ class OneLegSacConfig:
     """Generalized state-dependent exploration (SB3 ``use_sde``): noise from a state-dependent linear map,
     resampled every rollout, instead of independent noise every step."""
     log_std_init: float = -3.0
-    """Initial log std of the gSDE noise weights (``use_sde`` only; SB3's default -3)."""
+    """Initial log std: of the gSDE noise weights (``use_sde``; SB3's default -3), or of the actions with
+    ``zero_initial_action`` and no gSDE."""
     target_entropy: float | None = None
     """Target entropy of the entropy tuning [nats]; None: SB3's -(action dimensions)."""
+    zero_initial_action: bool = False
+    """Start from the zero action (the residual env's QP alone): the actor's mean layer is zeroed and, without gSDE,
+    its log-std layer outputs ``log_std_init`` everywhere; SB3's own initialisation gives a std of about 1, which
+    tips the QP over within 2 s. For the residual env (``env.residual.enabled``)."""
+    critic_warmup_steps: int = 0
+    """Agent steps during which the actor stays as initialised while the critic (and the entropy coefficient)
+    learn: with Adam every actor weight moves by about the learning rate per update whatever the gradient's size,
+    so an actor that follows an untrained critic walks away from the zero action within a few thousand updates."""
 
     def validate(self, check: Check) -> None:
+        check.range("critic_warmup_steps", 0, 10**9)
         check.range("ent_coef_init", 1e-8, 100.0)
         check.range("log_std_init", -20.0, 2.0)
         check.range("target_entropy", -1000.0, 1000.0)
@@ -335,14 +345,30 @@ def sac_model_factory(sac: OneLegSacConfig):
             policy_kwargs["log_std_init"] = sac.log_std_init
         if sb3_runner.optimizer_kwargs(config) is not None:
             policy_kwargs["optimizer_kwargs"] = sb3_runner.optimizer_kwargs(config)
-        return SAC("MlpPolicy", venv, learning_rate=config.learning_rate, gamma=config.gamma, seed=config.seed,
-                   tensorboard_log=tensorboard_log, verbose=0, device="cpu", buffer_size=config.buffer_size,
-                   learning_starts=config.learning_starts, batch_size=config.batch_size,
-                   train_freq=config.train_freq, gradient_steps=config.gradient_steps, ent_coef=ent,
-                   use_sde=sac.use_sde, policy_kwargs=policy_kwargs,
-                   target_entropy="auto" if sac.target_entropy is None else float(sac.target_entropy))
+        model = SAC("MlpPolicy", venv, learning_rate=config.learning_rate, gamma=config.gamma, seed=config.seed,
+                    tensorboard_log=tensorboard_log, verbose=0, device="cpu", buffer_size=config.buffer_size,
+                    learning_starts=config.learning_starts, batch_size=config.batch_size,
+                    train_freq=config.train_freq, gradient_steps=config.gradient_steps, ent_coef=ent,
+                    use_sde=sac.use_sde, policy_kwargs=policy_kwargs,
+                    target_entropy="auto" if sac.target_entropy is None else float(sac.target_entropy))
+        if sac.zero_initial_action:
+            zero_initial_action(model.actor, sac.log_std_init)
+        return model
 
     return make
+
+
+def zero_initial_action(actor, log_std_init: float) -> None:
+    """Makes an SB3 SAC actor output the zero action (mean layer zeroed) with std exp(log_std_init) (the log-std
+    layer's weights zeroed and its bias set; with gSDE the noise keeps its own parameters)."""
+    import torch
+
+    with torch.no_grad():
+        actor.mu.weight.zero_()
+        actor.mu.bias.zero_()
+        if isinstance(actor.log_std, torch.nn.Linear):
+            actor.log_std.weight.zero_()
+            actor.log_std.bias.fill_(float(log_std_init))
 
 
 def reward_term_logger():
@@ -376,6 +402,29 @@ def reward_term_logger():
     return RewardTermLogger()
 
 
+def critic_warmup(steps: int):
+    """An SB3 callback that freezes the SAC actor's parameters until ``steps`` agent steps (see
+    `OneLegSacConfig.critic_warmup_steps`); a resumed run past them trains the actor at once."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class CriticWarmup(BaseCallback):
+        def _set_actor_trainable(self, trainable: bool) -> None:
+            for parameter in self.model.actor.parameters():
+                parameter.requires_grad_(trainable)
+
+        def _on_training_start(self) -> None:
+            self._frozen = self.num_timesteps < steps
+            self._set_actor_trainable(not self._frozen)
+
+        def _on_step(self) -> bool:
+            if self._frozen and self.num_timesteps >= steps:
+                self._frozen = False
+                self._set_actor_trainable(True)
+            return True
+
+    return CriticWarmup()
+
+
 def add_train_arguments(parser) -> None:
     sb3_runner.add_train_arguments(parser, default_out="runs/g1_one_leg")
 
@@ -386,6 +435,7 @@ def train(args) -> int:
     eval_env = dataclasses.replace(config.env, curriculum=OneLegCurriculumConfig())
     final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
                              task_config=config, eval_env_kwargs={"config": eval_env},
-                             model_factory=sac_model_factory(config.sac), callbacks=[reward_term_logger()])
+                             model_factory=sac_model_factory(config.sac),
+                             callbacks=[reward_term_logger(), critic_warmup(config.sac.critic_warmup_steps)])
     print(f"saved {final}")
     return 0
