@@ -44,5 +44,7 @@ def test_critic_warmup_freezes_the_actor_then_releases_it():
 
     frozen = _sac(seed=1)
     actor1 = [p.detach().clone() for p in frozen.actor.parameters()]
+    ent1 = float(frozen.log_ent_coef.detach())
     frozen.learn(150, callback=critic_warmup(1000))
     assert all(torch.equal(a, b) for a, b in zip(actor1, frozen.actor.parameters()))
+    assert abs(float(frozen.log_ent_coef.detach()) - ent1) < 1e-3  # held (one update of lr 3e-4 at most)

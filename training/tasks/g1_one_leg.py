@@ -308,9 +308,10 @@ class OneLegSacConfig:
     its log-std layer outputs ``log_std_init`` everywhere; SB3's own initialisation gives a std of about 1, which
     tips the QP over within 2 s. For the residual env (``env.residual.enabled``)."""
     critic_warmup_steps: int = 0
-    """Agent steps during which the actor stays as initialised while the critic (and the entropy coefficient)
-    learn: with Adam every actor weight moves by about the learning rate per update whatever the gradient's size,
-    so an actor that follows an untrained critic walks away from the zero action within a few thousand updates."""
+    """Agent steps during which the actor and the entropy coefficient stay as initialised while the critic learns:
+    with Adam every actor weight moves by about the learning rate per update whatever the gradient's size, so an
+    actor that follows an untrained critic walks away from the zero action within a few thousand updates; and an
+    entropy coefficient tuned against a frozen actor only grows (4.5x in 5000 steps, measured)."""
 
     def validate(self, check: Check) -> None:
         check.range("critic_warmup_steps", 0, 10**9)
@@ -403,8 +404,10 @@ def reward_term_logger():
 
 
 def critic_warmup(steps: int):
-    """An SB3 callback that freezes the SAC actor's parameters until ``steps`` agent steps (see
-    `OneLegSacConfig.critic_warmup_steps`); a resumed run past them trains the actor at once."""
+    """An SB3 callback that freezes the SAC actor's parameters and holds a tuned entropy coefficient at its value
+    until ``steps`` agent steps (see `OneLegSacConfig.critic_warmup_steps`); a resumed run past them trains both at
+    once."""
+    import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
     class CriticWarmup(BaseCallback):
@@ -415,9 +418,16 @@ def critic_warmup(steps: int):
         def _on_training_start(self) -> None:
             self._frozen = self.num_timesteps < steps
             self._set_actor_trainable(not self._frozen)
+            log_ent_coef = getattr(self.model, "log_ent_coef", None)
+            self._log_ent_coef = None if log_ent_coef is None else float(log_ent_coef.detach())
 
         def _on_step(self) -> bool:
-            if self._frozen and self.num_timesteps >= steps:
+            if not self._frozen:
+                return True
+            if self._log_ent_coef is not None:  # undo the last update (SB3 steps it before the actor's)
+                with torch.no_grad():
+                    self.model.log_ent_coef.fill_(self._log_ent_coef)
+            if self.num_timesteps >= steps:
                 self._frozen = False
                 self._set_actor_trainable(True)
             return True
