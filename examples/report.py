@@ -162,6 +162,7 @@ SECTIONS = {s.name: s for s in (
     Section("footstep-agent", tables.footstep_agent),
     Section("bench-footstep", _bench_table("footstep")),
     Section("go2", tables.go2),
+    Section("go2-high-speed", tables.go2_high_speed),
     Section("bench-go2", _bench_table("go2")),
     Section("go2-course", tables.go2_course),
     Section("go2-falls", tables.go2_falls),

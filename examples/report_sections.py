@@ -235,16 +235,18 @@ GO2_CONTINUED_POLICY = os.path.join(shipped_policy_dir("go2"), "low_speed_tg_con
 """The shipped low-speed policy trained on from its 401 k checkpoint (``--init-from``): its run counts steps from 0."""
 GO2_CONTINUED_FROM_STEPS = 401408
 """Agent steps of that checkpoint (the x offset of the continued run's learning curve)."""
+GO2_ROBUST_POLICY = os.path.join(shipped_policy_dir("go2"), "low_speed_robust", "model.zip")
+"""The continued policy trained on on the box stairs with pushes (``--init-from`` the continued policy)."""
+GO2_HIGH_SPEED_POLICY = os.path.join(shipped_policy_dir("go2"), "high_speed", "model.zip")
+"""The high-speed policy: the continued low-speed policy trained on with commands up to 2 m/s (the paper's way)."""
+GO2_HIGH_SPEED_COMMANDS = ["--set", "env.command_vx=[-2.0, 2.0]"]
+"""The high-speed evaluation's commands: v_x in [-2, 2] m/s (v_y in [-0.5, 0.5], w_z in [-1, 1] as the goal's)."""
 
 
-def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
-    """The trotting prior alone, the shipped low-speed policy (prior + residual) and PPO from scratch at the same
-    agent steps, on the same seeded episodes: tracking per speed bin, pushes, and rough terrain none was trained on;
-    the two runs' learning curves in docs/ (not quick)."""
-    who = {"prior alone": "prior", "prior + residual": os.path.join(shipped_policy_dir("go2"), "low_speed_tg.zip"),
-           "PPO from scratch": GO2_SCRATCH_POLICY, "prior + residual, trained on": GO2_CONTINUED_POLICY}
-    episodes, seconds = ("2", "2") if quick else ("20", "10")
-    commands = []
+def _go2_runs(who: dict[str, str], commands: list[list[str]]):
+    """``run(extra)`` -> {name: `_go2_eval` rows} of ``leglab eval go2`` for each policy of ``who`` (name -> policy
+    file) with ``extra`` arguments and seed 0 (each command appended to ``commands``); ``cells(results, bin)`` ->
+    the table cells "RMSE v_xy / w_z, falls" of one bin."""
 
     def run(extra: list[str]) -> dict:
         results = {}
@@ -261,18 +263,41 @@ def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
             out.append(f"{r[1]} / {r[2]}, {r[3]}" if r else "-")
         return " | ".join(out)
 
-    lines = ["| what | episodes | " + " | ".join(f"{n}: RMSE v_xy (m/s) / w_z (rad/s), falls" for n in who) + " |",
-             "|---|---|" + "---|" * len(who)]
-    tracking = run(["--episodes", episodes, "--episode-sec", seconds])
-    for b in tracking["prior alone"]:
-        label = "all commands" if b == "overall" else f"commanded \\|v_xy\\| in {b} m/s"
-        lines.append(f"| {label} | {tracking['prior alone'][b][0]} | {cells(tracking, b)} |")
+    return run, cells
+
+
+def _go2_header(who: dict[str, str]) -> list[str]:
+    return ["| what | episodes | " + " | ".join(f"{n}: RMSE v_xy (m/s) / w_z (rad/s), falls" for n in who) + " |",
+            "|---|---|" + "---|" * len(who)]
+
+
+def _go2_tracking_rows(tracking: dict, first: str, cells) -> list[str]:
+    """One row per speed bin of ``tracking[first]`` (the bins the first policy's evaluation printed), then all."""
+    rows = []
+    for b in tracking[first]:
+        label = "all commands" if b == "overall" else "commanded \\|v_xy\\| in " + b + " m/s"
+        rows.append(f"| {label} | {tracking[first][b][0]} | {cells(tracking, b)} |")
+    return rows
+
+
+def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """The trotting prior alone, the shipped low-speed policies (prior + residual: 401 k steps, trained on to 1.6 M,
+    then on stairs with pushes) and PPO from scratch at 401 k steps, on the same seeded episodes: tracking per speed
+    bin, 100 pushes, and the rough terrains; the runs' learning curves in docs/ (not quick)."""
+    who = {"prior alone": "prior", "prior + residual": os.path.join(shipped_policy_dir("go2"), "low_speed_tg.zip"),
+           "PPO from scratch": GO2_SCRATCH_POLICY, "prior + residual, trained on": GO2_CONTINUED_POLICY,
+           "the same, then stairs + pushes": GO2_ROBUST_POLICY}
+    episodes, seconds = ("2", "2") if quick else ("20", "10")
+    commands: list[list[str]] = []
+    run, cells = _go2_runs(who, commands)
+    lines = _go2_header(who)
+    lines += _go2_tracking_rows(run(["--episodes", episodes, "--episode-sec", seconds]), "prior alone", cells)
     n_push = "2" if quick else "10"
     pushes = run(["--episodes", "1" if quick else "10", "--pushes", n_push, "--command", "0.3,0,0"])
     lines.append(f"| 0.3 m/s forward, {n_push} pushes of 50 N for 0.1 s per episode | "
                  f"{pushes['prior alone']['overall'][0]} | {cells(pushes, 'overall')} |")
     for kind in ("slope", "steps", "obstacles"):
-        terrain = run(["--episodes", "1" if quick else "4", "--episode-sec", "2" if quick else "8", "--command",
+        terrain = run(["--episodes", "1" if quick else "10", "--episode-sec", "2" if quick else "8", "--command",
                        "0.3,0,0", "--set", f"env.terrain.kind={kind}"])
         lines.append(f"| terrain `{kind}` (env.terrain defaults), 0.3 m/s forward | "
                      f"{terrain['prior alone']['overall'][0]} | {cells(terrain, 'overall')} |")
@@ -283,6 +308,18 @@ def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
                                                                 "learning_curve.csv"), GO2_CONTINUED_FROM_STEPS)}
         go2_learning_curves(curves, os.path.join(DOCS, "go2_prior_vs_scratch.png"))
     return commands, "\n".join(lines)
+
+
+def go2_high_speed(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
+    """The high-speed policy against the low-speed one it was trained from, on the same seeded episodes with
+    commands up to 2 m/s forward and backward: tracking per speed bin, falls."""
+    who = {"low-speed policy (1.6 M steps)": GO2_CONTINUED_POLICY, "high-speed policy": GO2_HIGH_SPEED_POLICY}
+    commands: list[list[str]] = []
+    run, cells = _go2_runs(who, commands)
+    episodes, seconds = ("2", "2") if quick else ("40", "10")
+    tracking = run(["--episodes", episodes, "--episode-sec", seconds, *GO2_HIGH_SPEED_COMMANDS])
+    first = next(iter(who))
+    return commands, "\n".join(_go2_header(who) + _go2_tracking_rows(tracking, first, cells))
 
 
 def go2_learning_curves(csv_by_name: dict[str, tuple[str, int]], path: str, window: int = 20) -> str:

@@ -55,8 +55,8 @@ def test_quick_report_writes_stamped_tables_and_leaves_docs_and_readme(tmp_path,
 def test_quick_report_of_every_experiment_section_parses_its_verbs_output(tmp_path):
     """Each table is built from what its verbs print or write: a quick run of every section (the benches and the
     biped's half-hour report aside, they have their own tests) yields a table with data rows."""
-    names = ["footstep-agent", "go2", "go2-course", "go2-falls", "ant-study", "strong-pushes", "push-battery",
-             "one-leg"]
+    names = ["footstep-agent", "go2", "go2-high-speed", "go2-course", "go2-falls", "ant-study", "strong-pushes",
+             "push-battery", "one-leg"]
     assert cli.main(["report", "--quick", "--out", str(tmp_path), *names]) == 0
     for name in names:
         text = (tmp_path / f"{name}.md").read_text()

@@ -313,8 +313,13 @@ class OneLegSacConfig:
     actor that follows an untrained critic walks away from the zero action within a few thousand updates; and an
     entropy coefficient tuned against a frozen actor only grows (4.5x in 5000 steps, measured)."""
 
+    actor_lr_scale: float = 1.0
+    """The actor's learning rate as a multiple of ``train.learning_rate`` (SB3 gives every optimizer the same
+    rate): below 1, the actor follows the critic more slowly than the critic learns."""
+
     def validate(self, check: Check) -> None:
         check.range("critic_warmup_steps", 0, 10**9)
+        check.range("actor_lr_scale", 1e-6, 1.0)
         check.range("ent_coef_init", 1e-8, 100.0)
         check.range("log_std_init", -20.0, 2.0)
         check.range("target_entropy", -1000.0, 1000.0)
@@ -403,23 +408,38 @@ def reward_term_logger():
     return RewardTermLogger()
 
 
-def critic_warmup(steps: int):
-    """An SB3 callback that freezes the SAC actor's parameters and holds a tuned entropy coefficient at its value
-    until ``steps`` agent steps (see `OneLegSacConfig.critic_warmup_steps`); a resumed run past them trains both at
-    once."""
+def actor_schedule(warmup_steps: int, lr_scale: float = 1.0):
+    """An SB3 callback for SAC: the actor's parameters frozen and a tuned entropy coefficient held at its value
+    until ``warmup_steps`` agent steps (`OneLegSacConfig.critic_warmup_steps`; a resumed run past them trains both
+    at once), and the actor's learning rate ``lr_scale`` times the schedule's (`OneLegSacConfig.actor_lr_scale`:
+    its optimizer's step runs with the rate scaled, since SB3 resets every optimizer's rate before each update)."""
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
-    class CriticWarmup(BaseCallback):
+    class ActorSchedule(BaseCallback):
         def _set_actor_trainable(self, trainable: bool) -> None:
             for parameter in self.model.actor.parameters():
                 parameter.requires_grad_(trainable)
 
         def _on_training_start(self) -> None:
-            self._frozen = self.num_timesteps < steps
+            self._frozen = self.num_timesteps < warmup_steps
             self._set_actor_trainable(not self._frozen)
             log_ent_coef = getattr(self.model, "log_ent_coef", None)
             self._log_ent_coef = None if log_ent_coef is None else float(log_ent_coef.detach())
+            if lr_scale != 1.0:
+                optimizer = self.model.actor.optimizer
+                step = optimizer.step
+
+                def scaled_step(*args, **kwargs):
+                    for group in optimizer.param_groups:
+                        group["lr"] *= lr_scale
+                    try:
+                        return step(*args, **kwargs)
+                    finally:
+                        for group in optimizer.param_groups:
+                            group["lr"] /= lr_scale
+
+                optimizer.step = scaled_step
 
         def _on_step(self) -> bool:
             if not self._frozen:
@@ -427,12 +447,12 @@ def critic_warmup(steps: int):
             if self._log_ent_coef is not None:  # undo the last update (SB3 steps it before the actor's)
                 with torch.no_grad():
                     self.model.log_ent_coef.fill_(self._log_ent_coef)
-            if self.num_timesteps >= steps:
+            if self.num_timesteps >= warmup_steps:
                 self._frozen = False
                 self._set_actor_trainable(True)
             return True
 
-    return CriticWarmup()
+    return ActorSchedule()
 
 
 def add_train_arguments(parser) -> None:
@@ -446,6 +466,7 @@ def train(args) -> int:
     final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
                              task_config=config, eval_env_kwargs={"config": eval_env},
                              model_factory=sac_model_factory(config.sac),
-                             callbacks=[reward_term_logger(), critic_warmup(config.sac.critic_warmup_steps)])
+                             callbacks=[reward_term_logger(),
+                                        actor_schedule(config.sac.critic_warmup_steps, config.sac.actor_lr_scale)])
     print(f"saved {final}")
     return 0

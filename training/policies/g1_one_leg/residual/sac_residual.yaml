@@ -8,9 +8,10 @@
 # every episode of a first try), the actor and the entropy coefficient held for the first 5000 steps while the critic
 # learns the QP's values (a second try tuned the coefficient against the frozen actor: 1 -> 4.5, and the released
 # actor maximised entropy, falling within 0.3 s), the coefficient starting at 0.05 (the QP earns about 2.4 per step;
-# at 1, the entropy term of a std-0.05 policy is worth 16 per step).
+# at 1, the entropy term of a std-0.05 policy is worth 16 per step), and the actor learning at 1/100 of the critic's
+# rate: the third try's released actor tipped the QP over within a few dozen updates (see ../README.md).
 train:
-  total_steps: 150000
+  total_steps: 120000
   learning_starts: 0         # no uniformly random warm-up actions: they tip the QP over as well
   checkpoint_every: 10000
   eval_every: 50000
@@ -26,3 +27,4 @@ sac:
   log_std_init: -3.0
   critic_warmup_steps: 5000
   ent_coef_init: 0.05
+  actor_lr_scale: 0.01
