@@ -43,7 +43,7 @@ import gymnasium as gym
 
 from leglab.config import Check, validate_config
 from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, make_go2_locomotion
-from leglab.models.go2 import TerrainBox, standing_positions
+from leglab.models.go2 import TerrainBox, set_terrain_boxes_present, standing_positions, terrain_box_geometries
 from leglab.models.terrain import set_ground_pose
 from leglab.systems.autonomy.recovery_sequence import FOLDED_POSE
 from leglab.systems.disturbances.scheduled_push import Push
@@ -130,7 +130,9 @@ class Go2RandomizationConfig:
         check.range("payload_position_m", 0.0, 0.5)
 
 
-TERRAINS = ("flat", "slope", "steps", "obstacles")
+TERRAINS = ("flat", "slope", "steps", "obstacles", "mixed")
+MIXED_TERRAINS = ("flat", "slope", "steps")
+"""What a ``mixed`` terrain draws from per episode."""
 
 
 @dataclass
@@ -139,7 +141,10 @@ class Go2TerrainConfig:
 
     kind: str = "flat"
     """flat, slope (the ground plane tilted per episode), steps (stairs of boxes ahead of and behind the start,
-    up then down), obstacles (a grid of boxes of random height around the start)."""
+    up then down), obstacles (a grid of boxes of random height around the start), mixed (one of ``mixed_kinds``
+    drawn per episode, uniformly: the stairs are built once and taken away for the others)."""
+    mixed_kinds: list[str] = field(default_factory=lambda: list(MIXED_TERRAINS))
+    """The terrains of ``mixed`` (of flat, slope, steps)."""
     slope_deg: list[float] = field(default_factory=lambda: [0.0, 10.0])
     """Range of the slope magnitude, deg (slope: uphill direction random per episode)."""
     step_height_m: float = 0.05
@@ -155,6 +160,8 @@ class Go2TerrainConfig:
 
     def validate(self, check: Check) -> None:
         check.choice("kind", TERRAINS)
+        if not self.mixed_kinds or any(k not in MIXED_TERRAINS for k in self.mixed_kinds):
+            check.fail("mixed_kinds", f"{self.mixed_kinds!r}: a non-empty list of {', '.join(MIXED_TERRAINS)}")
         check.range("slope_deg", 0.0, 30.0)
         check.range("step_height_m", 0.0, 0.3)
         check.range("step_depth_m", 0.05, 2.0)
@@ -167,7 +174,7 @@ def terrain_boxes(config: Go2TerrainConfig) -> list:
     """The TerrainBox list of a steps or obstacles terrain (empty for flat and slope)."""
     boxes = []
     h, d = config.step_height_m, config.step_depth_m
-    if config.kind == "steps" and h > 0:
+    if config.kind in ("steps", "mixed") and h > 0:
         for sign in (1.0, -1.0):  # stairs ahead (+x) and behind (-x): up `steps`, then down
             for k in range(config.steps):
                 height = h * (k + 1)
@@ -288,6 +295,9 @@ class Go2EnvConfig:
         check.range("pushes_per_episode", 0, 1000)
         check.range("push_force_N", 0.0, 1000.0)
         check.range("push_duration_sec", 0.0, 1.0)
+        if self.terrain.kind == "mixed" and self.critic_heights.enabled:
+            check.fail("critic_heights", "the height scan reads the terrain boxes as built: not with terrain.kind "
+                                         "'mixed', which takes them away per episode")
         r = self.randomization
         if r.latency_sec[1] > self.locomotion.max_latency_sec + 1e-12:
             check.fail("randomization", f"latency_sec high {r.latency_sec[1]:g} s exceeds locomotion.max_latency_sec "
@@ -300,7 +310,7 @@ def _friction_geometries(handles: Go2LocomotionHandles) -> list:
     for body_index in plant.GetBodyIndices(handles.go2.model):
         ids += plant.GetCollisionGeometriesForBody(plant.get_body(body_index))
     ids += plant.GetCollisionGeometriesForBody(plant.GetBodyByName("ground"))
-    ids += plant.GetCollisionGeometriesForBody(plant.world_body())  # terrain boxes
+    ids += terrain_box_geometries(plant)
     return ids
 
 
@@ -330,6 +340,8 @@ class Go2Task:
         self.last_weighted = np.zeros(len(TERMS))
         self.stand_time = 0.0
         self.draw: dict[str, float] = {}
+        self.terrain_kind = config.terrain.kind
+        """This episode's terrain (a ``mixed`` terrain's draw)."""
 
     # --- reset ------------------------------------------------------------------------------
     def reset(self, simulator, context, rng: np.random.Generator) -> None:
@@ -372,7 +384,13 @@ class Go2Task:
                                    draw["payload_y_m"], draw["payload_z_m"], draw["latency_sec"]])
         # terrain: the ground plane tilted per episode (a Context parameter of the plant)
         t = c.terrain
-        if t.kind == "slope":
+        kind = t.kind
+        if kind == "mixed":
+            kind = t.mixed_kinds[int(rng.integers(len(t.mixed_kinds)))]
+            set_terrain_boxes_present(plant, pc, kind == "steps")
+            set_ground_pose(plant, pc)  # level unless the draw below tilts it
+        self.terrain_kind = kind
+        if kind == "slope":
             slope = np.deg2rad(rng.uniform(*t.slope_deg))
             direction = rng.uniform(0, 2 * np.pi)
             set_ground_pose(plant, pc, slope_x_rad=-slope * np.sin(direction), slope_y_rad=slope * np.cos(direction))
@@ -507,7 +525,8 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
     config = config or Go2EnvConfig()
     validate_config(config, "env.")
     loco = config.locomotion  # what the env needs of its diagram: push slots, the torque scale, the terrain
-    plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + terrain_boxes(config.terrain))
+    plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + terrain_boxes(config.terrain),
+                                movable_terrain_boxes=loco.plant.movable_terrain_boxes or config.terrain.kind == "mixed")
     config = dataclasses.replace(config, locomotion=dataclasses.replace(
         loco, push_slots=max(loco.push_slots, config.pushes_per_episode), plant=plant,
         torque_scaling=loco.torque_scaling or uses_torque_multiplier(config)))
