@@ -24,8 +24,7 @@ from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet, Scene
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlant, MultibodyPlantConfig
-from pydrake.multibody.tree import (FixedOffsetFrame, ModelInstanceIndex, PdControllerGains, SpatialInertia,
-                                    default_model_instance)
+from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 from pydrake.systems.framework import DiagramBuilder
 
 from leglab.models.terrain import add_ground
@@ -98,9 +97,6 @@ class Go2PlantConfig:
     """Whether the robot's own geometries collide with each other (off: only robot-world contact)."""
     terrain_boxes: list[TerrainBox] = field(default_factory=list)
     """Boxes welded to the world on top of the ground plane (friction as the ground)."""
-    movable_terrain_boxes: bool = False
-    """Put the boxes on one body welded to the world through a frame whose pose is a Context parameter (as the
-    ground's), so that `set_terrain_boxes_present` can take them away per episode (a terrain drawn per episode)."""
 
     def validate(self, check) -> None:
         check.range("time_step", 1e-4, 0.02)
@@ -137,32 +133,6 @@ class Go2Handles:
     """URDF joint upper limits in JOINTS order, rad."""
 
 
-TERRAIN_BOXES_BODY = "terrain_boxes"
-"""The body of movable terrain boxes (`Go2PlantConfig.movable_terrain_boxes`)."""
-TERRAIN_BOXES_FRAME = "terrain_boxes_frame"
-"""Its frame on the world (pose: a Context parameter)."""
-TERRAIN_BOXES_AWAY_M = 100.0
-"""How far below the ground `set_terrain_boxes_present` puts absent boxes, m."""
-
-
-def terrain_box_geometries(plant: MultibodyPlant) -> list:
-    """Collision geometries of the terrain boxes (on the world body, or on the movable boxes' body)."""
-    ids = list(plant.GetCollisionGeometriesForBody(plant.world_body()))
-    if plant.HasBodyNamed(TERRAIN_BOXES_BODY):
-        ids += plant.GetCollisionGeometriesForBody(plant.GetBodyByName(TERRAIN_BOXES_BODY))
-    return ids
-
-
-def set_terrain_boxes_present(plant: MultibodyPlant, plant_context, present: bool) -> None:
-    """Movable terrain boxes (`Go2PlantConfig.movable_terrain_boxes`) where they were built, or
-    TERRAIN_BOXES_AWAY_M below the ground plane (no contact with anything above it), in ``plant_context`` only."""
-    if not plant.HasFrameNamed(TERRAIN_BOXES_FRAME):
-        raise ValueError("set_terrain_boxes_present: this plant's terrain boxes are not movable "
-                         "(Go2PlantConfig.movable_terrain_boxes)")
-    X = RigidTransform() if present else RigidTransform([0.0, 0.0, -TERRAIN_BOXES_AWAY_M])
-    plant.GetFrameByName(TERRAIN_BOXES_FRAME).SetPoseInParentFrame(plant_context, X)
-
-
 def nominal_joint_vector() -> np.ndarray:
     """NOMINAL_JOINTS in JOINTS order, rad."""
     return np.array([NOMINAL_JOINTS[j] for j in JOINTS])
@@ -178,16 +148,11 @@ def make_go2_plant(builder: DiagramBuilder, config: Go2PlantConfig | None = None
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     (model,) = Parser(plant).AddModels(URDF)
     add_ground(plant, friction=config.ground_friction)
-    boxes_body = plant.world_body()
-    if config.movable_terrain_boxes:
-        frame = plant.AddFrame(FixedOffsetFrame(TERRAIN_BOXES_FRAME, plant.world_frame(), RigidTransform()))
-        boxes_body = plant.AddRigidBody(TERRAIN_BOXES_BODY, default_model_instance(), SpatialInertia.Zero())
-        plant.WeldFrames(frame, boxes_body.body_frame())
     for i, box in enumerate(config.terrain_boxes):
         X_WT = RigidTransform(RollPitchYaw(0.0, 0.0, box.yaw_rad), np.asarray(box.center_m, float))
-        plant.RegisterCollisionGeometry(boxes_body, X_WT, Box(*box.size_m), f"terrain_box_{i}",
+        plant.RegisterCollisionGeometry(plant.world_body(), X_WT, Box(*box.size_m), f"terrain_box_{i}",
                                         CoulombFriction(config.ground_friction, config.ground_friction))
-        plant.RegisterVisualGeometry(boxes_body, X_WT, Box(*box.size_m), f"terrain_box_{i}_visual",
+        plant.RegisterVisualGeometry(plant.world_body(), X_WT, Box(*box.size_m), f"terrain_box_{i}_visual",
                                      np.array([0.5, 0.45, 0.4, 1.0]))
     actuators = [plant.GetJointActuatorByName(j.replace("_joint", "_motor"), model) for j in JOINTS]
     if [a.index() for a in actuators] != sorted(a.index() for a in actuators):

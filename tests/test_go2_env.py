@@ -228,30 +228,28 @@ def test_terrain_from_boxes_and_per_episode_slopes():
 
 
 def test_mixed_terrain_draws_flat_slope_or_the_stairs_per_episode():
-    from leglab.models.go2 import TERRAIN_BOXES_AWAY_M, terrain_box_geometries
+    """A mixed terrain's stairs stand 60 m away; a steps episode starts there, flat and slope ones at the origin,
+    in every order (a steps episode after a slope one, and the reverse)."""
     from leglab.models.terrain import ground_pose_in_context
     from leglab.training.tasks.go2 import Go2TerrainConfig
 
     e = make_env(_config(terrain=Go2TerrainConfig(kind="mixed", steps=2, slope_deg=[10.0, 10.0])))
-    plant, sg = e.handles.plant, e.handles.go2.scene_graph
-    boxes = terrain_box_geometries(plant)
-    assert len(boxes) == 8
-    seen = set()
+    plant = e.handles.plant
+    assert len(plant.GetCollisionGeometriesForBody(plant.world_body())) == 8
+    kinds = []
     for seed in range(12):
         e.reset(seed=seed)
         kind = e.task.terrain_kind
-        seen.add(kind)
-        query = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(e.context))
-        lowest = min(query.GetPoseInWorld(g).translation()[2] for g in boxes)
-        tilt = np.arccos(ground_pose_in_context(plant, e.handles.plant_context(e.context)).rotation().matrix()[2, 2])
-        if kind == "steps":
-            assert lowest == pytest.approx(0.025) and tilt == pytest.approx(0.0)  # first riser 5 cm, centre at half
-        else:
-            assert lowest < -TERRAIN_BOXES_AWAY_M + 1.0
-            assert tilt == pytest.approx(np.deg2rad(10.0) if kind == "slope" else 0.0, abs=2e-3)
-        for _ in range(3):
+        kinds.append(kind)
+        pc = e.handles.plant_context(e.context)
+        base = plant.GetPositions(pc)[4:7]
+        tilt = np.arccos(ground_pose_in_context(plant, pc).rotation().matrix()[2, 2])
+        assert tilt == pytest.approx(np.deg2rad(10.0) if kind == "slope" else 0.0, abs=2e-3)
+        assert np.hypot(*base[:2]) == pytest.approx(60.0 if kind == "steps" else 0.0, abs=0.01)
+        for _ in range(5):
             e.step(np.zeros(e.action_space.shape, np.float32))
-    assert seen == {"flat", "slope", "steps"}
+    assert set(kinds) == {"flat", "slope", "steps"}
+    assert any(a == "steps" and b == "slope" for a, b in zip(kinds, kinds[1:]))
 
 
 def _stand_up_episode(stood_up_reward: str):

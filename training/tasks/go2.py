@@ -43,7 +43,7 @@ import gymnasium as gym
 
 from leglab.config import Check, validate_config
 from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, make_go2_locomotion
-from leglab.models.go2 import TerrainBox, set_terrain_boxes_present, standing_positions, terrain_box_geometries
+from leglab.models.go2 import TerrainBox, standing_positions
 from leglab.models.terrain import set_ground_pose
 from leglab.systems.autonomy.recovery_sequence import FOLDED_POSE
 from leglab.systems.disturbances.scheduled_push import Push
@@ -142,9 +142,14 @@ class Go2TerrainConfig:
     kind: str = "flat"
     """flat, slope (the ground plane tilted per episode), steps (stairs of boxes ahead of and behind the start,
     up then down), obstacles (a grid of boxes of random height around the start), mixed (one of ``mixed_kinds``
-    drawn per episode, uniformly: the stairs are built once and taken away for the others)."""
+    drawn per episode, uniformly: the stairs are built at ``mixed_steps_at_m``, where a steps episode starts)."""
     mixed_kinds: list[str] = field(default_factory=lambda: list(MIXED_TERRAINS))
     """The terrains of ``mixed`` (of flat, slope, steps)."""
+    mixed_steps_at_m: list[float] = field(default_factory=lambda: [60.0, 0.0])
+    """Where a ``mixed`` terrain builds its stairs (x, y in W, m): far enough from the origin that the flat and
+    slope episodes, which start there, never reach them (20 s at 2 m/s is 40 m). The robot, not the terrain,
+    moves between episodes (moving the boxes through a Context-parameter frame as the slope tilts the ground
+    crashed Drake 1.58's contact solver)."""
     slope_deg: list[float] = field(default_factory=lambda: [0.0, 10.0])
     """Range of the slope magnitude, deg (slope: uphill direction random per episode)."""
     step_height_m: float = 0.05
@@ -162,6 +167,8 @@ class Go2TerrainConfig:
         check.choice("kind", TERRAINS)
         if not self.mixed_kinds or any(k not in MIXED_TERRAINS for k in self.mixed_kinds):
             check.fail("mixed_kinds", f"{self.mixed_kinds!r}: a non-empty list of {', '.join(MIXED_TERRAINS)}")
+        if len(self.mixed_steps_at_m) != 2 or not 45.0 <= float(np.hypot(*self.mixed_steps_at_m)) <= 1000.0:
+            check.fail("mixed_steps_at_m", f"{self.mixed_steps_at_m!r}: x, y at 45-1000 m from the origin")
         check.range("slope_deg", 0.0, 30.0)
         check.range("step_height_m", 0.0, 0.3)
         check.range("step_depth_m", 0.05, 2.0)
@@ -175,13 +182,14 @@ def terrain_boxes(config: Go2TerrainConfig) -> list:
     boxes = []
     h, d = config.step_height_m, config.step_depth_m
     if config.kind in ("steps", "mixed") and h > 0:
+        ox, oy = (float(v) for v in config.mixed_steps_at_m) if config.kind == "mixed" else (0.0, 0.0)
         for sign in (1.0, -1.0):  # stairs ahead (+x) and behind (-x): up `steps`, then down
             for k in range(config.steps):
                 height = h * (k + 1)
                 x_up = sign * (0.5 + d * (k + 0.5))
-                boxes.append(TerrainBox(center_m=[x_up, 0.0, height / 2], size_m=[d, 3.0, height]))
+                boxes.append(TerrainBox(center_m=[ox + x_up, oy, height / 2], size_m=[d, 3.0, height]))
                 x_down = sign * (0.5 + d * (2 * config.steps - k - 0.5))
-                boxes.append(TerrainBox(center_m=[x_down, 0.0, height / 2], size_m=[d, 3.0, height]))
+                boxes.append(TerrainBox(center_m=[ox + x_down, oy, height / 2], size_m=[d, 3.0, height]))
     elif config.kind == "obstacles" and h > 0:
         rng = np.random.default_rng(config.layout_seed)
         n = int(np.ceil(config.extent_m / d))
@@ -310,7 +318,7 @@ def _friction_geometries(handles: Go2LocomotionHandles) -> list:
     for body_index in plant.GetBodyIndices(handles.go2.model):
         ids += plant.GetCollisionGeometriesForBody(plant.get_body(body_index))
     ids += plant.GetCollisionGeometriesForBody(plant.GetBodyByName("ground"))
-    ids += terrain_box_geometries(plant)
+    ids += plant.GetCollisionGeometriesForBody(plant.world_body())  # terrain boxes
     return ids
 
 
@@ -387,7 +395,6 @@ class Go2Task:
         kind = t.kind
         if kind == "mixed":
             kind = t.mixed_kinds[int(rng.integers(len(t.mixed_kinds)))]
-            set_terrain_boxes_present(plant, pc, kind == "steps")
             set_ground_pose(plant, pc)  # level unless the draw below tilts it
         self.terrain_kind = kind
         if kind == "slope":
@@ -401,6 +408,8 @@ class Go2Task:
         q = self._initial_positions(rng)
         if "slope_rad" in draw:  # clear the tilted plane under every foot (feet within 0.3 m of the base origin)
             q[6] += 0.3 * np.tan(draw["slope_rad"]) + 0.01
+        if t.kind == "mixed" and kind == "steps":  # the stairs of a mixed terrain are away from the origin
+            q[4:6] += np.asarray(t.mixed_steps_at_m, float)
         plant.SetPositions(pc, q)
         plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
         if h.tg is not None:
@@ -525,8 +534,7 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
     config = config or Go2EnvConfig()
     validate_config(config, "env.")
     loco = config.locomotion  # what the env needs of its diagram: push slots, the torque scale, the terrain
-    plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + terrain_boxes(config.terrain),
-                                movable_terrain_boxes=loco.plant.movable_terrain_boxes or config.terrain.kind == "mixed")
+    plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + terrain_boxes(config.terrain))
     config = dataclasses.replace(config, locomotion=dataclasses.replace(
         loco, push_slots=max(loco.push_slots, config.pushes_per_episode), plant=plant,
         torque_scaling=loco.torque_scaling or uses_torque_multiplier(config)))
