@@ -291,9 +291,10 @@ def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     commands: list[list[str]] = []
     run, cells = _go2_runs(who, commands)
     lines = _go2_header(who)
-    lines += _go2_tracking_rows(run(["--episodes", episodes, "--episode-sec", seconds]), "prior alone", cells)
+    flat = ["--set", "env.terrain.kind=flat"]  # a policy trained on rough terrain is evaluated in its config's
+    lines += _go2_tracking_rows(run(["--episodes", episodes, "--episode-sec", seconds, *flat]), "prior alone", cells)
     n_push = "2" if quick else "10"
-    pushes = run(["--episodes", "1" if quick else "10", "--pushes", n_push, "--command", "0.3,0,0"])
+    pushes = run(["--episodes", "1" if quick else "10", "--pushes", n_push, "--command", "0.3,0,0", *flat])
     lines.append(f"| 0.3 m/s forward, {n_push} pushes of 50 N for 0.1 s per episode | "
                  f"{pushes['prior alone']['overall'][0]} | {cells(pushes, 'overall')} |")
     for kind in ("slope", "steps", "obstacles"):
@@ -317,7 +318,8 @@ def go2_high_speed(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     commands: list[list[str]] = []
     run, cells = _go2_runs(who, commands)
     episodes, seconds = ("2", "2") if quick else ("40", "10")
-    tracking = run(["--episodes", episodes, "--episode-sec", seconds, *GO2_HIGH_SPEED_COMMANDS])
+    tracking = run(["--episodes", episodes, "--episode-sec", seconds, *GO2_HIGH_SPEED_COMMANDS,
+                    "--set", "env.terrain.kind=flat"])
     first = next(iter(who))
     return commands, "\n".join(_go2_header(who) + _go2_tracking_rows(tracking, first, cells))
 
