@@ -27,7 +27,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, Multibod
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
 from pydrake.systems.framework import DiagramBuilder
 
-from leglab.models.terrain import add_ground
+from leglab.models.terrain import GROUND_COLLISIONS, add_ground
 
 GO2_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "go2")
 URDF = os.path.join(GO2_DIR, "go2.urdf")
@@ -97,12 +97,16 @@ class Go2PlantConfig:
     """Whether the robot's own geometries collide with each other (off: only robot-world contact)."""
     terrain_boxes: list[TerrainBox] = field(default_factory=list)
     """Boxes welded to the world on top of the ground plane (friction as the ground)."""
+    ground_collision: str = "halfspace"
+    """The ground's collision shape (`leglab.models.terrain.add_ground`): ``box`` where it is re-tilted while the
+    plant runs (slopes drawn per episode)."""
 
     def validate(self, check) -> None:
         check.range("time_step", 1e-4, 0.02)
         check.range("pd_kp", 0.0, 1000.0)
         check.range("pd_kd", 0.0, 100.0)
         check.range("ground_friction", 0.0, 5.0)
+        check.choice("ground_collision", GROUND_COLLISIONS)
 
 
 @dataclass
@@ -147,7 +151,7 @@ def make_go2_plant(builder: DiagramBuilder, config: Go2PlantConfig | None = None
                                         contact_model="point")
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     (model,) = Parser(plant).AddModels(URDF)
-    add_ground(plant, friction=config.ground_friction)
+    add_ground(plant, friction=config.ground_friction, collision=config.ground_collision)
     for i, box in enumerate(config.terrain_boxes):
         X_WT = RigidTransform(RollPitchYaw(0.0, 0.0, box.yaw_rad), np.asarray(box.center_m, float))
         plant.RegisterCollisionGeometry(plant.world_body(), X_WT, Box(*box.size_m), f"terrain_box_{i}",

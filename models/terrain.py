@@ -56,6 +56,13 @@ class _NoDeformableHalfSpaceWarning(logging.Filter):
 
 logging.getLogger("drake").addFilter(_NoDeformableHalfSpaceWarning())
 
+GROUND_COLLISIONS = ("halfspace", "box")
+"""Collision shapes of `add_ground`."""
+GROUND_BOX_SIZE_M = 400.0
+"""Side of the ``box`` ground's slab, m (a robot within 200 m of the origin stays on it)."""
+GROUND_BOX_THICKNESS_M = 2.0
+"""Thickness of the ``box`` ground's slab, m."""
+
 #: slopes beyond this (rad) are rejected: the ground would be closer to a wall than a floor
 MAX_SLOPE_RAD = np.deg2rad(60.0)
 
@@ -154,6 +161,7 @@ def add_ground(
     name: str = "ground",
     visual_size_m: float = 30.0,
     visual_color=(0.55, 0.55, 0.5, 1.0),
+    collision: str = "halfspace",
 ) -> RigidTransform:
     """Registers the ground on the world body of `plant` (before Finalize); returns X_WG.
 
@@ -164,9 +172,16 @@ def add_ground(
     :param height_m: surface height at the world origin, m.
     :param name: geometry name prefix (collision "{name}", visual "{name}_visual").
     :param visual_size_m: side of the square visual slab, m (the collision plane is infinite).
+    :param collision: ``halfspace`` (infinite), or ``box``: a GROUND_BOX_SIZE_M square slab GROUND_BOX_THICKNESS_M
+        thick with its top face on the surface, for a ground that is re-tilted while it runs. The body of either is
+        dynamic geometry for SceneGraph (its frame pose is a parameter), and a HalfSpace there, whose bounding box
+        is infinite, made Drake 1.58's broad phase segfault (in ProximityEngine::UpdateWorldPoses) after some tens
+        of re-tilted Go2 episodes.
     """
     _check_slopes(slope_x_rad, slope_y_rad)
     check_range("friction", friction, 0.0)
+    if collision not in GROUND_COLLISIONS:
+        raise UsageError(f"add_ground: collision {collision!r}; allowed: {', '.join(GROUND_COLLISIONS)}")
     if plant.is_finalized():
         raise UsageError("add_ground: the plant is already finalized; add the ground before plant.Finalize()")
     if not plant.geometry_source_is_registered():
@@ -175,7 +190,11 @@ def add_ground(
     frame = plant.AddFrame(FixedOffsetFrame(f"{name}_frame", plant.world_frame(), X_WG))
     body = plant.AddRigidBody(name, default_model_instance(), SpatialInertia.Zero())
     plant.WeldFrames(frame, body.body_frame())
-    plant.RegisterCollisionGeometry(body, RigidTransform(), HalfSpace(), name, CoulombFriction(friction, friction))
+    shape, X_GC = HalfSpace(), RigidTransform()
+    if collision == "box":
+        shape = Box(GROUND_BOX_SIZE_M, GROUND_BOX_SIZE_M, GROUND_BOX_THICKNESS_M)
+        X_GC = RigidTransform([0.0, 0.0, -GROUND_BOX_THICKNESS_M / 2])
+    plant.RegisterCollisionGeometry(body, X_GC, shape, name, CoulombFriction(friction, friction))
     thickness = 0.02
     X_GV = RigidTransform([0.0, 0.0, -thickness / 2])
     plant.RegisterVisualGeometry(

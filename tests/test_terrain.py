@@ -43,7 +43,7 @@ def test_pose_normal_and_height_agree():
 
 
 def _drop(shape, *, slope_x_rad=0.0, slope_y_rad=0.0, friction=1.0, body_friction=1.0, duration=0.6,
-          retilt=False):
+          retilt=False, collision="halfspace"):
     """Places `shape` (a Sphere or a cube Box) resting on the sloped ground; returns (p0, p(T), n).
 
     retilt: build a level ground and tilt it in the simulator's context only (set_ground_pose)."""
@@ -51,9 +51,10 @@ def _drop(shape, *, slope_x_rad=0.0, slope_y_rad=0.0, friction=1.0, body_frictio
     plant, _ = AddMultibodyPlantSceneGraph(builder, 0.001)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
     if retilt:
-        add_ground(plant, friction=friction)
+        add_ground(plant, friction=friction, collision=collision)
     else:
-        X_WG = add_ground(plant, slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad, friction=friction)
+        X_WG = add_ground(plant, slope_x_rad=slope_x_rad, slope_y_rad=slope_y_rad, friction=friction,
+                          collision=collision)
     if isinstance(shape, Sphere):
         inertia = SpatialInertia.SolidSphereWithMass(1.0, shape.radius())
         half = shape.radius()
@@ -79,8 +80,9 @@ def _drop(shape, *, slope_x_rad=0.0, slope_y_rad=0.0, friction=1.0, body_frictio
     return p0, p, n
 
 
-def test_flat_ground_holds_a_box():
-    p0, p, n = _drop(Box(0.1, 0.1, 0.1))
+@pytest.mark.parametrize("collision", ["halfspace", "box"])
+def test_flat_ground_holds_a_box(collision):
+    p0, p, n = _drop(Box(0.1, 0.1, 0.1), collision=collision)
     np.testing.assert_allclose(n, [0, 0, 1])
     assert np.linalg.norm(p[:2] - p0[:2]) < 1e-4
     assert abs(p[2] - 0.05) < 2e-3  # rests on z = 0
@@ -107,11 +109,11 @@ def test_frictional_slope_holds_a_box():
     assert np.linalg.norm(p - p0) < 2e-3
 
 
-@pytest.mark.parametrize("retilt", [False, True])
-def test_sphere_rolls_downhill_at_five_sevenths_g_sin_theta(retilt):
+@pytest.mark.parametrize("retilt, collision", [(False, "halfspace"), (True, "halfspace"), (True, "box")])
+def test_sphere_rolls_downhill_at_five_sevenths_g_sin_theta(retilt, collision):
     theta = np.deg2rad(8.0)
     T = 0.6
-    p0, p, n = _drop(Sphere(0.05), slope_x_rad=theta, friction=1.0, duration=T, retilt=retilt)
+    p0, p, n = _drop(Sphere(0.05), slope_x_rad=theta, friction=1.0, duration=T, retilt=retilt, collision=collision)
     d = p - p0
     # +slope_x: the ground rises along +y, so downhill is -y
     downhill = np.array([n[0], n[1], 0.0]) / np.linalg.norm(n[:2])
@@ -131,6 +133,8 @@ def test_add_terrain_and_validation():
         add_ground(plant, friction=-0.5)
     with pytest.raises(UsageError, match="slope_x_rad=2.0"):
         add_ground(plant, slope_x_rad=2.0)
+    with pytest.raises(UsageError, match="collision 'mesh'; allowed: halfspace, box"):
+        add_ground(plant, collision="mesh")
     plant.Finalize()
     with pytest.raises(UsageError, match="finalized"):
         add_ground(plant)

@@ -534,7 +534,9 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
     config = config or Go2EnvConfig()
     validate_config(config, "env.")
     loco = config.locomotion  # what the env needs of its diagram: push slots, the torque scale, the terrain
-    plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + terrain_boxes(config.terrain))
+    tilted = config.terrain.kind == "slope" or (config.terrain.kind == "mixed" and "slope" in config.terrain.mixed_kinds)
+    plant = dataclasses.replace(loco.plant, terrain_boxes=list(loco.plant.terrain_boxes) + terrain_boxes(config.terrain),
+                                ground_collision="box" if tilted else loco.plant.ground_collision)
     config = dataclasses.replace(config, locomotion=dataclasses.replace(
         loco, push_slots=max(loco.push_slots, config.pushes_per_episode), plant=plant,
         torque_scaling=loco.torque_scaling or uses_torque_multiplier(config)))
