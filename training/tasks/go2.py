@@ -148,8 +148,7 @@ class Go2TerrainConfig:
     mixed_steps_at_m: list[float] = field(default_factory=lambda: [60.0, 0.0])
     """Where a ``mixed`` terrain builds its stairs (x, y in W, m): far enough from the origin that the flat and
     slope episodes, which start there, never reach them (20 s at 2 m/s is 40 m). The robot, not the terrain,
-    moves between episodes (moving the boxes through a Context-parameter frame as the slope tilts the ground
-    crashed Drake 1.58's contact solver)."""
+    moves between episodes: the boxes stay welded to the world."""
     slope_deg: list[float] = field(default_factory=lambda: [0.0, 10.0])
     """Range of the slope magnitude, deg (slope: uphill direction random per episode)."""
     step_height_m: float = 0.05
