@@ -310,9 +310,8 @@ class OneLegSacConfig:
     critic_warmup_steps: int = 0
     """Agent steps during which the actor and the entropy coefficient stay as initialised while the critic learns:
     with Adam every actor weight moves by about the learning rate per update whatever the gradient's size, so an
-    actor that follows an untrained critic walks away from the zero action within a few thousand updates; and an
+    actor that follows an untrained critic walks away from the zero action within a few dozen updates; and an
     entropy coefficient tuned against a frozen actor only grows (4.5x in 5000 steps, measured)."""
-
     actor_lr_scale: float = 1.0
     """The actor's learning rate as a multiple of ``train.learning_rate`` (SB3 gives every optimizer the same
     rate): below 1, the actor follows the critic more slowly than the critic learns."""
@@ -463,10 +462,11 @@ def train(args) -> int:
     config = sb3_runner.load_task_config(G1OneLegTaskConfig, args)
     # Periodic evaluations start standing, as ``leglab eval`` does: the task, not the curriculum.
     eval_env = dataclasses.replace(config.env, curriculum=OneLegCurriculumConfig())
+    callbacks = [reward_term_logger()]
+    if config.train.algo == "sac":  # the sac.* keys
+        callbacks.append(actor_schedule(config.sac.critic_warmup_steps, config.sac.actor_lr_scale))
     final = sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=args.resume,
                              task_config=config, eval_env_kwargs={"config": eval_env},
-                             model_factory=sac_model_factory(config.sac),
-                             callbacks=[reward_term_logger(),
-                                        actor_schedule(config.sac.critic_warmup_steps, config.sac.actor_lr_scale)])
+                             model_factory=sac_model_factory(config.sac), callbacks=callbacks)
     print(f"saved {final}")
     return 0
