@@ -225,12 +225,19 @@ def test_ctrl_c_turned_into_another_error_still_exits_130(monkeypatch, capsys):
     def handler_with_bug(args):
         raise TypeError("a real bug")
 
-    for handler, interrupted in ((handler_interrupted_in_conversion, True), (handler_with_bug, False)):
-        monkeypatch.setattr(cli, "verb_parser", lambda verb, name, rest, h=handler: (cli.argparse.ArgumentParser(), h))
-        if interrupted:
-            assert cli.main(["run", "biped3"]) == cli.EXIT_INTERRUPTED
-            assert "leglab: interrupted" in capsys.readouterr().err
-        else:
-            with pytest.raises(TypeError, match="a real bug"):
-                cli.main(["run", "biped3"])
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # Python's own SIGINT handler, as in a fresh `leglab` process: in a full-suite run a test before this one left
+    # another, and the CLI leaves the signal to a handler it did not install
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        for handler, interrupted in ((handler_interrupted_in_conversion, True), (handler_with_bug, False)):
+            monkeypatch.setattr(cli, "verb_parser",
+                                lambda verb, name, rest, h=handler: (cli.argparse.ArgumentParser(), h))
+            if interrupted:
+                assert cli.main(["run", "biped3"]) == cli.EXIT_INTERRUPTED
+                assert "leglab: interrupted" in capsys.readouterr().err
+            else:
+                with pytest.raises(TypeError, match="a real bug"):
+                    cli.main(["run", "biped3"])
+            assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # the CLI put it back
+    finally:
+        signal.signal(signal.SIGINT, previous)
