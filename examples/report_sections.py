@@ -239,6 +239,8 @@ GO2_ROBUST_POLICY = os.path.join(shipped_policy_dir("go2"), "low_speed_robust", 
 """The continued policy trained on on the box stairs with pushes (``--init-from`` the continued policy)."""
 GO2_HIGH_SPEED_POLICY = os.path.join(shipped_policy_dir("go2"), "high_speed", "model.zip")
 """The high-speed policy: the continued low-speed policy trained on with commands up to 2 m/s (the paper's way)."""
+GO2_FLAT = ["--set", "env.terrain.kind=flat"]
+"""Flat ground for a row (a shipped policy is evaluated in its own config's terrain otherwise)."""
 GO2_HIGH_SPEED_COMMANDS = ["--set", "env.command_vx=[-2.0, 2.0]"]
 """The high-speed evaluation's commands: v_x in [-2, 2] m/s (v_y in [-0.5, 0.5], w_z in [-1, 1] as the goal's)."""
 
@@ -291,10 +293,10 @@ def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     commands: list[list[str]] = []
     run, cells = _go2_runs(who, commands)
     lines = _go2_header(who)
-    flat = ["--set", "env.terrain.kind=flat"]  # a policy trained on rough terrain is evaluated in its config's
-    lines += _go2_tracking_rows(run(["--episodes", episodes, "--episode-sec", seconds, *flat]), "prior alone", cells)
+    lines += _go2_tracking_rows(run(["--episodes", episodes, "--episode-sec", seconds, *GO2_FLAT]), "prior alone",
+                                cells)
     n_push = "2" if quick else "10"
-    pushes = run(["--episodes", "1" if quick else "10", "--pushes", n_push, "--command", "0.3,0,0", *flat])
+    pushes = run(["--episodes", "1" if quick else "10", "--pushes", n_push, "--command", "0.3,0,0", *GO2_FLAT])
     lines.append(f"| 0.3 m/s forward, {n_push} pushes of 50 N for 0.1 s per episode | "
                  f"{pushes['prior alone']['overall'][0]} | {cells(pushes, 'overall')} |")
     for kind in ("slope", "steps", "obstacles"):
@@ -318,8 +320,7 @@ def go2_high_speed(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     commands: list[list[str]] = []
     run, cells = _go2_runs(who, commands)
     episodes, seconds = ("2", "2") if quick else ("40", "10")
-    tracking = run(["--episodes", episodes, "--episode-sec", seconds, *GO2_HIGH_SPEED_COMMANDS,
-                    "--set", "env.terrain.kind=flat"])
+    tracking = run(["--episodes", episodes, "--episode-sec", seconds, *GO2_HIGH_SPEED_COMMANDS, *GO2_FLAT])
     first = next(iter(who))
     return commands, "\n".join(_go2_header(who) + _go2_tracking_rows(tracking, first, cells))
 
