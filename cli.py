@@ -16,7 +16,7 @@ from typing import Callable, Sequence
 
 from leglab.bench import format_results
 from leglab.config import ConfigPrinted, add_config_arguments
-from leglab.errors import ResourceUnavailable, UsageError
+from leglab.errors import ResourceUnavailable, UsageError, WorkerFailure
 from leglab.registry import BENCHES, RUNS, TASKS, Entry
 from leglab.training import rllib_runner  # light: Ray itself is imported by --backend rllib only
 
@@ -38,6 +38,8 @@ EXIT_USAGE = 2
 """Exit code of bad input (one line on stderr names the bad value and what is allowed)."""
 EXIT_UNAVAILABLE = 3
 """Exit code when a resource outside leglab did not come up (``errors.ResourceUnavailable``: one line on stderr)."""
+EXIT_WORKER_FAILED = 4
+"""Exit code when a vector env's worker process died or hung (``errors.WorkerFailure``: one line on stderr)."""
 EXIT_INTERRUPTED = 130
 """Exit code after Ctrl-C (128 + SIGINT), as shells report it."""
 
@@ -163,6 +165,9 @@ def _dispatch(argv: list[str], interrupt: _InterruptWatch) -> int:
     except ResourceUnavailable as e:
         print(f"leglab: unavailable: {' '.join(str(e).split())}", file=sys.stderr)
         return EXIT_UNAVAILABLE
+    except WorkerFailure as e:
+        print(f"leglab: failed: {' '.join(str(e).split())}", file=sys.stderr)
+        return EXIT_WORKER_FAILED
     except KeyboardInterrupt:
         print("leglab: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

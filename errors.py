@@ -21,6 +21,11 @@ class SimulationFailure(RuntimeError):
     """A simulation reached a state it cannot go on from (e.g. NaN): reported as ``sim_failure``, never a hang."""
 
 
+class WorkerFailure(RuntimeError):
+    """A vector env's worker process died or stopped answering (``leglab.training.watched_vec_env``): one line,
+    exit 1; a training run then says which checkpoint it resumes from."""
+
+
 class ResourceUnavailable(RuntimeError):
     """Something the command needs outside leglab (a local Ray node, a cluster) did not come up: one line, exit 3."""
 

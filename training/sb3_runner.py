@@ -54,11 +54,12 @@ import gymnasium as gym
 import numpy as np
 
 from leglab.config import Check, add_config_flag, config_yaml, int_at_least, load_config, resolve_config, validate_config
-from leglab.errors import UsageError
+from leglab.errors import UsageError, WorkerFailure
 from leglab.files import atomic_write
 from leglab.provenance import git_sha
 from leglab.training import checkpoints
 from leglab.training.envs import ENV_IDS_BY_POLICY_FOLDER
+from leglab.training.watched_vec_env import watch_workers
 
 ALGOS = ("sac", "ppo", "td3", "ddpg")
 OFF_POLICY = ("sac", "td3", "ddpg")
@@ -67,7 +68,7 @@ MAX_STEPS = 10_000_000_000
 MAX_SEED = 2**32 - 1
 """Seeds are 32-bit unsigned (numpy, SB3)."""
 RESUMABLE_KEYS = ("train.total_steps", "train.progress", "train.eval_every", "train.eval_episodes",
-                  "train.checkpoint_every")
+                  "train.checkpoint_every", "train.worker_timeout_sec")
 """Config keys a --resume may change; every other key comes from the run's saved config."""
 
 
@@ -132,6 +133,10 @@ class TrainConfig:
     """Show a tqdm progress bar."""
     torch_threads: int = 1
     """torch.set_num_threads."""
+    worker_timeout_sec: float = 600.0
+    """With envs > 1: the longest a vector env's worker may take to answer (one step, reset or close), s; a worker
+    that dies or stays silent longer stops the run with one line naming it (``training.watched_vec_env``), the
+    newest checkpoint kept for ``--resume``."""
     fused_optimizer: bool = False
     """Adam as torch's fused CPU kernel (torch >= 2.4): the same update rule in one kernel over all parameters,
     equal to the default implementation up to rounding. `leglab bench sb3` (the Ant study's Table 3 settings, on the
@@ -147,6 +152,7 @@ class TrainConfig:
         check.range("eval_episodes", 1, 100_000)
         check.range("checkpoint_every", 0, MAX_STEPS)
         check.range("keep_checkpoints", 0, 1_000_000)
+        check.range("worker_timeout_sec", 1.0, 1e6)
         check.range("net_arch", 1, 65_536)
         if not self.net_arch:
             check.fail("net_arch", "needs one or more positive layer sizes, e.g. [64, 64]")
@@ -224,12 +230,18 @@ class EnvFactory:
         return _make_one(self.env_id, self.env_kwargs)
 
 
-def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict | None = None):
-    """SB3 VecEnv of n_envs copies (SubprocVecEnv when n_envs > 1); env i seeded seed + i."""
+def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: dict | None = None,
+                 worker_timeout_sec: float = 600.0):
+    """SB3 VecEnv of n_envs copies (SubprocVecEnv when n_envs > 1, its workers watched: a dead or silent one raises
+    ``WorkerFailure``, see ``watch_workers``); env i seeded seed + i."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     factories = [EnvFactory(env_id, env_kwargs) for _ in range(n_envs)]
-    venv = SubprocVecEnv(factories) if n_envs > 1 else DummyVecEnv(factories)
+    if n_envs > 1:
+        venv = SubprocVecEnv(factories)
+        watch_workers(venv, worker_timeout_sec)
+    else:
+        venv = DummyVecEnv(factories)
     venv.seed(seed)
     return venv
 
@@ -606,7 +618,7 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
     _check_writable_dir(out, "train.out")
 
     set_random_seed(config.seed)
-    venv = make_vec_env(env_id, config.envs, config.seed, env_kwargs)
+    venv = make_vec_env(env_id, config.envs, config.seed, env_kwargs, config.worker_timeout_sec)
     tb = os.path.join(out, "tb")
     try:
         stats = ckpt.file("vecnormalize.pkl") if ckpt else (init[1] if init else None)
@@ -628,8 +640,14 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
         callback = CallbackList([_callbacks(config, out, eval_factory, t_start, wall_before, success_reasons)]
                                 + list(callbacks or []))
         if remaining > 0:
-            model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=not resume,
-                        tb_log_name="run", progress_bar=False)
+            try:
+                model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=not resume,
+                            tb_log_name="run", progress_bar=False)
+            except WorkerFailure as e:
+                newest = checkpoints.latest(out)
+                where = (f"--resume continues from {newest.path}" if newest is not None else
+                         "no checkpoint was written yet")
+                raise WorkerFailure(f"training stopped at step {model.num_timesteps}: {e}; {where}") from None
         save_checkpoint(model, out, config, wall_before + time.time() - t_start, extra_meta)
         final = os.path.join(out, "final.zip")
         save_model(model, final)
