@@ -9,6 +9,7 @@ implicit PD in the plant; observation, privileged critic inputs, reward terms an
                                                         RecoverySequence's targets (prior "recovery": relax,
                                                         roll over, rise and hold the stance; the stationary
                                                         policy's prior)
+      -> [IdleSwitch, with an idle policy: its targets during an idle period (set_idle)]
       -> desired_state [q_target, 0] -> [PdTorqueScale, with torque_scaling: the PD torque x m]
       -> plant (Kp 28, Kd 0.7, clamped to the effort limits)
 
@@ -24,7 +25,7 @@ Exported ports (names are the contract of ``leglab/Go2Velocity-v0``):
 | ``reward_terms`` | len(TERMS) | Go2RewardTerms, unweighted |
 | ``fallen`` | 1 | FallDetector (tilt > fall_tilt_deg for fall_hold_sec) |
 | ``tilt`` | 1 | base tilt, rad |
-| ``joint_targets`` | 12 | q_target applied to the PD, rad |
+| ``joint_targets`` | 12 | q_target applied to the PD, rad (the idle policy's during an idle period) |
 | ``push_force`` | 3 | the push on the base now, N (only with push_slots > 0) |
 
 The command (3: vx, vy in m/s, wz in rad/s) comes from a CommandSchedule whose commands are a Context
@@ -36,6 +37,7 @@ Context parameter of the plant re-tilted per episode), so they follow every terr
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
@@ -43,14 +45,17 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexe
 
 from leglab.diagrams.recording import add_meshcat
 from leglab.models.go2 import P_BH, LEGS, Go2Handles, Go2PlantConfig, make_go2_plant
+from leglab.errors import UsageError
 from leglab.models.terrain import TerrainSurface
 from leglab.systems.actuators.pd_torque_scale import PdTorqueScale
+from leglab.systems.autonomy.policy_action import PolicyAction
 from leglab.systems.autonomy.recovery_sequence import RecoveryConfig, RecoverySequence
 from leglab.systems.disturbances.scheduled_push import ScheduledPushSource
 from leglab.systems.quadruped.action_latency import ActionLatency
 from leglab.systems.quadruped.command_schedule import CommandSchedule
 from leglab.systems.quadruped.fall_detector import FallDetector
 from leglab.systems.quadruped.height_scan import HeightScan, HeightScanConfig
+from leglab.systems.quadruped.idle_switch import IdleSwitch
 from leglab.systems.quadruped.observation import BaseVelocityInBase, Go2Observation
 from leglab.systems.quadruped.reward_terms import Go2RewardTerms
 from leglab.systems.quadruped.trotting_generator import TrottingGenerator, TrottingGeneratorConfig
@@ -59,6 +64,8 @@ PRIORS = ("tg", "none", "recovery")
 PRIVILEGED_NAMES = ("friction", "added_mass_kg", "payload_kg", "payload_x_m", "payload_y_m", "payload_z_m",
                     "latency_sec")
 """The domain-randomization values in the critic's observation (after the base velocity)."""
+PRIVILEGED_NOMINAL = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.015]
+"""PRIVILEGED_NAMES at nominal: what a trained policy's critic part is given where nothing is randomized."""
 BASE_VELOCITY_SCALE = 2.0
 """legged_gym's lin_vel scale, applied to the privileged base velocity."""
 
@@ -124,6 +131,72 @@ class Go2LocomotionConfig:
 
 
 @dataclass
+class StationaryPolicy:
+    """A trained stationary (stand-up) policy of ``leglab train go2 --policy stationary --prior none``, as its
+    env ran it: targets = nominal pose + action_scale * action (12 joints), zero command, no gait phase."""
+
+    act: Callable
+    """Observation (observation_size, the env's layout, unnormalized) -> action (12, in [-1, 1])."""
+    action_scale: float
+    """Joint target per unit action, rad (its env.locomotion.action_scale)."""
+    ema_alphas: list[float]
+    """Its observation EMA coefficients, per agent step (env.locomotion.ema_alphas)."""
+    observation_size: int
+    """Entries of its observation: actor 4 x 45, base velocity (3), privileged (7), any critic heights."""
+
+
+def add_policy_action(builder: DiagramBuilder, prefix: str, act: Callable, observation: Go2Observation, state, *,
+                      nq: int, nv: int, observation_size: int, period_sec: float, gated: bool = False) -> PolicyAction:
+    """Feeds ``observation`` (its command and phase inputs connected by the caller) with the plant state and
+    closes its previous-action loop through a PolicyAction of ``act`` on the env's observation layout: [actor,
+    base velocity in B x BASE_VELOCITY_SCALE (3), PRIVILEGED_NOMINAL, zeros up to ``observation_size`` (critic-only
+    entries such as terrain heights: the actor does not see them)]. Systems are named ``prefix`` + their role."""
+    n_privileged = observation_size - observation.size - 3
+    if n_privileged < len(PRIVILEGED_NOMINAL):
+        raise UsageError(f"policy observation size {observation_size} < actor {observation.size} + 3 + "
+                         f"{len(PRIVILEGED_NOMINAL)} privileged entries: not a Go2 policy of this layout")
+    builder.Connect(state, observation.get_plant_state_input_port())
+    base_velocity = builder.AddNamedSystem(f"{prefix}base_velocity_scaled",
+                                           BaseVelocityInBase(nq, nv, scale=BASE_VELOCITY_SCALE))
+    builder.Connect(state, base_velocity.get_input_port())
+    values = np.r_[PRIVILEGED_NOMINAL, np.zeros(n_privileged - len(PRIVILEGED_NOMINAL))]
+    privileged = builder.AddNamedSystem(f"{prefix}privileged", ConstantVectorSource(values))
+    obs_mux = builder.AddNamedSystem(f"{prefix}observation_mux", Multiplexer([observation.size, 3, n_privileged]))
+    builder.Connect(observation.get_observation_output_port(), obs_mux.get_input_port(0))
+    builder.Connect(base_velocity.get_output_port(), obs_mux.get_input_port(1))
+    builder.Connect(privileged.get_output_port(), obs_mux.get_input_port(2))
+    system = builder.AddNamedSystem(f"{prefix}policy", PolicyAction(
+        act, observation_size=observation_size, action_size=observation.action_size, period_sec=period_sec,
+        gated=gated))
+    builder.Connect(obs_mux.get_output_port(), system.get_observation_input_port())
+    builder.Connect(system.get_action_output_port(), observation.get_action_input_port())
+    return system
+
+
+def add_stationary_policy(builder: DiagramBuilder, sp: StationaryPolicy, go2: Go2Handles, *, period_sec: float,
+                          gated: bool = False):
+    """The ``stationary_`` systems running ``sp`` on ``go2``: its own Go2Observation (zero command, no phase, its
+    EMAs), PolicyAction and targets = nominal pose + its action_scale * action. Returns (observation, policy
+    action, joint targets output port)."""
+    plant = go2.plant
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    observation = builder.AddNamedSystem("stationary_observation", Go2Observation(
+        nq=nq, nv=nv, q_indices=go2.q_indices, v_indices=go2.v_indices, q_nominal=go2.q_nominal_joints,
+        action_size=12, phase_size=0, period_sec=period_sec, alphas=tuple(sp.ema_alphas)))
+    zero_command = builder.AddNamedSystem("stationary_command", ConstantVectorSource(np.zeros(3)))
+    builder.Connect(zero_command.get_output_port(), observation.get_command_input_port())
+    action = add_policy_action(builder, "stationary_", sp.act, observation, plant.get_state_output_port(), nq=nq,
+                               nv=nv, observation_size=sp.observation_size, period_sec=period_sec, gated=gated)
+    scale = builder.AddNamedSystem("stationary_action_scale", Gain(sp.action_scale, 12))
+    builder.Connect(action.get_action_output_port(), scale.get_input_port())
+    nominal = builder.AddNamedSystem("stationary_nominal_pose", ConstantVectorSource(go2.q_nominal_joints))
+    targets = builder.AddNamedSystem("stationary_targets", Adder(2, 12))
+    builder.Connect(nominal.get_output_port(), targets.get_input_port(0))
+    builder.Connect(scale.get_output_port(), targets.get_input_port(1))
+    return observation, action, targets.get_output_port()
+
+
+@dataclass
 class Go2LocomotionHandles:
     """Named systems of the Go2 locomotion diagram."""
 
@@ -144,6 +217,10 @@ class Go2LocomotionHandles:
     """The PD torque multiplier (only with ``torque_scaling``)."""
     height_scan: HeightScan | None = None
     """The critic's terrain heights (only with ``heights`` enabled)."""
+    idle_switch: IdleSwitch | None = None
+    """Joint targets of the policy or, during an idle period, of ``idle_policy`` (only with one)."""
+    idle_observation: Go2Observation | None = None
+    idle_action: PolicyAction | None = None
     meshcat: object = None
     visualizer: object = None
     actor_size: int = 0
@@ -173,6 +250,16 @@ class Go2LocomotionHandles:
             raise ValueError("set_torque_scale needs a diagram built with torque_scaling=True")
         self.torque_scale.set_scale(self.torque_scale.GetMyMutableContextFromRoot(root_context), scale)
 
+    def set_idle(self, root_context, active: bool) -> None:
+        """Starts (the idle policy's observation EMAs from the current state, its held action zero) or ends an
+        idle period: while it lasts the idle policy moves the robot (needs a diagram built with ``idle_policy``)."""
+        if self.idle_switch is None:
+            raise ValueError("set_idle needs a diagram built with an idle_policy")
+        if active:
+            self.idle_observation.reset(self.idle_observation.GetMyMutableContextFromRoot(root_context))
+            self.idle_action.set_action(self.idle_action.GetMyMutableContextFromRoot(root_context), np.zeros(12))
+        self.idle_switch.set_active(self.idle_switch.GetMyMutableContextFromRoot(root_context), active)
+
     def set_privileged(self, root_context, values) -> None:
         """Sets the PRIVILEGED_NAMES values shown to the critic."""
         ctx = self.privileged.GetMyMutableContextFromRoot(root_context)
@@ -180,9 +267,11 @@ class Go2LocomotionHandles:
 
 
 def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=None,
-                        heights: HeightScanConfig | None = None) -> Go2LocomotionHandles:
+                        heights: HeightScanConfig | None = None,
+                        idle_policy: StationaryPolicy | None = None) -> Go2LocomotionHandles:
     """Builds the Go2 locomotion diagram (see the module docstring); ``meshcat`` adds a visualizer, an enabled
-    ``heights`` the terrain heights to the observation."""
+    ``heights`` the terrain heights to the observation, ``idle_policy`` an IdleSwitch to it for idle periods
+    (``set_idle``; the policy is called only during them)."""
     config = config or Go2LocomotionConfig()
     builder = DiagramBuilder()
     go2 = make_go2_plant(builder, config.plant)
@@ -227,8 +316,18 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     builder.Connect(base_port, targets.get_input_port(0))
     builder.Connect(residual.get_output_port(), targets.get_input_port(1))
     zeros = builder.AddNamedSystem("zero_velocity_targets", ConstantVectorSource(np.zeros(12)))
+    targets_port = targets.get_output_port()
+    idle_switch = idle_observation = idle_action = None
+    if idle_policy is not None:
+        idle_observation, idle_action, idle_targets = add_stationary_policy(builder, idle_policy, go2,
+                                                                            period_sec=dt, gated=True)
+        idle_switch = builder.AddNamedSystem("idle_switch", IdleSwitch(12))
+        builder.Connect(targets_port, idle_switch.get_policy_targets_input_port())
+        builder.Connect(idle_targets, idle_switch.get_idle_targets_input_port())
+        builder.Connect(idle_switch.get_idle_active_output_port(), idle_action.get_enabled_input_port())
+        targets_port = idle_switch.get_joint_targets_output_port()
     desired = builder.AddNamedSystem("desired_state", Multiplexer([12, 12]))
-    builder.Connect(targets.get_output_port(), desired.get_input_port(0))
+    builder.Connect(targets_port, desired.get_input_port(0))
     builder.Connect(zeros.get_output_port(), desired.get_input_port(1))
     desired_port, torque_scale = desired.get_output_port(), None
     if config.torque_scaling:
@@ -237,7 +336,7 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
         builder.Connect(plant.get_state_output_port(), torque_scale.get_plant_state_input_port())
         desired_port = torque_scale.get_scaled_desired_state_output_port()
     builder.Connect(desired_port, plant.get_desired_state_input_port(go2.model))
-    builder.ExportOutput(targets.get_output_port(), "joint_targets")
+    builder.ExportOutput(targets_port, "joint_targets")
 
     observation = builder.AddNamedSystem("observation", Go2Observation(
         nq=nq, nv=nv, q_indices=go2.q_indices, v_indices=go2.v_indices, q_nominal=go2.q_nominal_joints,
@@ -297,6 +396,8 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     diagram.set_name("go2_locomotion")
     return Go2LocomotionHandles(diagram=diagram, go2=go2, config=config, command=command, privileged=privileged,
                                 latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg, recovery=recovery,
-                                pushes=pushes, torque_scale=torque_scale, height_scan=scan, meshcat=meshcat, visualizer=visualizer,
+                                pushes=pushes, torque_scale=torque_scale, height_scan=scan, idle_switch=idle_switch,
+                                idle_observation=idle_observation, idle_action=idle_action, meshcat=meshcat,
+                                visualizer=visualizer,
                                 actor_size=observation.size, privileged_size=sum(port.size() for port in parts[1:]))
 

@@ -54,6 +54,7 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, Demultiplexer, Gain, Multiplexer
 
+from leglab.diagrams.go2 import PRIVILEGED_NOMINAL, StationaryPolicy, add_policy_action, add_stationary_policy
 from leglab.diagrams.recording import add_meshcat
 from leglab.errors import UsageError
 from leglab.models.course import COURSE_FILES, CourseConfig, load_course, obstacle_rectangles, terrain_boxes
@@ -75,10 +76,6 @@ from leglab.systems.quadruped.trotting_generator import TrottingGenerator, Trott
 
 
 SLOT_KINDS = ("stand", "prior", "policy", "stationary_policy")
-PRIVILEGED_NOMINAL = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.015]
-"""The critic inputs of leglab.diagrams.go2 (friction, added mass, payload, its position, latency) at nominal."""
-BASE_VELOCITY_SCALE = 2.0
-"""leglab.diagrams.go2's scale of the privileged base velocity."""
 
 
 def _plant_default() -> Go2PlantConfig:
@@ -175,21 +172,6 @@ def course_of(config: Go2CourseConfig) -> CourseConfig:
 
 
 @dataclass
-class StationaryPolicy:
-    """A trained stationary (stand-up) policy of ``leglab train go2 --policy stationary --prior none``, as its
-    env ran it: targets = nominal pose + action_scale * action (12 joints), zero command, no gait phase."""
-
-    act: Callable
-    """Observation (observation_size, the env's layout, unnormalized) -> action (12, in [-1, 1])."""
-    action_scale: float
-    """Joint target per unit action, rad (its env.locomotion.action_scale)."""
-    ema_alphas: list[float]
-    """Its observation EMA coefficients, per agent step (env.locomotion.ema_alphas)."""
-    observation_size: int
-    """Entries of its observation: actor 4 x 45, base velocity (3), privileged (7), any critic heights."""
-
-
-@dataclass
 class Go2CourseHandles:
     """Named systems of the Go2 course diagram."""
 
@@ -238,33 +220,6 @@ class Go2CourseHandles:
     def output(self, root_context, name: str) -> np.ndarray:
         """The value of an exported output port now."""
         return self.diagram.GetOutputPort(name).Eval(root_context)
-
-
-def _add_policy(builder: DiagramBuilder, prefix: str, act: Callable, observation: Go2Observation, state, *, nq: int,
-                nv: int, observation_size: int, period_sec: float) -> PolicyAction:
-    """Feeds ``observation`` (its command and phase inputs connected by the caller) with the plant state and
-    closes its previous-action loop through a PolicyAction of ``act`` on the env's observation layout: [actor,
-    base velocity in B x BASE_VELOCITY_SCALE (3), PRIVILEGED_NOMINAL, zeros up to ``observation_size`` (critic-only
-    entries such as terrain heights: the actor does not see them)]. Systems are named ``prefix`` + their role."""
-    n_privileged = observation_size - observation.size - 3
-    if n_privileged < len(PRIVILEGED_NOMINAL):
-        raise UsageError(f"policy observation size {observation_size} < actor {observation.size} + 3 + "
-                         f"{len(PRIVILEGED_NOMINAL)} privileged entries: not a Go2 policy of this layout")
-    builder.Connect(state, observation.get_plant_state_input_port())
-    base_velocity = builder.AddNamedSystem(f"{prefix}base_velocity_scaled",
-                                           BaseVelocityInBase(nq, nv, scale=BASE_VELOCITY_SCALE))
-    builder.Connect(state, base_velocity.get_input_port())
-    values = np.r_[PRIVILEGED_NOMINAL, np.zeros(n_privileged - len(PRIVILEGED_NOMINAL))]
-    privileged = builder.AddNamedSystem(f"{prefix}privileged", ConstantVectorSource(values))
-    obs_mux = builder.AddNamedSystem(f"{prefix}observation_mux", Multiplexer([observation.size, 3, n_privileged]))
-    builder.Connect(observation.get_observation_output_port(), obs_mux.get_input_port(0))
-    builder.Connect(base_velocity.get_output_port(), obs_mux.get_input_port(1))
-    builder.Connect(privileged.get_output_port(), obs_mux.get_input_port(2))
-    system = builder.AddNamedSystem(f"{prefix}policy", PolicyAction(
-        act, observation_size=observation_size, action_size=observation.action_size, period_sec=period_sec))
-    builder.Connect(obs_mux.get_output_port(), system.get_observation_input_port())
-    builder.Connect(system.get_action_output_port(), observation.get_action_input_port())
-    return system
 
 
 def make_go2_course(config: Go2CourseConfig | None = None, *, meshcat=None, course: CourseConfig | None = None,
@@ -345,7 +300,7 @@ def make_go2_course(config: Go2CourseConfig | None = None, *, meshcat=None, cour
             action_size=n_a, phase_size=2, period_sec=config.agent_period_sec, alphas=tuple(config.ema_alphas)))
         builder.Connect(command, observation.get_command_input_port())
         builder.Connect(tg.get_phase_output_port(), observation.get_phase_input_port())
-        policy_system = _add_policy(builder, "", policy, observation, state, nq=nq, nv=nv,
+        policy_system = add_policy_action(builder, "", policy, observation, state, nq=nq, nv=nv,
                                     observation_size=observation.size + 3 + len(PRIVILEGED_NOMINAL),
                                     period_sec=config.agent_period_sec)
         split = builder.AddNamedSystem("action_split", Demultiplexer([12, 1]))
@@ -363,21 +318,8 @@ def make_go2_course(config: Go2CourseConfig | None = None, *, meshcat=None, cour
         zero_offset = builder.AddNamedSystem("frequency_offset", ConstantVectorSource(np.zeros(1)))
         builder.Connect(zero_offset.get_output_port(), tg.get_frequency_offset_input_port())
     if "stationary_policy" in config.slots:
-        sp = stationary_policy
-        stationary_observation = builder.AddNamedSystem("stationary_observation", Go2Observation(
-            nq=nq, nv=nv, q_indices=go2.q_indices, v_indices=go2.v_indices, q_nominal=go2.q_nominal_joints,
-            action_size=12, phase_size=0, period_sec=config.agent_period_sec, alphas=tuple(sp.ema_alphas)))
-        zero_command = builder.AddNamedSystem("stationary_command", ConstantVectorSource(np.zeros(3)))
-        builder.Connect(zero_command.get_output_port(), stationary_observation.get_command_input_port())
-        stationary_system = _add_policy(builder, "stationary_", sp.act, stationary_observation, state, nq=nq, nv=nv,
-                                        observation_size=sp.observation_size, period_sec=config.agent_period_sec)
-        stationary_scale = builder.AddNamedSystem("stationary_action_scale", Gain(sp.action_scale, 12))
-        builder.Connect(stationary_system.get_action_output_port(), stationary_scale.get_input_port())
-        nominal = builder.AddNamedSystem("stationary_nominal_pose", ConstantVectorSource(go2.q_nominal_joints))
-        stationary_targets = builder.AddNamedSystem("stationary_targets", Adder(2, 12))
-        builder.Connect(nominal.get_output_port(), stationary_targets.get_input_port(0))
-        builder.Connect(stationary_scale.get_output_port(), stationary_targets.get_input_port(1))
-        slot_ports["stationary_policy"] = stationary_targets.get_output_port()
+        stationary_observation, stationary_system, slot_ports["stationary_policy"] = add_stationary_policy(
+            builder, stationary_policy, go2, period_sec=config.agent_period_sec)
 
     selector = builder.AddNamedSystem("locomotion_selector", LocomotionSelector())
     builder.Connect(switcher.get_policy_index_output_port(), selector.get_policy_index_input_port())

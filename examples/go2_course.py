@@ -34,12 +34,11 @@ import torch
 from pydrake.math import RollPitchYaw
 from pydrake.systems.analysis import Simulator
 
-from leglab.config import add_config_flag, load_config, resolve_config
+from leglab.config import add_config_flag, resolve_config
 from leglab.diagrams.go2_course import (Go2CourseConfig, Go2CourseHandles, StationaryPolicy, course_of,
                                         make_go2_course)
 from leglab.diagrams.recording import make_meshcat, save_recording, start_recording
 from leglab.errors import UsageError, check_output_dir, check_output_file
-from leglab.examples.go2 import Go2TaskConfig
 from leglab.examples.stats import mean_interval, wilson_interval
 from leglab.models.course import CourseConfig, section_index
 from leglab.models.terrain import set_ground_pose
@@ -48,7 +47,7 @@ from leglab.systems.autonomy.locomotion_selector import SLOT_NAMES
 from leglab.systems.autonomy.recovery_sequence import NORMAL
 from leglab.systems.quadruped.observation import rotation_wb
 from leglab.training import sb3_runner
-from leglab.training.tasks.go2 import actor_observation_size
+from leglab.training.tasks import go2 as go2_task
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHIPPED_POLICY = os.path.join("training", "policies", "go2", "low_speed_tg.zip")
@@ -150,27 +149,8 @@ def load_policy(path: str):
 
 
 def load_stationary_policy(path: str) -> StationaryPolicy:
-    """The ``stationary_policy`` slot from an SB3 zip and the vecnormalize.pkl (applied to every observation) and
-    config.yaml (action scale, EMAs) beside it; UsageError naming the first missing file, or for a policy that is not
-    a stationary one without the prior."""
-    torch.set_num_threads(1)
-    full = _repo_file("stationary_policy_file", path)
-    folder = os.path.dirname(full)
-    norm, saved = os.path.join(folder, "vecnormalize.pkl"), os.path.join(folder, "config.yaml")
-    for needed in (norm, saved):
-        if not os.path.isfile(needed):
-            raise UsageError(f"stationary_policy_file={path!r}: {needed} is missing (it belongs beside the zip)")
-    env = load_config(Go2TaskConfig, saved).env
-    if env.policy != "stationary" or env.locomotion.prior != "none":
-        raise UsageError(f"stationary_policy_file={path!r}: {saved} trains env.policy={env.policy}, "
-                         f"prior {env.locomotion.prior}; needs a stationary policy with prior none")
-    model = sb3_runner.load_model(full)
-    if model.action_space.shape != (12,) or getattr(model.policy, "actor_size", None) != actor_observation_size(env):
-        raise UsageError(f"stationary_policy_file={path!r}: action {model.action_space.shape}, actor size "
-                         f"{getattr(model.policy, 'actor_size', None)}; needs 12 and {actor_observation_size(env)}")
-    return StationaryPolicy(act=sb3_runner.policy_fn(model, norm), action_scale=env.locomotion.action_scale,
-                            ema_alphas=list(env.locomotion.ema_alphas),
-                            observation_size=int(model.observation_space.shape[0]))
+    """The ``stationary_policy`` slot (leglab.training.tasks.go2.load_stationary_policy)."""
+    return go2_task.load_stationary_policy(path, key="stationary_policy_file")
 
 
 def build(config: Go2CourseRunConfig, *, meshcat=None, course: CourseConfig | None = None) -> Go2CourseHandles:

@@ -32,17 +32,20 @@ standing level on four feet for 1.5 s (its termination reward is then a bonus).
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.geometry import RoleAssign
 from pydrake.multibody.plant import CoulombFriction
 from pydrake.multibody.tree import SpatialInertia, UnitInertia
 
 import gymnasium as gym
 
-from leglab.config import Check, validate_config
-from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, make_go2_locomotion
+from leglab.config import Check, resolve_annotations, validate_config
+from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, StationaryPolicy, make_go2_locomotion
+from leglab.errors import UsageError
 from leglab.models.go2 import TerrainBox, standing_positions
 from leglab.models.terrain import set_ground_pose
 from leglab.systems.autonomy.recovery_sequence import FOLDED_POSE
@@ -50,8 +53,12 @@ from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.quadruped.height_scan import HeightScanConfig
 from leglab.systems.quadruped.observation import rotation_wb
 from leglab.systems.quadruped.reward_terms import TERM_INDEX, TERMS
+from leglab.training import sb3_runner
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.policies import shipped_policy_dir
+
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+"""The folder of leglab's top-level package: relative policy paths are found from it too."""
 
 ENV_ID = "leglab/Go2Velocity-v0"
 POLICIES = ("low_speed", "high_speed", "stationary")
@@ -246,11 +253,17 @@ class Go2EnvConfig:
     initial_joint_noise_rad: float = 0.05
     """Uniform noise on the nominal joint angles at reset, rad (walking policies)."""
     idle_probability: float = 0.0
-    """The paper's idle-period trick: with this probability a reset first runs an idle period (the paper: 0.05
-    for the low-speed policy, under its trained stationary policy). No stationary policy is trained here yet, so
-    the idle controller is the zero action: the trotting prior alone with --prior tg, the nominal pose without."""
+    """The paper's idle-period trick (Sec. 5.1.4): with this probability a reset first runs an idle period (the
+    paper: 0.05 for the low-speed policy), in which ``idle_policy`` moves the robot; what the policy in training
+    would have observed then is discarded (its observation EMAs and reward memory restart after it), the episode's
+    pushes are shifted by it, and its first command period is shortened by it."""
     idle_max_sec: float = 2.0
     """Longest idle period, s (uniform in [0, idle_max_sec])."""
+    idle_policy: str = ""
+    """The idle periods' controller: a stationary policy's zip of ``leglab train go2 --policy stationary --prior
+    none`` (its vecnormalize.pkl and config.yaml beside it; e.g. training/policies/go2/stationary/model.zip) as the
+    paper does; "" holds the zero action instead (the trotting prior alone with --prior tg, the nominal pose
+    without)."""
     stand_up_hold_sec: float = 1.5
     """Stationary policy: standing level on four feet this long ends the episode (the paper: 1.5 s)."""
     fallen_start_height_m: float = 0.35
@@ -415,19 +428,34 @@ class Go2Task:
             h.tg.set_phase(h.tg.GetMyMutableContextFromRoot(context), rng.uniform(0, 2 * np.pi))
         if h.recovery is not None:  # the episode starts fallen: the recovery prior starts at once
             h.recovery.start(h.recovery.GetMyMutableContextFromRoot(context))
-        if h.pushes is not None:
-            h.pushes.set_pushes(h.pushes.GetMyMutableContextFromRoot(context), self.draw_pushes(rng))
+        pushes = self.draw_pushes(rng) if h.pushes is not None else []
         h.observation.reset(h.observation.GetMyMutableContextFromRoot(context))
         h.rewards.reset(h.rewards.GetMyMutableContextFromRoot(context))
         self.last_reason = ""
         self.last_weighted = np.zeros(len(TERMS))
         self.stand_time = 0.0
+        idle_steps = 0
         if c.idle_probability > 0 and rng.uniform() < c.idle_probability:
-            idle = rng.uniform(0.0, c.idle_max_sec)
-            steps = int(round(idle / self.dt))
-            if steps > 0:
-                simulator.Initialize()
-                simulator.AdvanceTo(context.get_time() + steps * self.dt)
+            idle_steps = int(round(rng.uniform(0.0, c.idle_max_sec) / self.dt))
+        if h.pushes is not None:
+            shift = idle_steps * self.dt
+            h.pushes.set_pushes(h.pushes.GetMyMutableContextFromRoot(context),
+                                [dataclasses.replace(p, start_sec=p.start_sec + shift) for p in pushes])
+        if idle_steps > 0:
+            self.idle(simulator, context, idle_steps)
+
+    def idle(self, simulator, context, steps: int) -> None:
+        """An idle period of ``steps`` agent steps under the idle policy (or the zero action); then the policy in
+        training starts from that state with fresh observation EMAs and reward memory."""
+        h = self.handles
+        if h.idle_switch is not None:
+            h.set_idle(context, True)
+        simulator.Initialize()
+        simulator.AdvanceTo(context.get_time() + steps * self.dt)
+        if h.idle_switch is not None:
+            h.set_idle(context, False)
+        h.observation.reset(h.observation.GetMyMutableContextFromRoot(context))
+        h.rewards.reset(h.rewards.GetMyMutableContextFromRoot(context))
 
     def draw_commands(self, rng: np.random.Generator) -> np.ndarray:
         c = self.config
@@ -539,7 +567,9 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
     config = dataclasses.replace(config, locomotion=dataclasses.replace(
         loco, push_slots=max(loco.push_slots, config.pushes_per_episode), plant=plant,
         torque_scaling=loco.torque_scaling or uses_torque_multiplier(config)))
-    handles = make_go2_locomotion(config.locomotion, meshcat=meshcat, heights=config.critic_heights)
+    idle_policy = load_stationary_policy(config.idle_policy) if config.idle_policy else None
+    handles = make_go2_locomotion(config.locomotion, meshcat=meshcat, heights=config.critic_heights,
+                                  idle_policy=idle_policy)
     task = Go2Task(config, handles)
     return DrakeEnv(
         handles.diagram, action_port="action", observation_port="observation", reward=task.reward,
@@ -547,6 +577,35 @@ def make_env(config: Go2EnvConfig | None = None, *, meshcat=None, render_mode: s
         termination=task.termination, reset_handler=task.reset, info_handler=task.info,
         action_space=gym.spaces.Box(-1.0, 1.0, (config.locomotion.action_size,), np.float32), render_mode=render_mode,
         visualizer=handles.visualizer, meshcat=handles.meshcat, handles=handles, task=task)
+
+
+def load_stationary_policy(path: str, key: str = "env.idle_policy") -> StationaryPolicy:
+    """A stationary policy (``leglab train go2 --policy stationary --prior none``) from its SB3 zip and the
+    vecnormalize.pkl (applied to every observation) and config.yaml (action scale, EMAs) beside it; ``path`` as
+    given or from the repository root. UsageError naming ``key`` for a missing file, or a policy that is not a
+    stationary one without the prior."""
+    import torch
+    torch.set_num_threads(1)
+    full = path if os.path.isabs(path) or os.path.exists(path) else os.path.join(REPO_ROOT, path)
+    if not os.path.isfile(full):
+        raise UsageError(f"{key}={path!r}: no such file")
+    folder = os.path.dirname(full)
+    norm, saved = os.path.join(folder, "vecnormalize.pkl"), os.path.join(folder, "config.yaml")
+    for needed in (norm, saved):
+        if not os.path.isfile(needed):
+            raise UsageError(f"{key}={path!r}: {needed} is missing (it belongs beside the zip)")
+    resolve_annotations(Go2EnvConfig)
+    env = yaml_load_typed(schema=Go2EnvConfig, filename=saved, child_name="env", defaults=Go2EnvConfig())
+    if env.policy != "stationary" or env.locomotion.prior != "none":
+        raise UsageError(f"{key}={path!r}: {saved} trains env.policy={env.policy}, prior {env.locomotion.prior}; "
+                         "needs a stationary policy with prior none")
+    model = sb3_runner.load_model(full)
+    if model.action_space.shape != (12,) or getattr(model.policy, "actor_size", None) != actor_observation_size(env):
+        raise UsageError(f"{key}={path!r}: action {model.action_space.shape}, actor size "
+                         f"{getattr(model.policy, 'actor_size', None)}; needs 12 and {actor_observation_size(env)}")
+    return StationaryPolicy(act=sb3_runner.policy_fn(model, norm), action_scale=env.locomotion.action_scale,
+                            ema_alphas=list(env.locomotion.ema_alphas),
+                            observation_size=int(model.observation_space.shape[0]))
 
 
 def actor_observation_size(config: Go2EnvConfig) -> int:
