@@ -100,12 +100,21 @@ def test_randomization_reaches_the_plant(env):
     mu = inspector.GetProximityProperties(ground).GetProperty("material", "coulomb_friction")
     assert mu.static_friction() == pytest.approx(d["friction"])
     assert h.latency.delay(h.latency.GetMyContextFromRoot(env.context)) == pytest.approx(d["latency_sec"])
-    assert 0.015 <= d["latency_sec"] <= 0.035 and 0.05 <= d["friction"] <= 1.5
+    assert 0.015 <= d["latency_sec"] <= 0.035 and 0.175 <= d["friction"] <= 0.9  # the paper's contact friction
+
+
+def test_drawn_friction_is_averaged_with_the_terrains_as_in_legged_gym():
+    """Table 5's [0.05, 1.5] is the robot's friction in Legged Gym; PhysX averages it with the terrain's 0.3: the
+    paper's "between 0.175 and 0.9". ``direct`` (the earlier runs) gives the drawn value to the contacts."""
+    r = Go2EnvConfig().randomization
+    assert (r.contact_friction(0.05), r.contact_friction(1.5)) == pytest.approx((0.175, 0.9))
+    direct = dataclasses.replace(r, friction_combine="direct")
+    assert direct.contact_friction(0.05) == 0.05
 
 
 def test_stage_two_torque_multiplier_scales_the_pd_torque():
-    """Stage 2 draws the paper's torque multiplier into a PdTorqueScale; the standing robot's PD sag (gravity over
-    the PD stiffness) grows as 1/m, so the PD torque is m times that of the same joint error."""
+    """Stage 2 draws the paper's torque multiplier into a PdTorqueScale: standing still, the PD's torque over its
+    joint error (its effective stiffness) is m times Kp on the loaded joints."""
     config = _config(stage=2, episode_time_sec=2.0)
     config.locomotion.prior = "none"
     env = make_env(config)
@@ -118,17 +127,21 @@ def test_stage_two_torque_multiplier_scales_the_pd_torque():
             draws[-1]
     assert all(0.95 <= m <= 1.05 for m in draws) and len(set(draws)) == 5
 
-    def sag(m):
+    def stiffness(m):
         env.reset(seed=3)
         env.handles.set_torque_scale(env.context, m)
         for _ in range(75):  # 1.5 s standing still
             env.step(np.zeros(env.action_space.shape, np.float32))
         h = env.handles
-        q = h.plant.GetPositions(h.plant_context(env.context))[h.go2.q_indices]
-        target = h.diagram.GetOutputPort("joint_targets").Eval(env.context)
-        return np.abs(target - q)[[1, 2, 4, 5, 7, 8, 10, 11]].mean()  # thighs and calves: the loaded joints
+        pc = h.plant_context(env.context)
+        error = h.diagram.GetOutputPort("joint_targets").Eval(env.context) - h.plant.GetPositions(pc)[h.go2.q_indices]
+        torque = h.plant.get_net_actuation_output_port(h.go2.model).Eval(pc)
+        loaded = [1, 2, 4, 5, 7, 8, 10, 11]  # thighs and calves
+        return np.mean(torque[loaded] / error[loaded])
 
-    assert sag(0.5) / sag(1.0) == pytest.approx(2.0, rel=0.1)
+    kp = config.locomotion.plant.pd_kp
+    assert stiffness(1.0) == pytest.approx(kp, rel=0.15)
+    assert stiffness(0.5) / stiffness(1.0) == pytest.approx(0.5, rel=0.05)
 
 
 def test_action_latency_delays_by_the_parameter():

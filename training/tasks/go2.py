@@ -110,6 +110,10 @@ def reward_weights(policy: str, stage: int, overrides: dict[str, float] | None =
     return weights
 
 
+FRICTION_COMBINES = ("average", "direct")
+"""How a drawn friction becomes the contacts' (Go2RandomizationConfig.friction_combine)."""
+
+
 @dataclass
 class Go2RandomizationConfig:
     """Domain randomization per episode (the QRC 2024 Go2 paper's Table 5); ranges are [low, high]."""
@@ -119,7 +123,15 @@ class Go2RandomizationConfig:
     added_mass_kg: list[float] = field(default_factory=lambda: [-1.0, 5.0])
     """Mass added to the base at its centre of mass, kg."""
     friction: list[float] = field(default_factory=lambda: [0.05, 1.5])
-    """Coulomb friction of every contact, dimensionless."""
+    """Coulomb friction drawn per episode (Table 5; in Legged Gym, which the paper used, the robot's), dimensionless.
+    Every contact gets one value made from it by ``friction_combine``."""
+    friction_combine: str = "average"
+    """``average``: the contacts get (drawn + terrain_friction) / 2, as PhysX's default combine mode makes it in
+    Legged Gym: the paper's own text says "we varied the coefficient of friction between 0.175 and 0.9", which is
+    (0.05 + 0.3) / 2 to (1.5 + 0.3) / 2. ``direct``: the drawn value itself (leglab's Go2 runs before this key:
+    contact friction down to 0.05, where a 10 deg slope, tan = 0.18, cannot be stood on)."""
+    terrain_friction: float = 0.3
+    """The terrain's friction that ``average`` combines with (the paper's, from its 0.175-0.9)."""
     payload_kg: list[float] = field(default_factory=lambda: [0.0, 1.0])
     """Point-mass payload on the base, kg."""
     payload_position_m: float = 0.1
@@ -135,6 +147,12 @@ class Go2RandomizationConfig:
                                 ("torque_multiplier", 0.1, 10.0), ("latency_sec", 0.0, 0.2)):
             check.interval(name, low, high)
         check.range("payload_position_m", 0.0, 0.5)
+        check.choice("friction_combine", FRICTION_COMBINES)
+        check.range("terrain_friction", 0.0, 5.0)
+
+    def contact_friction(self, drawn: float) -> float:
+        """The friction every contact gets for a drawn ``friction`` (see ``friction_combine``)."""
+        return 0.5 * (drawn + self.terrain_friction) if self.friction_combine == "average" else drawn
 
 
 TERRAINS = ("flat", "slope", "steps", "obstacles", "mixed")
@@ -371,7 +389,7 @@ class Go2Task:
         r = c.randomization
         stage2 = c.stage == 2
         if r.enabled:
-            draw = dict(friction=rng.uniform(*r.friction), added_mass_kg=rng.uniform(*r.added_mass_kg),
+            draw = dict(friction=r.contact_friction(rng.uniform(*r.friction)), added_mass_kg=rng.uniform(*r.added_mass_kg),
                         payload_kg=rng.uniform(*r.payload_kg),
                         payload_x_m=rng.uniform(-r.payload_position_m, r.payload_position_m),
                         payload_y_m=rng.uniform(-r.payload_position_m, r.payload_position_m),

@@ -102,6 +102,8 @@ env:
     enabled: true
     added_mass_kg: [-1.0, 5.0]
     friction: [0.05, 1.5]
+    friction_combine: direct
+    terrain_friction: 0.3
     payload_kg: [0.0, 1.0]
     payload_position_m: 0.1
     torque_multiplier: [0.95, 1.05]
