@@ -237,10 +237,14 @@ GO2_CONTINUED_FROM_STEPS = 401408
 """Agent steps of that checkpoint (the x offset of the continued run's learning curve)."""
 GO2_ROBUST_POLICY = os.path.join(shipped_policy_dir("go2"), "low_speed_robust", "model.zip")
 """The continued policy trained on on the box stairs with pushes (``--init-from`` the continued policy)."""
+GO2_MIXED_POLICY = os.path.join(shipped_policy_dir("go2"), "low_speed_mixed", "model.zip")
+"""The stairs + pushes policy trained on on the mixed terrain, then with idle periods and the paper's friction."""
 GO2_HIGH_SPEED_POLICY = os.path.join(shipped_policy_dir("go2"), "high_speed", "model.zip")
 """The high-speed policy: the continued low-speed policy trained on with commands up to 2 m/s (the paper's way)."""
 GO2_FLAT = ["--set", "env.terrain.kind=flat"]
 """Flat ground for a row (a shipped policy is evaluated in its own config's terrain otherwise)."""
+GO2_PAPER_FRICTION = ["--set", "env.randomization.friction_combine=average"]
+"""Every policy evaluated in the paper's contact friction, 0.175-0.9 (the earlier runs' configs say direct)."""
 GO2_HIGH_SPEED_COMMANDS = ["--set", "env.command_vx=[-2.0, 2.0]"]
 """The high-speed evaluation's commands: v_x in [-2, 2] m/s (v_y in [-0.5, 0.5], w_z in [-1, 1] as the goal's)."""
 
@@ -253,7 +257,7 @@ def _go2_runs(who: dict[str, str], commands: list[list[str]]):
     def run(extra: list[str]) -> dict:
         results = {}
         for name, file in who.items():
-            argv = ["eval", "go2", "--policy-file", file, *extra, "--seed", "0"]
+            argv = ["eval", "go2", "--policy-file", file, *extra, *GO2_PAPER_FRICTION, "--seed", "0"]
             results[name] = _go2_eval(argv)
             commands.append(argv)
         return results
@@ -284,11 +288,13 @@ def _go2_tracking_rows(tracking: dict, first: str, cells) -> list[str]:
 
 def go2(quick: bool, scratch: str) -> tuple[list[list[str]], str]:
     """The trotting prior alone, the shipped low-speed policies (prior + residual: 401 k steps, trained on to 1.6 M,
-    then on stairs with pushes) and PPO from scratch at 401 k steps, on the same seeded episodes: tracking per speed
-    bin, 100 pushes, and the rough terrains; the runs' learning curves in docs/ (not quick)."""
+    then on stairs with pushes, then on the mixed terrain with idle periods) and PPO from scratch at 401 k steps, on
+    the same seeded episodes in the paper's friction: tracking per speed bin, 100 pushes, and the rough terrains; the
+    runs' learning curves in docs/ (not quick)."""
     who = {"prior alone": "prior", "prior + residual": os.path.join(shipped_policy_dir("go2"), "low_speed_tg.zip"),
            "PPO from scratch": GO2_SCRATCH_POLICY, "prior + residual, trained on": GO2_CONTINUED_POLICY,
-           "the same, then stairs + pushes": GO2_ROBUST_POLICY}
+           "the same, then stairs + pushes": GO2_ROBUST_POLICY,
+           "the same, then mixed terrain and idle periods": GO2_MIXED_POLICY}
     episodes, seconds = ("2", "2") if quick else ("20", "10")
     commands: list[list[str]] = []
     run, cells = _go2_runs(who, commands)

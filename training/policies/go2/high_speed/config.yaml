@@ -1,7 +1,7 @@
-# env_id: leglab/Go2Velocity-v0  seed: 0  git_sha: 5cfa13092c4ae586f7d32c7afa952e4514055fbe
+# env_id: leglab/Go2Velocity-v0  seed: 0  git_sha: 506e49c12ed8a92886d4a96bf6cf262cd6be93a6
 train:
   algo: ppo
-  total_steps: 600000
+  total_steps: 1000000
   envs: 2
   seed: 0
   eval_every: 0
@@ -26,6 +26,7 @@ train:
   out: out/go2/high_speed_tg
   progress: false
   torch_threads: 1
+  worker_timeout_sec: 600.0
   fused_optimizer: false
 env:
   policy: high_speed
@@ -38,6 +39,7 @@ env:
       ground_friction: 1.0
       self_collisions: false
       terrain_boxes: []
+      ground_collision: halfspace
     agent_period_sec: 0.02
     prior: tg
     tg:
@@ -111,6 +113,8 @@ env:
     latency_sec: [0.015, 0.035]
   terrain:
     kind: flat
+    mixed_kinds: [flat, slope, steps]
+    mixed_steps_at_m: [60.0, 0.0]
     slope_deg: [0.0, 10.0]
     step_height_m: 0.05
     step_depth_m: 0.3
