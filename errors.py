@@ -23,7 +23,7 @@ class SimulationFailure(RuntimeError):
 
 class WorkerFailure(RuntimeError):
     """A vector env's worker process died or stopped answering (``leglab.training.watched_vec_env``): one line,
-    exit 1; a training run then says which checkpoint it resumes from."""
+    exit 4; a training run then says which checkpoint it resumes from."""
 
 
 class ResourceUnavailable(RuntimeError):

@@ -1,14 +1,14 @@
-# env_id: leglab/Go2Velocity-v0  seed: 0  git_sha: 548097402aa0c7bc0855f3d8f5e091981d298c32
+# env_id: leglab/Go2Velocity-v0  seed: 0  git_sha: 10af015cedfb5c7f591afc6fb6c46d7db836ed90
 train:
   algo: ppo
-  total_steps: 1000000
+  total_steps: 400000
   envs: 2
   seed: 0
   eval_every: 0
   eval_episodes: 5
   checkpoint_every: 50000
   keep_checkpoints: 0
-  init_from: out/go2/low_speed_robust/checkpoints/step_000600064
+  init_from: out/go2/low_speed_idle/checkpoints/step_000051200
   net_arch: [128, 256, 128]
   learning_rate: 0.0001
   gamma: 0.99
@@ -23,9 +23,10 @@ train:
   action_noise: 0.1
   normalize_observations: true
   normalize_rewards: false
-  out: out/go2/low_speed_mixed3
+  out: out/go2/low_speed_paper
   progress: false
   torch_threads: 1
+  worker_timeout_sec: 600.0
   fused_optimizer: false
 env:
   policy: low_speed
@@ -104,7 +105,7 @@ env:
     enabled: true
     added_mass_kg: [-1.0, 5.0]
     friction: [0.05, 1.5]
-    friction_combine: direct
+    friction_combine: average
     terrain_friction: 0.3
     payload_kg: [0.0, 1.0]
     payload_position_m: 0.1
@@ -130,8 +131,9 @@ env:
   terminate_on_fall: true
   terminate_on_base_contact: true
   initial_joint_noise_rad: 0.05
-  idle_probability: 0.0
+  idle_probability: 0.05
   idle_max_sec: 2.0
+  idle_policy: training/policies/go2/stationary/model.zip
   stand_up_hold_sec: 1.5
   fallen_start_height_m: 0.35
   fallen_start_blend: 0.5
