@@ -214,6 +214,9 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--plots", metavar="DIR", help="write commanded vs measured velocity plots of episode 0")
     parser.add_argument("--command", metavar="VX,VY,WZ", help="one fixed command for every episode (default: drawn "
                                                               "per episode over the goal's ranges)")
+    parser.add_argument("--per-episode", action="store_true",
+                        help="also print each episode: its seed, command, end and randomization draw (contact "
+                             "friction, added mass, payload, latency, terrain)")
     _env_flags(parser)
 
 
@@ -279,6 +282,8 @@ def evaluate(args) -> int:
     print(f"{ENV_ID} {args.policy_file}  policy {env_config.policy}  prior {env_config.locomotion.prior}  "
           f"{args.episodes} episodes of {args.episode_sec:g} s, seed {args.seed}, pushes/episode {args.pushes}")
     print(format_evaluation(stats, stationary=env_config.policy == "stationary"))
+    if args.per_episode:
+        print(format_episodes(stats, args.seed))
     if args.plots:
         for path in write_plots(stats["trace"], args.plots):
             print(f"wrote {path}")
@@ -315,7 +320,8 @@ def run_evaluation(env: DrakeEnv, act, episodes: int, seed: int) -> dict:
         e = np.array(errs) if errs else np.full((1, 3), np.nan)
         rows.append(dict(command=cmd, rmse_xy=float(np.sqrt(np.mean(np.sum(e[:, :2] ** 2, axis=1)))),
                          rmse_wz=float(np.sqrt(np.mean(e[:, 2] ** 2))), fall=falls, reason=info["reason"],
-                         time=float(info["time"]), pushes=int(env.task.config.pushes_per_episode)))
+                         time=float(info["time"]), pushes=int(env.task.config.pushes_per_episode),
+                         draw=dict(env.task.draw), terrain=env.task.terrain_kind))
         if i == 0:
             trace = dict(t=np.array(t_list), measured=np.array(meas), command=cmd)
     return dict(rows=rows, trace=trace)
@@ -346,6 +352,19 @@ def format_evaluation(stats: dict, stationary: bool = False) -> str:
         when = f", mean time to stand {np.mean(up):.2f} s" if up else ""
         lines.append(f"stood up: {len(up)}/{len(rows)} = {100 * len(up) / len(rows):.0f} % "
                      f"[{100 * lo:.0f}, {100 * hi:.0f}] (95 % Wilson){when}")
+    return "\n".join(lines)
+
+
+def format_episodes(stats: dict, seed: int) -> str:
+    """One line per episode: its reset seed, command, end (reason and time) and randomization draw."""
+    lines = ["seed    command vx vy wz       end                RMSE v_xy   friction   mass+ kg   payload kg   "
+             "latency ms   terrain"]
+    for i, r in enumerate(stats["rows"]):
+        d, c = r["draw"], r["command"]
+        terrain = r["terrain"] + (f" {np.degrees(d['slope_rad']):.1f} deg" if "slope_rad" in d else "")
+        lines.append(f"{seed + i:<7d} {c[0]:5.2f} {c[1]:5.2f} {c[2]:5.2f}     {r['reason'] or 'running':12s} "
+                     f"{r['time']:5.2f} s  {r['rmse_xy']:9.3f}   {d['friction']:8.3f}   {d['added_mass_kg']:8.2f}   "
+                     f"{d['payload_kg']:10.2f}   {1000 * d['latency_sec']:10.0f}   {terrain}")
     return "\n".join(lines)
 
 

@@ -16,6 +16,20 @@ def test_eval_prior_prints_bins_and_plots(tmp_path, capsys):
     assert os.path.isfile(tmp_path / "go2_velocity_tracking.png")
 
 
+def test_eval_per_episode_names_each_episode_and_its_draw(capsys):
+    rc = main(["eval", "go2", "--policy-file", "prior", "--episodes", "2", "--episode-sec", "0.5", "--seed", "7",
+               "--per-episode", "--set", "env.terrain.kind=slope"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    lines = out.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("seed    command"))
+    rows = lines[header + 1:header + 3]
+    assert [row.split()[0] for row in rows] == ["7", "8"]
+    for row in rows:
+        friction = float(row.split()[8])
+        assert 0.175 <= friction <= 0.9 and "slope" in row and "deg" in row  # the paper's contact friction
+
+
 def test_bad_command_is_a_usage_error(capsys):
     assert main(["eval", "go2", "--policy-file", "prior", "--command", "1,2"]) == 2
     assert "vx,vy,wz" in capsys.readouterr().err
