@@ -176,13 +176,13 @@ def add_policy_action(builder: DiagramBuilder, prefix: str, act: Callable, obser
 def add_stationary_policy(builder: DiagramBuilder, sp: StationaryPolicy, go2: Go2Handles, *, period_sec: float,
                           gated: bool = False):
     """The ``stationary_`` systems running ``sp`` on ``go2``: its own Go2Observation (zero command, no phase, its
-    EMAs), PolicyAction and targets = nominal pose + its action_scale * action. Returns (observation, policy
-    action, joint targets output port)."""
+    EMAs), PolicyAction and targets = nominal pose + its action_scale * action; with ``gated`` both have an
+    ``enabled`` input (the caller connects it). Returns (observation, policy action, joint targets output port)."""
     plant = go2.plant
     nq, nv = plant.num_positions(), plant.num_velocities()
     observation = builder.AddNamedSystem("stationary_observation", Go2Observation(
         nq=nq, nv=nv, q_indices=go2.q_indices, v_indices=go2.v_indices, q_nominal=go2.q_nominal_joints,
-        action_size=12, phase_size=0, period_sec=period_sec, alphas=tuple(sp.ema_alphas)))
+        action_size=12, phase_size=0, period_sec=period_sec, alphas=tuple(sp.ema_alphas), gated=gated))
     zero_command = builder.AddNamedSystem("stationary_command", ConstantVectorSource(np.zeros(3)))
     builder.Connect(zero_command.get_output_port(), observation.get_command_input_port())
     action = add_policy_action(builder, "stationary_", sp.act, observation, plant.get_state_output_port(), nq=nq,
@@ -324,7 +324,8 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
         idle_switch = builder.AddNamedSystem("idle_switch", IdleSwitch(12))
         builder.Connect(targets_port, idle_switch.get_policy_targets_input_port())
         builder.Connect(idle_targets, idle_switch.get_idle_targets_input_port())
-        builder.Connect(idle_switch.get_idle_active_output_port(), idle_action.get_enabled_input_port())
+        for gated in (idle_action, idle_observation):  # both work only during idle periods
+            builder.Connect(idle_switch.get_idle_active_output_port(), gated.get_enabled_input_port())
         targets_port = idle_switch.get_joint_targets_output_port()
     desired = builder.AddNamedSystem("desired_state", Multiplexer([12, 12]))
     builder.Connect(targets_port, desired.get_input_port(0))

@@ -25,6 +25,8 @@ Ports:
   input  command      3        [vx, vy, wz] (m/s, rad/s)
   input  action       n_a      the policy action (normalized)
   input  phase        2        [sin, cos] of the trotting phase (only when phase_size = 2)
+  input  enabled      1        update the EMAs (> 0.5) or hold them (only with ``gated``: an observation read
+                               only now and then, e.g. the idle policy's, reset when it starts being read)
   output observation  4 n_s    [s_t, ema(alpha_1), ema(alpha_2), ema(alpha_3)]
 """
 
@@ -55,7 +57,7 @@ class Go2Observation(LeafSystem):
 
     def __init__(self, *, nq: int, nv: int, q_indices: np.ndarray, v_indices: np.ndarray,
                  q_nominal: np.ndarray, action_size: int, phase_size: int = 0, period_sec: float = 0.02,
-                 alphas: tuple[float, ...] = (0.5, 0.8, 0.95)):
+                 alphas: tuple[float, ...] = (0.5, 0.8, 0.95), gated: bool = False):
         super().__init__()
         self.nq, self.nv = int(nq), int(nv)
         self.q_indices = np.asarray(q_indices, int)
@@ -70,6 +72,7 @@ class Go2Observation(LeafSystem):
         self._command = self.DeclareVectorInputPort("command", 3)
         self._action = self.DeclareVectorInputPort("action", self.action_size)
         self._phase = self.DeclareVectorInputPort("phase", self.phase_size) if self.phase_size else None
+        self._enabled = self.DeclareVectorInputPort("enabled", 1) if gated else None
         # memory: [ema_1 .. ema_m, previous action]
         self._memory = self.DeclareDiscreteState(self.single_size * len(self.alphas) + self.action_size)
         self.DeclarePeriodicDiscreteUpdateEvent(float(period_sec), 0.0, self._update)
@@ -89,6 +92,10 @@ class Go2Observation(LeafSystem):
 
     def get_observation_output_port(self):
         return self._output
+
+    def get_enabled_input_port(self):
+        """The gate of the EMA updates (only with ``gated``)."""
+        return self._enabled
 
     def current(self, context, previous_action: np.ndarray) -> np.ndarray:
         """s_t from the current plant state and inputs, with the given previous action."""
@@ -117,6 +124,8 @@ class Go2Observation(LeafSystem):
         context.SetDiscreteState(self._memory, np.concatenate([np.tile(s, m), np.zeros(self.action_size)]))
 
     def _update(self, context, discrete_state) -> None:
+        if self._enabled is not None and self._enabled.Eval(context)[0] <= 0.5:
+            return
         _, emas = self._stacked(context)
         discrete_state.get_mutable_vector(self._memory).SetFromVector(
             np.concatenate([emas.ravel(), self._action.Eval(context)]))
