@@ -443,7 +443,9 @@ class Go2Task:
         plant.SetPositions(pc, q)
         plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
         if h.tg is not None:
-            h.tg.set_phase(h.tg.GetMyMutableContextFromRoot(context), rng.uniform(0, 2 * np.pi))
+            tg_context = h.tg.GetMyMutableContextFromRoot(context)
+            h.tg.set_followed_command(tg_context)  # at rest (matters with tg.max_command_rate)
+            h.tg.set_phase(tg_context, rng.uniform(0, 2 * np.pi))
         if h.recovery is not None:  # the episode starts fallen: the recovery prior starts at once
             h.recovery.start(h.recovery.GetMyMutableContextFromRoot(context))
         pushes = self.draw_pushes(rng) if h.pushes is not None else []
@@ -472,6 +474,8 @@ class Go2Task:
         simulator.AdvanceTo(context.get_time() + steps * self.dt)
         if h.idle_switch is not None:
             h.set_idle(context, False)
+        if h.tg is not None:  # the robot stood still: a rate-limited command starts again from rest
+            h.tg.set_followed_command(h.tg.GetMyMutableContextFromRoot(context))
         h.observation.reset(h.observation.GetMyMutableContextFromRoot(context))
         h.rewards.reset(h.rewards.GetMyMutableContextFromRoot(context))
 
