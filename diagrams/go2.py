@@ -29,7 +29,9 @@ Exported ports (names are the contract of ``leglab/Go2Velocity-v0``):
 | ``push_force`` | 3 | the push on the base now, N (only with push_slots > 0) |
 
 The command (3: vx, vy in m/s, wz in rad/s) comes from a CommandSchedule whose commands are a Context
-parameter (``set_command``); the domain-randomization values shown to the critic are another (``set_privileged``).
+parameter (``set_command``); with ``max_command_rate`` a CommandRateLimiter after it gives the prior, the
+observation and the reward the rate-limited command (``reset_followed_command``; ``get_command`` stays the
+schedule's); the domain-randomization values shown to the critic are another (``set_privileged``).
 HeightScan computes the terrain heights from the plant's terrain boxes and the ground body's pose (X_WG, a
 Context parameter of the plant re-tilted per episode), so they follow every terrain the plant holds.
 """
@@ -52,6 +54,7 @@ from leglab.systems.autonomy.policy_action import PolicyAction
 from leglab.systems.autonomy.recovery_sequence import RecoveryConfig, RecoverySequence
 from leglab.systems.disturbances.scheduled_push import ScheduledPushSource
 from leglab.systems.quadruped.action_latency import ActionLatency
+from leglab.systems.quadruped.command_rate_limiter import CommandRateLimiter
 from leglab.systems.quadruped.command_schedule import CommandSchedule
 from leglab.systems.quadruped.fall_detector import FallDetector
 from leglab.systems.quadruped.height_scan import HeightScan, HeightScanConfig
@@ -101,6 +104,10 @@ class Go2LocomotionConfig:
     """Commands change every this many seconds of an episode (legged_gym: 10), s."""
     command_count: int = 4
     """Commands held per episode (the last one stays after command_count periods)."""
+    max_command_rate: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    """Rate limit of the command the prior, the policy and the reward follow, [vx (m/s^2), vy (m/s^2), wz
+    (rad/s^2)] (a CommandRateLimiter after the schedule, starting from rest); all 0: none, the schedule's command
+    as it is. A blind trot that sets off at the commanded speed at once slips on a low-friction floor."""
     push_slots: int = 0
     """Pushes on the base one episode can hold (0: no push source in the diagram)."""
     torque_scaling: bool = False
@@ -119,6 +126,11 @@ class Go2LocomotionConfig:
         check.range("command_period_sec", 0.1, None)
         check.range("command_count", 1, 100)
         check.range("push_slots", 0, 1000)
+        check.range("max_command_rate", 0.0, 100.0)
+        if len(self.max_command_rate) != 3:
+            check.fail("max_command_rate", "needs 3 rates [vx (m/s^2), vy (m/s^2), wz (rad/s^2)]")
+        if any(r > 0 for r in self.max_command_rate) and not all(r > 0 for r in self.max_command_rate):
+            check.fail("max_command_rate", "needs all three rates > 0, or all 0 (no limit)")
         if len(self.ema_alphas) != 3:
             check.fail("ema_alphas", "needs three values (the paper's three EMAs)")
         ratio = self.agent_period_sec / self.plant.time_step
@@ -212,6 +224,8 @@ class Go2LocomotionHandles:
     tg: TrottingGenerator | None = None
     recovery: RecoverySequence | None = None
     """The recovery prior (prior "recovery")."""
+    command_limiter: CommandRateLimiter | None = None
+    """The command's rate limit (only with ``max_command_rate``)."""
     pushes: ScheduledPushSource | None = None
     torque_scale: PdTorqueScale | None = None
     """The PD torque multiplier (only with ``torque_scaling``)."""
@@ -241,8 +255,13 @@ class Go2LocomotionHandles:
         self.command.set_commands(self.command.GetMyMutableContextFromRoot(root_context), commands)
 
     def get_command(self, root_context) -> np.ndarray:
-        """The command at the context's time."""
+        """The command at the context's time (the schedule's, before any rate limit)."""
         return self.command.get_command_output_port().Eval(self.command.GetMyContextFromRoot(root_context))
+
+    def reset_followed_command(self, root_context) -> None:
+        """The rate-limited command starts again from rest (zero); nothing without ``max_command_rate``."""
+        if self.command_limiter is not None:
+            self.command_limiter.set_command(self.command_limiter.GetMyMutableContextFromRoot(root_context))
 
     def set_torque_scale(self, root_context, scale: float) -> None:
         """Scales the joint PD torque by ``scale`` (needs ``torque_scaling``)."""
@@ -282,6 +301,12 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
 
     command = builder.AddNamedSystem("command", CommandSchedule(period_sec=config.command_period_sec,
                                                                 count=config.command_count))
+    command_port, limiter = command.get_output_port(), None
+    if any(r > 0 for r in config.max_command_rate):
+        limiter = builder.AddNamedSystem("command_rate_limiter", CommandRateLimiter(
+            config.max_command_rate, period_sec=config.plant.time_step))
+        builder.Connect(command_port, limiter.get_command_input_port())
+        command_port = limiter.get_command_output_port()
     latency = builder.AddNamedSystem("latency", ActionLatency(n_a, period_sec=dt, max_delay_sec=config.max_latency_sec))
     builder.ExportInput(latency.get_action_input_port(), "action")
     split = builder.AddNamedSystem("action_split", Demultiplexer([12, n_a - 12] if n_a > 12 else [12]))
@@ -301,7 +326,7 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     elif config.prior == "tg":
         tg = builder.AddNamedSystem("trotting_generator",
                                     TrottingGenerator(config.tg, period_sec=config.plant.time_step))
-        builder.Connect(command.get_output_port(), tg.get_command_input_port())
+        builder.Connect(command_port, tg.get_command_input_port())
         freq = builder.AddNamedSystem("frequency_scale", Gain(config.frequency_scale_hz, 1))
         builder.Connect(split.get_output_port(1), freq.get_input_port())
         builder.Connect(freq.get_output_port(), tg.get_frequency_offset_input_port())
@@ -343,7 +368,7 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
         nq=nq, nv=nv, q_indices=go2.q_indices, v_indices=go2.v_indices, q_nominal=go2.q_nominal_joints,
         action_size=n_a, phase_size=2 if tg is not None else 0, period_sec=dt, alphas=tuple(config.ema_alphas)))
     builder.Connect(plant.get_state_output_port(), observation.get_plant_state_input_port())
-    builder.Connect(command.get_output_port(), observation.get_command_input_port())
+    builder.Connect(command_port, observation.get_command_input_port())
     builder.ConnectInput("action", observation.get_action_input_port())
     if tg is not None:
         builder.Connect(tg.get_phase_output_port(), observation.get_phase_input_port())
@@ -376,7 +401,7 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     builder.Connect(plant.get_body_spatial_velocities_output_port(), rewards.get_body_spatial_velocities_input_port())
     builder.Connect(plant.get_contact_results_output_port(), rewards.get_contact_results_input_port())
     builder.Connect(plant.get_net_actuation_output_port(go2.model), rewards.get_net_actuation_input_port())
-    builder.Connect(command.get_output_port(), rewards.get_command_input_port())
+    builder.Connect(command_port, rewards.get_command_input_port())
     builder.ConnectInput("action", rewards.get_action_input_port())
     builder.ExportOutput(rewards.get_reward_terms_output_port(), "reward_terms")
 
@@ -397,6 +422,7 @@ def make_go2_locomotion(config: Go2LocomotionConfig | None = None, *, meshcat=No
     diagram.set_name("go2_locomotion")
     return Go2LocomotionHandles(diagram=diagram, go2=go2, config=config, command=command, privileged=privileged,
                                 latency=latency, observation=observation, rewards=rewards, fall=fall, tg=tg, recovery=recovery,
+                                command_limiter=limiter,
                                 pushes=pushes, torque_scale=torque_scale, height_scan=scan, idle_switch=idle_switch,
                                 idle_observation=idle_observation, idle_action=idle_action, meshcat=meshcat,
                                 visualizer=visualizer,

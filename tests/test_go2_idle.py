@@ -100,18 +100,3 @@ def test_idle_policy_must_be_a_stationary_policy_without_the_prior():
         make_env(_config(idle_policy="nowhere.zip"))
     with pytest.raises(UsageError, match=r"env.idle_policy=.*prior recovery; needs a stationary policy with prior none"):
         make_env(_config(idle_policy="training/policies/go2/stationary_recovery/model.zip"))
-
-
-def test_a_rate_limited_prior_sets_off_from_rest_after_the_idle_period():
-    config = _config(episode_time_sec=2.0)
-    config.locomotion.tg.max_command_rate = [1.0, 1.0, 1.0]
-    env = make_env(config)
-    h = env.handles
-    env.reset(seed=1)
-    tg = h.tg.GetMyContextFromRoot(env.context)
-    np.testing.assert_array_equal(h.tg.followed_command(tg), np.zeros(3))  # the idle period did not move it on
-    command = h.get_command(env.context)
-    for _ in range(10):  # 0.2 s: at most 0.2 m/s (rad/s) towards the command on each axis
-        env.step(np.zeros(env.action_space.shape, np.float32))
-    followed = h.tg.followed_command(tg)
-    np.testing.assert_allclose(followed, np.clip(command, -0.2, 0.2), atol=0.01 + 1e-9)

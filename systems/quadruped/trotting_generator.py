@@ -39,7 +39,7 @@ Usage::
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import math
 
@@ -90,11 +90,6 @@ class TrottingGeneratorConfig:
     """Shift of the nominal feet along x of B, m (< 0 puts the feet behind their hips)."""
     base_height_offset_m: float = 0.0
     """Shift of the nominal feet along z of B, m (> 0 lowers the feet, i.e. raises the base)."""
-    max_command_rate: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-    """Rate limit of the command the generator follows, [vx (m/s^2), vy (m/s^2), wz (rad/s^2)]; 0 on an axis:
-    that axis follows the command input as it is. A blind robot does not know the friction: a trot that sets
-    off at the commanded speed at once slips on a low-friction floor (a stance foot can push the base at most
-    mu g, 1.7 m/s^2 at mu = 0.175). The followed command is state (``set_followed_command``)."""
 
     def validate(self, check) -> None:
         check.range("base_frequency_hz", 0.1, 10.0)
@@ -110,9 +105,6 @@ class TrottingGeneratorConfig:
         check.range("stance_kp", 1.0, 1000.0)
         check.range("foot_x_offset_m", -0.15, 0.15)
         check.range("base_height_offset_m", -0.1, 0.1)
-        check.range("max_command_rate", 0.0, 100.0)
-        if len(self.max_command_rate) != 3:
-            check.fail("max_command_rate", "needs 3 rates [vx (m/s^2), vy (m/s^2), wz (rad/s^2)]")
 
 
 def _quintic(s: float) -> float:
@@ -146,10 +138,6 @@ class TrottingGenerator(LeafSystem):
         self._frequency_offset = self.DeclareVectorInputPort("frequency_offset", 1)
         self._base_velocity = self.DeclareVectorInputPort("base_velocity", 3)
         self._phase_state = self.DeclareDiscreteState(1)
-        rate = np.asarray(self.config.max_command_rate, float)
-        self._rate_limited = bool(np.any(rate > 0))
-        self._max_step = np.where(rate > 0, rate * self.period_sec, np.inf)  # per update, per axis
-        self._command_state = self.DeclareDiscreteState(3)  # the followed command (used when rate-limited)
         # the targets are computed in the update and held as state: one Python call per period, and the output
         # is a state output port (no Python at the plant's reads)
         self._target_state = self.DeclareDiscreteState(self._targets_at(0.0, np.zeros(3), self.config.base_frequency_hz,
@@ -182,17 +170,6 @@ class TrottingGenerator(LeafSystem):
         context.get_mutable_discrete_state(self._phase_state).SetAtIndex(0, phi)
         context.get_mutable_discrete_state(self._target_state).SetFromVector(self._targets_from_inputs(context, phi))
 
-    def set_followed_command(self, context, command=(0.0, 0.0, 0.0)) -> None:
-        """Sets the command the rate limiter starts from (e.g. zero at rest after a reset or an idle period;
-        no effect without ``max_command_rate``)."""
-        context.get_mutable_discrete_state(self._command_state).SetFromVector(np.asarray(command, float))
-
-    def followed_command(self, context) -> np.ndarray:
-        """The command the targets follow now: the input, or its rate-limited state."""
-        if self._rate_limited:
-            return context.get_discrete_state(self._command_state).get_value().copy()
-        return np.asarray(self._command.Eval(context), float)
-
     def frequency_hz(self, context) -> float:
         """The gait frequency after the offset and clipping, Hz."""
         df = float(self._frequency_offset.Eval(context)[0])
@@ -203,13 +180,7 @@ class TrottingGenerator(LeafSystem):
         phi = context.get_discrete_state(self._phase_state).GetAtIndex(0)
         phi = (phi + 2 * np.pi * self.frequency_hz(context) * self.period_sec) % (2 * np.pi)
         discrete_state.get_mutable_vector(self._phase_state).SetAtIndex(0, phi)
-        command = None
-        if self._rate_limited:
-            followed = context.get_discrete_state(self._command_state).get_value()
-            command = followed + np.clip(self._command.Eval(context) - followed, -self._max_step, self._max_step)
-            discrete_state.get_mutable_vector(self._command_state).SetFromVector(command)
-        discrete_state.get_mutable_vector(self._target_state).SetFromVector(
-            self._targets_from_inputs(context, phi, command))
+        discrete_state.get_mutable_vector(self._target_state).SetFromVector(self._targets_from_inputs(context, phi))
 
     def foot_targets(self, phi: float, command, frequency_hz: float,
                      base_velocity=None) -> tuple[list[list[float]], list[bool]]:
@@ -252,13 +223,10 @@ class TrottingGenerator(LeafSystem):
         m = self.config.max_half_step_m
         return (x * m / n, y * m / n) if n > m else (x, y)
 
-    def _targets_from_inputs(self, context, phi: float, command=None) -> np.ndarray:
-        """Targets at phi for ``command`` (None: the followed command now)."""
+    def _targets_from_inputs(self, context, phi: float) -> np.ndarray:
         f = self.frequency_hz(context)
         v = self._base_velocity.Eval(context) if self.config.velocity_gain_sec > 0 else None
-        if command is None:
-            command = self.followed_command(context)
-        return self._targets_at(phi + 2 * math.pi * f * self.config.phase_lead_sec, command, f, v)
+        return self._targets_at(phi + 2 * math.pi * f * self.config.phase_lead_sec, self._command.Eval(context), f, v)
 
     def _targets_at(self, phi: float, command, f: float, v) -> np.ndarray:
         """Joint targets (12, rad) at phase phi."""

@@ -432,8 +432,9 @@ class Go2Task:
             direction = rng.uniform(0, 2 * np.pi)
             set_ground_pose(plant, pc, slope_x_rad=-slope * np.sin(direction), slope_y_rad=slope * np.cos(direction))
             draw["slope_rad"], draw["slope_direction_rad"] = slope, direction
-        # commands
+        # commands (a rate-limited command starts from rest)
         h.set_command(context, self.draw_commands(rng))
+        h.reset_followed_command(context)
         # initial state
         q = self._initial_positions(rng)
         if "slope_rad" in draw:  # clear the tilted plane under every foot (feet within 0.3 m of the base origin)
@@ -443,9 +444,7 @@ class Go2Task:
         plant.SetPositions(pc, q)
         plant.SetVelocities(pc, np.zeros(plant.num_velocities()))
         if h.tg is not None:
-            tg_context = h.tg.GetMyMutableContextFromRoot(context)
-            h.tg.set_followed_command(tg_context)  # at rest (matters with tg.max_command_rate)
-            h.tg.set_phase(tg_context, rng.uniform(0, 2 * np.pi))
+            h.tg.set_phase(h.tg.GetMyMutableContextFromRoot(context), rng.uniform(0, 2 * np.pi))
         if h.recovery is not None:  # the episode starts fallen: the recovery prior starts at once
             h.recovery.start(h.recovery.GetMyMutableContextFromRoot(context))
         pushes = self.draw_pushes(rng) if h.pushes is not None else []
@@ -474,8 +473,7 @@ class Go2Task:
         simulator.AdvanceTo(context.get_time() + steps * self.dt)
         if h.idle_switch is not None:
             h.set_idle(context, False)
-        if h.tg is not None:  # the robot stood still: a rate-limited command starts again from rest
-            h.tg.set_followed_command(h.tg.GetMyMutableContextFromRoot(context))
+        h.reset_followed_command(context)  # the robot stood still: a rate-limited command starts again from rest
         h.observation.reset(h.observation.GetMyMutableContextFromRoot(context))
         h.rewards.reset(h.rewards.GetMyMutableContextFromRoot(context))
 
