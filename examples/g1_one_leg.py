@@ -42,7 +42,7 @@ from leglab.errors import UsageError, check_output_dir, check_output_file, check
 from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.estimators.one_leg_balance_features import FEATURE
 from leglab.systems.rewards.one_leg_reward import OneLegRewardConfig, failure_reason
-from leglab.training import rllib_runner, sb3_runner
+from leglab.training import checkpoints, rllib_runner, sb3_runner
 from leglab.training.sb3_runner import MAX_SEED
 from leglab.training.tasks.g1_one_leg import (ENV_ID, POLICY_DIR, G1OneLegTaskConfig, G1OneLegTaskEnvConfig,
                                               OneLegCurriculumConfig, add_train_arguments, make_env, train)
@@ -253,15 +253,13 @@ the config.yaml the policy was trained with."""
 def trained_env_config(policy: str) -> G1OneLegTaskEnvConfig | None:
     """The ``env`` of the training config next to a policy zip (its folder, or the run folder of a checkpoint:
     RUN/checkpoints/step_N/model.zip); None when there is none or it is not a one-leg training config."""
-    folder = os.path.dirname(os.path.abspath(policy))
-    for candidate in (folder, os.path.dirname(os.path.dirname(folder))):
-        path = os.path.join(candidate, "config.yaml")
-        if os.path.isfile(path):
-            try:
-                return load_config(G1OneLegTaskConfig, path).env
-            except UsageError:
-                return None
-    return None
+    path = checkpoints.run_config_path(policy)
+    if path is None:
+        return None
+    try:
+        return load_config(G1OneLegTaskConfig, path).env
+    except UsageError:
+        return None
 
 
 def with_policy_interface(env: G1OneLegTaskEnvConfig, policy: str, log=print) -> G1OneLegTaskEnvConfig:

@@ -245,12 +245,12 @@ def evaluation_env_config(config: Go2EnvConfig, episode_sec: float, pushes: int,
 
 def evaluation_task_config(args) -> Go2TaskConfig:
     """The config ``leglab eval go2`` evaluates in: a policy's own run config (``config.yaml`` next to the policy
-    file: it is evaluated in the env it was trained in), or the defaults for ``--policy-file prior``; then
-    ``--config`` and ``--set`` on top."""
+    file, or the run's for a checkpoint: it is evaluated in the env it was trained in), or the defaults for
+    ``--policy-file prior``; then ``--config`` and ``--set`` on top."""
     base = None
     if args.policy_file != "prior":
-        saved = os.path.join(os.path.dirname(os.path.abspath(args.policy_file)), "config.yaml")
-        if os.path.isfile(saved):
+        saved = checkpoints.run_config_path(args.policy_file)
+        if saved is not None:
             base = load_config(Go2TaskConfig, saved)
     return resolve_config(Go2TaskConfig, args, base=base)
 

@@ -31,7 +31,7 @@ from leglab.examples.stats import wilson_interval
 from leglab.systems.disturbances import external_force_source as efs
 from leglab.systems.disturbances._common import step_rng
 from leglab.systems.policies.footstep_observation import E_L
-from leglab.training import rllib_runner, sb3_runner
+from leglab.training import checkpoints, rllib_runner, sb3_runner
 from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
 from leglab.training.sb3_runner import MAX_SEED, TrainConfig, positive_int
 from leglab.training.tasks.humanoid_footstep import (ENV_ID, FAILURE_REASONS, POLICY_DIR, HumanoidFootstepEnv,
@@ -300,9 +300,10 @@ def _slope_range(text: str) -> list[float]:
 
 
 def load_policy_task_config(policy_path: str) -> HumanoidFootstepTaskConfig | None:
-    """The task config saved next to a policy (a run's config.yaml), if any."""
-    path = os.path.join(os.path.dirname(os.path.abspath(policy_path)), "config.yaml")
-    return load_config(HumanoidFootstepTaskConfig, path) if os.path.isfile(path) else None
+    """The task config a policy was trained with (the config.yaml next to it, or its run's for a checkpoint), if
+    any."""
+    path = checkpoints.run_config_path(policy_path)
+    return load_config(HumanoidFootstepTaskConfig, path) if path is not None else None
 
 
 def evaluate(args) -> int:

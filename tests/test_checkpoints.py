@@ -206,3 +206,22 @@ def test_html_replay_follows_the_umask(tmp_path):
         assert os.stat(path).st_mode & 0o777 == 0o644
     finally:
         os.umask(old)
+
+
+def test_run_config_path_finds_the_runs_config_for_a_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    step = run / "checkpoints" / "step_000000100"
+    step.mkdir(parents=True)
+    (step / "model.zip").write_bytes(b"")
+    (run / "final.zip").write_bytes(b"")
+    assert checkpoints.run_config_path(str(step / "model.zip")) is None
+    assert checkpoints.run_config_path(str(run / "final.zip")) is None
+    (run / "config.yaml").write_text("train: {}\n")
+    assert checkpoints.run_config_path(str(step / "model.zip")) == str(run / "config.yaml")
+    assert checkpoints.run_config_path(str(run / "final.zip")) == str(run / "config.yaml")
+    (step / "config.yaml").write_text("train: {}\n")  # one next to the file wins (a shipped policy folder)
+    assert checkpoints.run_config_path(str(step / "model.zip")) == str(step / "config.yaml")
+    other = tmp_path / "elsewhere" / "x"
+    other.mkdir(parents=True)
+    (tmp_path / "config.yaml").write_text("train: {}\n")  # two levels up, but not a checkpoints folder
+    assert checkpoints.run_config_path(str(other / "model.zip")) is None

@@ -83,6 +83,11 @@ def test_eval_of_a_policy_starts_from_its_run_config_and_applies_set_on_top(tmp_
     assert main(["eval", "go2", "--policy-file", "prior", "--print-config"]) == 0
     text = capsys.readouterr().out
     assert "kind: flat" in text and "out: out/go2/low_speed_tg" not in text
+    # a checkpoint of a run is evaluated in the run's config (RUN/checkpoints/step_N/model.zip; RUN/config.yaml)
+    step = tmp_path / "checkpoints" / "step_000000064"
+    step.mkdir(parents=True)
+    assert main(["eval", "go2", "--policy-file", str(step / "model.zip"), "--print-config"]) == 0
+    assert "out: out/go2/low_speed_tg" in capsys.readouterr().out
 
 
 def test_eval_of_the_stationary_policy_reports_how_many_stood_up(capsys):

@@ -174,3 +174,18 @@ def latest(out: str) -> Checkpoint | None:
         hint = (f"; the previous checkpoint {previous!r} is intact: remove {os.path.join(base, names[-1])!r} "
                 f"to resume from it") if previous else "; no intact earlier checkpoint is kept"
         raise UsageError(f"{e}{hint}") from None
+
+
+def run_config_path(policy_path: str) -> str | None:
+    """The config.yaml a policy file was trained with: the one next to it (a run folder's final.zip, a shipped
+    policy folder) or, for a checkpoint's RUN/checkpoints/step_N/model.zip, the run's RUN/config.yaml; None if
+    neither exists."""
+    here = os.path.dirname(os.path.abspath(policy_path))
+    candidates = [here]
+    if os.path.basename(os.path.dirname(here)) == "checkpoints":
+        candidates.append(os.path.dirname(os.path.dirname(here)))
+    for candidate in candidates:
+        path = os.path.join(candidate, "config.yaml")
+        if os.path.isfile(path):
+            return path
+    return None

@@ -316,11 +316,11 @@ def _space_shape(data: dict, key: str) -> tuple | None:
 
 
 def trained_for(path: str) -> str | None:
-    """The env id a policy zip was trained for: from the ``# env_id:`` line of the config.yaml next to it
-    (run directories), or the shipped-policy folder it sits in; None if unknown."""
+    """The env id a policy zip was trained for: from the ``# env_id:`` line of its run's config.yaml (next to it,
+    or the run's for a checkpoint), or the shipped-policy folder it sits in; None if unknown."""
     folder = os.path.dirname(os.path.abspath(path))
-    config = os.path.join(folder, "config.yaml")
-    if os.path.isfile(config):
+    config = checkpoints.run_config_path(path)
+    if config is not None:
         with open(config) as f:
             for line in f:
                 if line.startswith("# ") and "env_id:" in line:
