@@ -1,4 +1,4 @@
-# env_id: leglab/HumanoidFootstep-v0  seed: 13  git_sha: 5ac4c7a332ca79a7accefd3ad6c398c45e4fd437
+# env_id: leglab/HumanoidFootstep-v0  seed: 13  git_sha: 33161aad3db474410056afa015da8dd54a3cfd69
 train:
   algo: ppo
   total_steps: 2000000
@@ -26,6 +26,8 @@ train:
   out: out/footstep_lip_pretrain
   progress: false
   torch_threads: 1
+  worker_timeout_sec: 600.0
+  fused_optimizer: false
 env:
   approach: 3
   xi: 0.9
