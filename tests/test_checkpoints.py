@@ -65,7 +65,10 @@ def _check_whole(out: str) -> int:
 
 @pytest.mark.slow
 def test_sigint_at_random_moments_never_leaves_a_mixture(tmp_path):
-    ctx = multiprocessing.get_context("fork")
+    # forkserver, not fork: the test process has threads (torch, earlier tests), and a child forked from it can
+    # deadlock on a lock some thread held at the fork (one did, once in a few suite runs, with no traceback)
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["numpy", "torch", "stable_baselines3", "leglab.training.sb3_runner"])
     rng = random.Random(0)
     survived = mid_write = 0
     for trial in range(TRIALS):
