@@ -68,6 +68,20 @@ class JointVelocityCommand(LeafSystem):
     def get_velocity_command_output_port(self):
         return self._command_port
 
+    @property
+    def action_actuators(self) -> np.ndarray:
+        """Actuator index (actuator order) of each action joint."""
+        return self._act.copy()
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """Commanded velocity of |action| = 1, per action joint [rad/s]."""
+        return self._v_max.copy()
+
+    def targets(self, context) -> np.ndarray:
+        """The position targets q_d (nu, actuator order) [rad] in this system's context."""
+        return context.get_discrete_state(self._state).get_value().copy()
+
     def set_targets(self, context, q_d: np.ndarray) -> None:
         """Sets the position targets q_d (nu, actuator order) [rad] in this system's context."""
         context.get_mutable_discrete_state(self._state).SetFromVector(np.clip(q_d, self._q_lo, self._q_hi))
