@@ -24,6 +24,7 @@ import dataclasses
 import numpy as np
 
 from leglab.diagrams.g1_one_leg import make_g1_one_leg_qp
+from leglab.models.g1 import actuated_position_indices, actuated_velocity_indices
 from leglab.training.drake_env import DrakeEnv
 from leglab.training.tasks.g1_one_leg import G1OneLegTaskEnvConfig
 
@@ -48,9 +49,8 @@ class QpVelocityExpert:
         self._tau = self._qp.diagram.GetOutputPort("tau_command")
         self._state = handles.diagram.GetOutputPort("plant_state")
         plant = handles.plant
-        joints = [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
-        self._iq = np.array([j.position_start() for j in joints])
-        self._iv = np.array([j.velocity_start() for j in joints])
+        self._iq = actuated_position_indices(plant)
+        self._iv = actuated_velocity_indices(plant)
         self._nq = plant.num_positions()
         self._kp, self._kd = config.model.g1.pd_kp, config.model.g1.pd_kd
         self._command = handles.command
