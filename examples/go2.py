@@ -2,6 +2,7 @@
 
     leglab train go2 --policy low_speed --prior tg --steps 1000000 --envs 2 --out runs/go2
     leglab eval go2 --episodes 20 --episode-sec 10 --seed 0 [--policy-file prior|PATH.zip] [--pushes N]
+    leglab eval go2 --goal --seed 0 [--policy-file PATH.zip]      # the low-speed goal's four protocols, one table
 """
 
 from __future__ import annotations
@@ -203,6 +204,30 @@ SPEED_BINS = (0.0, 0.35, 0.7, 1.2, 1.7, 2.3)
 reach 1.12 m/s; the last two bins are the high-speed policy's, trained up to 2 m/s)."""
 
 
+@dataclass(frozen=True)
+class GoalProtocol:
+    """One protocol of the low-speed goal (issue #14): terrain, episodes, their length, pushes, command."""
+
+    name: str
+    terrain: str
+    episodes: int
+    episode_sec: float
+    pushes: int = 0
+    command: tuple[float, float, float] | None = None
+    """None: drawn per episode over the goal's ranges."""
+
+
+GOAL_PROTOCOLS = (GoalProtocol("flat", "flat", 20, 10.0),
+                  GoalProtocol("pushes", "flat", 10, 10.0, pushes=10, command=(0.3, 0.0, 0.0)),
+                  GoalProtocol("stairs", "steps", 10, 8.0, command=(0.3, 0.0, 0.0)),
+                  GoalProtocol("slopes", "slope", 10, 8.0, command=(0.3, 0.0, 0.0)))
+"""The low-speed goal's protocols: flat ground over the goal's commands (RMSE at most 0.15 m/s, no fall); 100 random
+0.1 s 50 N pushes (ten per episode) at 0.3 m/s; the 5 cm box stairs and the 0-10 deg slopes at 0.3 m/s."""
+
+LOW_FRICTION = 0.25
+"""Contact friction below which ``--goal`` counts falls apart: a 10 deg slope needs tan(10 deg) = 0.18 to stand."""
+
+
 def add_eval_arguments(parser) -> None:
     parser.add_argument("--policy-file", metavar="PATH|prior", default=os.path.join(POLICY_DIR, "low_speed_tg.zip"),
                         help="SB3 zip of a trained Go2 policy, or 'prior' for the prior alone (zero action: the "
@@ -217,6 +242,12 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--per-episode", action="store_true",
                         help="also print each episode: its seed, command, end and randomization draw (contact "
                              "friction, added mass, payload, latency, terrain)")
+    parser.add_argument("--goal", action="store_true",
+                        help="run the low-speed goal's four protocols (flat 20 x 10 s over the goal's commands; 10 x 10 "
+                             "s with ten 50 N pushes; 10 x 8 s on the 5 cm stairs and on 0-10 deg slopes, at 0.3 m/s) "
+                             "in the evaluated config's randomization (the paper's friction: --set "
+                             "'env.randomization.friction=[0.05,1.5]') and print one table; --seed is each protocol's "
+                             "first seed; --episodes, --episode-sec, --pushes and --command do not apply")
     _env_flags(parser)
 
 
@@ -260,7 +291,7 @@ def evaluate(args) -> int:
 
     torch.set_num_threads(1)
     prior_only = args.policy_file == "prior"
-    env_config = evaluation_task_config(args).env
+    env_config = base_config = evaluation_task_config(args).env
     check_range("--episodes", args.episodes, 1)
     check_range("--episode-sec", args.episode_sec, 1e-3)
     check_range("--pushes", args.pushes, 0)
@@ -278,6 +309,8 @@ def evaluate(args) -> int:
     else:
         model = sb3_runner.load_model(args.policy_file, env)
         act = sb3_runner.policy_fn(model, vecnormalize_path(args.policy_file), deterministic=True)
+    if args.goal:
+        return _evaluate_goal(args, base_config, act)
     stats = run_evaluation(env, act, args.episodes, args.seed)
     print(f"{ENV_ID} {args.policy_file}  policy {env_config.policy}  prior {env_config.locomotion.prior}  "
           f"{args.episodes} episodes of {args.episode_sec:g} s, seed {args.seed}, pushes/episode {args.pushes}")
@@ -288,6 +321,51 @@ def evaluate(args) -> int:
         for path in write_plots(stats["trace"], args.plots):
             print(f"wrote {path}")
     return 0
+
+
+def goal_env_config(config: Go2EnvConfig, protocol: GoalProtocol) -> Go2EnvConfig:
+    """``config`` set up for one goal protocol (its terrain, length, pushes and command)."""
+    config = dataclasses.replace(config, terrain=dataclasses.replace(config.terrain, kind=protocol.terrain))
+    return evaluation_env_config(config, protocol.episode_sec, protocol.pushes,
+                                 list(protocol.command) if protocol.command else None)
+
+
+def _evaluate_goal(args, env_config: Go2EnvConfig, act) -> int:
+    """``--goal``: every protocol of GOAL_PROTOCOLS from ``--seed``; the table, with the falls split by friction."""
+    print(f"{ENV_ID} {args.policy_file}: the low-speed goal's protocols, seed {args.seed}, contact friction "
+          f"{_friction_text(env_config)}")
+    if args.per_episode:
+        print()
+    rows = []
+    for protocol in GOAL_PROTOCOLS:
+        env = make_env(goal_env_config(env_config, protocol))
+        stats = run_evaluation(env, act, protocol.episodes, args.seed)
+        if args.per_episode:
+            print(f"{protocol.name}:\n{format_episodes(stats, args.seed)}\n")
+        rows.append((protocol, stats["rows"]))
+    print(format_goal_table(rows))
+    return 0
+
+
+def _friction_text(config: Go2EnvConfig) -> str:
+    r = config.randomization
+    if not r.enabled:
+        return "1 (randomization off)"
+    lo, hi = (r.contact_friction(v) for v in r.friction)
+    return f"{lo:.3f}-{hi:.3f} (drawn {r.friction[0]:g}-{r.friction[1]:g}, {r.friction_combine})"
+
+
+def format_goal_table(results: list[tuple[GoalProtocol, list[dict]]]) -> str:
+    """Markdown: per protocol the episodes, pushes, RMSE v_xy after the first second and falls (those at contact
+    friction below LOW_FRICTION apart)."""
+    lines = [f"| protocol | episodes | pushes | RMSE v_xy [m/s] | falls | of them at contact friction < {LOW_FRICTION} |",
+             "|---|---|---|---|---|---|"]
+    for protocol, rows in results:
+        falls = [r for r in rows if r["fall"]]
+        low = sum(r["draw"]["friction"] < LOW_FRICTION for r in falls)
+        lines.append(f"| {protocol.name} | {len(rows)} | {sum(r['pushes'] for r in rows)} | "
+                     f"{_rms([r['rmse_xy'] for r in rows]):.3f} | {len(falls)} | {low} |")
+    return "\n".join(lines)
 
 
 def vecnormalize_path(policy_path: str) -> str | None:

@@ -1,5 +1,6 @@
 """`leglab eval go2`, `leglab run go2-walk` and `leglab train go2` end to end (short)."""
 
+import dataclasses
 import os
 
 import pytest
@@ -28,6 +29,47 @@ def test_eval_per_episode_names_each_episode_and_its_draw(capsys):
     for row in rows:
         friction = float(row.split()[8])
         assert 0.175 <= friction <= 0.9 and "slope" in row and "deg" in row  # the paper's contact friction
+
+
+def test_goal_protocols_set_terrain_length_pushes_and_command():
+    from leglab.examples.go2 import GOAL_PROTOCOLS, Go2TaskConfig, goal_env_config
+
+    base = Go2TaskConfig().env
+    by_name = {p.name: p for p in GOAL_PROTOCOLS}
+    assert set(by_name) == {"flat", "pushes", "stairs", "slopes"}
+    pushed = goal_env_config(base, by_name["pushes"])
+    assert pushed.terrain.kind == "flat" and pushed.pushes_per_episode == 10 and pushed.episode_time_sec == 10.0
+    assert pushed.command_vx == [0.3, 0.3] and pushed.idle_probability == 0.0
+    stairs = goal_env_config(base, by_name["stairs"])
+    assert stairs.terrain.kind == "steps" and stairs.pushes_per_episode == 0 and stairs.episode_time_sec == 8.0
+    flat = goal_env_config(base, by_name["flat"])
+    assert flat.command_vx == base.command_vx and flat.command_vy == [-0.5, 0.5]  # the goal's command ranges
+    assert goal_env_config(base, by_name["slopes"]).terrain.kind == "slope"
+
+
+def test_goal_table_counts_falls_and_those_at_low_friction():
+    from leglab.examples.go2 import GOAL_PROTOCOLS, format_goal_table
+
+    def row(fall, friction, pushes=0):
+        return dict(fall=fall, rmse_xy=0.1, pushes=pushes, draw=dict(friction=friction))
+
+    table = format_goal_table([(GOAL_PROTOCOLS[1], [row(False, 0.5, 10), row(True, 0.2, 10)]),
+                               (GOAL_PROTOCOLS[2], [row(True, 0.3), row(True, 0.6), row(False, 0.2)])])
+    lines = table.splitlines()
+    assert lines[2] == "| pushes | 2 | 20 | 0.100 | 1 | 1 |"
+    assert lines[3] == "| stairs | 3 | 0 | 0.100 | 2 | 0 |"
+
+
+def test_eval_goal_runs_every_protocol_and_prints_one_table(monkeypatch, capsys):
+    from leglab.examples import go2
+
+    short = tuple(dataclasses.replace(p, episodes=1, episode_sec=0.3) for p in go2.GOAL_PROTOCOLS)
+    monkeypatch.setattr(go2, "GOAL_PROTOCOLS", short)
+    assert main(["eval", "go2", "--policy-file", "prior", "--goal", "--seed", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "seed 4" in out and "contact friction 0.175-0.900" in out
+    assert [line.split("|")[1].strip() for line in out.splitlines() if line.startswith("| ")][1:] == \
+        ["flat", "pushes", "stairs", "slopes"]
 
 
 def test_bad_command_is_a_usage_error(capsys):
