@@ -14,8 +14,17 @@ alone runs ``--eval-episodes`` held-out seeds (1000 + i) for up to ``--eval-sec`
 Learner: an MLP [256, 256] (ReLU) with a tanh output, the shape of an SB3 SAC actor's mean, fit by mean squared
 error on the standardized observation plus the PD targets' offsets from the joint angles, q_d - q (the
 integrator state the expert acts on, which the thesis's observation lacks; scaled by 5 /rad and clipped to
-[-1, 1]). Saved as ``OUT/policy.pt`` (state dict and input statistics). Episodes end as the env's do (fall,
-support lift, time limit ``--episode-sec``).
+[-1, 1]). What it outputs (``--output``): ``velocity``, the expert's normalized velocity command itself; or
+``target``, the QP's PD target offsets q* - q (scaled by 10 /rad, clipped), which a fixed last layer turns into
+the velocity command as the expert does, a = clip(((q* - q) - (q_d - q)) / dt / v_cap): the network then
+says where the targets should be, and its errors do not integrate into the targets step after step. With
+``--clock`` the input also holds the QP schedule's clock, min(t / t_hold, 1) (t_hold: the time the lifted foot
+reaches its height, 3.3 s): the expert follows a timed schedule (shift, dwell, lift), and without the clock the
+same standing state has different labels at different times. With ``--base-state`` (a diagnostic: privileged
+information the thesis's agent lacks) the input also holds the pelvis's projected gravity and linear velocity in
+its own frame (exact, from the plant state). Saved as
+``OUT/policy.pt`` (state dict, input statistics, output kind). Episodes end as the env's do (fall, support lift,
+time limit ``--episode-sec``).
 """
 
 from __future__ import annotations
@@ -28,6 +37,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.eigen_geometry import Quaternion
+from pydrake.math import RotationMatrix
 
 from leglab.errors import UsageError, check_range
 from leglab.training.tasks.g1_one_leg import G1OneLegTaskEnvConfig, make_env
@@ -35,6 +46,11 @@ from leglab.training.tasks.g1_one_leg_expert import QpVelocityExpert
 
 OFFSET_SCALE = 5.0
 """Target offsets q_d - q of +-1 in the learner's input [1/rad] (clipped): +-0.2 rad."""
+TARGET_SCALE = 10.0
+"""PD target offsets q* - q of +-1 in the ``target`` learner's output [1/rad] (clipped): +-0.1 rad, about +-100 N m
+of PD torque at the env's kp of 1000 N m/rad."""
+OUTPUTS = ("velocity", "target")
+"""What the learner outputs (``--output``; module docstring)."""
 HELD_OUT_SEED = 1000
 """First seed of the final evaluation episodes (training rollouts use ``--seed`` onwards)."""
 CSV_FIELDS = ("round", "beta", "samples", "loss", "episodes", "mean_sec", "min_sec", "ends", "rms_gap")
@@ -57,8 +73,13 @@ class DaggerConfig:
     learning_rate: float = 1e-3
     eval_episodes: int = 5
     eval_sec: float = 60.0
+    output: str = "velocity"
+    clock: bool = False
+    base_state: bool = False
 
     def validate(self) -> None:
+        if self.output not in OUTPUTS:
+            raise UsageError(f"--output {self.output!r}: one of {', '.join(OUTPUTS)}")
         check_range("--velocity-fraction", self.velocity_fraction, 1e-3, 1.0)
         check_range("--expert-episodes", self.expert_episodes, 1, 10_000)
         check_range("--noise", self.noise, 0.0, 1.0)
@@ -80,6 +101,7 @@ class Learner:
 
         torch.manual_seed(config.seed)
         self._torch = torch
+        self.output = config.output
         self.net = torch.nn.Sequential(torch.nn.Linear(n_in, 256), torch.nn.ReLU(), torch.nn.Linear(256, 256),
                                        torch.nn.ReLU(), torch.nn.Linear(256, n_out), torch.nn.Tanh())
         self._optimizer = torch.optim.Adam(self.net.parameters(), lr=config.learning_rate)
@@ -114,7 +136,7 @@ class Learner:
 
     def save(self, path: str) -> None:
         self._torch.save({"state_dict": self.net.state_dict(), "mean": self.mean, "std": self.std,
-                          "offset_scale": OFFSET_SCALE}, path)
+                          "offset_scale": OFFSET_SCALE, "output": self.output, "target_scale": TARGET_SCALE}, path)
 
 
 class Rollouts:
@@ -125,29 +147,50 @@ class Rollouts:
         env_config.model.velocity_fraction = config.velocity_fraction
         self.env = make_env(env_config)
         self.expert = QpVelocityExpert(self.env, env_config)
+        self.output = config.output
+        self._clock_sec = env_config.qp.balance.hold_start_sec if config.clock else None
+        self._base_state = config.base_state
+        self._state_port = self.env.handles.diagram.GetOutputPort("plant_state")
         self.inputs: list[np.ndarray] = []
         self.labels: list[np.ndarray] = []
 
     def learner_input(self, obs: np.ndarray) -> np.ndarray:
-        return np.concatenate([obs, np.clip(OFFSET_SCALE * self.expert.target_offsets(), -1.0, 1.0)])
+        parts = [obs, np.clip(OFFSET_SCALE * self.expert.target_offsets(), -1.0, 1.0)]
+        if self._clock_sec is not None:
+            parts.append([min(self.env.simulator.get_context().get_time() / self._clock_sec, 1.0)])
+        if self._base_state:
+            x = np.asarray(self._state_port.Eval(self.env.simulator.get_context()))
+            nq = self.env.handles.plant.num_positions()
+            R = RotationMatrix(Quaternion(x[:4] / np.linalg.norm(x[:4]))).matrix()
+            parts += [R.T @ np.array([0.0, 0.0, -1.0]), R.T @ x[nq + 3:nq + 6]]
+        return np.concatenate(parts)
+
+    @property
+    def input_size(self) -> int:
+        return (self.env.observation_space.shape[0] + len(self.expert.action_actuators)
+                + (self._clock_sec is not None) + 6 * self._base_state)
 
     def episode(self, seed: int, rng: np.random.Generator, *, learner: Learner | None = None, beta: float = 1.0,
                 noise: float = 0.0, record: bool = True) -> tuple[float, str, list[np.ndarray]]:
-        """(seconds, end reason, learner-minus-expert gaps). ``learner`` None: the expert acts (plus noise)."""
+        """(seconds, end reason, learner-minus-expert gaps in the learner's output). ``learner`` None: the expert acts
+        (plus noise on its velocity command)."""
         obs, _ = self.env.reset(seed=seed)
         self.expert.reset()
         gaps = []
         while True:
             x = self.learner_input(obs)
-            a_expert = self.expert.action()
+            offsets = self.expert.pd_target_offsets()
+            a_expert = self.expert.velocity_action(offsets)
+            label = a_expert if self.output == "velocity" else np.clip(TARGET_SCALE * offsets, -1.0, 1.0)
             if record:
                 self.inputs.append(x)
-                self.labels.append(a_expert)
+                self.labels.append(label)
             if learner is None:
                 a = np.clip(a_expert + noise * rng.standard_normal(a_expert.shape), -1.0, 1.0)
             else:
-                a_learner = learner.act(x)
-                gaps.append(a_learner - a_expert)
+                out = learner.act(x)
+                gaps.append(out - label)
+                a_learner = out if self.output == "velocity" else self.expert.velocity_action(out / TARGET_SCALE)
                 a = a_expert if rng.uniform() < beta else a_learner
             obs, _, terminated, truncated, info = self.env.step(a)
             if terminated or truncated:
@@ -174,8 +217,7 @@ def run(config: DaggerConfig, log=print) -> dict:
     os.makedirs(config.out, exist_ok=True)
     rng = np.random.default_rng(config.seed)
     rollouts = Rollouts(config)
-    n_in = rollouts.env.observation_space.shape[0] + len(rollouts.expert.action_actuators)
-    learner = Learner(n_in, len(rollouts.expert.action_actuators), config)
+    learner = Learner(rollouts.input_size, len(rollouts.expert.action_actuators), config)
     csv_path = os.path.join(config.out, "rounds.csv")
     t0 = time.time()
     seed = config.seed
@@ -232,11 +274,17 @@ def main(argv=None) -> int:
     p.add_argument("--epochs", type=int, default=d.epochs)
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
     p.add_argument("--eval-sec", type=float, default=d.eval_sec)
+    p.add_argument("--output", choices=OUTPUTS, default=d.output,
+                   help="the learner outputs the velocity command, or the QP's PD target offsets (module docstring)")
+    p.add_argument("--clock", action="store_true", help="the QP schedule's clock in the learner's input")
+    p.add_argument("--base-state", action="store_true",
+                   help="the pelvis's projected gravity and linear velocity in the learner's input (privileged)")
     a = p.parse_args(argv)
     config = DaggerConfig(out=a.out, velocity_fraction=a.velocity_fraction, seed=a.seed,
                           expert_episodes=a.expert_episodes, noise=a.noise, betas=a.betas,
                           episodes_per_round=a.episodes_per_round, episode_sec=a.episode_sec, epochs=a.epochs,
-                          eval_episodes=a.eval_episodes, eval_sec=a.eval_sec)
+                          eval_episodes=a.eval_episodes, eval_sec=a.eval_sec, output=a.output,
+                          clock=a.clock, base_state=a.base_state)
     try:
         run(config)
     except UsageError as e:

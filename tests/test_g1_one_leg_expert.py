@@ -10,6 +10,7 @@ import pytest
 
 from leglab.errors import UsageError
 from leglab.examples import g1_one_leg_dagger
+from leglab.models.g1 import actuated_position_indices
 from leglab.training.tasks.g1_one_leg import G1OneLegTaskEnvConfig, make_env
 from leglab.training.tasks.g1_one_leg_expert import QpVelocityExpert
 
@@ -70,6 +71,45 @@ def test_dagger_experiment_writes_its_rounds_and_policy(tmp_path):
     assert [int(r["samples"]) for r in rows] == [20, 40, 60]  # aggregated: 20 agent steps per 0.4 s episode
     assert os.path.isfile(os.path.join(out, "policy.pt"))
     assert summary["episodes"] == 1 and summary["mean_sec"] == pytest.approx(0.2)
+
+
+def test_the_expert_action_moves_the_pd_targets_to_the_qps_within_one_step():
+    config = G1OneLegTaskEnvConfig(episode_time_sec=1.0)
+    env = make_env(config)
+    expert = QpVelocityExpert(env, config)
+    env.reset(seed=0)
+    expert.reset()
+    for _ in range(30):  # into the CoM shift
+        env.step(expert.action())
+    plant, command = env.handles.plant, env.handles.command
+    iq = actuated_position_indices(plant)[expert.action_actuators]
+    q_start = np.array(env.handles.diagram.GetOutputPort("plant_state").Eval(env.simulator.get_context()))[iq]
+    offsets = expert.pd_target_offsets()
+    a = expert.velocity_action(offsets)
+    assert 0.0 < np.abs(a).max() < 1.0  # inside the cap: the targets reach q* = q + offsets within the step
+    env.step(a)
+    q_d = command.targets(command.GetMyContextFromRoot(env.simulator.get_context()))[expert.action_actuators]
+    np.testing.assert_allclose(q_d, q_start + offsets, atol=1e-9)
+
+
+def test_dagger_options_add_the_clock_and_base_state_inputs_and_target_outputs(tmp_path):
+    config = g1_one_leg_dagger.DaggerConfig(out=str(tmp_path / "d"), expert_episodes=1, episode_sec=0.2, betas=(0.0,),
+                                            episodes_per_round=1, epochs=2, eval_episodes=0, output="target",
+                                            clock=True, base_state=True)
+    rollouts = g1_one_leg_dagger.Rollouts(config)
+    obs, _ = rollouts.env.reset(seed=0)
+    rollouts.expert.reset()
+    x = rollouts.learner_input(obs)
+    n_obs, n_act = len(obs), len(rollouts.expert.action_actuators)
+    assert len(x) == rollouts.input_size == n_obs + n_act + 1 + 6
+    assert x[n_obs + n_act] == 0.0  # the clock at t = 0
+    np.testing.assert_allclose(x[-6:-3], [0.0, 0.0, -1.0], atol=0.02)  # standing: gravity along -z of the pelvis
+    g1_one_leg_dagger.run(config, log=lambda *_: None)
+    with open(os.path.join(config.out, "rounds.csv")) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 and float(rows[1]["rms_gap"]) >= 0.0
+    with pytest.raises(UsageError, match="--output"):
+        g1_one_leg_dagger.DaggerConfig(output="torque").validate()
 
 
 def test_learner_fit_reduces_its_loss():

@@ -76,15 +76,23 @@ class QpVelocityExpert:
         self._qp.diagram.ExecuteInitializationEvents(self._qp_context)
 
     def action(self) -> np.ndarray:
-        """The normalized action (n_a, in [-1, 1]) at the env's current state and time."""
+        """The normalized action (n_a, in [-1, 1]) at the env's current state and time (one QP solve)."""
+        return self.velocity_action(self.pd_target_offsets())
+
+    def pd_target_offsets(self) -> np.ndarray:
+        """q* - q of the action joints [rad]: the QP's torques at the env's current state and time as offsets of
+        the PD targets from the joint angles, (tau + kd v) / kp. Solves the QP (advances its schedule): once per
+        agent step."""
         x = self._copy_state()
         self._qp.diagram.ExecuteForcedEvents(self._qp_context)
         tau = np.asarray(self._tau.Eval(self._qp_context))
-        q, v = x[:self._nq], x[self._nq:]
-        q_star = q[self._iq] + (tau + self._kd * v[self._iv]) / self._kp
-        context = self._env.simulator.get_context()
-        q_d = self._command.targets(self._command.GetMyContextFromRoot(context))
-        return np.clip((q_star[self._act] - q_d[self._act]) / self._dt / self._v_cap, -1.0, 1.0)
+        v = x[self._nq:]
+        return ((tau + self._kd * v[self._iv]) / self._kp)[self._act]
+
+    def velocity_action(self, pd_target_offsets: np.ndarray) -> np.ndarray:
+        """The normalized action that moves the env's PD targets to q + ``pd_target_offsets`` (action joints,
+        [rad]) within the step, under the cap: clip(((q* - q) - (q_d - q)) / dt / v_cap, -1, 1)."""
+        return np.clip((np.asarray(pd_target_offsets) - self.target_offsets()) / self._dt / self._v_cap, -1.0, 1.0)
 
     def _copy_state(self) -> np.ndarray:
         context = self._env.simulator.get_context()
