@@ -65,9 +65,10 @@ def test_eval_goal_runs_every_protocol_and_prints_one_table(monkeypatch, capsys)
 
     short = tuple(dataclasses.replace(p, episodes=1, episode_sec=0.3) for p in go2.GOAL_PROTOCOLS)
     monkeypatch.setattr(go2, "GOAL_PROTOCOLS", short)
-    assert main(["eval", "go2", "--policy-file", "prior", "--goal", "--seed", "4"]) == 0
+    policy = "training/policies/go2/low_speed_stairs/model.zip"  # shipped: evaluated in its own config.yaml
+    assert main(["eval", "go2", "--policy-file", policy, "--goal", "--seed", "4"]) == 0
     out = capsys.readouterr().out
-    assert "seed 4" in out and "contact friction 0.175-0.900" in out
+    assert "seed 4" in out and "contact friction 0.175-0.650 (drawn 0.05-1, average)" in out  # as it trained
     assert [line.split("|")[1].strip() for line in out.splitlines() if line.startswith("| ")][1:] == \
         ["flat", "pushes", "stairs", "slopes"]
 
