@@ -175,7 +175,7 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--seed", type=int, default=1000, help="episode i of every condition uses seed + i")
     parser.add_argument("--plan", default="validation", help=f"plan: {', '.join(PLANS)} (default validation)")
     parser.add_argument("--conditions", default="forces,slope,both",
-                        help="comma list of forces, slope, both, strong_pushes")
+                        help="comma list of nominal, forces, slope, both, strong_pushes")
     parser.add_argument("--plots", metavar="DIR", help="write the IS-MPC report plots here")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the mean")
     add_config_flag(parser, "--slope-range", metavar="LO,HI", type=_slope_range, example="1,2",
@@ -208,7 +208,17 @@ class EpisodeStats:
     """Simulated time at the end of the episode, s."""
     slope_deg: tuple = (0.0, 0.0)
     """Slope of the episode about x and y, deg."""
+    act_share: float = 0.0
+    """Share of the agent steps in which the agent acts: p(act) >= 0.5 for a hybrid policy, else the energy
+    observer's disturbance flag (what the residual gate passes on)."""
+    act_share_after_push: float = float("nan")
+    """The same share over the agent steps ending within `AFTER_PUSH_SEC` after the start of a push or random
+    force (NaN: none in the episode)."""
     trace: dict = field(default_factory=dict)
+
+
+AFTER_PUSH_SEC = 0.3
+"""The window after a disturbance's start in which the issue asks the agent to act (s)."""
 
 
 def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: bool = False,
@@ -221,11 +231,15 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
     verr = []
     tr = {k: [] for k in ("t", "residual", "xi", "e_L", "force", "p_act")}
     forces = pe.h.walking.random_forces
+    step_times, acting = [], []
     while True:
         a = zero if act is None else act(obs)
-        if trace and act_probability is not None and act is not None:
-            tr["p_act"].append(float(act_probability(obs)))
+        p = float(act_probability(obs)) if act_probability is not None and act is not None else None
+        if trace and p is not None:
+            tr["p_act"].append(p)
         obs, r, term, trunc, info = env.step(a)
+        step_times.append(float(info["time"]))
+        acting.append(p >= 0.5 if p is not None else info["disturbance_detected"] > 0.5)
         ctx = de.context
         v = pe.wval("com", ctx)[3:5]
         v_ref = pe.wval("desired_com_velocity", ctx)[:2]
@@ -242,8 +256,13 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
             tr["force"].append(f)
         if term or trunc:
             break
+    onsets = disturbance_onsets(pe.h.walking, de.context, float(info["time"]))
     if trace and forces is not None:
         tr["force_times"] = force_instants(forces, forces.GetMyContextFromRoot(de.context), float(info["time"]))
+    t_k, acting = np.asarray(step_times), np.asarray(acting, bool)
+    after = np.zeros(t_k.size, bool)
+    for s in onsets:
+        after |= (t_k > s) & (t_k <= s + AFTER_PUSH_SEC)
     planner = pe.h.walking.planner
     F = planner.displaced_footsteps(planner.GetMyContextFromRoot(de.context))
     F0 = pe.h.nominal_plan.footsteps
@@ -255,7 +274,19 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
         tr["footsteps"], tr["nominal"] = F.copy(), F0.copy()
     return EpisodeStats(reason, reason == "plan_finished", dist, float(np.mean(verr)) if verr else 0.0, landed,
                         float(info["time"]), (float(info["slope_x_deg"]), float(info["slope_y_deg"])),
-                        tr if trace else {})
+                        float(acting.mean()) if acting.size else 0.0,
+                        float(acting[after].mean()) if after.any() else float("nan"), tr if trace else {})
+
+
+def disturbance_onsets(walking, context, t_end: float) -> list[float]:
+    """Start times (s) of the scheduled pushes and random forces of a walking diagram up to t_end."""
+    onsets = []
+    if walking.pushes is not None:
+        onsets += [p.start_sec for p in walking.pushes.pushes(walking.pushes.GetMyContextFromRoot(context))
+                   if p.start_sec <= t_end and np.any(p.force_W)]
+    if walking.random_forces is not None:
+        onsets += force_instants(walking.random_forces, walking.random_forces.GetMyContextFromRoot(context), t_end)
+    return sorted(onsets)
 
 
 def force_instants(source, context, t_end: float) -> list[float]:
@@ -271,11 +302,12 @@ def force_instants(source, context, t_end: float) -> list[float]:
     return times
 
 
-CONDITIONS = {"forces": dict(random_forces=True, slope="none"), "slope": dict(random_forces=False, slope="range"),
+CONDITIONS = {"nominal": dict(random_forces=False, slope="none"),
+              "forces": dict(random_forces=True, slope="none"), "slope": dict(random_forces=False, slope="range"),
               "both": dict(random_forces=True, slope="range"),
               "strong_pushes": dict(random_forces=False, slope="none", strong_pushes=True)}
-"""Held-out conditions of ``eval humanoid-footstep --conditions``: the random-force protocol, the slope range,
-both, and the random strong-push protocol (``env.strong_pushes``) on flat ground."""
+"""Held-out conditions of ``eval humanoid-footstep --conditions``: nominal walking (no disturbance), the random-force
+protocol, the slope range, both, and the random strong-push protocol (``env.strong_pushes``) on flat ground."""
 
 
 def _summary(name: str, stats: list[EpisodeStats]) -> str:
@@ -288,10 +320,13 @@ def _summary(name: str, stats: list[EpisodeStats]) -> str:
             causes[s.reason] = causes.get(s.reason, 0) + 1
     fails = ", ".join(f"{c}: {v}" for c, v in sorted(causes.items())) or "-"
     early = sum(1 for s in stats if not s.success and s.footsteps_landed == 0)
+    after = [s.act_share_after_push for s in stats if np.isfinite(s.act_share_after_push)]
+    acts = (f"  acts in {100 * np.mean([s.act_share for s in stats]):.1f} % of agent steps"
+            + (f", {100 * np.mean(after):.1f} % within {AFTER_PUSH_SEC:g} s after a push" if after else ""))
     return (f"  {name:8s} success {k}/{n} = {100 * k / n:5.1f} % [95 % CI {100 * lo:.1f}-{100 * hi:.1f}]  "
             f"failures: {fails} ({early} before the first touchdown)  "
             f"plan distance {np.mean([s.plan_distance for s in stats]):.3f} m  "
-            f"velocity error {np.mean([s.velocity_error for s in stats]):.3f} m/s")
+            f"velocity error {np.mean([s.velocity_error for s in stats]):.3f} m/s" + (acts if name == "agent" else ""))
 
 
 def _slope_range(text: str) -> list[float]:

@@ -343,3 +343,24 @@ def test_curve_evaluates_every_kept_checkpoint(tmp_path, capsys):
     assert os.path.getsize(os.path.join(report, "learning_curve.png")) > 0
     assert "IS-MPC alone" in capsys.readouterr().out
     assert cli.main(["eval", "humanoid-footstep", "--curve", str(tmp_path / "none"), "--report", report]) == 2
+
+
+def test_eval_counts_where_the_agent_acts_around_pushes():
+    """`run_episode`'s act shares: the disturbance onsets are the episode's scheduled push starts, and with the
+    residual gate the energy observer's flag (the steps in which the agent acts) is on far more often right after a
+    strong push than in nominal walking."""
+    from leglab.examples.humanoid_footstep import AFTER_PUSH_SEC, disturbance_onsets, run_episode
+
+    sp = StrongPushConfig(enabled=True, low_n=60.0, high_n=60.0)
+    zero = np.zeros(3, np.float32)
+    pushed_env = make_env(plans=["forward"], random_forces=False, strong_pushes=sp, residual_gate=True)
+    pushed = run_episode(pushed_env, lambda obs: zero, 3, "forward")
+    walking = pushed_env.unwrapped.current.h.walking
+    ctx = pushed_env.unwrapped.drake_env.context
+    starts = [p.start_sec for p in walking.pushes.pushes(walking.pushes.GetMyContextFromRoot(ctx))]
+    assert disturbance_onsets(walking, ctx, pushed.end_time) == [s for s in starts if s <= pushed.end_time]
+    assert disturbance_onsets(walking, ctx, pushed.end_time), pushed
+    nominal = run_episode(make_env(plans=["forward"], random_forces=False, residual_gate=True), lambda obs: zero,
+                          3, "forward")
+    assert math.isnan(nominal.act_share_after_push) and nominal.success
+    assert 0.0 <= nominal.act_share < 0.2 < 0.5 < pushed.act_share_after_push <= 1.0, (nominal, pushed, AFTER_PUSH_SEC)
