@@ -27,6 +27,7 @@ from leglab.config import Check, add_config_flag, load_config, resolve_config
 from leglab.diagrams.humanoid_footstep import PLANS
 from leglab.errors import UsageError, check_choice, check_output_dir, check_range
 from leglab.examples.footstep_learning_curve import evaluate_curve
+from leglab.examples import footstep_battery
 from leglab.examples.stats import wilson_interval
 from leglab.systems.disturbances import external_force_source as efs
 from leglab.systems.disturbances._common import step_rng
@@ -192,6 +193,18 @@ def add_eval_arguments(parser) -> None:
                              "and .png into --report")
     parser.add_argument("--every", type=positive_int, default=1, help="with --curve: every N-th checkpoint (default 1)")
     parser.add_argument("--report", metavar="DIR", help="with --curve: where the learning curve goes")
+    parser.add_argument("--battery", action="store_true",
+                        help="push battery in place of --conditions: the largest single 0.1 s torso push IS-MPC alone "
+                             "and the agent recover from, per phase and direction (bisection), in N, N s and m/s")
+    parser.add_argument("--battery-phases", default="ds,mid", help="battery phases: ds, early, mid, late (default "
+                                                                  "ds,mid)")
+    parser.add_argument("--battery-directions", default="lateral",
+                        help="battery directions: all, lateral, sagittal, axes or comma-separated degrees (default "
+                             "lateral)")
+    parser.add_argument("--battery-step", type=positive_int, default=footstep_battery.BATTERY_STEP,
+                        help=f"pushed step of the plan (default {footstep_battery.BATTERY_STEP})")
+    parser.add_argument("--battery-max-force", type=float, default=200.0, help="bisection bound, N (default 200)")
+    parser.add_argument("--battery-iterations", type=positive_int, default=6, help="bisection steps (default 6)")
     _add_env_flags(parser)
 
 
@@ -375,6 +388,8 @@ def evaluate(args) -> int:
         act = sb3_runner.policy_fn(model, os.path.join(os.path.dirname(os.path.abspath(args.policy)),
                                                        "vecnormalize.pkl"), deterministic=not args.stochastic)
         label = args.policy
+    if getattr(args, "battery", False):
+        return _evaluate_battery(args, base, act, label)
     print(f"{ENV_ID} (model {base.model}) {label}: approach {base.approach}{' learned xi' if base.learn_xi else ''}, "
           f"policy {base.policy_type}, plan {args.plan}, {args.episodes} episodes per condition, "
           f"slope magnitudes uniform in {base.slope_range_deg} deg about x and y (random signs) where on")
@@ -406,6 +421,27 @@ def evaluate(args) -> int:
     if args.plots:
         for path in write_plots(traces, args.plots):
             print(f"plot: {path}")
+    return 0
+
+
+def _evaluate_battery(args, base: HumanoidFootstepEnvConfig, act, label: str) -> int:
+    """`footstep_battery` for IS-MPC alone and ``act``; prints the markdown table."""
+    phases = footstep_battery.check_phases(args.battery_phases)
+    directions = footstep_battery.parse_directions(args.battery_directions)
+    check_range("--battery-max-force", args.battery_max_force, 1.0, 1000.0)
+    env = make_env(dataclasses.replace(footstep_battery.battery_env_config(base), plans=[args.plan]))
+    print(f"{ENV_ID} (model {base.model}) {label}: push battery, plan {args.plan}, step {args.battery_step}, seed "
+          f"{args.seed}, one {footstep_battery.PUSH_DURATION:g} s push at the torso, bisection over "
+          f"[0, {args.battery_max_force:g}] N in {args.battery_iterations} steps")
+    results = footstep_battery.run_battery(env, {"IS-MPC": None, "agent": act}, plan=args.plan, seed=args.seed,
+                                           step=args.battery_step, phases=phases, directions=directions,
+                                           high=args.battery_max_force, iterations=args.battery_iterations)
+    if base.model == "lip":
+        mass = base.lip.plant.mass_kg
+    else:
+        plant = env.unwrapped.current.h.walking.plant
+        mass = plant.CalcTotalMass(plant.GetMyContextFromRoot(env.unwrapped.current.env.context))
+    print("\n".join(footstep_battery.battery_markdown(results, mass)))
     return 0
 
 

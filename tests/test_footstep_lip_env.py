@@ -364,3 +364,30 @@ def test_eval_counts_where_the_agent_acts_around_pushes():
                           3, "forward")
     assert math.isnan(nominal.act_share_after_push) and nominal.success
     assert 0.0 <= nominal.act_share < 0.2 < 0.5 < pushed.act_share_after_push <= 1.0, (nominal, pushed, AFTER_PUSH_SEC)
+
+
+def test_battery_trial_recovers_a_small_push_and_not_a_large_one(capsys):
+    """`footstep_battery.recovers`: the one push is the episode's only disturbance (at the phase's time); 5 N is
+    walked through, 150 N at mid single support is not. The eval verb's table has IS-MPC alone and the agent."""
+    from leglab import cli
+    from leglab.examples import footstep_battery
+    from leglab.examples.push_battery import push_time
+    from leglab.training.tasks.humanoid_footstep import HumanoidFootstepEnvConfig
+
+    config = footstep_battery.battery_env_config(dataclasses.replace(HumanoidFootstepEnvConfig(), model="lip",
+                                                                     plans=["forward"]))
+    env = make_env(config)
+    assert footstep_battery.recovers(env, None, "forward", 0, 3, "mid", 90, 5.0) == (True, "plan_finished")
+    pe = env.unwrapped.current
+    pushes = pe.h.walking.pushes.pushes(pe.h.walking.pushes.GetMyContextFromRoot(pe.env.context))
+    assert len(pushes) == 1 and abs(pushes[0].start_sec - push_time(pe.h.nominal_plan, 3, "mid")) < 1e-12
+    ok, reason = footstep_battery.recovers(env, None, "forward", 0, 3, "mid", 90, 150.0)
+    assert not ok and reason in FAILURE_REASONS
+    assert cli.main(["eval", "humanoid-footstep", "--model", "lip", "--constant-action", "0,0,0", "--battery",
+                     "--battery-iterations", "4", "--battery-phases", "mid", "--battery-directions", "270",
+                     "--plan", "forward", "--battery-step", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "| mid | 270 | " in out and "1.00x" in out, out
+    assert cli.main(["eval", "humanoid-footstep", "--model", "lip", "--constant-action", "0,0,0", "--battery",
+                     "--battery-phases", "swing"]) == 2
+    assert "--battery-phases 'swing'" in capsys.readouterr().err
