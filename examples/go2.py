@@ -224,6 +224,11 @@ GOAL_PROTOCOLS = (GoalProtocol("flat", "flat", 20, 10.0),
 """The low-speed goal's protocols: flat ground over the goal's commands (RMSE at most 0.15 m/s, no fall); 100 random
 0.1 s 50 N pushes (ten per episode) at 0.3 m/s; the 5 cm box stairs and the 0-10 deg slopes at 0.3 m/s."""
 
+GOAL_STEP_HEIGHT_M = 0.05
+"""Riser of the goal's stairs, m (whatever the policy trained on)."""
+GOAL_SLOPE_DEG = (0.0, 10.0)
+"""Slope magnitudes of the goal's slopes, deg."""
+
 LOW_FRICTION = 0.25
 """Contact friction below which ``--goal`` counts falls apart: a 10 deg slope needs tan(10 deg) = 0.18 to stand."""
 
@@ -324,8 +329,10 @@ def evaluate(args) -> int:
 
 
 def goal_env_config(config: Go2EnvConfig, protocol: GoalProtocol) -> Go2EnvConfig:
-    """``config`` set up for one goal protocol (its terrain, length, pushes and command)."""
-    config = dataclasses.replace(config, terrain=dataclasses.replace(config.terrain, kind=protocol.terrain))
+    """``config`` set up for one goal protocol (its terrain, with the goal's riser and slope range, length, pushes and
+    command)."""
+    config = dataclasses.replace(config, terrain=dataclasses.replace(
+        config.terrain, kind=protocol.terrain, step_height_m=GOAL_STEP_HEIGHT_M, slope_deg=list(GOAL_SLOPE_DEG)))
     return evaluation_env_config(config, protocol.episode_sec, protocol.pushes,
                                  list(protocol.command) if protocol.command else None)
 

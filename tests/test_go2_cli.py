@@ -45,6 +45,10 @@ def test_goal_protocols_set_terrain_length_pushes_and_command():
     flat = goal_env_config(base, by_name["flat"])
     assert flat.command_vx == base.command_vx and flat.command_vy == [-0.5, 0.5]  # the goal's command ranges
     assert goal_env_config(base, by_name["slopes"]).terrain.kind == "slope"
+    # the goal's geometry, whatever the policy trained on (a policy trained on 6.5 cm risers and 0-15 deg slopes)
+    tall = dataclasses.replace(base, terrain=dataclasses.replace(base.terrain, step_height_m=0.065, slope_deg=[0, 15]))
+    assert goal_env_config(tall, by_name["stairs"]).terrain.step_height_m == 0.05
+    assert goal_env_config(tall, by_name["slopes"]).terrain.slope_deg == [0.0, 10.0]
 
 
 def test_goal_table_counts_falls_and_those_at_low_friction():
