@@ -391,3 +391,32 @@ def test_battery_trial_recovers_a_small_push_and_not_a_large_one(capsys):
     assert cli.main(["eval", "humanoid-footstep", "--model", "lip", "--constant-action", "0,0,0", "--battery",
                      "--battery-phases", "swing"]) == 2
     assert "--battery-phases 'swing'" in capsys.readouterr().err
+
+
+def test_resume_restores_the_curriculum_of_each_env(tmp_path):
+    """The slope curriculum outlives the training process: every checkpoint's manifest holds each env's level and
+    points, and a resumed run starts from them (it used to restart at level 0)."""
+    import json
+
+    from leglab import cli
+    from leglab.training import checkpoints
+
+    out = str(tmp_path / "run")
+    common = ["train", "humanoid-footstep", "--model", "lip", "--set", "train.n_steps=32", "--set",
+              "train.batch_size=32", "--checkpoint-every", "32", "--set", "env.plans=[spot]", "--envs", "2", "--out",
+              out, "--no-progress"]
+    assert cli.main(common + ["--steps", "64"]) == 0
+    ckpt = checkpoints.latest(out)
+    states = ckpt.meta["env_training_states"]
+    assert len(states) == 2 and all(set(s["curriculum"]) == {"level", "points"} for s in states)
+    # a run that had climbed: levels 40 and 41 (written into the newest manifest, as a long run would have them)
+    path = os.path.join(ckpt.path, checkpoints.MANIFEST)
+    with open(path) as f:
+        meta = json.load(f)
+    meta["env_training_states"] = [{"curriculum": {"level": 40, "points": 0}}, {"curriculum": {"level": 41,
+                                                                                                "points": 0}}]
+    with open(path, "w") as f:
+        json.dump(meta, f)
+    assert cli.main(common + ["--steps", "96", "--resume"]) == 0
+    levels = [s["curriculum"]["level"] for s in checkpoints.latest(out).meta["env_training_states"]]
+    assert levels[0] >= 40 and levels[1] >= 41, levels  # a failure costs a point, never a level

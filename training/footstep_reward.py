@@ -267,6 +267,14 @@ class SlopeCurriculum:
         self.level = int(self.config.initial_level)
         self.points = 0
 
+    def state(self) -> dict:
+        """Level and points (what a resumed run restores: `set_state`)."""
+        return {"level": int(self.level), "points": int(self.points)}
+
+    def set_state(self, state: dict) -> None:
+        self.level = min(max(int(state["level"]), 0), self.config.max_level)
+        self.points = max(int(state["points"]), 0)
+
     def update(self, outcome: str) -> None:
         """outcome: "success" (plan completed without failure), "failure", or anything else (no change)."""
         c = self.config

@@ -439,9 +439,29 @@ def _write_text(path: str, text: str) -> None:
     atomic_write(path, write)
 
 
+TRAINING_STATE = "training_state"
+"""Env method -> a JSON-able dict of the env's own state that must outlive a training process (a curriculum's level).
+Envs that have it (and ``set_training_state(state)``) get it saved in every checkpoint's manifest
+(``env_training_states``, one per env) and restored on resume."""
+
+
+def env_training_states(venv) -> list[dict] | None:
+    """``training_state()`` of every env of ``venv``, or None when its envs have none."""
+    return venv.env_method(TRAINING_STATE) if venv.has_attr(TRAINING_STATE) else None
+
+
+def restore_env_training_states(venv, states: list[dict] | None) -> None:
+    """Gives env i ``states[i]`` (cyclically when the run now has more envs than it saved)."""
+    if not states or not venv.has_attr(TRAINING_STATE):
+        return
+    for i in range(venv.num_envs):
+        venv.env_method("set_training_state", states[i % len(states)], indices=[i])
+
+
 def save_checkpoint(model, out: str, config: TrainConfig, wall_s: float, extra: dict | None = None) -> str:
     """One atomic checkpoint directory (``leglab.training.checkpoints``): model.zip, and the replay buffer
-    (off-policy) and VecNormalize statistics when the run has them. Returns its path."""
+    (off-policy) and VecNormalize statistics when the run has them; the envs' `TRAINING_STATE` in the manifest.
+    Returns its path."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     parts: dict[str, Callable[[str], None]] = {"model.zip": model.save}
@@ -454,6 +474,9 @@ def save_checkpoint(model, out: str, config: TrainConfig, wall_s: float, extra: 
             "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     if config.algo in OFF_POLICY:
         meta["replay_buffer_transitions"] = int(model.replay_buffer.size())
+    states = env_training_states(venv)
+    if states is not None:
+        meta["env_training_states"] = states
     meta.update(extra or {})
     return checkpoints.save(out, int(model.num_timesteps), parts, meta, keep=config.keep_checkpoints)
 
@@ -626,6 +649,7 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
         if ckpt is not None:
             model, _ = load_checkpoint(out, venv, tensorboard_log=tb, custom_objects=custom_objects)
             wall_before = float(ckpt.meta.get("wall_s", 0.0))
+            restore_env_training_states(venv, ckpt.meta.get("env_training_states"))
         else:
             model = (model_factory or make_model)(config, venv, tb)
             if init is not None:

@@ -247,6 +247,13 @@ class HumanoidFootstepEnv(gym.Env):
         self.current = self.plan_env(plan)
         return self.current.env.reset(seed=int(self.np_random.integers(2**31 - 1)))
 
+    def training_state(self) -> dict:
+        """State that outlives a training process (saved in checkpoints, restored on resume): the curriculum."""
+        return {"curriculum": self.curriculum.state()}
+
+    def set_training_state(self, state: dict) -> None:
+        self.curriculum.set_state(state["curriculum"])
+
     def step(self, action):
         obs, reward, terminated, truncated, info = self.current.env.step(action)
         if terminated or truncated:
