@@ -222,8 +222,8 @@ class EpisodeStats:
     slope_deg: tuple = (0.0, 0.0)
     """Slope of the episode about x and y, deg."""
     act_share: float = 0.0
-    """Share of the agent steps in which the agent acts: p(act) >= 0.5 for a hybrid policy, else the energy
-    observer's disturbance flag (what the residual gate passes on)."""
+    """Share of the agent steps in which the agent acts: p(act) >= 0.5 for a hybrid policy, else with the residual
+    gate the energy observer's disturbance flag (what the gate passes on), else every step."""
     act_share_after_push: float = float("nan")
     """The same share over the agent steps ending within `AFTER_PUSH_SEC` after the start of a push or random
     force (NaN: none in the episode)."""
@@ -245,6 +245,7 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
     tr = {k: [] for k in ("t", "residual", "xi", "e_L", "force", "p_act")}
     forces = pe.h.walking.random_forces
     step_times, acting = [], []
+    gated = env.unwrapped.config.residual_gate
     while True:
         a = zero if act is None else act(obs)
         p = float(act_probability(obs)) if act_probability is not None and act is not None else None
@@ -252,7 +253,7 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
             tr["p_act"].append(p)
         obs, r, term, trunc, info = env.step(a)
         step_times.append(float(info["time"]))
-        acting.append(p >= 0.5 if p is not None else info["disturbance_detected"] > 0.5)
+        acting.append(p >= 0.5 if p is not None else (info["disturbance_detected"] > 0.5 if gated else True))
         ctx = de.context
         v = pe.wval("com", ctx)[3:5]
         v_ref = pe.wval("desired_com_velocity", ctx)[:2]
