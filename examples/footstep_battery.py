@@ -17,9 +17,8 @@ import dataclasses
 
 import numpy as np
 
-from leglab.errors import UsageError
 from leglab.examples.bisection import largest_passing
-from leglab.examples.push_battery import DIRECTION_SETS, PHASES, PUSH_BODY, PUSH_DURATION, push_force, push_time
+from leglab.examples.push_battery import PUSH_BODY, PUSH_DURATION, push_force, push_time
 from leglab.systems.disturbances.scheduled_push import Push
 
 BATTERY_STEP = 6
@@ -88,21 +87,3 @@ def battery_markdown(results: dict, mass_kg: float) -> list[str]:
     lines.append("Weakest cell: " + ", ".join(f"{n} {f:.1f} N ({f * PUSH_DURATION:.2f} N s)" for n, f in lows.items()))
     return lines
 
-
-def parse_directions(text: str) -> tuple[int, ...]:
-    """A `DIRECTION_SETS` name or comma-separated degrees."""
-    if text in DIRECTION_SETS:
-        return tuple(DIRECTION_SETS[text])
-    try:
-        return tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise UsageError(f"--battery-directions {text!r}; allowed: {', '.join(DIRECTION_SETS)} or comma-separated "
-                         "integer degrees") from None
-
-
-def check_phases(text: str) -> list[str]:
-    phases = [p.strip() for p in text.split(",") if p.strip()]
-    bad = [p for p in phases if p not in PHASES]
-    if bad or not phases:
-        raise UsageError(f"--battery-phases {text!r}; allowed: a comma list of {', '.join(PHASES)}")
-    return phases

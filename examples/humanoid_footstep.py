@@ -27,7 +27,7 @@ from leglab.config import Check, add_config_flag, load_config, resolve_config
 from leglab.diagrams.humanoid_footstep import PLANS
 from leglab.errors import UsageError, check_choice, check_output_dir, check_range
 from leglab.examples.footstep_learning_curve import evaluate_curve
-from leglab.examples import footstep_battery
+from leglab.examples import footstep_battery, push_battery
 from leglab.examples.stats import wilson_interval
 from leglab.systems.disturbances import external_force_source as efs
 from leglab.systems.disturbances._common import step_rng
@@ -427,8 +427,8 @@ def evaluate(args) -> int:
 
 def _evaluate_battery(args, base: HumanoidFootstepEnvConfig, act, label: str) -> int:
     """`footstep_battery` for IS-MPC alone and ``act``; prints the markdown table."""
-    phases = footstep_battery.check_phases(args.battery_phases)
-    directions = footstep_battery.parse_directions(args.battery_directions)
+    phases = push_battery.choice_list(args.battery_phases, tuple(push_battery.PHASES), "--battery-phases")
+    directions = push_battery.parse_directions(args.battery_directions, "--battery-directions")
     check_range("--battery-max-force", args.battery_max_force, 1.0, 1000.0)
     env = make_env(dataclasses.replace(footstep_battery.battery_env_config(base), plans=[args.plan]))
     print(f"{ENV_ID} (model {base.model}) {label}: push battery, plan {args.plan}, step {args.battery_step}, seed "

@@ -330,7 +330,8 @@ def strong_markdown(results: dict) -> list[str]:
 
 
 # ----- CLI -----------------------------------------------------------------------------------------------
-def _list(text: str, allowed, name: str) -> list[str]:
+def choice_list(text: str, allowed, name: str) -> list[str]:
+    """The comma-separated entries of option ``name``, each one of ``allowed`` (UsageError naming the value)."""
     items = [t.strip() for t in text.split(",") if t.strip()]
     bad = [t for t in items if t not in allowed]
     if bad or not items:
@@ -356,18 +357,19 @@ def add_battery_arguments(parser) -> None:
                         "(push_battery.partial.json in --out) that used the same push time, bound and steps")
 
 
-def _directions(text: str) -> tuple[int, ...]:
+def parse_directions(text: str, name: str = "--directions") -> tuple[int, ...]:
+    """A `DIRECTION_SETS` name or comma-separated degrees (option ``name``, for the error)."""
     if text in DIRECTION_SETS:
         return DIRECTION_SETS[text]
     try:
         return tuple(int(v) for v in text.split(","))
     except ValueError:
-        raise UsageError(f"--directions {text!r}: allowed: {', '.join(DIRECTION_SETS)} or degrees like 90,270")
+        raise UsageError(f"{name} {text!r}: allowed: {', '.join(DIRECTION_SETS)} or degrees like 90,270") from None
 
 
 def run_battery_args(args, base, out: str, log=print) -> list[str]:
     """Runs what ``--battery`` / ``--strong-pushes`` ask for; writes the files; returns the markdown lines."""
-    controllers = _list(args.controllers, CONTROLLERS, "--controllers")
+    controllers = choice_list(args.controllers, CONTROLLERS, "--controllers")
     check_range("--strong-pushes", args.strong_pushes, 0, 100_000)
     os.makedirs(out, exist_ok=True)
     lines: list[str] = []
@@ -376,9 +378,9 @@ def run_battery_args(args, base, out: str, log=print) -> list[str]:
             raise UsageError(f"--battery-iterations {args.battery_iterations}: allowed 1..12")
         if not 0.0 < args.battery_max_force <= 2000.0:
             raise UsageError(f"--battery-max-force {args.battery_max_force}: allowed (0, 2000] N")
-        scenarios = _list(args.scenarios, tuple(SCENARIOS), "--scenarios")
-        phases = _list(args.phases, tuple(PHASES), "--phases")
-        directions = _directions(args.directions)
+        scenarios = choice_list(args.scenarios, tuple(SCENARIOS), "--scenarios")
+        phases = choice_list(args.phases, tuple(PHASES), "--phases")
+        directions = parse_directions(args.directions)
         partial = os.path.join(out, "push_battery.partial.json")
         previous = None
         if args.resume and os.path.exists(partial):
