@@ -420,3 +420,33 @@ def test_resume_restores_the_curriculum_of_each_env(tmp_path):
     assert cli.main(common + ["--steps", "96", "--resume"]) == 0
     levels = [s["curriculum"]["level"] for s in checkpoints.latest(out).meta["env_training_states"]]
     assert levels[0] >= 40 and levels[1] >= 41, levels  # a failure costs a point, never a level
+
+
+@pytest.mark.slow
+def test_rllib_resume_restores_the_curriculum_of_each_env(tmp_path):
+    """The same on the RLlib backend, two remote env runners: the checkpoint's json holds each env's curriculum
+    state, in worker order, and a resumed run gives it back to the env it came from."""
+    pytest.importorskip("ray.rllib")
+    import json
+
+    from leglab import cli
+    from leglab.training import rllib_runner
+
+    out = str(tmp_path / "run")
+    common = ["train", "humanoid-footstep", "--backend", "rllib", "--workers", "2", "--model", "lip", "--set",
+              "train.n_steps=32", "--set", "train.batch_size=32", "--set", "train.n_epochs=1", "--eval-every", "0",
+              "--checkpoint-every", "0", "--set", "env.plans=[spot]", "--out", out, "--no-progress"]
+    assert cli.main(common + ["--steps", "64"]) == 0
+    path = os.path.join(out, rllib_runner.CHECKPOINT_META)
+    with open(path) as f:
+        meta = json.load(f)
+    states = meta["env_training_states"]
+    assert len(states) == 2 and all(set(s["curriculum"]) == {"level", "points"} for s in states)
+    meta["env_training_states"] = [{"curriculum": {"level": 40, "points": 0}}, {"curriculum": {"level": 41,
+                                                                                                "points": 0}}]
+    with open(path, "w") as f:
+        json.dump(meta, f)
+    assert cli.main(common + ["--steps", "128", "--resume"]) == 0
+    with open(path) as f:
+        levels = [s["curriculum"]["level"] for s in json.load(f)["env_training_states"]]
+    assert levels[0] >= 40 and levels[1] >= 41, levels  # a failure costs a point, never a level

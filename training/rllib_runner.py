@@ -28,7 +28,8 @@ Run directory (``TrainConfig.out``)::
     config.yaml               resolved task config (as the SB3 backend writes it)
     rllib_checkpoint/         ``Algorithm.save_to_path`` (written to a temp dir, then renamed)
     rllib_checkpoint.json     {"backend": "rllib", "timesteps", "seed", "algo", "git_sha", "wall_s",
-                               "env_runner_nodes": Ray node id of every env runner, ...}
+                               "env_runner_nodes": Ray node id of every env runner, "env_training_states":
+                               each env's curriculum state where the envs have one (restored on resume), ...}
     tb/rllib_N/               TensorBoard: rollout/ep_rew_mean, rollout/ep_len_mean, time/fps, train/*, eval/*
 
 Torch runs one thread in every env runner (set when its env is created) and ``TrainConfig.torch_threads``
@@ -40,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import importlib
 import json
 import logging
@@ -327,8 +329,54 @@ def save_checkpoint(algo, out: str, config: TrainConfig, timesteps: int, wall_s:
             "git_sha": sb3_runner.git_sha(), "wall_s": round(wall_s, 1),
             "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     meta.update(extra)
+    states = env_runner_training_states(algo)
+    if states is not None:
+        meta["env_training_states"] = states
     _write_text(os.path.join(out, CHECKPOINT_META), json.dumps(meta, indent=2) + "\n")
     return final
+
+
+def _runner_training_states(runner) -> tuple[int, list[dict]]:
+    """(worker index, `sb3_runner.TRAINING_STATE` of each of the runner's envs): [] when the runner has no env (the
+    local runner beside remote ones) or its envs have none."""
+    env = getattr(runner, "env", None)
+    if env is None:
+        return runner.worker_index, []
+    try:
+        return runner.worker_index, [dict(s) for s in env.unwrapped.call(sb3_runner.TRAINING_STATE)]
+    except AttributeError:
+        return runner.worker_index, []
+
+
+def env_runner_training_states(algo) -> list[dict] | None:
+    """The envs' `sb3_runner.TRAINING_STATE` (a curriculum's level) over all env runners, in worker order, or None
+    when the envs have none: saved in the checkpoint's json (``env_training_states``) as the SB3 backend does."""
+    per_runner = sorted(algo.env_runner_group.foreach_env_runner(_runner_training_states))
+    states = [s for _, runner_states in per_runner for s in runner_states]
+    return states or None
+
+
+def _set_runner_training_states(runner, states: list[dict]) -> None:
+    """Env j of the runner of rank k (remote runners 1..W are ranks 0..W-1; the local runner samples only when
+    there are none) gets ``states[(k * num_envs + j) % len(states)]``."""
+    env = getattr(runner, "env", None)
+    if env is None:
+        return
+    envs = env.unwrapped.envs  # gym_env_vectorize_mode="sync": a SyncVectorEnv
+    rank = max(runner.worker_index - 1, 0)
+    for j, sub in enumerate(envs):
+        try:
+            setter = sub.get_wrapper_attr("set_training_state")
+        except AttributeError:
+            return
+        setter(states[(rank * len(envs) + j) % len(states)])
+
+
+def restore_env_runner_training_states(algo, states: list[dict] | None) -> None:
+    """Gives the envs of every env runner the states `env_runner_training_states` saved (cyclically when the run now
+    has more envs than it saved)."""
+    if states:
+        algo.env_runner_group.foreach_env_runner(functools.partial(_set_runner_training_states, states=states))
 
 
 def _write_text(path: str, text: str) -> None:
@@ -385,6 +433,7 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None,
         offset = 0
         if resume:
             algo.restore_from_path(os.path.abspath(checkpoint))
+            restore_env_runner_training_states(algo, meta.get("env_training_states"))
             wall_before = float(meta.get("wall_s", 0.0))
             offset = int(meta["timesteps"])
         nodes = env_runner_nodes(algo)
