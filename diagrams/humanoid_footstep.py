@@ -10,7 +10,8 @@ diagram (``leglab.diagrams.humanoid_lip_walking.make_humanoid_lip_walking``, the
     walking com/zmp/support_foot -> EnergyObserver -> residual, disturbance_detected
 
 Exported: input ``action``; outputs ``observation``, ``residual``, ``disturbance_detected``, ``xi``,
-``next_offset``, ``next_delta``. Plans: ``PLANS`` (velocity profiles on the spot, forward, backward, sideways,
+``next_offset``, ``next_delta`` (and with ``expert`` the imitation label ``expert_action`` and the shadow adaptive
+IS-MPC's ``expert_footsteps``). Plans: ``PLANS`` (velocity profiles on the spot, forward, backward, sideways,
 turning; ``validation`` = examples/validation_route.yaml, defined there once). A FootstepPlanner's plan is
 fixed when it is built, so there is one diagram per plan. The gym env over these diagrams is
 ``leglab.training.tasks.humanoid_footstep``.
@@ -29,9 +30,11 @@ from pydrake.systems.primitives import Demultiplexer
 from leglab.config import Check
 from leglab.diagrams.humanoid_lip_walking import HumanoidLipWalkingConfig, LipWalkingConfig, make_humanoid_lip_walking
 from leglab.diagrams.humanoid_walking import HumanoidWalkingConfig, make_humanoid_walking
+from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
 from leglab.systems.disturbances.scheduled_push import StrongPushConfig
 from leglab.systems.planners.footstep_planner import plan_footsteps
 from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
+from leglab.systems.policies.expert_footstep_action import ExpertFootstepAction
 from leglab.systems.policies.footstep_displacement import FootstepDisplacement, FootstepDisplacementConfig
 from leglab.systems.policies.footstep_observation import FootstepObservation
 from leglab.systems.policies.residual_gate import ResidualGate
@@ -100,6 +103,10 @@ class FootstepDiagramConfig:
     """Control period, s (= the IS-MPC period)."""
     num_displaced: int = 6
     """K: footsteps the planner lets the agent displace."""
+    max_rate_xy: float = 0.3
+    """Largest rate of change of a sent xy footstep offset, m/s (`FootstepDisplacementConfig.max_rate_xy`). The
+    IS-MPC report's channel; with it and a 10 Hz agent even the expert's footsteps recover 34 N at mid single
+    support on the G1, against 62 N at 3 m/s and 100 Hz (``leglab eval humanoid-footstep --expert --battery``)."""
     random_forces: bool = True
     """The IS-MPC report random forces (30-87 N, 3 % per period, torso/pelvis/feet)."""
     force_probability: float = 0.03
@@ -122,9 +129,15 @@ class FootstepDiagramConfig:
     the LIP at its CoM."""
     mpc: FootstepMpcConfig = field(default_factory=FootstepMpcConfig)
     """IS-MPC with fixed or adaptive footsteps, step timing on or off."""
+    expert: bool = False
+    """Add the footstep-imitation expert: a shadow IS-MPC with adaptive footsteps beside the walking controller (same
+    state, same displaced plan; it walks nothing), exported as ``expert_action``, the agent action that puts the next
+    footstep where it places it (`ExpertFootstepAction`). Changes nothing that walks."""
 
     def validate(self, check: Check) -> None:
         check.range("control_period_sec", 1e-3, 1.0)
+        if self.expert and self.learn_xi:
+            check.fail("expert", "needs learn_xi false (the expert has no xi)")
         check.choice("model", ("g1", "lip"))
         check.range("energy_gain", 0.0, 1e6)
         check.range("energy_threshold", 0.0, 1e6)
@@ -136,6 +149,7 @@ class FootstepDiagramConfig:
             check.fail("learn_xi", f"needs approach 3 (got {self.approach})")
         check.choice("policy_type", ("gaussian", "hybrid"))
         check.range("num_displaced", 1, 20)
+        check.range("max_rate_xy", 1e-6, 1e6)
         check.range("force_probability", 0.0, 1.0)
 
     @property
@@ -180,6 +194,27 @@ def walking_config(config: FootstepDiagramConfig, plan: str):
                                random_forces=forces, push_slots=slots, push_bodies=[sp.body_name])
 
 
+def _add_expert(builder: DiagramBuilder, ws, mpc: IsMpcConfig, com_demux, disp, dc: FootstepDisplacementConfig,
+                nominal) -> None:
+    """The shadow adaptive IS-MPC and `ExpertFootstepAction` (``FootstepDiagramConfig.expert``); exports
+    ``expert_action`` and ``expert_footsteps``."""
+    shadow_config = dataclasses.replace(
+        mpc, footsteps="adaptive", step_timing=dataclasses.replace(mpc.step_timing, enabled=False),
+        adaptation=dataclasses.replace(mpc.adaptation, landed_footsteps="plan"))
+    shadow = builder.AddNamedSystem("expert_mpc", IsMpc(shadow_config))
+    builder.Connect(ws.GetOutputPort("footstep_plan"), shadow.get_footstep_plan_input_port())
+    builder.Connect(com_demux.get_output_port(0), shadow.get_com_position_input_port())
+    builder.Connect(com_demux.get_output_port(1), shadow.get_com_velocity_input_port())
+    builder.Connect(ws.GetOutputPort("zmp"), shadow.get_zmp_position_input_port())
+    expert = builder.AddNamedSystem("expert_action", ExpertFootstepAction(dc, nominal,
+                                                                          shadow_config.adaptation.max_footsteps))
+    builder.Connect(shadow.get_chosen_footsteps_output_port(), expert.get_expert_footsteps_input_port())
+    builder.Connect(disp.get_next_offset_output_port(), expert.get_next_offset_input_port())
+    builder.Connect(disp.get_next_delta_output_port(), expert.get_next_delta_input_port())
+    builder.ExportOutput(expert.get_action_output_port(), "expert_action")
+    builder.ExportOutput(shadow.get_chosen_footsteps_output_port(), "expert_footsteps")
+
+
 def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=None,
                           angular_momentum_reference=None) -> FootstepHandles:
     """Builds the outer diagram of one plan (see the module docstring). ``config.model`` picks the walking diagram
@@ -198,7 +233,7 @@ def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=N
                  "desired_zmp_position", "angular_momentum_support", "upcoming_footsteps"):
         builder.Connect(ws.GetOutputPort(name), obs.get_input(name))
     dc = FootstepDisplacementConfig(approach=config.approach, xi=config.xi, learn_xi=config.learn_xi,
-                                    update_period=walking.planner.config.update_period)
+                                    max_rate_xy=config.max_rate_xy, update_period=walking.planner.config.update_period)
     disp = builder.AddNamedSystem("displacement", FootstepDisplacement(dc, nominal, K))
     builder.Connect(ws.GetOutputPort("feet_poses"), disp.get_feet_poses_input_port())
     builder.Connect(disp.get_footstep_displacements_output_port(), ws.GetInputPort(walking.displacement_input))
@@ -214,6 +249,9 @@ def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=N
     builder.Connect(com_demux.get_output_port(1), observer.get_com_velocity_input_port())
     builder.Connect(ws.GetOutputPort("zmp"), observer.get_zmp_input_port())
     builder.Connect(ws.GetOutputPort("support_foot"), observer.get_support_foot_input_port())
+
+    if config.expert:
+        _add_expert(builder, ws, walking.mpc.config, com_demux, disp, dc, nominal)
 
     n = config.displacement_size
     # action chain: [exported action] -> (hybrid split + gate by b) -> (residual gate) -> displacement

@@ -139,6 +139,7 @@ EXPORTED_OUTPUTS = {
     "step_index": ("phase", "step_index"),
     "plan_finished": ("phase", "plan_finished"),
     "upcoming_footsteps": ("planner", "upcoming_footsteps"),
+    "footstep_plan": ("planner", "footstep_plan"),
     "nominal_upcoming_footsteps": ("nominal", "nominal_upcoming_footsteps"),
     "torso_up": ("torso_up", "torso_up"),
     "desired_com_position": ("mpc", "desired_com_position"),

@@ -187,6 +187,10 @@ def add_eval_arguments(parser) -> None:
     parser.add_argument("--constant-action", metavar="A0,A1,...",
                         help="evaluate this constant normalized action in place of --policy (a probe: does any fixed "
                              "displacement help?); the env config then comes from --config/--set and the flags")
+    parser.add_argument("--expert", action="store_true",
+                        help="evaluate the footstep-imitation expert in place of --policy: the next footstep of a shadow "
+                             "adaptive IS-MPC, through the agent's displacement channel (env.expert=true; the env "
+                             "config then comes from --config/--set and the flags)")
     parser.add_argument("--curve", metavar="RUN",
                         help="evaluate every checkpoint of training run RUN (its checkpoints/ and kept/) in place of "
                              "--policy, on the env of RUN/config.yaml (then --config/--set, flags): learning_curve.csv "
@@ -228,6 +232,14 @@ class EpisodeStats:
     """The same share over the agent steps ending within `AFTER_PUSH_SEC` after the start of a push or random
     force (NaN: none in the episode)."""
     trace: dict = field(default_factory=dict)
+    step_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """End time of each agent step, s."""
+    acting: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
+    """Whether the agent acts in each agent step (the rule of ``act_share``)."""
+    p_act: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """p(act) of each agent step for a hybrid policy (empty otherwise)."""
+    onsets: tuple = ()
+    """Start times of the episode's pushes and random forces, s."""
 
 
 AFTER_PUSH_SEC = 0.3
@@ -244,11 +256,13 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
     verr = []
     tr = {k: [] for k in ("t", "residual", "xi", "e_L", "force", "p_act")}
     forces = pe.h.walking.random_forces
-    step_times, acting = [], []
+    step_times, acting, p_acts = [], [], []
     gated = env.unwrapped.config.residual_gate
     while True:
         a = zero if act is None else act(obs)
         p = float(act_probability(obs)) if act_probability is not None and act is not None else None
+        if p is not None:
+            p_acts.append(p)
         if trace and p is not None:
             tr["p_act"].append(p)
         obs, r, term, trunc, info = env.step(a)
@@ -289,7 +303,59 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
     return EpisodeStats(reason, reason == "plan_finished", dist, float(np.mean(verr)) if verr else 0.0, landed,
                         float(info["time"]), (float(info["slope_x_deg"]), float(info["slope_y_deg"])),
                         float(acting.mean()) if acting.size else 0.0,
-                        float(acting[after].mean()) if after.any() else float("nan"), tr if trace else {})
+                        float(acting[after].mean()) if after.any() else float("nan"), tr if trace else {},
+                        t_k, acting, np.asarray(p_acts), tuple(onsets))
+
+
+def act_around_onsets(stats: list[EpisodeStats], before_sec: float = 0.5, after_sec: float = 1.5,
+                      bin_sec: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The agent's acting around the start of each disturbance, over episodes: (bin centres [s, time since the
+    onset], share of the agent steps in the bin that act, mean p(act) in the bin (NaN without a hybrid policy),
+    agent steps in the bin). An agent step ending at t counts for every onset s with t - s in the window."""
+    edges = np.arange(-before_sec, after_sec + 1e-9, bin_sec)
+    acts, ps, counts = np.zeros(edges.size - 1), np.zeros(edges.size - 1), np.zeros(edges.size - 1)
+    for st in stats:
+        has_p = st.p_act.size == st.step_times.size and st.p_act.size > 0
+        for s in st.onsets:
+            rel = st.step_times - s
+            k = np.searchsorted(edges, rel, side="right") - 1
+            ok = (k >= 0) & (k < edges.size - 1)
+            np.add.at(counts, k[ok], 1.0)
+            np.add.at(acts, k[ok], st.acting[ok].astype(float))
+            np.add.at(ps, k[ok], st.p_act[ok] if has_p else np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return 0.5 * (edges[:-1] + edges[1:]), acts / counts, ps / counts, counts
+
+
+def write_act_plot(agent_stats: dict[str, list[EpisodeStats]], folder: str, label: str) -> str | None:
+    """``footstep_act_around_pushes.png``: the agent's share of acting steps (and p(act) for a hybrid policy)
+    against the time since a disturbance's start, one line per condition with disturbances; the nominal
+    condition's share as a level when it was evaluated. None when no condition had a disturbance."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves = {c: act_around_onsets(st) for c, st in agent_stats.items() if any(s.onsets for s in st)}
+    if not curves:
+        return None
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for cond, (t, share, p, n) in curves.items():
+        line, = ax.plot(t, share, label=f"{cond}: acting share ({int(sum(len(s.onsets) for s in agent_stats[cond]))} "
+                                         f"onsets)")
+        if np.any(np.isfinite(p)):
+            ax.plot(t, p, "--", color=line.get_color(), label=f"{cond}: mean p(act)")
+    if "nominal" in agent_stats:
+        nominal = float(np.mean([s.act_share for s in agent_stats["nominal"]]))
+        ax.axhline(nominal, color="k", ls=":", label=f"nominal walking: {100 * nominal:.1f} %")
+    ax.axvspan(0.0, AFTER_PUSH_SEC, color="r", alpha=0.1, label=f"{AFTER_PUSH_SEC:g} s after the start")
+    ax.axhline(0.2, color="gray", lw=0.6), ax.axhline(0.8, color="gray", lw=0.6)
+    ax.set_xlabel("time since the start of a push or random force [s]"), ax.set_ylabel("share of agent steps")
+    ax.set_ylim(-0.02, 1.02), ax.set_title(label, fontsize=9), ax.legend(fontsize=8)
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, "footstep_act_around_pushes.png")
+    fig.tight_layout(), fig.savefig(path, dpi=100), plt.close(fig)
+    return path
 
 
 def disturbance_onsets(walking, context, t_end: float) -> list[float]:
@@ -369,16 +435,27 @@ def evaluate(args) -> int:
     for c in conditions:
         check_choice("--conditions entry", c, tuple(CONDITIONS))
     constant = getattr(args, "constant_action", None)
+    expert = getattr(args, "expert", False)
+    if constant and expert:
+        raise UsageError("--constant-action and --expert: give one of them")
     curve = getattr(args, "curve", None)
     if curve:
         saved = load_policy_task_config(os.path.join(curve, "config.yaml"))
     else:
-        saved = None if constant else load_policy_task_config(args.policy)
+        saved = None if constant or expert else load_policy_task_config(args.policy)
     base = resolve_config(HumanoidFootstepTaskConfig, args, base=saved).env
     if curve:
         return evaluate_curve(args, base, conditions, condition_overrides=CONDITIONS, run_episode=run_episode,
                               load_policy=load_policy)
-    if constant:
+    act_for = None  # env -> act, for a policy that reads the env (the expert)
+    if expert:
+        if base.policy_type != "gaussian" or base.learn_xi:
+            raise UsageError(f"--expert: env.policy_type={base.policy_type!r}, env.learn_xi={base.learn_xi!r}; allowed: "
+                             f"gaussian, false (the expert's action is a displacement only)")
+        base = dataclasses.replace(base, expert=True)
+        model, act, act_for = None, None, expert_policy
+        label = "expert (shadow adaptive IS-MPC through the displacement channel)"
+    elif constant:
         model, act = None, _constant_policy(constant, base)
         label = f"constant action [{constant}]"
     elif rllib_runner.is_rllib_checkpoint(args.policy):  # a `leglab train humanoid-footstep --backend rllib` run
@@ -390,11 +467,11 @@ def evaluate(args) -> int:
                                                        "vecnormalize.pkl"), deterministic=not args.stochastic)
         label = args.policy
     if getattr(args, "battery", False):
-        return _evaluate_battery(args, base, act, label)
+        return _evaluate_battery(args, base, act, label, act_for)
     print(f"{ENV_ID} (model {base.model}) {label}: approach {base.approach}{' learned xi' if base.learn_xi else ''}, "
           f"policy {base.policy_type}, plan {args.plan}, {args.episodes} episodes per condition, "
           f"slope magnitudes uniform in {base.slope_range_deg} deg about x and y (random signs) where on")
-    traces = {}
+    traces, agent_stats = {}, {}
     for cond in conditions:
         overrides = dict(CONDITIONS[cond])
         overrides["strong_pushes"] = dataclasses.replace(base.strong_pushes,
@@ -404,7 +481,7 @@ def evaluate(args) -> int:
         if model is not None:
             sb3_runner.check_policy_spaces(args.policy, env.observation_space, env.action_space)
         res = {}
-        for who, policy in (("IS-MPC", None), ("agent", act)):
+        for who, policy in (("IS-MPC", None), ("agent", act if act_for is None else act_for(env))):
             p_act = _act_probability(model, args.policy) if who == "agent" else None
             episodes = tqdm(range(args.episodes), desc=f"{cond} {who}", unit="episode", file=sys.stderr)
             res[who] = [run_episode(env, policy, args.seed + i, args.plan, trace=(i == 0 and bool(args.plots)),
@@ -419,14 +496,18 @@ def evaluate(args) -> int:
                                  for who, s in zip(res, pair))
                 print(f"    seed {args.seed + i} slope ({sx:+.2f}, {sy:+.2f}) deg  {ends}")
         traces[cond] = {who: stats[0].trace for who, stats in res.items()}
+        agent_stats[cond] = res["agent"]
     if args.plots:
-        for path in write_plots(traces, args.plots):
+        paths = write_plots(traces, args.plots)
+        act_plot = write_act_plot(agent_stats, args.plots,
+                                  f"{label}, seeds {args.seed}-{args.seed + args.episodes - 1}")
+        for path in paths + ([act_plot] if act_plot else []):
             print(f"plot: {path}")
     return 0
 
 
-def _evaluate_battery(args, base: HumanoidFootstepEnvConfig, act, label: str) -> int:
-    """`footstep_battery` for IS-MPC alone and ``act``; prints the markdown table."""
+def _evaluate_battery(args, base: HumanoidFootstepEnvConfig, act, label: str, act_for=None) -> int:
+    """`footstep_battery` for IS-MPC alone and ``act`` (or ``act_for(env)``); prints the markdown table."""
     phases = push_battery.choice_list(args.battery_phases, tuple(push_battery.PHASES), "--battery-phases")
     directions = push_battery.parse_directions(args.battery_directions, "--battery-directions")
     check_range("--battery-max-force", args.battery_max_force, 1.0, 1000.0)
@@ -434,7 +515,8 @@ def _evaluate_battery(args, base: HumanoidFootstepEnvConfig, act, label: str) ->
     print(f"{ENV_ID} (model {base.model}) {label}: push battery, plan {args.plan}, step {args.battery_step}, seed "
           f"{args.seed}, one {footstep_battery.PUSH_DURATION:g} s push at the torso, bisection over "
           f"[0, {args.battery_max_force:g}] N in {args.battery_iterations} steps")
-    results = footstep_battery.run_battery(env, {"IS-MPC": None, "agent": act}, plan=args.plan, seed=args.seed,
+    results = footstep_battery.run_battery(env, {"IS-MPC": None, "agent": act if act_for is None else act_for(env)},
+                                           plan=args.plan, seed=args.seed,
                                            step=args.battery_step, phases=phases, directions=directions,
                                            high=args.battery_max_force, iterations=args.battery_iterations)
     if base.model == "lip":
@@ -444,6 +526,17 @@ def _evaluate_battery(args, base: HumanoidFootstepEnvConfig, act, label: str) ->
         mass = plant.CalcTotalMass(plant.GetMyContextFromRoot(env.unwrapped.current.env.context))
     print("\n".join(footstep_battery.battery_markdown(results, mass)))
     return 0
+
+
+def expert_policy(env):
+    """obs -> the env's ``expert_action`` at its current state (``env.expert``): the shadow adaptive IS-MPC's next
+    footstep as the agent's action (`leglab.systems.policies.expert_footstep_action`)."""
+
+    def act(obs):
+        pe = env.unwrapped.current
+        return pe.out("expert_action", pe.env.context).astype(np.float32)
+
+    return act
 
 
 def _constant_policy(text: str, config: HumanoidFootstepEnvConfig):

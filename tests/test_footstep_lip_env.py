@@ -345,11 +345,12 @@ def test_curve_evaluates_every_kept_checkpoint(tmp_path, capsys):
     assert cli.main(["eval", "humanoid-footstep", "--curve", str(tmp_path / "none"), "--report", report]) == 2
 
 
-def test_eval_counts_where_the_agent_acts_around_pushes():
+def test_eval_counts_where_the_agent_acts_around_pushes(tmp_path):
     """`run_episode`'s act shares: the disturbance onsets are the episode's scheduled push starts, and with the
     residual gate the energy observer's flag (the steps in which the agent acts) is on far more often right after a
-    strong push than in nominal walking."""
-    from leglab.examples.humanoid_footstep import AFTER_PUSH_SEC, disturbance_onsets, run_episode
+    strong push than in nominal walking; the profile around the onsets (the p(act) plot's data) shows it too."""
+    from leglab.examples.humanoid_footstep import (AFTER_PUSH_SEC, act_around_onsets, disturbance_onsets, run_episode,
+                                                   write_act_plot)
 
     sp = StrongPushConfig(enabled=True, low_n=60.0, high_n=60.0)
     zero = np.zeros(3, np.float32)
@@ -364,6 +365,17 @@ def test_eval_counts_where_the_agent_acts_around_pushes():
                           3, "forward")
     assert math.isnan(nominal.act_share_after_push) and nominal.success
     assert 0.0 <= nominal.act_share < 0.2 < 0.5 < pushed.act_share_after_push <= 1.0, (nominal, pushed, AFTER_PUSH_SEC)
+    t, share, p, counts = act_around_onsets([pushed], before_sec=0.5, after_sec=1.5, bin_sec=0.1)
+    assert t.size == 20 and np.allclose(t[:2], [-0.45, -0.35])
+    in_window = sum(int(np.sum((pushed.step_times - s > -0.5) & (pushed.step_times - s <= 1.5)))
+                    for s in pushed.onsets)
+    assert counts.sum() == in_window > 0
+    after = (t > 0) & (t < AFTER_PUSH_SEC)
+    assert np.nanmean(share[after]) > 0.5 > np.nanmean(share[t < 0]), share
+    assert np.all(np.isnan(p[counts > 0])), "no p(act) without a hybrid policy"
+    path = write_act_plot({"strong_pushes": [pushed], "nominal": [nominal]}, str(tmp_path), "zero action")
+    assert path and os.path.getsize(path) > 0
+    assert write_act_plot({"nominal": [nominal]}, str(tmp_path), "zero action") is None
 
 
 def test_battery_trial_recovers_a_small_push_and_not_a_large_one(capsys):

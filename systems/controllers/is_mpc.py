@@ -161,6 +161,7 @@ class IsMpc(LeafSystem):
         self._Z0 = self._D0 + m
         # then [time shift | first footstep of the window (-1: none yet) | xy of footsteps first-2 .. first+F-1]
         self._nF = nF = int(config.adaptation.max_footsteps)
+        self._landed_from_plan = config.adaptation.landed_footsteps == "plan"
         self._SHIFT = self._Z0 + 2 * N
         self._WF = self._SHIFT + 1
         self._W0 = self._WF + 1
@@ -270,13 +271,15 @@ class IsMpc(LeafSystem):
         return plan.shifted(shift) if shift != 0.0 else plan
 
     def _chosen(self, x: np.ndarray, plan: FootstepPlan) -> np.ndarray:
-        """(M, 4) footsteps: the plan's, with the stored window of chosen xy positions written over them."""
+        """(M, 4) footsteps: the plan's, with the stored window of chosen xy positions written over them (over the
+        not yet landed ones only with ``adaptation.landed_footsteps = "plan"``)."""
         F = np.array(plan.footsteps, dtype=float)
         first = int(round(x[self._WF]))
         if first >= 0:
             window = x[self._W0:].reshape(-1, 2)
+            skip = 2 if self._landed_from_plan else 0
             for i, j in enumerate(range(first - 2, first + self._nF)):
-                if 0 <= j < F.shape[0]:
+                if i >= skip and 0 <= j < F.shape[0]:
                     F[j, :2] = window[i]
         return F
 

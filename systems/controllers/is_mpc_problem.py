@@ -78,9 +78,14 @@ class FootstepAdaptationConfig:
     1e4 recovered all of them."""
     freeze_time: float = 0.15
     """The swing target is frozen for the last this many seconds of a single support, s."""
+    landed_footsteps: str = "chosen"
+    """Where a landed footstep is: "chosen", where this IS-MPC placed it (it walks its own footsteps); "plan", where
+    its input plan has it (a shadow IS-MPC that walks nothing, beside a controller that walks the plan: the
+    expert of footstep imitation, `leglab.systems.policies.expert_footstep_action`)."""
 
     def validate(self, check: Check) -> None:
         check.range("max_footsteps", 1, 20)
+        check.choice("landed_footsteps", ("chosen", "plan"))
         check.range("box_forward", 0.0, 1.0)
         check.range("box_lateral", 0.0, 1.0)
         check.range("min_lateral_separation", 0.0, 1.0)

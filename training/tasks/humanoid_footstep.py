@@ -128,7 +128,7 @@ class _PlanEnv:
             "termination_reason", "mpc_status", "phase", "remaining_swing_time", "com_in_support",
             "desired_com_velocity", "support_sole_pose", "step_index", "plan_finished", "com")}
         self._out = {name: d.GetOutputPort(name) for name in ("residual", "disturbance_detected", "xi", "next_offset",
-                                                              "next_delta")}
+                                                              "next_delta") + (("expert_action",) if config.expert else ())}
         self._action_port = d.GetInputPort("action")
         self._slope = (0.0, 0.0)
         self._landed = 0

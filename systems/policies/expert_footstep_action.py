@@ -1,0 +1,66 @@
+r"""`ExpertFootstepAction`: the footstep agent's action that puts the next footstep where a model-based stepping
+controller places it (the label of footstep imitation).
+
+The expert is a shadow IS-MPC with adaptive footsteps (``adaptation.landed_footsteps = "plan"``) that solves beside
+the walking controller from the same measured state and the same (displaced) plan, and walks nothing; its first
+decision footstep p* is where the model-based answer would put the next footstep now. With the
+`FootstepDisplacement` conventions (w_1 = 1 for every approach), the next footstep's offset from its nominal is
+D_1 + Delta, so the live displacement that puts it at p* is
+
+    Delta = [p*_xy - nominal_xy - D_1,xy,  -D_1,theta],   D_1 = next_offset - next_delta,
+
+(the expert keeps the planner's orientations) and the action a = Delta / [max_dx, max_dy, max_dtheta], clipped to
+[-1, 1]. Later footsteps follow the approach's weights, as they do for the agent.
+
+Frames: W world. Ports:
+  inputs  expert_footsteps  4F  [x, y, z, theta] of the expert's decision footsteps, the first not landed first (W)
+          next_offset       3   FootstepDisplacement.next_offset (m, m, rad; W)
+          next_delta        3   FootstepDisplacement.next_delta (m, m, rad; W)
+  output  action            3   normalized action in [-1, 1]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from leglab.errors import UsageError
+from leglab.systems.planners.footstep_plan import FootstepPlan
+from leglab.systems.policies.footstep_displacement import FootstepDisplacementConfig
+
+
+class ExpertFootstepAction(LeafSystem):
+    """The normalized displacement action that moves the next footstep onto the expert's (module docstring)."""
+
+    def __init__(self, config: FootstepDisplacementConfig, nominal_plan: FootstepPlan, num_expert_footsteps: int):
+        super().__init__()
+        if config.learn_xi:
+            raise UsageError("ExpertFootstepAction: learn_xi=True is not allowed (the expert has no xi); allowed: "
+                             "learn_xi=False")
+        self._scale = np.array([config.max_dx, config.max_dy, config.max_dtheta], float)
+        self._plan = nominal_plan
+        self._F = np.asarray(nominal_plan.footsteps, float)
+        self._expert = self.DeclareVectorInputPort("expert_footsteps", 4 * int(num_expert_footsteps))
+        self._offset = self.DeclareVectorInputPort("next_offset", 3)
+        self._delta = self.DeclareVectorInputPort("next_delta", 3)
+        self._action = self.DeclareVectorOutputPort("action", 3, self._calc)
+
+    def get_expert_footsteps_input_port(self):
+        return self._expert
+
+    def get_next_offset_input_port(self):
+        return self._offset
+
+    def get_next_delta_input_port(self):
+        return self._delta
+
+    def get_action_output_port(self):
+        return self._action
+
+    def _calc(self, context, out) -> None:
+        i = min(self._plan.first_unlanded(context.get_time()), self._F.shape[0] - 1)
+        target = self._expert.Eval(context)[:2]
+        committed = self._offset.Eval(context) - self._delta.Eval(context)
+        delta = np.array([target[0] - self._F[i, 0] - committed[0], target[1] - self._F[i, 1] - committed[1],
+                          -committed[2]])
+        out.SetFromVector(np.clip(delta / self._scale, -1.0, 1.0))

@@ -1,0 +1,97 @@
+"""The footstep-imitation expert: a shadow adaptive IS-MPC beside the walking controller, and the agent action that
+puts the next footstep where it places it (`ExpertFootstepAction`), on the LIP footstep env."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from leglab.diagrams.humanoid_footstep import FootstepMpcConfig
+from leglab.errors import ConfigError, UsageError
+from leglab.examples import footstep_battery as fb
+from leglab.systems.disturbances.scheduled_push import Push
+from leglab.systems.planners.footstep_planner import FootstepPlannerConfig, plan_footsteps
+from leglab.systems.policies.expert_footstep_action import ExpertFootstepAction
+from leglab.systems.policies.footstep_displacement import FootstepDisplacementConfig
+from leglab.training.tasks.humanoid_footstep import HumanoidFootstepEnvConfig
+from leglab.training.tasks.humanoid_footstep_lip import make_env
+
+
+def test_expert_action_is_the_live_displacement_to_the_expert_footstep():
+    plan = plan_footsteps(FootstepPlannerConfig())
+    dc = FootstepDisplacementConfig()
+    system = ExpertFootstepAction(dc, plan, num_expert_footsteps=3)
+    context = system.CreateDefaultContext()
+    t = plan.initial_ds_duration + 0.5 * plan.ss_duration  # mid single support of step 1
+    context.SetTime(t)
+    i = plan.first_unlanded(t)
+    expert = np.tile(plan.footsteps[i], 3)
+    expert[:2] += [0.05, 0.02]
+    system.get_expert_footsteps_input_port().FixValue(context, expert)
+    system.get_next_offset_input_port().FixValue(context, [0.03, 0.01, 0.1])
+    system.get_next_delta_input_port().FixValue(context, [0.01, 0.0, 0.0])  # committed D_1 = (0.02, 0.01, 0.1)
+    a = system.get_action_output_port().Eval(context)
+    assert a == pytest.approx([0.03 / dc.max_dx, 0.01 / dc.max_dy, -0.1 / dc.max_dtheta])
+    expert[:2] += 1.0  # far beyond the scale: clipped
+    system.get_expert_footsteps_input_port().FixValue(context, expert)
+    assert system.get_action_output_port().Eval(context)[:2] == pytest.approx([1.0, 1.0])
+    with pytest.raises(UsageError, match="learn_xi"):
+        ExpertFootstepAction(dataclasses.replace(dc, learn_xi=True), plan, 3)
+    with pytest.raises(ConfigError, match="expert"):
+        make_env(plans=["forward"], expert=True, learn_xi=True)
+
+
+def _pushed_env(magnitude: float, angle_deg: float, **overrides):
+    env = make_env(dataclasses.replace(fb.battery_env_config(HumanoidFootstepEnvConfig()), plans=["validation"],
+                                       mpc=FootstepMpcConfig(failure_sec=1.0), expert=True, **overrides))
+    env.reset(seed=5000, options={"plan": "validation"})
+    pe = env.unwrapped.current
+    t_push = fb.push_time(pe.h.nominal_plan, 6, "mid")
+    src = pe.h.walking.pushes
+    src.set_pushes(src.GetMyMutableContextFromRoot(pe.env.context),
+                   [Push(start_sec=t_push, body_name=fb.PUSH_BODY, duration_sec=fb.PUSH_DURATION,
+                            force_W=fb.push_force(pe.h.nominal_plan, t_push, angle_deg, magnitude))])
+    return env, pe, t_push
+
+
+def test_the_shadow_expert_walks_nothing_and_steps_towards_a_push():
+    """With zero actions the robot walks the fixed plan; the shadow's landed footsteps are the plan's (not its own
+    choices), its action is near zero before the push and points along a lateral push right after it."""
+    env, pe, t_push = _pushed_env(40.0, 270.0)
+    zero = np.zeros(3, np.float32)
+    shadow = pe.h.diagram.GetSubsystemByName("expert_mpc")
+    before, after, landed_checked = [], [], 0
+    while True:
+        _, _, term, trunc, info = env.step(zero)
+        ctx = pe.env.context
+        t = float(info["time"])
+        a = pe.out("expert_action", ctx)
+        if t_push - 1.0 < t < t_push:
+            before.append(a)
+        if t_push + 0.05 < t < t_push + 0.2:
+            after.append(a)
+        sctx = shadow.GetMyContextFromRoot(ctx)
+        walked = shadow.get_footstep_plan_input_port().Eval(sctx)
+        landed = walked.first_unlanded(t) - 1  # landed at the shadow's last tick too (a touchdown since: one more)
+        chosen = shadow.chosen_plan(sctx).footsteps
+        np.testing.assert_array_equal(chosen[:landed], walked.footsteps[:landed])
+        landed_checked += landed > 2
+        if term or trunc:
+            break
+    assert landed_checked > 0
+    assert np.max(np.abs(before)) < 0.1, np.max(np.abs(before), axis=0)
+    # the push is -y in the support sole's frame of a left turn: the expert moves the next footstep that way
+    direction = fb.push_force(pe.h.nominal_plan, t_push, 270.0, 1.0)[:2]
+    assert float(np.mean(after, axis=0)[:2] @ direction) / np.linalg.norm(direction) > 0.1, after
+
+
+def test_the_expert_through_the_displacement_channel_recovers_a_push_fixed_is_mpc_does_not():
+    from leglab.examples.humanoid_footstep import expert_policy
+
+    env = make_env(dataclasses.replace(fb.battery_env_config(HumanoidFootstepEnvConfig()), plans=["validation"],
+                                       mpc=FootstepMpcConfig(failure_sec=1.0), expert=True))
+    kwargs = dict(plan="validation", seed=5000, step=6, phase="mid", angle_deg=270.0, magnitude=44.0)
+    assert fb.recovers(env, None, **kwargs) == (False, "mpc_failure")
+    assert fb.recovers(env, expert_policy(env), **kwargs) == (True, "plan_finished")
