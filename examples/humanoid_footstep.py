@@ -23,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3 import PPO
 
-from leglab.config import Check, add_config_flag, load_config, resolve_config
+from leglab.config import Check, add_config_flag, config_yaml, load_config, resolve_config
 from leglab.diagrams.humanoid_footstep import PLANS
 from leglab.errors import UsageError, check_choice, check_output_dir, check_range
 from leglab.examples.footstep_learning_curve import evaluate_curve
@@ -32,7 +32,7 @@ from leglab.examples.stats import wilson_interval
 from leglab.systems.disturbances import external_force_source as efs
 from leglab.systems.disturbances._common import step_rng
 from leglab.systems.policies.footstep_observation import E_L
-from leglab.training import checkpoints, rllib_runner, sb3_runner
+from leglab.training import checkpoints, imitation, rllib_runner, sb3_runner
 from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
 from leglab.training.sb3_runner import MAX_SEED, TrainConfig, positive_int
 from leglab.training.tasks.humanoid_footstep import (ENV_ID, FAILURE_REASONS, POLICY_DIR, HumanoidFootstepEnv,
@@ -48,6 +48,37 @@ def _default_train() -> TrainConfig:
 
 
 @dataclass
+class ImitationConfig:
+    """Warm start of the PPO policy by imitation of the footstep expert before training (``episodes`` > 0): DART
+    rollouts of the expert (``env.expert``, the shadow adaptive IS-MPC's next footstep as the action) with noise on
+    the executed action, at curriculum level ``curriculum_level``, then the policy's mean fit to the expert's actions
+    (`leglab.training.imitation`). Not repeated on ``--resume``."""
+
+    episodes: int = 0
+    """Expert rollouts (0: no imitation), one plan of ``env.plans`` per episode as in training."""
+    noise_std: float = 0.3
+    """Std of the Gaussian noise on the executed action, normalized action units."""
+    curriculum_level: int = 100
+    """Curriculum level of the rollouts (100: the full push and slope ranges)."""
+    epochs: int = 30
+    """Passes over the data of the mean-squared-error fit."""
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    """Adam's step size of the fit."""
+    seed: int = 0
+    """Episode i of the rollouts resets with seed + i (and draws its noise from it)."""
+
+    def validate(self, check: Check) -> None:
+        check.range("episodes", 0, 1_000_000)
+        check.range("noise_std", 0.0, 10.0)
+        check.range("curriculum_level", 0, 100)
+        check.range("epochs", 1, 100_000)
+        check.range("batch_size", 1, 1_000_000)
+        check.range("learning_rate", 1e-8, 1.0)
+        check.range("seed", 0, MAX_SEED)
+
+
+@dataclass
 class HumanoidFootstepTaskConfig:
     """What ``--config`` / ``--set`` address for ``leglab train|eval humanoid-footstep``."""
 
@@ -60,10 +91,17 @@ class HumanoidFootstepTaskConfig:
     noise; -1 (std 0.37) was measured to fail most training episodes once the slope curriculum started), -."""
     act_logit_init: float = -1.0
     """Hybrid policy: initial logit of the act probability, -."""
+    imitation: ImitationConfig = field(default_factory=ImitationConfig)
+    """Warm start by imitation of the footstep expert (off by default)."""
 
     def validate(self, check: Check) -> None:
         check.range("log_std_init", -20.0, 5.0)
         check.range("act_logit_init", -50.0, 50.0)
+        if self.imitation.episodes > 0 and (self.env.policy_type != "gaussian" or self.env.learn_xi):
+            check.fail("imitation.episodes", f"imitation needs env.policy_type=gaussian and env.learn_xi=false (got "
+                                             f"{self.env.policy_type!r}, {self.env.learn_xi!r})")
+        if self.imitation.episodes > 0 and self.train.init_from:
+            check.fail("imitation.episodes", "imitation and train.init_from both set the initial policy: give one")
 
 
 def _add_env_flags(parser) -> None:
@@ -160,12 +198,49 @@ def train_ppo(config: HumanoidFootstepTaskConfig, *, resume: bool = False) -> st
     hybrid Gaussian-Bernoulli) and its curriculum logger. Returns final.zip."""
     extra = {"env": {"approach": config.env.approach, "learn_xi": config.env.learn_xi,
                      "policy_type": config.env.policy_type}}
+    def model_factory(_t, venv, tb):
+        model = make_ppo(config, venv, tb)
+        if config.imitation.episodes > 0:
+            imitation_warm_start(config, model, venv)
+        return model
+
     return sb3_runner.train(config.train, ENV_ID, env_kwargs={"config": config.env}, resume=resume,
                             task_config=config, success_reasons=("plan_finished",),
-                            model_factory=lambda _t, venv, tb: make_ppo(config, venv, tb),
+                            model_factory=model_factory,
                             callbacks=[_curriculum_callback()], extra_meta=extra,
                             custom_objects={"policy_class": HybridActorCriticPolicy}
                             if config.env.policy_type == "hybrid" else None)
+
+
+IMITATION_DIR = "imitation"
+"""Where a run keeps its imitation warm start (model.zip, vecnormalize.pkl, config.yaml, imitation.csv)."""
+
+
+def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=print) -> str:
+    """``config.imitation``: the expert's DART rollouts in one in-process env (``env.expert``, at the configured
+    curriculum level), ``venv``'s observation statistics from them, the policy mean fit to the expert's actions;
+    the warm-started policy is saved in ``train.out``/imitation/ (an ordinary policy folder: ``leglab eval
+    humanoid-footstep --policy .../imitation/model.zip``) before PPO starts. Returns that folder."""
+    ic = config.imitation
+    env = make_env(dataclasses.replace(config.env, expert=True))
+    env.unwrapped.set_training_state({"curriculum": {"level": int(ic.curriculum_level), "points": 0}})
+    observations, labels = imitation.collect_dart(env, expert_policy(env), episodes=ic.episodes,
+                                                  noise_std=ic.noise_std, seed=ic.seed, log=log)
+    env.close()
+    imitation.set_observation_statistics(venv, observations)
+    losses = imitation.fit_policy_mean(model.policy, venv.normalize_obs(observations), labels, epochs=ic.epochs,
+                                       batch_size=ic.batch_size, learning_rate=ic.learning_rate, seed=ic.seed, log=log)
+    folder = os.path.join(config.train.out, IMITATION_DIR)
+    os.makedirs(folder, exist_ok=True)
+    model.save(os.path.join(folder, "model.zip"))
+    venv.save(os.path.join(folder, "vecnormalize.pkl"))
+    with open(os.path.join(folder, "config.yaml"), "w") as f:
+        f.write(config_yaml(config))
+    with open(os.path.join(folder, "imitation.csv"), "w") as f:
+        f.write("epoch,loss\n" + "".join(f"{i + 1},{v:.6g}\n" for i, v in enumerate(losses)))
+    log(f"imitation: {observations.shape[0]} labelled agent steps, fit loss {losses[0]:.4g} -> {losses[-1]:.4g}, "
+        f"saved {folder}")
+    return folder
 
 
 # --- evaluation ---------------------------------------------------------------------------------

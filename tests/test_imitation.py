@@ -1,0 +1,86 @@
+"""`leglab.training.imitation`: DART rollouts of an expert and the fit of an SB3 policy's mean to its actions; and
+the footstep task's imitation warm start (``imitation.episodes``) on the LIP env."""
+
+from __future__ import annotations
+
+import os
+
+import gymnasium as gym
+import numpy as np
+
+from leglab.training import imitation
+
+W = np.array([[0.8, -0.5, 0.2], [0.1, 0.4, -0.7]])
+
+
+class _Drift(gym.Env):
+    """A 3-d state that drifts under the action; 20 steps per episode."""
+
+    observation_space = gym.spaces.Box(-5.0, 5.0, (3,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._x, self._k = self.np_random.uniform(-1, 1, 3), 0
+        return self._x.astype(np.float32), {}
+
+    def step(self, action):
+        self._x = np.clip(0.9 * self._x + 0.1 * np.r_[action, 0.0] + 0.05 * self.np_random.standard_normal(3), -5, 5)
+        self._k += 1
+        return self._x.astype(np.float32), 0.0, False, self._k >= 20, {"reason": "time_limit"}
+
+
+def test_dart_rollouts_and_the_fit_of_the_policy_mean():
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    torch.set_num_threads(1)
+    expert = lambda obs: np.tanh(W @ obs)  # noqa: E731
+    obs, labels = imitation.collect_dart(_Drift(), expert, episodes=30, noise_std=0.3, seed=0)
+    assert obs.shape == (600, 3) and labels.shape == (600, 2)
+    np.testing.assert_allclose(labels, np.tanh(obs @ W.T), rtol=1e-6)  # every visited state labelled
+    again, _ = imitation.collect_dart(_Drift(), expert, episodes=30, noise_std=0.3, seed=0)
+    np.testing.assert_array_equal(obs, again)  # seeded
+    quiet, _ = imitation.collect_dart(_Drift(), expert, episodes=30, noise_std=0.0, seed=0)
+    assert not np.allclose(obs, quiet), "the noise changes the visited states"
+
+    venv = VecNormalize(DummyVecEnv([_Drift]), norm_reward=False)
+    imitation.set_observation_statistics(venv, obs)
+    np.testing.assert_allclose(venv.obs_rms.mean, obs.mean(axis=0), rtol=1e-5)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs=dict(net_arch=[32, 32]))
+    x = venv.normalize_obs(obs)
+
+    def error() -> float:
+        with torch.no_grad():
+            mean = model.policy.action_net(model.policy.mlp_extractor.forward_actor(torch.as_tensor(x)))
+        return float(np.mean((mean.numpy() - labels) ** 2))
+
+    before = error()
+    losses = imitation.fit_policy_mean(model.policy, x, labels, epochs=60, batch_size=64, learning_rate=3e-3, seed=0)
+    assert losses[-1] < 0.1 * losses[0] and error() < 0.01 < before, (before, losses[0], losses[-1], error())
+    action, _ = model.predict(x[:5], deterministic=True)
+    np.testing.assert_allclose(action, np.clip(labels[:5], -1, 1), atol=0.15)
+
+
+def test_footstep_training_warm_starts_from_the_expert(tmp_path, capsys):
+    """``imitation.episodes`` > 0: the run's imitation/ folder holds a policy that eval loads, fit on the expert's
+    labels (the loss falls), and PPO continues from it."""
+    from leglab import cli
+
+    out = str(tmp_path / "run")
+    assert cli.main(["train", "humanoid-footstep", "--model", "lip", "--set", "env.plans=[forward]", "--set",
+                     "imitation.episodes=2", "--set", "imitation.epochs=20", "--set", "train.n_steps=32", "--set",
+                     "train.batch_size=32", "--steps", "32", "--envs", "1", "--out", out, "--no-progress",
+                     "--set", "env.max_rate_xy=3.0", "--set", "env.action_repeat=1"]) == 0
+    folder = os.path.join(out, "imitation")
+    assert sorted(os.listdir(folder)) == ["config.yaml", "imitation.csv", "model.zip", "vecnormalize.pkl"]
+    loss = np.loadtxt(os.path.join(folder, "imitation.csv"), delimiter=",", skiprows=1)[:, 1]
+    assert loss[-1] < 0.5 * loss[0], loss
+    assert "imitation: " in capsys.readouterr().out
+    assert cli.main(["eval", "humanoid-footstep", "--policy", os.path.join(folder, "model.zip"), "--episodes", "1",
+                     "--conditions", "nominal", "--plan", "forward"]) == 0
+    assert "agent    success" in capsys.readouterr().out
+    assert cli.main(["train", "humanoid-footstep", "--model", "lip", "--set", "imitation.episodes=2", "--init-from",
+                     os.path.join(folder, "model.zip"), "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    assert "imitation.episodes" in capsys.readouterr().err
