@@ -34,7 +34,7 @@ from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
 from leglab.systems.disturbances.scheduled_push import StrongPushConfig
 from leglab.systems.planners.footstep_planner import plan_footsteps
 from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
-from leglab.systems.policies.expert_footstep_action import ExpertFootstepAction
+from leglab.systems.policies.expert_footstep_action import ExpertCandidatePlan, ExpertFootstepAction
 from leglab.systems.policies.footstep_displacement import FootstepDisplacement, FootstepDisplacementConfig
 from leglab.systems.policies.footstep_observation import FootstepObservation
 from leglab.systems.policies.residual_gate import ResidualGate
@@ -196,13 +196,15 @@ def walking_config(config: FootstepDiagramConfig, plan: str):
 
 def _add_expert(builder: DiagramBuilder, ws, mpc: IsMpcConfig, com_demux, disp, dc: FootstepDisplacementConfig,
                 nominal) -> None:
-    """The shadow adaptive IS-MPC and `ExpertFootstepAction` (``FootstepDiagramConfig.expert``); exports
+    """The shadow adaptive IS-MPC on `ExpertCandidatePlan` and `ExpertFootstepAction` (``FootstepDiagramConfig.expert``); exports
     ``expert_action`` and ``expert_footsteps``."""
     shadow_config = dataclasses.replace(
         mpc, footsteps="adaptive", step_timing=dataclasses.replace(mpc.step_timing, enabled=False),
         adaptation=dataclasses.replace(mpc.adaptation, landed_footsteps="plan"))
     shadow = builder.AddNamedSystem("expert_mpc", IsMpc(shadow_config))
-    builder.Connect(ws.GetOutputPort("footstep_plan"), shadow.get_footstep_plan_input_port())
+    candidates = builder.AddNamedSystem("expert_candidates", ExpertCandidatePlan(nominal))
+    builder.Connect(ws.GetOutputPort("footstep_plan"), candidates.get_walked_plan_input_port())
+    builder.Connect(candidates.get_candidate_plan_output_port(), shadow.get_footstep_plan_input_port())
     builder.Connect(com_demux.get_output_port(0), shadow.get_com_position_input_port())
     builder.Connect(com_demux.get_output_port(1), shadow.get_com_velocity_input_port())
     builder.Connect(ws.GetOutputPort("zmp"), shadow.get_zmp_position_input_port())

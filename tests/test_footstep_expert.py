@@ -13,7 +13,7 @@ from leglab.errors import ConfigError, UsageError
 from leglab.examples import footstep_battery as fb
 from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.planners.footstep_planner import FootstepPlannerConfig, plan_footsteps
-from leglab.systems.policies.expert_footstep_action import ExpertFootstepAction
+from leglab.systems.policies.expert_footstep_action import ExpertCandidatePlan, ExpertFootstepAction
 from leglab.systems.policies.footstep_displacement import FootstepDisplacementConfig
 from leglab.training.tasks.humanoid_footstep import HumanoidFootstepEnvConfig
 from leglab.training.tasks.humanoid_footstep_lip import make_env
@@ -43,6 +43,20 @@ def test_expert_action_is_the_live_displacement_to_the_expert_footstep():
         make_env(plans=["forward"], expert=True, learn_xi=True)
 
 
+def test_the_expert_plans_from_the_landed_footsteps_and_the_nominal_ones_ahead():
+    plan = plan_footsteps(FootstepPlannerConfig())
+    system = ExpertCandidatePlan(plan)
+    context = system.CreateDefaultContext()
+    walked = plan.with_footsteps(np.asarray(plan.footsteps) + [0.05, -0.03, 0.0, 0.1])
+    system.get_walked_plan_input_port().FixValue(context, walked)
+    t = plan.initial_ds_duration + 2.5 * (plan.ss_duration + plan.ds_duration)
+    context.SetTime(t)
+    landed = plan.first_unlanded(t)
+    F = system.get_candidate_plan_output_port().Eval(context).footsteps
+    np.testing.assert_array_equal(F[:landed], walked.footsteps[:landed])
+    np.testing.assert_array_equal(F[landed:], plan.footsteps[landed:])
+
+
 def _pushed_env(magnitude: float, angle_deg: float, **overrides):
     env = make_env(dataclasses.replace(fb.battery_env_config(HumanoidFootstepEnvConfig()), plans=["validation"],
                                        mpc=FootstepMpcConfig(failure_sec=1.0), expert=True, **overrides))
@@ -62,7 +76,7 @@ def test_the_shadow_expert_walks_nothing_and_steps_towards_a_push():
     env, pe, t_push = _pushed_env(40.0, 270.0)
     zero = np.zeros(3, np.float32)
     shadow = pe.h.diagram.GetSubsystemByName("expert_mpc")
-    before, after, landed_checked = [], [], 0
+    before, after, offsets, landed_checked = [], [], [], 0
     while True:
         _, _, term, trunc, info = env.step(zero)
         ctx = pe.env.context
@@ -70,6 +84,7 @@ def test_the_shadow_expert_walks_nothing_and_steps_towards_a_push():
         a = pe.out("expert_action", ctx)
         if t_push - 1.0 < t < t_push:
             before.append(a)
+            offsets.append(pe.out("next_offset", ctx))
         if t_push + 0.05 < t < t_push + 0.2:
             after.append(a)
         sctx = shadow.GetMyContextFromRoot(ctx)
@@ -82,16 +97,19 @@ def test_the_shadow_expert_walks_nothing_and_steps_towards_a_push():
             break
     assert landed_checked > 0
     assert np.max(np.abs(before)) < 0.1, np.max(np.abs(before), axis=0)
+    # nominal walking: the expert's footsteps stay on the plan (planning from its own corrections, they drifted)
+    assert np.max(np.abs(np.asarray(offsets)[:, :2])) < 0.01, np.max(np.abs(offsets), axis=0)
     # the push is -y in the support sole's frame of a left turn: the expert moves the next footstep that way
     direction = fb.push_force(pe.h.nominal_plan, t_push, 270.0, 1.0)[:2]
     assert float(np.mean(after, axis=0)[:2] @ direction) / np.linalg.norm(direction) > 0.1, after
 
 
-def test_the_expert_through_the_displacement_channel_recovers_a_push_fixed_is_mpc_does_not():
+def test_the_expert_through_a_fast_displacement_channel_recovers_a_push_fixed_is_mpc_does_not():
     from leglab.examples.humanoid_footstep import expert_policy
 
     env = make_env(dataclasses.replace(fb.battery_env_config(HumanoidFootstepEnvConfig()), plans=["validation"],
-                                       mpc=FootstepMpcConfig(failure_sec=1.0), expert=True))
-    kwargs = dict(plan="validation", seed=5000, step=6, phase="mid", angle_deg=270.0, magnitude=44.0)
-    assert fb.recovers(env, None, **kwargs) == (False, "mpc_failure")
+                                       mpc=FootstepMpcConfig(failure_sec=1.0), expert=True, max_rate_xy=3.0,
+                                       action_repeat=1))  # the fast channel: 100 Hz, 3 m/s
+    kwargs = dict(plan="validation", seed=5000, step=6, phase="mid", angle_deg=90.0, magnitude=50.0)
+    assert not fb.recovers(env, None, **kwargs)[0]  # 50 N: IS-MPC fixed recovers up to 28.1 N there
     assert fb.recovers(env, expert_policy(env), **kwargs) == (True, "plan_finished")

@@ -2,8 +2,11 @@ r"""`ExpertFootstepAction`: the footstep agent's action that puts the next foots
 controller places it (the label of footstep imitation).
 
 The expert is a shadow IS-MPC with adaptive footsteps (``adaptation.landed_footsteps = "plan"``) that solves beside
-the walking controller from the same measured state and the same (displaced) plan, and walks nothing; its first
-decision footstep p* is where the model-based answer would put the next footstep now. With the
+the walking controller from the same measured state, and walks nothing; its first decision footstep p* is where the
+model-based answer would put the next footstep now. It plans from `ExpertCandidatePlan`: the footsteps landed so far
+where the walked (displaced) plan has them, the nominal plan ahead. (From the displaced plan itself the loop would
+integrate: each tick the expert's correction would move its own candidates, and the footsteps ran 15-18 cm off the
+plan in nominal walking on the LIP.) With the
 `FootstepDisplacement` conventions (w_1 = 1 for every approach), the next footstep's offset from its nominal is
 D_1 + Delta, so the live displacement that puts it at p* is
 
@@ -12,7 +15,9 @@ D_1 + Delta, so the live displacement that puts it at p* is
 (the expert keeps the planner's orientations) and the action a = Delta / [max_dx, max_dy, max_dtheta], clipped to
 [-1, 1]. Later footsteps follow the approach's weights, as they do for the agent.
 
-Frames: W world. Ports:
+Frames: W world. Ports of `ExpertCandidatePlan`: input ``walked_plan`` (abstract FootstepPlan), output
+``candidate_plan`` (abstract FootstepPlan: the nominal one with the landed footsteps of ``walked_plan``). Ports of
+`ExpertFootstepAction`:
   inputs  expert_footsteps  4F  [x, y, z, theta] of the expert's decision footsteps, the first not landed first (W)
           next_offset       3   FootstepDisplacement.next_offset (m, m, rad; W)
           next_delta        3   FootstepDisplacement.next_delta (m, m, rad; W)
@@ -22,6 +27,7 @@ Frames: W world. Ports:
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from leglab.errors import UsageError
@@ -64,3 +70,30 @@ class ExpertFootstepAction(LeafSystem):
         delta = np.array([target[0] - self._F[i, 0] - committed[0], target[1] - self._F[i, 1] - committed[1],
                           -committed[2]])
         out.SetFromVector(np.clip(delta / self._scale, -1.0, 1.0))
+
+
+class ExpertCandidatePlan(LeafSystem):
+    """The plan the shadow expert places footsteps around: landed footsteps from the walked plan, the nominal
+    ones ahead (module docstring)."""
+
+    def __init__(self, nominal_plan: FootstepPlan):
+        super().__init__()
+        self._nominal = nominal_plan
+        self._F = np.asarray(nominal_plan.footsteps, float)
+        self._walked = self.DeclareAbstractInputPort("walked_plan", AbstractValue.Make(nominal_plan))
+        self._out = self.DeclareAbstractOutputPort(
+            "candidate_plan", lambda: AbstractValue.Make(nominal_plan.with_footsteps(self._F)), self._calc)
+
+    def get_walked_plan_input_port(self):
+        return self._walked
+
+    def get_candidate_plan_output_port(self):
+        return self._out
+
+    def _calc(self, context, value) -> None:
+        walked = self._walked.Eval(context)
+        landed = walked.first_unlanded(context.get_time())
+        F = self._F.copy()
+        F[:landed] = np.asarray(walked.footsteps, float)[:landed]
+        value.set_value(self._nominal.with_footsteps(F))
+
