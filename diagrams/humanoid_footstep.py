@@ -104,9 +104,10 @@ class FootstepDiagramConfig:
     num_displaced: int = 6
     """K: footsteps the planner lets the agent displace."""
     max_rate_xy: float = 0.3
-    """Largest rate of change of a sent xy footstep offset, m/s (`FootstepDisplacementConfig.max_rate_xy`). The
-    IS-MPC report's channel; with it and a 10 Hz agent even the expert's footsteps recover 34 N at mid single
-    support on the G1, against 62 N at 3 m/s and 100 Hz (``leglab eval humanoid-footstep --expert --battery``)."""
+    """Largest rate of change of a sent xy footstep offset, m/s (`FootstepDisplacementConfig.max_rate_xy`; 0.3: the
+    IS-MPC report's channel). At 3 m/s with a 100 Hz agent (``action_repeat`` 1) the expert's footsteps recover 50-56 N
+    lateral pushes at mid single support on the G1, 1.8-2x IS-MPC fixed (``leglab eval humanoid-footstep --expert
+    --battery``, README)."""
     random_forces: bool = True
     """The IS-MPC report random forces (30-87 N, 3 % per period, torso/pelvis/feet)."""
     force_probability: float = 0.03

@@ -1,8 +1,7 @@
 # Issue #13: the footstep agent warm-started by imitation of the model-based expert, a shadow adaptive IS-MPC
-# beside the fixed one (env.expert), through a fast displacement channel (100 Hz agent, 3 m/s offset rate: through
-# the IS-MPC report's channel, 10 Hz and 0.3 m/s, even the expert's footsteps recover only 34 N at mid single
-# support on the G1), without the residual gate (the expert's action is near zero in nominal walking), and IS-MPC at
-# the G1's 0.01 s on the LIP (at the pretraining's 0.05 s the expert's footsteps recover 31 N at mid single support on
+# beside the fixed one (env.expert), through a fast displacement channel (100 Hz agent, 3 m/s offset rate: there the
+# expert's footsteps recover 50-56 N at mid single support on the G1, 1.8-2x IS-MPC fixed), without the residual
+# gate (the expert's action is near zero in nominal walking), and IS-MPC at the G1's 0.01 s on the LIP (at the pretraining's 0.05 s the expert's footsteps recover 31 N at mid single support on
 # the LIP, against 75 N at 0.01 s); layered after lip_pretrain.yaml:
 #   leglab train humanoid-footstep --config training/policies/humanoid_footstep/lip_pretrain.yaml \
 #       --config training/policies/humanoid_footstep/imitation.yaml --out DIR
