@@ -66,10 +66,21 @@ class ImitationConfig:
     learning_rate: float = 1e-3
     """Adam's step size of the fit."""
     seed: int = 0
-    """Episode i of the rollouts resets with seed + i (and draws its noise from it)."""
+    """Episode i of the rollouts resets with seed + i (and draws its noise from it); DAgger round r with
+    seed + 10000 r + i."""
+    dagger_rounds: int = 0
+    """DAgger rounds after the expert's rollouts: the learner's rollouts (the expert acting instead with probability
+    ``dagger_beta`` ** r per step in round r), labelled by the expert, added to the data, the fit repeated."""
+    dagger_episodes: int = 40
+    """Rollouts per DAgger round."""
+    dagger_beta: float = 0.5
+    """DAgger's mixture base (round r: the expert acts with probability dagger_beta ** r)."""
 
     def validate(self, check: Check) -> None:
         check.range("episodes", 0, 1_000_000)
+        check.range("dagger_rounds", 0, 1000)
+        check.range("dagger_episodes", 1, 1_000_000)
+        check.range("dagger_beta", 0.0, 1.0)
         check.range("noise_std", 0.0, 10.0)
         check.range("curriculum_level", 0, 100)
         check.range("epochs", 1, 100_000)
@@ -218,18 +229,40 @@ IMITATION_DIR = "imitation"
 
 def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=print) -> str:
     """``config.imitation``: the expert's DART rollouts in one in-process env (``env.expert``, at the configured
-    curriculum level), ``venv``'s observation statistics from them, the policy mean fit to the expert's actions;
+    curriculum level), ``venv``'s observation statistics from them, the policy mean fit to the expert's actions, then
+    the DAgger rounds (the learner's rollouts labelled by the expert, the fit repeated on all the data);
     the warm-started policy is saved in ``train.out``/imitation/ (an ordinary policy folder: ``leglab eval
     humanoid-footstep --policy .../imitation/model.zip``) before PPO starts. Returns that folder."""
     ic = config.imitation
     env = make_env(dataclasses.replace(config.env, expert=True))
     env.unwrapped.set_training_state({"curriculum": {"level": int(ic.curriculum_level), "points": 0}})
-    observations, labels = imitation.collect_dart(env, expert_policy(env), episodes=ic.episodes,
-                                                  noise_std=ic.noise_std, seed=ic.seed, log=log)
-    env.close()
+    expert = expert_policy(env)
+    observations, labels = imitation.collect_dart(env, expert, episodes=ic.episodes, noise_std=ic.noise_std,
+                                                  seed=ic.seed, log=log)
     imitation.set_observation_statistics(venv, observations)
-    losses = imitation.fit_policy_mean(model.policy, venv.normalize_obs(observations), labels, epochs=ic.epochs,
-                                       batch_size=ic.batch_size, learning_rate=ic.learning_rate, seed=ic.seed, log=log)
+    rows = []
+
+    def fit(round_: int) -> list[float]:
+        losses = imitation.fit_policy_mean(model.policy, venv.normalize_obs(observations), labels, epochs=ic.epochs,
+                                           batch_size=ic.batch_size, learning_rate=ic.learning_rate,
+                                           seed=ic.seed + round_, log=log)
+        rows.extend((round_, i + 1, v, observations.shape[0]) for i, v in enumerate(losses))
+        return losses
+
+    losses = fit(0)
+
+    def learner(obs):
+        action, _ = model.predict(venv.normalize_obs(np.asarray(obs)[None]), deterministic=True)
+        return action[0]
+
+    for r in range(1, ic.dagger_rounds + 1):
+        o, a = imitation.collect_dart(env, expert, episodes=ic.dagger_episodes, noise_std=ic.noise_std,
+                                      seed=ic.seed + 10000 * r, learner=learner, beta=ic.dagger_beta ** r, log=log)
+        observations, labels = np.concatenate([observations, o]), np.concatenate([labels, a])
+        log(f"imitation: DAgger round {r}/{ic.dagger_rounds}: beta {ic.dagger_beta ** r:.3g}, {o.shape[0]} new "
+            f"labelled steps, {observations.shape[0]} in all")
+        losses = fit(r)
+    env.close()
     folder = os.path.join(config.train.out, IMITATION_DIR)
     os.makedirs(folder, exist_ok=True)
     model.save(os.path.join(folder, "model.zip"))
@@ -237,8 +270,8 @@ def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=pr
     with open(os.path.join(folder, "config.yaml"), "w") as f:
         f.write(config_yaml(config))
     with open(os.path.join(folder, "imitation.csv"), "w") as f:
-        f.write("epoch,loss\n" + "".join(f"{i + 1},{v:.6g}\n" for i, v in enumerate(losses)))
-    log(f"imitation: {observations.shape[0]} labelled agent steps, fit loss {losses[0]:.4g} -> {losses[-1]:.4g}, "
+        f.write("round,epoch,loss,samples\n" + "".join(f"{r},{e},{v:.6g},{n}\n" for r, e, v, n in rows))
+    log(f"imitation: {observations.shape[0]} labelled agent steps, last fit loss {losses[0]:.4g} -> {losses[-1]:.4g}, "
         f"saved {folder}")
     return folder
 

@@ -44,6 +44,13 @@ def test_dart_rollouts_and_the_fit_of_the_policy_mean():
     np.testing.assert_array_equal(obs, again)  # seeded
     quiet, _ = imitation.collect_dart(_Drift(), expert, episodes=30, noise_std=0.0, seed=0)
     assert not np.allclose(obs, quiet), "the noise changes the visited states"
+    zero = lambda o: np.zeros(2)  # noqa: E731
+    same, _ = imitation.collect_dart(_Drift(), expert, episodes=30, noise_std=0.3, seed=0, learner=zero, beta=1.0)
+    np.testing.assert_array_equal(same, obs)  # beta 1: the expert acts at every step
+    own, own_labels = imitation.collect_dart(_Drift(), expert, episodes=30, noise_std=0.0, seed=0, learner=zero,
+                                             beta=0.0)
+    assert not np.allclose(own, quiet), "beta 0: the learner's actions move the states"
+    np.testing.assert_allclose(own_labels, np.tanh(own @ W.T), rtol=1e-6)  # labelled by the expert all the same
 
     venv = VecNormalize(DummyVecEnv([_Drift]), norm_reward=False)
     imitation.set_observation_statistics(venv, obs)
@@ -70,12 +77,15 @@ def test_footstep_training_warm_starts_from_the_expert(tmp_path, capsys):
 
     out = str(tmp_path / "run")
     assert cli.main(["train", "humanoid-footstep", "--model", "lip", "--set", "env.plans=[forward]", "--set",
-                     "imitation.episodes=2", "--set", "imitation.epochs=20", "--set", "train.n_steps=32", "--set",
+                     "imitation.episodes=2", "--set", "imitation.epochs=20", "--set",
+                     "imitation.dagger_rounds=1", "--set", "imitation.dagger_episodes=1", "--set", "train.n_steps=32", "--set",
                      "train.batch_size=32", "--steps", "32", "--envs", "1", "--out", out, "--no-progress",
                      "--set", "env.max_rate_xy=3.0", "--set", "env.action_repeat=1"]) == 0
     folder = os.path.join(out, "imitation")
     assert sorted(os.listdir(folder)) == ["config.yaml", "imitation.csv", "model.zip", "vecnormalize.pkl"]
-    loss = np.loadtxt(os.path.join(folder, "imitation.csv"), delimiter=",", skiprows=1)[:, 1]
+    table = np.loadtxt(os.path.join(folder, "imitation.csv"), delimiter=",", skiprows=1)  # round, epoch, loss, samples
+    assert set(table[:, 0]) == {0, 1} and table[-1, 3] > table[0, 3], "one DAgger round added its data"
+    loss = table[table[:, 0] == 0, 2]
     assert loss[-1] < 0.5 * loss[0], loss
     assert "imitation: " in capsys.readouterr().out
     assert cli.main(["eval", "humanoid-footstep", "--policy", os.path.join(folder, "model.zip"), "--episodes", "1",

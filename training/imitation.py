@@ -6,7 +6,8 @@
 
 `collect_dart` runs the expert in ``env`` with Gaussian noise on the executed action (DART, Laskey et al. 2017: the
 states a learner that deviates from the expert visits) and labels every visited observation with the expert's own
-action. `fit_policy_mean` regresses the policy's deterministic action (the Gaussian mean, before clipping) on the
+action; given a learner it executes the learner's action instead with probability 1 - beta per step (DAgger, Ross
+et al. 2011: the states the learner itself visits, labelled by the expert). `fit_policy_mean` regresses the policy's deterministic action (the Gaussian mean, before clipping) on the
 labels by mean squared error with Adam, in the normalized observation space. The result is an ordinary SB3 model,
 which PPO then continues. Seeds: episode i resets with ``seed + i`` and draws its noise from ``seed + i``.
 """
@@ -19,22 +20,29 @@ import numpy as np
 
 
 def collect_dart(env, expert: Callable[[np.ndarray], np.ndarray], *, episodes: int, noise_std: float, seed: int,
+                 learner: Callable[[np.ndarray], np.ndarray] | None = None, beta: float = 1.0,
                  reset_options: Callable[[int], dict] | None = None,
                  log: Callable[[str], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(observations (n, obs), expert actions (n, act)) over ``episodes`` rollouts of the expert plus N(0,
-    noise_std^2) on the executed action, clipped to the action space. ``expert(obs)`` is called at the state the
-    observation describes (before the step). ``reset_options(i)`` gives episode i's reset options."""
+    """(observations (n, obs), expert actions (n, act)) over ``episodes`` rollouts, each visited observation labelled
+    with ``expert(obs)`` (called at the state the observation describes, before the step). The executed action is
+    the expert's (with probability ``beta`` per step) or the ``learner``'s (DAgger's mixture; no learner: always the
+    expert), plus N(0, noise_std^2) (DART), clipped to the action space. ``reset_options(i)`` gives episode i's reset
+    options."""
+    if learner is None and beta != 1.0:
+        raise ValueError(f"collect_dart: beta={beta!r} needs a learner")
     low, high = env.action_space.low, env.action_space.high
     observations, labels = [], []
     for i in range(int(episodes)):
-        rng = np.random.default_rng(seed + i)
+        rng = np.random.default_rng(seed + i)  # the noise
+        mix = np.random.default_rng([seed + i, 1])  # who acts (apart, so that the noise does not depend on beta)
         obs, _ = env.reset(seed=seed + i, options=reset_options(i) if reset_options else None)
         steps = 0
         while True:
             label = np.asarray(expert(obs), np.float32)
             observations.append(np.asarray(obs, np.float32).copy())
             labels.append(label)
-            executed = np.clip(label + noise_std * rng.standard_normal(label.shape), low, high).astype(np.float32)
+            act = label if learner is None or mix.random() < beta else np.asarray(learner(obs), np.float32)
+            executed = np.clip(act + noise_std * rng.standard_normal(label.shape), low, high).astype(np.float32)
             obs, _, terminated, truncated, info = env.step(executed)
             steps += 1
             if terminated or truncated:

@@ -16,7 +16,9 @@ env:
   max_rate_xy: 3.0
   residual_gate: false
 imitation:
-  episodes: 120
+  episodes: 80
   noise_std: 0.1
   epochs: 60
   seed: 0
+  dagger_rounds: 4           # the learner's own states, labelled by the expert: plain cloning drifted off the plan
+  dagger_episodes: 40
