@@ -25,7 +25,7 @@ from stable_baselines3 import PPO
 
 from leglab.config import Check, add_config_flag, config_yaml, load_config, resolve_config
 from leglab.diagrams.humanoid_footstep import PLANS
-from leglab.errors import UsageError, check_choice, check_output_dir, check_range
+from leglab.errors import ConfigError, UsageError, check_choice, check_output_dir, check_range
 from leglab.examples.footstep_learning_curve import evaluate_curve
 from leglab.examples import footstep_battery, push_battery
 from leglab.examples.stats import wilson_interval
@@ -59,7 +59,8 @@ class ImitationConfig:
     noise_std: float = 0.3
     """Std of the Gaussian noise on the executed action, normalized action units."""
     curriculum_level: int = 100
-    """Curriculum level of the rollouts (100: the full push and slope ranges)."""
+    """Curriculum level of the rollouts (``env.curriculum.max_level``, 100 by default: the full push and slope
+    ranges)."""
     epochs: int = 30
     """Passes over the data of the mean-squared-error fit."""
     batch_size: int = 256
@@ -82,7 +83,7 @@ class ImitationConfig:
         check.range("dagger_episodes", 1, 1_000_000)
         check.range("dagger_beta", 0.0, 1.0)
         check.range("noise_std", 0.0, 10.0)
-        check.range("curriculum_level", 0, 100)
+        check.range("curriculum_level", 0, 10_000)  # and at most env.curriculum.max_level (the task checks it)
         check.range("epochs", 1, 100_000)
         check.range("batch_size", 1, 1_000_000)
         check.range("learning_rate", 1e-8, 1.0)
@@ -108,11 +109,20 @@ class HumanoidFootstepTaskConfig:
     def validate(self, check: Check) -> None:
         check.range("log_std_init", -20.0, 5.0)
         check.range("act_logit_init", -50.0, 50.0)
-        if self.imitation.episodes > 0 and (self.env.policy_type != "gaussian" or self.env.learn_xi):
-            check.fail("imitation.episodes", f"imitation needs env.policy_type=gaussian and env.learn_xi=false (got "
-                                             f"{self.env.policy_type!r}, {self.env.learn_xi!r})")
-        if self.imitation.episodes > 0 and self.train.init_from:
-            check.fail("imitation.episodes", "imitation and train.init_from both set the initial policy: give one")
+        im = self.imitation
+
+        def bad(field_name: str, value, why: str):  # a field of imitation, named with its dotted key and value
+            key = check.key(f"imitation.{field_name}")
+            raise ConfigError(key, f"{key}={value!r}: {why}")
+
+        if im.curriculum_level > self.env.curriculum.max_level:
+            bad("curriculum_level", im.curriculum_level,
+                f"above env.curriculum.max_level={self.env.curriculum.max_level}")
+        if im.episodes > 0 and (self.env.policy_type != "gaussian" or self.env.learn_xi):
+            bad("episodes", im.episodes, f"imitation needs env.policy_type=gaussian and env.learn_xi=false (got "
+                                         f"{self.env.policy_type!r}, {self.env.learn_xi!r})")
+        if im.episodes > 0 and self.train.init_from:
+            bad("episodes", im.episodes, "imitation and train.init_from both set the initial policy: give one")
 
 
 def _add_env_flags(parser) -> None:
