@@ -134,6 +134,11 @@ class FootstepDiagramConfig:
     """Add the footstep-imitation expert: a shadow IS-MPC with adaptive footsteps beside the walking controller (same
     state, same displaced plan; it walks nothing), exported as ``expert_action``, the agent action that puts the next
     footstep where it places it (`ExpertFootstepAction`). Changes nothing that walks."""
+    observe_next_delta: bool = False
+    """Add the live part of the next footstep's offset (`FootstepDisplacement.next_delta`, in the support frame) to
+    the observation (3 entries, last): with it the offset committed at earlier touchdowns is observable too, so the
+    action that places the next footstep at a given point is a function of the observation (imitation of the expert
+    needs that)."""
 
     def validate(self, check: Check) -> None:
         check.range("control_period_sec", 1e-3, 1.0)
@@ -231,7 +236,8 @@ def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=N
     builder = DiagramBuilder()
     ws = builder.AddNamedSystem("walking", walking.diagram)
     K = config.num_displaced
-    obs = builder.AddNamedSystem("observation", FootstepObservation(nominal, K, angular_momentum_reference))
+    obs = builder.AddNamedSystem("observation", FootstepObservation(nominal, K, angular_momentum_reference,
+                                                                    observe_next_delta=config.observe_next_delta))
     for name in ("support_foot", "remaining_swing_time", "com", "support_sole_pose", "zmp", "desired_com_velocity",
                  "desired_zmp_position", "angular_momentum_support", "upcoming_footsteps"):
         builder.Connect(ws.GetOutputPort(name), obs.get_input(name))
@@ -240,6 +246,8 @@ def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=N
     disp = builder.AddNamedSystem("displacement", FootstepDisplacement(dc, nominal, K))
     builder.Connect(ws.GetOutputPort("feet_poses"), disp.get_feet_poses_input_port())
     builder.Connect(disp.get_footstep_displacements_output_port(), ws.GetInputPort(walking.displacement_input))
+    if config.observe_next_delta:
+        builder.Connect(disp.get_next_delta_output_port(), obs.get_input("next_delta"))
 
     # the LIP diagram may run at a coarser base period (lip.period_sec): the observer samples at that period there
     observer_period = config.control_period_sec if config.model == "g1" else config.lip.period_sec

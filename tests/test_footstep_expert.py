@@ -113,3 +113,31 @@ def test_the_expert_through_a_fast_displacement_channel_recovers_a_push_fixed_is
     kwargs = dict(plan="validation", seed=5000, step=6, phase="mid", angle_deg=90.0, magnitude=50.0)
     assert not fb.recovers(env, None, **kwargs)[0]  # 50 N: IS-MPC fixed recovers up to 28.1 N there
     assert fb.recovers(env, expert_policy(env), **kwargs) == (True, "plan_finished")
+
+
+def test_the_live_offset_in_the_observation_separates_the_committed_one():
+    """``observe_next_delta``: the last three observation entries are `next_delta` in the support frame. After a
+    push the next footstep carries an offset committed at the touchdown before (D_1 = next_offset - next_delta)
+    besides the live one, which the other entries alone cannot tell apart; the expert's label moves the next footstep
+    to p*, so it depends on both (`ExpertFootstepAction`)."""
+    from leglab.examples.humanoid_footstep import expert_policy
+
+    env, pe, t_push = _pushed_env(40.0, 270.0, observe_next_delta=True, max_rate_xy=3.0, action_repeat=1)
+    expert = expert_policy(env)
+    obs = env.unwrapped.current.env.observation_port.Eval(pe.env.context)
+    assert obs.size == 28
+    committed = 0
+    while True:
+        obs, _, term, trunc, info = env.step(expert(obs))
+        ctx = pe.env.context
+        yaw = float(pe.wval("support_sole_pose", ctx)[3])
+        delta_W = pe.out("next_delta", ctx)
+        c, s = np.cos(yaw), np.sin(yaw)
+        np.testing.assert_allclose(obs[-3:], [c * delta_W[0] + s * delta_W[1], -s * delta_W[0] + c * delta_W[1],
+                                              delta_W[2]], atol=1e-9)
+        D1 = pe.out("next_offset", ctx) - delta_W
+        committed += bool(np.linalg.norm(D1[:2]) > 0.005 and np.linalg.norm(delta_W[:2]) > 0.005)
+        assert not (term or trunc), info["reason"]
+        if info["time"] > t_push + 1.5:  # two touchdowns after the push
+            break
+    assert committed > 0

@@ -65,3 +65,21 @@ def test_angular_momentum_error_entries():
     obs = sys.get_observation_output_port().Eval(ctx)
     assert obs.size == 27 and sys.names[-2:] == ["e_L_x", "e_L_y"]
     np.testing.assert_allclose(obs[25:27], [2.0 - 0.5, 1.0 + 0.4], atol=1e-12)
+
+
+def test_live_offset_entries_in_support_frame():
+    """observe_next_delta: the live offset (W) is appended, rotated into S; theta as it is."""
+    plan = plan_footsteps(FootstepPlannerConfig(initial_ds_duration=1.0))
+    yaw = 0.7
+    sys = FootstepObservation(plan, K, observe_next_delta=True)
+    ctx = sys.CreateDefaultContext()
+    _fixed(sys, ctx, yaw)
+    c, s = np.cos(yaw), np.sin(yaw)
+    sys.get_input("next_delta").FixValue(ctx, np.array([c * 0.03 - s * 0.01, s * 0.03 + c * 0.01, -0.05]))
+    obs = sys.get_observation_output_port().Eval(ctx)
+    assert obs.size == 28 and sys.names[-3:] == ["delta_x", "delta_y", "delta_theta"]
+    np.testing.assert_allclose(obs[25:28], [0.03, 0.01, -0.05], atol=1e-12)
+    plain = FootstepObservation(plan, K)
+    pctx = plain.CreateDefaultContext()
+    _fixed(plain, pctx, yaw)
+    np.testing.assert_array_equal(obs[:25], plain.get_observation_output_port().Eval(pctx))

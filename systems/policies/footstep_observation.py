@@ -1,10 +1,10 @@
 r"""`FootstepObservation`: the footstep agent's observation (IS-MPC report, "Observations"), in the support-sole frame.
 
-    S = [sigma_k, dt_r, p_c, pdot_c, p_z, pdot_c^r, p_z^r, L, sigma_{k+1}, sigma_{k+1}^r] (+ e_L)
+    S = [sigma_k, dt_r, p_c, pdot_c, p_z, pdot_c^r, p_z^r, L, sigma_{k+1}, sigma_{k+1}^r] (+ e_L) (+ delta)
 
 All positions, velocities and angles are relative to the current support sole S (the measured sole of the
 planner's support foot: origin at the sole centre, yaw of the foot, z up). Layout (``OBSERVATION_NAMES``,
-25 entries; 27 with ``e_L``):
+25 entries; 27 with ``e_L``; 3 more with ``delta``):
 
     0      sigma            support foot: +1 left, -1 right
     1      dt_r             remaining swing time, s (0 in double support)
@@ -18,6 +18,11 @@ planner's support foot: origin at the sole centre, yaw of the foot, z up). Layou
                             yaw relative to S
     21:25  next_nominal     the same footstep in the nominal plan: x, y, cos, sin
     25:27  e_L              L_des - L_S (x, y), kg m^2/s (only with an angular-momentum reference)
+    last 3 delta            the live part of the next footstep's offset, `FootstepDisplacement.next_delta`: x, y
+                            (m, in S) and theta (rad); only with ``observe_next_delta``. The rest of the offset
+                            (committed at earlier touchdowns) is next - delta: without it the two cannot be told
+                            apart, and an action that places the next footstep somewhere is not a function of the
+                            observation.
 
 The angular-momentum reference L_des(t) is a table (times, [L_x, L_y] in S) recorded from a nominal
 IS-MPC run (``record_angular_momentum`` in leglab.training.tasks.humanoid_footstep); it is linearly interpolated in time.
@@ -35,8 +40,9 @@ Ports:
     desired_zmp_position      3     m, W (IS-MPC)
     angular_momentum_support  3     kg m^2/s, W (estimator)
     upcoming_footsteps        4K    [x, y, z, theta] of the footsteps not landed yet, W (planner)
+    next_delta                3     m, m, rad, W (FootstepDisplacement; only with ``observe_next_delta``)
   output
-    observation               25 (27)
+    observation               25 (+2 with e_L, +3 with delta)
 """
 
 from __future__ import annotations
@@ -57,6 +63,8 @@ L_XY = slice(OBSERVATION_NAMES.index("L_x"), OBSERVATION_NAMES.index("L_y") + 1)
 E_L_NAMES = ["e_L_x", "e_L_y"]
 E_L = slice(len(OBSERVATION_NAMES), len(OBSERVATION_NAMES) + len(E_L_NAMES))
 """Where e_L sits in the observation (with an angular-momentum reference)."""
+DELTA_NAMES = ["delta_x", "delta_y", "delta_theta"]
+"""Names of the live-offset entries (with ``observe_next_delta``: the last three)."""
 
 _VECTOR_INPUTS = (("support_foot", 1), ("remaining_swing_time", 1), ("com", 6), ("support_sole_pose", 4), ("zmp", 3),
                   ("desired_com_velocity", 3), ("desired_zmp_position", 3), ("angular_momentum_support", 3))
@@ -75,9 +83,10 @@ def pose_in_support(pose_W: np.ndarray, sole_W: np.ndarray) -> np.ndarray:
     return np.array([p[0], p[1], np.cos(d), np.sin(d)])
 
 
-def support_frame_observation(values: dict, nominal_next_W: np.ndarray, L_des_S: np.ndarray | None = None) -> np.ndarray:
-    """The observation vector from the input values (dict by port name), the nominal next footstep (W) and
-    the angular-momentum reference (2, S) or None."""
+def support_frame_observation(values: dict, nominal_next_W: np.ndarray, L_des_S: np.ndarray | None = None,
+                              next_delta_W: np.ndarray | None = None) -> np.ndarray:
+    """The observation vector from the input values (dict by port name), the nominal next footstep (W), the
+    angular-momentum reference (2, S) or None, and the live offset [dx, dy, dtheta] (W) or None."""
     sole = np.asarray(values["support_sole_pose"], float)
     R = _R_SW(sole[3])
     o_W = sole[:3]
@@ -94,6 +103,9 @@ def support_frame_observation(values: dict, nominal_next_W: np.ndarray, L_des_S:
     parts = [[sigma, max(float(values["remaining_swing_time"][0]), 0.0)], p_c, v_c, p_z, v_ref, p_zr, L, nxt, nom]
     if L_des_S is not None:
         parts.append(np.asarray(L_des_S, float)[:2] - L[:2])
+    if next_delta_W is not None:
+        d = np.asarray(next_delta_W, float)
+        parts.append([*(R[:2, :2] @ d[:2]), d[2]])
     return np.concatenate([np.asarray(p, float).ravel() for p in parts])
 
 
@@ -103,10 +115,12 @@ class FootstepObservation(LeafSystem):
     :param nominal_plan: the nominal FootstepPlan (the nominal next footstep is looked up by time).
     :param num_displaced: K of the planner's ``upcoming_footsteps`` (4K).
     :param angular_momentum_reference: optional (times (n,), L_des (n, 2) in S) -> adds e_L.
+    :param observe_next_delta: adds the ``next_delta`` input and the live offset (delta) entries.
     """
 
     def __init__(self, nominal_plan: FootstepPlan, num_displaced: int = 6,
-                 angular_momentum_reference: tuple[np.ndarray, np.ndarray] | None = None):
+                 angular_momentum_reference: tuple[np.ndarray, np.ndarray] | None = None,
+                 observe_next_delta: bool = False):
         super().__init__()
         self._plan = nominal_plan.with_footsteps(nominal_plan.footsteps)
         self._F = np.array(self._plan.footsteps, dtype=float)
@@ -120,14 +134,18 @@ class FootstepObservation(LeafSystem):
             self._L_ref = (t, L[:, :2])
         self._inputs = {name: self.DeclareVectorInputPort(name, n) for name, n in _VECTOR_INPUTS}
         self._inputs["upcoming_footsteps"] = self.DeclareVectorInputPort("upcoming_footsteps", 4 * self._K)
-        self._size = len(OBSERVATION_NAMES) + (2 if self._L_ref is not None else 0)
+        if observe_next_delta:
+            self._inputs["next_delta"] = self.DeclareVectorInputPort("next_delta", 3)
+        self._delta = bool(observe_next_delta)
+        self._size = len(self.names)
         self._out = self.DeclareVectorOutputPort("observation", self._size, self._calc,
                                                  prerequisites_of_calc={self.all_input_ports_ticket(),
                                                                         self.time_ticket()})
 
     @property
     def names(self) -> list[str]:
-        return list(OBSERVATION_NAMES) + (E_L_NAMES if self._L_ref is not None else [])
+        return (list(OBSERVATION_NAMES) + (E_L_NAMES if self._L_ref is not None else [])
+                + (DELTA_NAMES if self._delta else []))
 
     @property
     def size(self) -> int:
@@ -153,4 +171,5 @@ class FootstepObservation(LeafSystem):
     def _calc(self, context, output) -> None:
         values = {name: port.Eval(context) for name, port in self._inputs.items()}
         t = context.get_time()
-        output.SetFromVector(support_frame_observation(values, self.nominal_next(t), self.L_des(t)))
+        output.SetFromVector(support_frame_observation(values, self.nominal_next(t), self.L_des(t),
+                                                       values.get("next_delta")))
