@@ -94,3 +94,22 @@ def test_footstep_training_warm_starts_from_the_expert(tmp_path, capsys):
     assert cli.main(["train", "humanoid-footstep", "--model", "lip", "--set", "imitation.episodes=2", "--init-from",
                      os.path.join(folder, "model.zip"), "--out", str(tmp_path / "x"), "--no-progress"]) == 2
     assert "imitation.episodes" in capsys.readouterr().err
+
+
+def test_the_shipped_g1_imitation_policy_fits_the_env_of_its_config():
+    """training/policies/humanoid_footstep/imitation_g1: its config builds the G1 env with the live-offset entries
+    (28 observations), the zip's spaces match it, and its action at the first observation is finite and in range."""
+    from leglab.examples.humanoid_footstep import load_policy, load_policy_task_config
+    from leglab.training.policies import SHIPPED_DIR
+    from leglab.training.sb3_runner import check_policy_spaces, policy_fn
+    from leglab.training.tasks.humanoid_footstep import make_env
+
+    path = os.path.join(SHIPPED_DIR, "humanoid_footstep", "imitation_g1", "model.zip")
+    config = load_policy_task_config(path)
+    assert config.env.model == "g1" and config.env.observe_next_delta
+    env = make_env(config.env)
+    assert env.observation_space.shape == (28,)
+    check_policy_spaces(path, env.observation_space, env.action_space)
+    obs, _ = env.reset(seed=5000, options={"plan": "validation"})
+    act = policy_fn(load_policy(path, env), os.path.join(os.path.dirname(path), "vecnormalize.pkl"))(obs)
+    assert np.all(np.isfinite(act)) and np.all(np.abs(act) <= 1.0)
