@@ -1,4 +1,4 @@
-# env_id: leglab/HumanoidFootstep-v0  seed: 16  git_sha: 10e4cd9b4c5eedb7d3346c2809ca7f4e18b26667
+# env_id: leglab/HumanoidFootstep-v0  seed: 16  git_sha: 549644f079994b16be168d311b97c20c4d39dbd8
 train:
   algo: ppo
   total_steps: 2000000
@@ -36,6 +36,7 @@ env:
   residual_gate: true
   control_period_sec: 0.01
   num_displaced: 6
+  max_rate_xy: 0.3
   random_forces: true
   force_probability: 0.03
   energy_gain: 20.0
@@ -69,6 +70,7 @@ env:
     footsteps: fixed
     step_timing: false
     failure_sec: 1.0
+  expert: false
   plans: [spot, forward, backward, left, right, turn_left, turn_right]
   learned_angular_momentum: false
   frame_stack: 1
@@ -110,3 +112,14 @@ env:
   extra_time_sec: 1.0
 log_std_init: -2.0
 act_logit_init: -1.0
+imitation:
+  episodes: 0
+  noise_std: 0.3
+  curriculum_level: 100
+  epochs: 30
+  batch_size: 256
+  learning_rate: 0.001
+  seed: 0
+  dagger_rounds: 0
+  dagger_episodes: 40
+  dagger_beta: 0.5
