@@ -1,4 +1,4 @@
-# env_id: leglab/HumanoidFootstep-v0  seed: 16  git_sha: 549644f079994b16be168d311b97c20c4d39dbd8
+# env_id: leglab/HumanoidFootstep-v0  seed: 16  git_sha: eac580fe46fda9cfdaafd0d95aec1b6e20713226
 train:
   algo: ppo
   total_steps: 2000000
@@ -71,6 +71,7 @@ env:
     step_timing: false
     failure_sec: 1.0
   expert: false
+  observe_next_delta: false
   plans: [spot, forward, backward, left, right, turn_left, turn_right]
   learned_angular_momentum: false
   frame_stack: 1
