@@ -136,7 +136,6 @@ class FootstepObservation(LeafSystem):
         self._inputs["upcoming_footsteps"] = self.DeclareVectorInputPort("upcoming_footsteps", 4 * self._K)
         if observe_next_delta:
             self._inputs["next_delta"] = self.DeclareVectorInputPort("next_delta", 3)
-        self._delta = bool(observe_next_delta)
         self._size = len(self.names)
         self._out = self.DeclareVectorOutputPort("observation", self._size, self._calc,
                                                  prerequisites_of_calc={self.all_input_ports_ticket(),
@@ -145,7 +144,7 @@ class FootstepObservation(LeafSystem):
     @property
     def names(self) -> list[str]:
         return (list(OBSERVATION_NAMES) + (E_L_NAMES if self._L_ref is not None else [])
-                + (DELTA_NAMES if self._delta else []))
+                + (DELTA_NAMES if "next_delta" in self._inputs else []))
 
     @property
     def size(self) -> int:
