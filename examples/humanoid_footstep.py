@@ -76,6 +76,16 @@ class ImitationConfig:
     """Rollouts per DAgger round."""
     dagger_beta: float = 0.5
     """DAgger's mixture base (round r: the expert acts with probability dagger_beta ** r)."""
+    resume_from: str = ""
+    """A previous run's imitation/ folder to continue (model.zip, vecnormalize.pkl, imitation.csv; dataset.npz
+    where it has one): its policy is the learner of the next DAgger round and keeps its observation statistics,
+    its labelled steps (none from a folder without dataset.npz) are the data the new ones join, and the rounds
+    are numbered on from its last one (their seeds too). ``episodes`` more expert rollouts come first when > 0."""
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the run starts with the imitation warm start."""
+        return self.episodes > 0 or bool(self.resume_from)
 
     def validate(self, check: Check) -> None:
         check.range("episodes", 0, 1_000_000)
@@ -118,11 +128,12 @@ class HumanoidFootstepTaskConfig:
         if im.curriculum_level > self.env.curriculum.max_level:
             bad("curriculum_level", im.curriculum_level,
                 f"above env.curriculum.max_level={self.env.curriculum.max_level}")
-        if im.episodes > 0 and (self.env.policy_type != "gaussian" or self.env.learn_xi):
-            bad("episodes", im.episodes, f"imitation needs env.policy_type=gaussian and env.learn_xi=false (got "
-                                         f"{self.env.policy_type!r}, {self.env.learn_xi!r})")
-        if im.episodes > 0 and self.train.init_from:
-            bad("episodes", im.episodes, "imitation and train.init_from both set the initial policy: give one")
+        name, value = ("resume_from", im.resume_from) if im.resume_from else ("episodes", im.episodes)
+        if im.enabled and (self.env.policy_type != "gaussian" or self.env.learn_xi):
+            bad(name, value, f"imitation needs env.policy_type=gaussian and env.learn_xi=false (got "
+                             f"{self.env.policy_type!r}, {self.env.learn_xi!r})")
+        if im.enabled and self.train.init_from:
+            bad(name, value, "imitation and train.init_from both set the initial policy: give one")
 
 
 def _add_env_flags(parser) -> None:
@@ -219,9 +230,16 @@ def train_ppo(config: HumanoidFootstepTaskConfig, *, resume: bool = False) -> st
     hybrid Gaussian-Bernoulli) and its curriculum logger. Returns final.zip."""
     extra = {"env": {"approach": config.env.approach, "learn_xi": config.env.learn_xi,
                      "policy_type": config.env.policy_type}}
+    folder = config.imitation.resume_from
+    if folder and not resume:  # checked here, not in validate: a saved config.yaml names a folder of its machine
+        missing = [f for f in IMITATION_RESUME_FILES if not os.path.isfile(os.path.join(folder, f))]
+        if missing:
+            raise ConfigError("imitation.resume_from", f"imitation.resume_from={folder!r}: not an imitation folder "
+                                                       f"(no {', '.join(missing)} in it)")
+
     def model_factory(_t, venv, tb):
         model = make_ppo(config, venv, tb)
-        if config.imitation.episodes > 0:
+        if config.imitation.enabled:
             imitation_warm_start(config, model, venv)
         return model
 
@@ -234,23 +252,37 @@ def train_ppo(config: HumanoidFootstepTaskConfig, *, resume: bool = False) -> st
 
 
 IMITATION_DIR = "imitation"
-"""Where a run keeps its imitation warm start (model.zip, vecnormalize.pkl, config.yaml, imitation.csv)."""
+"""Where a run keeps its imitation warm start (model.zip, vecnormalize.pkl, config.yaml, imitation.csv,
+dataset.npz)."""
+IMITATION_RESUME_FILES = ("model.zip", "vecnormalize.pkl", "imitation.csv")
+"""What ``imitation.resume_from`` needs of a folder (dataset.npz is optional)."""
 
 
 def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=print) -> str:
     """``config.imitation``: the expert's DART rollouts in one in-process env (``env.expert``, at the configured
     curriculum level), ``venv``'s observation statistics from them, the policy mean fit to the expert's actions, then
-    the DAgger rounds (the learner's rollouts labelled by the expert, the fit repeated on all the data);
-    the warm-started policy is saved in ``train.out``/imitation/ (an ordinary policy folder: ``leglab eval
-    humanoid-footstep --policy .../imitation/model.zip``) before PPO starts. Returns that folder."""
+    the DAgger rounds (the learner's rollouts labelled by the expert, the fit repeated on all the data); with
+    ``imitation.resume_from`` the data, policy and observation statistics of that folder first (see
+    `ImitationConfig.resume_from`). The warm-started policy is saved in ``train.out``/imitation/ (an ordinary
+    policy folder: ``leglab eval humanoid-footstep --policy .../imitation/model.zip``) with all its labelled steps
+    (dataset.npz: observations, labels, round of each) before PPO starts. Returns that folder."""
     ic = config.imitation
     env = make_env(dataclasses.replace(config.env, expert=True))
     env.unwrapped.set_training_state({"curriculum": {"level": int(ic.curriculum_level), "points": 0}})
     expert = expert_policy(env)
-    observations, labels = imitation.collect_dart(env, expert, episodes=ic.episodes, noise_std=ic.noise_std,
-                                                  seed=ic.seed, log=log)
-    imitation.set_observation_statistics(venv, observations)
-    rows = []
+    n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
+    observations, labels = np.zeros((0, n_obs), np.float32), np.zeros((0, n_act), np.float32)
+    rounds = np.zeros(0, np.int32)
+    rows, first_round = [], 1
+    if ic.resume_from:
+        observations, labels, rounds, rows = _load_imitation(ic.resume_from, model, venv, n_obs, n_act, log)
+        first_round = int(max([r for r, *_ in rows], default=0)) + 1
+    if ic.episodes > 0:
+        o, a = imitation.collect_dart(env, expert, episodes=ic.episodes, noise_std=ic.noise_std, seed=ic.seed, log=log)
+        if not ic.resume_from:
+            imitation.set_observation_statistics(venv, o)
+        observations, labels = np.concatenate([observations, o]), np.concatenate([labels, a])
+        rounds = np.concatenate([rounds, np.zeros(o.shape[0], np.int32)])
 
     def fit(round_: int) -> list[float]:
         losses = imitation.fit_policy_mean(model.policy, venv.normalize_obs(observations), labels, epochs=ic.epochs,
@@ -259,18 +291,19 @@ def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=pr
         rows.extend((round_, i + 1, v, observations.shape[0]) for i, v in enumerate(losses))
         return losses
 
-    losses = fit(0)
+    losses = fit(0) if ic.episodes > 0 else []
 
     def learner(obs):
         action, _ = model.predict(venv.normalize_obs(np.asarray(obs)[None]), deterministic=True)
         return action[0]
 
-    for r in range(1, ic.dagger_rounds + 1):
+    for r in range(first_round, first_round + ic.dagger_rounds):
         o, a = imitation.collect_dart(env, expert, episodes=ic.dagger_episodes, noise_std=ic.noise_std,
                                       seed=ic.seed + 10000 * r, learner=learner, beta=ic.dagger_beta ** r, log=log)
         observations, labels = np.concatenate([observations, o]), np.concatenate([labels, a])
-        log(f"imitation: DAgger round {r}/{ic.dagger_rounds}: beta {ic.dagger_beta ** r:.3g}, {o.shape[0]} new "
-            f"labelled steps, {observations.shape[0]} in all")
+        rounds = np.concatenate([rounds, np.full(o.shape[0], r, np.int32)])
+        log(f"imitation: DAgger round {r}/{first_round + ic.dagger_rounds - 1}: beta {ic.dagger_beta ** r:.3g}, "
+            f"{o.shape[0]} new labelled steps, {observations.shape[0]} in all")
         losses = fit(r)
     env.close()
     folder = os.path.join(config.train.out, IMITATION_DIR)
@@ -281,9 +314,34 @@ def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=pr
         f.write(config_yaml(config))
     with open(os.path.join(folder, "imitation.csv"), "w") as f:
         f.write("round,epoch,loss,samples\n" + "".join(f"{r},{e},{v:.6g},{n}\n" for r, e, v, n in rows))
-    log(f"imitation: {observations.shape[0]} labelled agent steps, last fit loss {losses[0]:.4g} -> {losses[-1]:.4g}, "
-        f"saved {folder}")
+    np.savez_compressed(os.path.join(folder, "dataset.npz"), observations=observations, labels=labels, rounds=rounds)
+    fitted = f"last fit loss {losses[0]:.4g} -> {losses[-1]:.4g}" if losses else "no fit (no new data)"
+    log(f"imitation: {observations.shape[0]} labelled agent steps, {fitted}, saved {folder}")
     return folder
+
+
+def _load_imitation(folder: str, model, venv, n_obs: int, n_act: int, log
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple]]:
+    """An imitation folder's policy into ``model``, its observation statistics into ``venv``; returns its
+    (observations, labels, rounds, imitation.csv rows), the data empty where it has no dataset.npz."""
+    key = "imitation.resume_from"
+    sb3_runner.load_weights(model, os.path.join(folder, "model.zip"), None, key=key)
+    with open(os.path.join(folder, "vecnormalize.pkl"), "rb") as f:
+        saved = pickle.load(f)
+    venv.obs_rms = saved.obs_rms
+    table = np.loadtxt(os.path.join(folder, "imitation.csv"), delimiter=",", skiprows=1, ndmin=2)
+    rows = [(int(r), int(e), float(v), int(n)) for r, e, v, n in table]
+    path = os.path.join(folder, "dataset.npz")
+    if os.path.isfile(path):
+        with np.load(path) as d:
+            obs, labels, rounds = d["observations"], d["labels"], d["rounds"]
+        if obs.shape[1:] != (n_obs,) or labels.shape[1:] != (n_act,):
+            raise ConfigError(key, f"{key}={folder!r}: its dataset has {obs.shape[1]} observations and "
+                                   f"{labels.shape[1]} actions, this env {n_obs} and {n_act}")
+    else:
+        obs, labels, rounds = np.zeros((0, n_obs), np.float32), np.zeros((0, n_act), np.float32), np.zeros(0, np.int32)
+    log(f"imitation: resumed from {folder}: {obs.shape[0]} labelled steps, rounds up to {max(r for r, *_ in rows)}")
+    return obs, labels, rounds, rows
 
 
 # --- evaluation ---------------------------------------------------------------------------------

@@ -82,7 +82,8 @@ def test_footstep_training_warm_starts_from_the_expert(tmp_path, capsys):
                      "train.batch_size=32", "--steps", "32", "--envs", "1", "--out", out, "--no-progress",
                      "--set", "env.max_rate_xy=3.0", "--set", "env.action_repeat=1"]) == 0
     folder = os.path.join(out, "imitation")
-    assert sorted(os.listdir(folder)) == ["config.yaml", "imitation.csv", "model.zip", "vecnormalize.pkl"]
+    assert sorted(os.listdir(folder)) == ["config.yaml", "dataset.npz", "imitation.csv", "model.zip",
+                                          "vecnormalize.pkl"]
     table = np.loadtxt(os.path.join(folder, "imitation.csv"), delimiter=",", skiprows=1)  # round, epoch, loss, samples
     assert set(table[:, 0]) == {0, 1} and table[-1, 3] > table[0, 3], "one DAgger round added its data"
     loss = table[table[:, 0] == 0, 2]
@@ -113,3 +114,45 @@ def test_the_shipped_g1_imitation_policy_fits_the_env_of_its_config():
     obs, _ = env.reset(seed=5000, options={"plan": "validation"})
     act = policy_fn(load_policy(path, env), os.path.join(os.path.dirname(path), "vecnormalize.pkl"))(obs)
     assert np.all(np.isfinite(act)) and np.all(np.abs(act) <= 1.0)
+
+
+def test_footstep_imitation_resumes_from_an_imitation_folder(tmp_path, capsys):
+    """``imitation.resume_from``: the next DAgger round starts from the folder's policy, statistics and data (its
+    labelled steps first in the new dataset, rounds numbered on); a folder without dataset.npz gives the policy
+    alone; a folder that is not one is a config error naming the key."""
+    import shutil
+
+    from leglab import cli
+
+    common = ["train", "humanoid-footstep", "--model", "lip", "--set", "env.plans=[forward]", "--set",
+              "imitation.epochs=5", "--set", "imitation.dagger_episodes=1", "--set", "train.n_steps=32", "--set",
+              "train.batch_size=32", "--steps", "32", "--envs", "1", "--no-progress", "--set", "env.max_rate_xy=3.0",
+              "--set", "env.action_repeat=1"]
+    first = str(tmp_path / "first")
+    assert cli.main(common + ["--set", "imitation.episodes=1", "--set", "imitation.dagger_rounds=1",
+                              "--out", first]) == 0
+    before = np.load(os.path.join(first, "imitation", "dataset.npz"))
+    assert set(before["rounds"]) == {0, 1} and before["observations"].shape[0] == before["labels"].shape[0]
+    second = str(tmp_path / "second")
+    assert cli.main(common + ["--set", f"imitation.resume_from={os.path.join(first, 'imitation')}", "--set",
+                              "imitation.dagger_rounds=1", "--out", second]) == 0
+    after = np.load(os.path.join(second, "imitation", "dataset.npz"))
+    n = before["observations"].shape[0]
+    np.testing.assert_array_equal(after["observations"][:n], before["observations"])
+    assert set(after["rounds"][n:]) == {2} and after["observations"].shape[0] > n
+    table = np.loadtxt(os.path.join(second, "imitation", "imitation.csv"), delimiter=",", skiprows=1)
+    assert set(table[:, 0]) == {0, 1, 2} and table[-1, 3] == after["observations"].shape[0]
+    assert "resumed from" in capsys.readouterr().out
+
+    bare = tmp_path / "bare"
+    shutil.copytree(os.path.join(first, "imitation"), bare)
+    os.remove(bare / "dataset.npz")
+    third = str(tmp_path / "third")
+    assert cli.main(common + ["--set", f"imitation.resume_from={bare}", "--set", "imitation.dagger_rounds=1",
+                              "--out", third]) == 0
+    alone = np.load(os.path.join(third, "imitation", "dataset.npz"))
+    assert set(alone["rounds"]) == {2}
+
+    assert cli.main(common + ["--set", f"imitation.resume_from={tmp_path}", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "imitation.resume_from" in err and "model.zip" in err

@@ -653,7 +653,7 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
         else:
             model = (model_factory or make_model)(config, venv, tb)
             if init is not None:
-                _load_weights(model, init[0], custom_objects)
+                load_weights(model, init[0], custom_objects)
             wall_before = 0.0
         _write_text(os.path.join(out, "config.yaml"), _config_yaml(config, task_config, env_id))
 
@@ -703,14 +703,15 @@ def _init_source(config: TrainConfig) -> tuple[str, str | None]:
     return model, stats
 
 
-def _load_weights(model, path: str, custom_objects: dict | None) -> None:
-    """Copies the policy parameters of the model zip at ``path`` into ``model`` (spaces checked)."""
+def load_weights(model, path: str, custom_objects: dict | None, *, key: str = "train.init_from") -> None:
+    """Copies the policy parameters of the model zip at ``path`` into ``model`` (spaces checked; a network that
+    does not fit -> UsageError naming ``key``)."""
     check_policy_spaces(path, model.observation_space, model.action_space)
     source = _algo_class(_saved_algo(_read_zip_data(path))).load(path, device="cpu", custom_objects=custom_objects)
     try:
         model.policy.load_state_dict(source.policy.state_dict())
     except RuntimeError as e:
-        raise UsageError(f"train.init_from={path!r}: its network does not fit this run's "
+        raise UsageError(f"{key}={path!r}: its network does not fit this run's "
                          f"({str(e).splitlines()[0]})") from None
 
 
