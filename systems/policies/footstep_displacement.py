@@ -58,6 +58,7 @@ Usage::
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,8 +146,13 @@ def weights(approach: int, xi: float, K: int) -> np.ndarray:
 
 
 def _clip_norm(v: np.ndarray, r: float) -> np.ndarray:
-    n = float(np.hypot(v[0], v[1]))
+    n = math.hypot(v[0], v[1])
     return v if n <= r or n == 0.0 else v * (r / n)
+
+
+def _clamp(x: float, lo: float, hi: float) -> float:
+    """float(np.clip(x, lo, hi)) for a scalar, without the ufunc's overhead."""
+    return float(min(max(x, lo), hi))
 
 
 def saturate_next(offset: np.ndarray, nominal: np.ndarray, stance_pose: np.ndarray, swing_is_left: bool,
@@ -160,20 +166,20 @@ def saturate_next(offset: np.ndarray, nominal: np.ndarray, stance_pose: np.ndarr
     """
     o = np.array(offset, dtype=float)
     o[:2] = _clip_norm(o[:2], c.max_next_offset)
-    o[2] = float(np.clip(o[2], -c.max_next_dtheta, c.max_next_dtheta))
+    o[2] = _clamp(o[2], -c.max_next_dtheta, c.max_next_dtheta)
     cs, sn = np.cos(stance_pose[3]), np.sin(stance_pose[3])
     R = np.array([[cs, -sn], [sn, cs]])  # R_WS (2D)
     side = 1.0 if swing_is_left else -1.0
     p_nom_S = R.T @ (np.asarray(nominal[:2], float) - stance_pose[:2])
     p_S = R.T @ (np.asarray(nominal[:2], float) + o[:2] - stance_pose[:2])
     lat_min = min(c.min_lateral_separation, max(side * p_nom_S[1], 0.0))
-    y_side = float(np.clip(side * p_S[1], lat_min, c.max_lateral_separation))
-    p_S = np.array([float(np.clip(p_S[0], -c.max_forward_reach, c.max_forward_reach)), side * y_side])
+    y_side = _clamp(side * p_S[1], lat_min, c.max_lateral_separation)
+    p_S = np.array([_clamp(p_S[0], -c.max_forward_reach, c.max_forward_reach), side * y_side])
     o[:2] = R @ p_S + stance_pose[:2] - np.asarray(nominal[:2], float)
     rel = float(wrap_angle(nominal[3] + o[2] - stance_pose[3]))
     rel_nom = float(wrap_angle(nominal[3] - stance_pose[3]))
     lim = max(c.max_relative_yaw, abs(rel_nom))
-    o[2] += float(np.clip(rel, -lim, lim)) - rel
+    o[2] += _clamp(rel, -lim, lim) - rel
     return o
 
 
@@ -274,9 +280,12 @@ class FootstepDisplacement(LeafSystem):
         """(K, 3) saturated offsets D + w Delta for F_base .. F_base+K-1 (zero beyond the plan)."""
         c, K = self._c, self._K
         O = D + weights(c.approach, xi, K)[:, None] * delta[None, :]
-        for i in range(1, K):
-            O[i, :2] = _clip_norm(O[i, :2], c.max_later_offset)
-            O[i, 2] = float(np.clip(O[i, 2], -c.max_next_dtheta, c.max_next_dtheta))
+        later = O[1:]  # footsteps after the next: |offset_xy| <= max_later_offset, |dtheta| <= max_next_dtheta
+        n = np.hypot(later[:, 0], later[:, 1])
+        over = n > c.max_later_offset
+        if over.any():
+            later[over, :2] *= (c.max_later_offset / n[over])[:, None]
+        np.clip(later[:, 2], -c.max_next_dtheta, c.max_next_dtheta, out=later[:, 2])
         if base < self._M:
             stance_foot = int(self._plan.feet[base - 1])
             swing_is_left = int(self._plan.feet[base]) == LEFT
