@@ -263,7 +263,7 @@ def simulate_walk(handles: Biped3Handles, n_steps: int, *, q0=None, dq0=None, pu
             rec = impact_port.Eval(wc)
             impacts.append([rec[0], rec[1], rec[2], rec[3], rec[4], x[6], *post_port.Eval(wc)])
             status["last_step"], status["last_t"] = steps, t
-        why = fall_reason(x, l1) if np.all(np.isfinite(x)) else "sim_failure: " + NON_FINITE_MESSAGE
+        why = fall_reason(x, l1) if np.isfinite(x).all() else "sim_failure: " + NON_FINITE_MESSAGE
         if why:
             status["reason"] = why
             return EventStatus.ReachedTermination(diagram, why)

@@ -18,7 +18,7 @@ def finite_state_monitor(system, monitor: Callable | None = None) -> Callable:
     integrator's step size can shrink forever, and no fall test is ever true."""
 
     def check(root_context):
-        if not np.all(np.isfinite(root_context.get_continuous_state_vector().CopyToVector())):
+        if not np.isfinite(root_context.get_continuous_state_vector().CopyToVector()).all():
             return EventStatus.Failed(system, NON_FINITE_MESSAGE)
         return monitor(root_context) if monitor is not None else EventStatus.DidNothing()
 

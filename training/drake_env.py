@@ -238,7 +238,7 @@ class DrakeEnv(gym.Env):
                 truncated, reason = True, "time_limit"
         obs = self._observe()
         reward = float(self._reward(self.diagram, context))
-        if not (np.all(np.isfinite(obs)) and np.isfinite(reward)):  # a NaN/inf state: a failure, never a hang
+        if not (np.isfinite(obs).all() and np.isfinite(reward)):  # a NaN/inf state: a failure, never a hang
             self._needs_reset = True
             info = self._safe_info("sim_failure")
             info["message"] = NON_FINITE_MESSAGE

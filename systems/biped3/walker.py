@@ -144,7 +144,7 @@ class Biped3Walker(LeafSystem):
         x = context.get_continuous_state_vector().CopyToVector()
         u, f = self._inputs(context)
         ddq = forward_dynamics(x[:3], x[3:], u, self.params, f)
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(ddq))):
+        if not (np.isfinite(x).all() and np.isfinite(ddq).all()):
             # an error-controlled integrator would shrink its step forever on NaN: stop the simulation instead
             raise SimulationFailure(NON_FINITE_MESSAGE)
         derivatives.get_mutable_vector().SetFromVector(np.array([x[3], x[4], x[5], ddq[0], ddq[1], ddq[2]]))

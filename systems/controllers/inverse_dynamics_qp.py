@@ -92,7 +92,7 @@ def solve_daqp(P: np.ndarray, g: np.ndarray, A: np.ndarray, l: np.ndarray, u: np
     up = np.minimum(up, DAQP_INF)
     sense = np.where(lo == up, DAQP_EQUALITY, 0).astype(np.int32)
     x, _, flag, _ = daqp.solve(P, g, np.ascontiguousarray(A[:general]), up, lo, sense)
-    if flag in DAQP_OPTIMAL and np.all(np.isfinite(x)):
+    if flag in DAQP_OPTIMAL and np.isfinite(x).all():
         return np.asarray(x)
     return None
 
@@ -411,7 +411,7 @@ class InverseDynamicsQp(LeafSystem):
     def _update(self, context, discrete_state) -> None:
         c = self._config
         x, q, v, stance, rpy_torso = self._inputs(context)
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             self._fail(discrete_state, np.nan_to_num(q), np.nan_to_num(v), 0.0)
             return
         plant, W = self._plant, self._world
@@ -522,7 +522,7 @@ class InverseDynamicsQp(LeafSystem):
             return solve_daqp(P, g, A, l, u, self._nx)
         self._solver.update(Px=P[self._P_rows, self._P_cols], Ax=A[self._A_rows, self._A_cols], q=g, l=l, u=u)
         result = self._solver.solve(raise_error=False)
-        if result.info.status_val in (1, 2) and np.all(np.isfinite(result.x)):  # solved (inaccurate)
+        if result.info.status_val in (1, 2) and np.isfinite(result.x).all():  # solved (inaccurate)
             return result.x
         return None
 

@@ -626,7 +626,7 @@ class IsMpcProblem:
         else:
             status = MpcStatus.FAILURE
         xs = result.get_x_val()
-        if status <= MpcStatus.MAX_ITERATIONS and np.all(np.isfinite(xs)):
+        if status <= MpcStatus.MAX_ITERATIONS and np.isfinite(xs).all():
             return status, int(details.iter), np.array(xs), np.zeros(self.num_constraints)
         return status, int(details.iter), None, None
 

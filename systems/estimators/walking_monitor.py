@@ -183,7 +183,7 @@ class WalkingMonitor(LeafSystem):
         com = self._com_port.Eval(context)
         feet = np.asarray(self._feet_port.Eval(context)).reshape(2, 4)
         up = np.asarray(self._up_port.Eval(context), float)
-        if not (np.all(np.isfinite(com)) and np.all(np.isfinite(feet)) and np.all(np.isfinite(up))):
+        if not (np.isfinite(com).all() and np.isfinite(feet).all() and np.isfinite(up).all()):
             return SIM_FAILURE, unachieved_time, mpc_failed_time  # a NaN/inf state: never a hang, never a "fall"
         # scalar checks on Python floats (a few numpy calls on 3-vectors cost more than the arithmetic)
         (xl, yl, zl, _), (xr, yr, zr, _) = feet.tolist()

@@ -73,7 +73,8 @@ class SharedPlantContext:
 
     def at(self, x: np.ndarray):
         """The scratch plant Context at state x = [q; v] (not to be modified by the caller)."""
-        if self._x is None or not np.array_equal(x, self._x):
+        prev = self._x
+        if prev is None or prev.shape != x.shape or not (prev == x).all():  # np.array_equal, without its overhead
             self.plant.SetPositionsAndVelocities(self.context, x)
             self._x = np.array(x, dtype=float)
         return self.context
@@ -218,7 +219,7 @@ class WalkingStateEstimator(LeafSystem):
             support = int(np.argmax(fn))
         support = min(max(support, 0), len(self._feet) - 1)
         sup = feet[support]
-        if not np.all(np.isfinite(zmp)):
+        if not np.isfinite(zmp).all():
             zmp = np.array([p_com[0], p_com[1], sup[2]])
         ctx = self._kin.at(self._state_port.Eval(context))
         L_com = plant.CalcSpatialMomentumInWorldAboutPoint(ctx, p_com).rotational()
