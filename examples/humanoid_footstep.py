@@ -26,7 +26,7 @@ from stable_baselines3 import PPO
 from leglab.config import Check, add_config_flag, config_yaml, load_config, resolve_config
 from leglab.diagrams.humanoid_footstep import PLANS
 from leglab.errors import ConfigError, UsageError, check_choice, check_output_dir, check_range
-from leglab.examples.footstep_learning_curve import evaluate_curve
+from leglab.examples.footstep_learning_curve import compare_curves, evaluate_curve, parse_compare
 from leglab.examples import footstep_battery, push_battery
 from leglab.examples.stats import wilson_interval
 from leglab.systems.disturbances import external_force_source as efs
@@ -372,7 +372,10 @@ def add_eval_arguments(parser) -> None:
                              "--policy, on the env of RUN/config.yaml (then --config/--set, flags): learning_curve.csv "
                              "and .png into --report")
     parser.add_argument("--every", type=positive_int, default=1, help="with --curve: every N-th checkpoint (default 1)")
-    parser.add_argument("--report", metavar="DIR", help="with --curve: where the learning curve goes")
+    parser.add_argument("--compare", metavar="CSV:LABEL[:WALL_OFFSET_S]", action="append",
+                        help="draw these --curve learning_curve.csv files on one figure (the first of --conditions; "
+                             "a run's wall axis shifted by its offset, s) into --report; repeatable")
+    parser.add_argument("--report", metavar="DIR", help="with --curve or --compare: where the learning curve goes")
     parser.add_argument("--battery", action="store_true",
                         help="push battery in place of --conditions: the largest single 0.1 s torso push IS-MPC alone "
                              "and the agent recover from, per phase and direction (bisection), in N, N s and m/s")
@@ -614,6 +617,13 @@ def evaluate(args) -> int:
     expert = getattr(args, "expert", False)
     if constant and expert:
         raise UsageError("--constant-action and --expert: give one of them")
+    compare = getattr(args, "compare", None)
+    if compare:
+        if not args.report:
+            raise UsageError("--compare needs --report DIR (where the figure goes)")
+        check_output_dir("--report", args.report)
+        print(f"curve: {compare_curves([parse_compare(c) for c in compare], args.report, conditions[0])}")
+        return 0
     curve = getattr(args, "curve", None)
     if curve:
         saved = load_policy_task_config(os.path.join(curve, "config.yaml"))
@@ -622,7 +632,7 @@ def evaluate(args) -> int:
     base = resolve_config(HumanoidFootstepTaskConfig, args, base=saved).env
     if curve:
         return evaluate_curve(args, base, conditions, condition_overrides=CONDITIONS, run_episode=run_episode,
-                              load_policy=load_policy)
+                              load_policy=load_policy, init_from=saved.train.init_from if saved else "")
     act_for = None  # env -> act, for a policy that reads the env (the expert)
     if expert:
         if base.policy_type != "gaussian" or base.learn_xi:

@@ -344,6 +344,29 @@ def test_curve_evaluates_every_kept_checkpoint(tmp_path, capsys):
     assert "IS-MPC alone" in capsys.readouterr().out
     assert cli.main(["eval", "humanoid-footstep", "--curve", str(tmp_path / "none"), "--report", report]) == 2
 
+    # a run started from a checkpoint (train.init_from): its curve starts with that policy at 0 steps
+    started = str(tmp_path / "started")
+    assert cli.main(["train", "humanoid-footstep", "--model", "lip", "--set", "train.n_steps=32",
+                     "--set", "train.batch_size=32", "--checkpoint-every", "32", "--set", "env.plans=[spot]",
+                     "--envs", "1", "--out", started, "--no-progress", "--policy-type", "hybrid", "--steps", "32",
+                     "--init-from", os.path.join(out, "kept", "step_000000032")]) == 0
+    report2 = str(tmp_path / "curve2")
+    assert cli.main(["eval", "humanoid-footstep", "--curve", started, "--plan", "spot", "--conditions", "forces",
+                     "--episodes", "1", "--seed", "7", "--report", report2]) == 0
+    with open(os.path.join(report2, "learning_curve.csv")) as f:
+        rows2 = list(csv.DictReader(f))
+    assert [(r["controller"], int(r["agent_steps"]), float(r["wall_s"]) > 0) for r in rows2] == [
+        ("IS-MPC", 0, False), ("agent", 0, False), ("agent", 32, True)]
+    # both runs on one figure, the second's wall axis shifted
+    compared = str(tmp_path / "compared")
+    assert cli.main(["eval", "humanoid-footstep", "--compare", os.path.join(report, "learning_curve.csv") + ":first",
+                     "--compare", os.path.join(report2, "learning_curve.csv") + ":started:120", "--conditions",
+                     "forces", "--report", compared]) == 0
+    assert os.path.getsize(os.path.join(compared, "learning_curves_compared.png")) > 0
+    capsys.readouterr()
+    assert cli.main(["eval", "humanoid-footstep", "--compare", "missing.csv:x", "--report", compared]) == 2
+    assert "missing.csv" in capsys.readouterr().err
+
 
 def test_eval_counts_where_the_agent_acts_around_pushes(tmp_path):
     """`run_episode`'s act shares: the disturbance onsets are the episode's scheduled push starts, and with the
