@@ -215,10 +215,13 @@ def _add_expert(builder: DiagramBuilder, ws, mpc: IsMpcConfig, com_demux, disp, 
     builder.Connect(com_demux.get_output_port(1), shadow.get_com_velocity_input_port())
     builder.Connect(ws.GetOutputPort("zmp"), shadow.get_zmp_position_input_port())
     expert = builder.AddNamedSystem("expert_action", ExpertFootstepAction(dc, nominal,
-                                                                          shadow_config.adaptation.max_footsteps))
+                                                                          shadow_config.adaptation.max_footsteps,
+                                                                          disp.num_displaced))
     builder.Connect(shadow.get_chosen_footsteps_output_port(), expert.get_expert_footsteps_input_port())
-    builder.Connect(disp.get_next_offset_output_port(), expert.get_next_offset_input_port())
+    builder.Connect(shadow.get_chosen_first_index_output_port(), expert.get_expert_first_index_input_port())
+    builder.Connect(disp.get_footstep_displacements_output_port(), expert.get_footstep_displacements_input_port())
     builder.Connect(disp.get_next_delta_output_port(), expert.get_next_delta_input_port())
+    builder.Connect(disp.get_next_index_output_port(), expert.get_next_index_input_port())
     builder.ExportOutput(expert.get_action_output_port(), "expert_action")
     builder.ExportOutput(shadow.get_chosen_footsteps_output_port(), "expert_footsteps")
 

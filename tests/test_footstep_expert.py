@@ -30,10 +30,32 @@ def test_expert_action_is_the_live_displacement_to_the_expert_footstep():
     expert = np.tile(plan.footsteps[i], 3)
     expert[:2] += [0.05, 0.02]
     system.get_expert_footsteps_input_port().FixValue(context, expert)
-    system.get_next_offset_input_port().FixValue(context, [0.03, 0.01, 0.1])
+    system.get_expert_first_index_input_port().FixValue(context, [i])
+    sent = np.zeros((6, 3))
+    sent[0], sent[1] = [0.03, 0.01, 0.1], [0.04, -0.02, 0.05]
+    system.get_footstep_displacements_input_port().FixValue(context, sent.ravel())
+    system.get_next_index_input_port().FixValue(context, [i])
     system.get_next_delta_input_port().FixValue(context, [0.01, 0.0, 0.0])  # committed D_1 = (0.02, 0.01, 0.1)
     a = system.get_action_output_port().Eval(context)
     assert a == pytest.approx([0.03 / dc.max_dx, 0.01 / dc.max_dy, -0.1 / dc.max_dtheta])
+    # a touchdown tick: the inputs (their last updates) still count footstep k - 1 as the next one, the action goes
+    # to footstep k: the expert's entry for k places it, with the offset committed to it in the shift (S_1)
+    k = i + 1
+    t_land = next(tt for tt in np.arange(t, t + 2.0, 1e-3) if plan.first_unlanded(tt) == k)
+    context.SetTime(t_land)
+    touchdown = np.concatenate([plan.footsteps[k - 1], plan.footsteps[k], plan.footsteps[k]])
+    touchdown[4:6] += [0.05, 0.02]
+    system.get_expert_footsteps_input_port().FixValue(context, touchdown)
+    system.get_expert_first_index_input_port().FixValue(context, [k - 1])
+    system.get_next_index_input_port().FixValue(context, [k - 1])
+    a = system.get_action_output_port().Eval(context)
+    assert a == pytest.approx([0.01 / dc.max_dx, 0.04 / dc.max_dy, -0.05 / dc.max_dtheta])
+    system.get_next_index_input_port().FixValue(context, [k])  # the displacement has shifted: D_1 from next_delta
+    a = system.get_action_output_port().Eval(context)
+    assert a == pytest.approx([0.03 / dc.max_dx, 0.01 / dc.max_dy, -0.1 / dc.max_dtheta])
+    context.SetTime(t)
+    system.get_expert_first_index_input_port().FixValue(context, [i])
+    system.get_next_index_input_port().FixValue(context, [i])
     expert[:2] += 1.0  # far beyond the scale: clipped
     system.get_expert_footsteps_input_port().FixValue(context, expert)
     assert system.get_action_output_port().Eval(context)[:2] == pytest.approx([1.0, 1.0])
@@ -41,6 +63,28 @@ def test_expert_action_is_the_live_displacement_to_the_expert_footstep():
         ExpertFootstepAction(dataclasses.replace(dc, learn_xi=True), plan, 3)
     with pytest.raises(ConfigError, match="expert"):
         make_env(plans=["forward"], expert=True, learn_xi=True)
+
+
+@pytest.mark.parametrize("approach", [1, 3])
+def test_the_expert_label_has_no_jump_at_touchdowns(approach):
+    """Nominal walking on the LIP with the expert acting: every label, the touchdown ticks included, stays near zero
+    (the label once took the just-landed footstep for the next one there and jumped by about a step length)."""
+    from leglab.examples.humanoid_footstep import expert_policy
+
+    env = make_env(plans=["forward"], expert=True, approach=approach, max_rate_xy=3.0, action_repeat=1,
+                   random_forces=False, slope="none")
+    expert = expert_policy(env)
+    obs, _ = env.reset(seed=0)
+    labels, landed = [], 0
+    while True:
+        a = expert(obs)
+        labels.append(np.abs(a).max())
+        obs, _, terminated, truncated, info = env.step(a)
+        landed = info["footsteps_landed"]
+        if terminated or truncated:
+            break
+    assert info["reason"] == "plan_finished" and landed >= 8
+    assert max(labels) < 0.2, np.sort(labels)[-5:]
 
 
 def test_the_expert_plans_from_the_landed_footsteps_and_the_nominal_ones_ahead():

@@ -75,6 +75,7 @@ Ports:
   output predicted_zmp             2N       [x_1..x_N, y_1..y_N] predicted ZMP over the horizon, m
   output footstep_plan             abstract `FootstepPlan` walked: chosen footsteps and adapted timing
   output chosen_footsteps          4F       [x, y, z, theta] of the decision footsteps, m, rad
+  output chosen_first_index        1        index in the plan of chosen_footsteps' first entry
   output time_shift                1        s the timeline moved earlier (step timing adaptation)
 
 Timing: a periodic discrete update every ``dt`` (and an initialization event at Simulator.Initialize(), and a
@@ -140,6 +141,8 @@ class IsMpc(LeafSystem):
                                        (adaptive) and its timeline moved by the step timing adaptation
       output chosen_footsteps          4F       [x, y, z, theta] of the F decision footsteps (the first F not
                                        landed; the last footstep repeated past the plan's end), m, rad, W
+      output chosen_first_index        1        index in the plan of chosen_footsteps' first entry (the first
+                                       footstep not landed at the last tick)
       output time_shift                1        s the timeline has moved earlier (step timing adaptation)
     """
 
@@ -203,6 +206,9 @@ class IsMpc(LeafSystem):
             lambda c, value: value.set_value(self.chosen_plan(c)), prerequisites_of_calc=pdeps)
         self._out["chosen_footsteps"] = self.DeclareVectorOutputPort(
             "chosen_footsteps", 4 * nF, self._calc_chosen_footsteps, prerequisites_of_calc=pdeps)
+        self._out["chosen_first_index"] = self.DeclareVectorOutputPort(
+            "chosen_first_index", 1, lambda c, out: out.SetAtIndex(0, float(self._chosen_first(c))),
+            prerequisites_of_calc=pdeps)
         self._out["time_shift"] = self.DeclareVectorOutputPort(
             "time_shift", 1, lambda c, out: out.SetAtIndex(0, self._x(c)[self._SHIFT]), prerequisites_of_calc=sdeps)
 
@@ -261,6 +267,9 @@ class IsMpc(LeafSystem):
     def get_chosen_footsteps_output_port(self):
         return self._out["chosen_footsteps"]
 
+    def get_chosen_first_index_output_port(self):
+        return self._out["chosen_first_index"]
+
     def get_time_shift_output_port(self):
         return self._out["time_shift"]
 
@@ -291,11 +300,16 @@ class IsMpc(LeafSystem):
             return plan
         return dataclasses.replace(plan, footsteps=self._chosen(x, plan))
 
+    def _chosen_first(self, context, plan: FootstepPlan | None = None) -> int:
+        """Index in the plan of ``chosen_footsteps``' first entry: the first footstep not landed at the last tick."""
+        x = self._x(context)
+        if x[_INIT] <= 0.5:
+            return 1
+        return (plan or self._effective_plan(x, self._plan_port.Eval(context))).first_unlanded(x[_TK])
+
     def _calc_chosen_footsteps(self, context, out) -> None:
         plan = self.chosen_plan(context)
-        M = plan.num_footsteps
-        first = plan.first_unlanded(self._x(context)[_TK]) if self._x(context)[_INIT] > 0.5 else 1
-        idx = np.minimum(first + np.arange(self._nF), M - 1)
+        idx = np.minimum(self._chosen_first(context, plan) + np.arange(self._nF), plan.num_footsteps - 1)
         out.SetFromVector(np.asarray(plan.footsteps)[idx].ravel())
 
     # ---- state helpers ------------------------------------------------------------------------------

@@ -15,13 +15,23 @@ D_1 + Delta, so the live displacement that puts it at p* is
 (the expert keeps the planner's orientations) and the action a = Delta / [max_dx, max_dy, max_dtheta], clipped to
 [-1, 1]. Later footsteps follow the approach's weights, as they do for the agent.
 
+Timing: the agent's action at time t is applied by `FootstepDisplacement`'s update at t, to footstep i (the first
+not landed at t), while the expert's footsteps and the displacement's state come from their last updates, which
+may still count a footstep that lands at t as not landed (each its own way). So the expert's entry e = i -
+``chosen_first_index`` is the p* of footstep i, and where the displacement's ``next_index`` j is behind (s = i - j
+>= 1) the committed offset of footstep i after the update's shift is the sent offset S_s
+(``footstep_displacements``): D_1 = S_s. Without this, every touchdown gave one or two labels of about a step
+length.
+
 Frames: W world. Ports of `ExpertCandidatePlan`: input ``walked_plan`` (abstract FootstepPlan), output
 ``candidate_plan`` (abstract FootstepPlan: the nominal one with the landed footsteps of ``walked_plan``). Ports of
 `ExpertFootstepAction`:
-  inputs  expert_footsteps  4F  [x, y, z, theta] of the expert's decision footsteps, the first not landed first (W)
-          next_offset       3   FootstepDisplacement.next_offset (m, m, rad; W)
-          next_delta        3   FootstepDisplacement.next_delta (m, m, rad; W)
-  output  action            3   normalized action in [-1, 1]
+  inputs  expert_footsteps        4F  [x, y, z, theta] of the expert's decision footsteps (IsMpc.chosen_footsteps, W)
+          expert_first_index      1   IsMpc.chosen_first_index: the plan index of expert_footsteps' first entry
+          footstep_displacements  3K  FootstepDisplacement.footstep_displacements, S (m, m, rad; W)
+          next_delta              3   FootstepDisplacement.next_delta (m, m, rad; W)
+          next_index              1   FootstepDisplacement.next_index
+  output  action                  3   normalized action in [-1, 1]
 """
 
 from __future__ import annotations
@@ -38,7 +48,9 @@ from leglab.systems.policies.footstep_displacement import FootstepDisplacementCo
 class ExpertFootstepAction(LeafSystem):
     """The normalized displacement action that moves the next footstep onto the expert's (module docstring)."""
 
-    def __init__(self, config: FootstepDisplacementConfig, nominal_plan: FootstepPlan, num_expert_footsteps: int):
+    def __init__(self, config: FootstepDisplacementConfig, nominal_plan: FootstepPlan, num_expert_footsteps: int,
+                 num_displaced: int = 6):
+        """:param num_displaced: K of the `FootstepDisplacement` whose ``footstep_displacements`` this reads."""
         super().__init__()
         if config.learn_xi:
             raise UsageError("ExpertFootstepAction: learn_xi=True is not allowed (the expert has no xi); allowed: "
@@ -46,27 +58,41 @@ class ExpertFootstepAction(LeafSystem):
         self._scale = np.array([config.max_dx, config.max_dy, config.max_dtheta], float)
         self._plan = nominal_plan
         self._F = np.asarray(nominal_plan.footsteps, float)
-        self._expert = self.DeclareVectorInputPort("expert_footsteps", 4 * int(num_expert_footsteps))
-        self._offset = self.DeclareVectorInputPort("next_offset", 3)
+        self._n_expert, self._K = int(num_expert_footsteps), int(num_displaced)
+        self._expert = self.DeclareVectorInputPort("expert_footsteps", 4 * self._n_expert)
+        self._expert_first = self.DeclareVectorInputPort("expert_first_index", 1)
+        self._sent = self.DeclareVectorInputPort("footstep_displacements", 3 * self._K)
         self._delta = self.DeclareVectorInputPort("next_delta", 3)
+        self._index = self.DeclareVectorInputPort("next_index", 1)
         self._action = self.DeclareVectorOutputPort("action", 3, self._calc)
 
     def get_expert_footsteps_input_port(self):
         return self._expert
 
-    def get_next_offset_input_port(self):
-        return self._offset
+    def get_expert_first_index_input_port(self):
+        return self._expert_first
+
+    def get_footstep_displacements_input_port(self):
+        return self._sent
 
     def get_next_delta_input_port(self):
         return self._delta
+
+    def get_next_index_input_port(self):
+        return self._index
 
     def get_action_output_port(self):
         return self._action
 
     def _calc(self, context, out) -> None:
-        i = min(self._plan.first_unlanded(context.get_time()), self._F.shape[0] - 1)
-        target = self._expert.Eval(context)[:2]
-        committed = self._offset.Eval(context) - self._delta.Eval(context)
+        last = self._F.shape[0] - 1
+        i = min(self._plan.first_unlanded(context.get_time()), last)  # where the action will be applied
+        j = min(int(round(float(self._index.Eval(context)[0]))), last)  # where the inputs' "next" is
+        s = min(max(i - j, 0), self._K - 1)
+        e = min(max(i - int(round(float(self._expert_first.Eval(context)[0]))), 0), self._n_expert - 1)
+        sent = self._sent.Eval(context).reshape(self._K, 3)
+        target = self._expert.Eval(context)[4 * e:4 * e + 2]
+        committed = sent[0] - self._delta.Eval(context) if s == 0 else sent[s]  # D_1 (after the shift)
         delta = np.array([target[0] - self._F[i, 0] - committed[0], target[1] - self._F[i, 1] - committed[1],
                           -committed[2]])
         out.SetFromVector(np.clip(delta / self._scale, -1.0, 1.0))

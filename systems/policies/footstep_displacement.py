@@ -48,6 +48,8 @@ Ports:
     xi                     1     scaling factor in use, -.
     next_offset            3     total offset of the next footstep from its nominal (saturated), m, m, rad, W.
     next_delta             3     part of next_offset commanded by the current action (next_offset - D_1), W.
+    next_index             1     index of the footstep next_offset belongs to (the first not landed at the last
+                                 update; the next update, after a touchdown, moves the offsets to the one after it).
 
 Usage::
 
@@ -223,6 +225,8 @@ class FootstepDisplacement(LeafSystem):
         self._delta_port = self.DeclareVectorOutputPort(
             "next_delta", 3, lambda ctx, o: o.SetFromVector(self._x(ctx)[self._iS][:3] - self._x(ctx)[self._iD][:3]),
             prerequisites_of_calc=deps)
+        self._index_port = self.DeclareVectorOutputPort(
+            "next_index", 1, lambda ctx, o: o.SetAtIndex(0, self._x(ctx)[-1]), prerequisites_of_calc=deps)
 
     # ---- accessors ------------------------------------------------------------------------------
     @property
@@ -250,6 +254,10 @@ class FootstepDisplacement(LeafSystem):
 
     def get_next_delta_output_port(self):
         return self._delta_port
+
+    def get_next_index_output_port(self):
+        """The index of the footstep that ``next_offset`` belongs to (the first not landed at the last update)."""
+        return self._index_port
 
     # ---- math -----------------------------------------------------------------------------------
     def _action(self, context) -> np.ndarray:
