@@ -10,7 +10,7 @@ plan in nominal walking on the LIP.) With the
 `FootstepDisplacement` conventions (w_1 = 1 for every approach), the next footstep's offset from its nominal is
 D_1 + Delta, so the live displacement that puts it at p* is
 
-    Delta = [p*_xy - nominal_xy - D_1,xy,  -D_1,theta],   D_1 = next_offset - next_delta,
+    Delta = [p*_xy - nominal_xy - D_1,xy,  -D_1,theta],   D_1 = S_0 - next_delta   (S_0 = next_offset),
 
 (the expert keeps the planner's orientations) and the action a = Delta / [max_dx, max_dy, max_dtheta], clipped to
 [-1, 1]. Later footsteps follow the approach's weights, as they do for the agent.
