@@ -1,4 +1,4 @@
-# env_id: leglab/HumanoidFootstep-v0  seed: 16  git_sha: eac580fe46fda9cfdaafd0d95aec1b6e20713226
+# env_id: leglab/HumanoidFootstep-v0  seed: 16  git_sha: 1b0c1478d5318b3a09d215fb6ed9d90532cb2358
 train:
   algo: ppo
   total_steps: 2000000
