@@ -7,6 +7,7 @@ import os
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 from leglab.training import imitation
 
@@ -97,15 +98,16 @@ def test_footstep_training_warm_starts_from_the_expert(tmp_path, capsys):
     assert "imitation.episodes" in capsys.readouterr().err
 
 
-def test_the_shipped_g1_imitation_policy_fits_the_env_of_its_config():
-    """training/policies/humanoid_footstep/imitation_g1: its config builds the G1 env with the live-offset entries
+@pytest.mark.parametrize("folder", ["imitation_g1", "imitation_g1_fixed_labels"])
+def test_the_shipped_g1_imitation_policy_fits_the_env_of_its_config(folder):
+    """training/policies/humanoid_footstep/imitation_g1*: its config builds the G1 env with the live-offset entries
     (28 observations), the zip's spaces match it, and its action at the first observation is finite and in range."""
     from leglab.examples.humanoid_footstep import load_policy, load_policy_task_config
     from leglab.training.policies import SHIPPED_DIR
     from leglab.training.sb3_runner import check_policy_spaces, policy_fn
     from leglab.training.tasks.humanoid_footstep import make_env
 
-    path = os.path.join(SHIPPED_DIR, "humanoid_footstep", "imitation_g1", "model.zip")
+    path = os.path.join(SHIPPED_DIR, "humanoid_footstep", folder, "model.zip")
     config = load_policy_task_config(path)
     assert config.env.model == "g1" and config.env.observe_next_delta
     env = make_env(config.env)
