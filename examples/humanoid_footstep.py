@@ -340,7 +340,8 @@ def _load_imitation(folder: str, model, venv, n_obs: int, n_act: int, log
                                    f"{labels.shape[1]} actions, this env {n_obs} and {n_act}")
     else:
         obs, labels, rounds = np.zeros((0, n_obs), np.float32), np.zeros((0, n_act), np.float32), np.zeros(0, np.int32)
-    log(f"imitation: resumed from {folder}: {obs.shape[0]} labelled steps, rounds up to {max(r for r, *_ in rows)}")
+    last = max((r for r, *_ in rows), default=0)
+    log(f"imitation: resumed from {folder}: {obs.shape[0]} labelled steps, rounds up to {last}")
     return obs, labels, rounds, rows
 
 
