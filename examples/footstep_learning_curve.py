@@ -160,17 +160,28 @@ def compare_curves(curves: list[tuple[str, str, float]], folder: str, condition:
             axes[0, col].axhline(baseline["successes"] / baseline["episodes"], color="k", ls="--", lw=1,
                                  label="IS-MPC alone")
             axes[1, col].axhline(baseline["footsteps_landed"], color="k", ls="--", lw=1)
-    axes[1, 0].set_xlabel("agent steps (on the evaluated model)")
-    axes[1, 1].set_xlabel("training wall time [h] (with each run's offset)")
-    axes[0, 0].set_ylabel(f"held-out success, {condition}")
+    return _save_curve_figure(fig, axes, ("agent steps (on the evaluated model)",
+                                          "training wall time [h] (with each run's offset)"),
+                              f"held-out success, {condition}", os.path.join(folder, "learning_curves_compared.png"))
+
+
+def _save_curve_figure(fig, axes, xlabels: tuple[str, str], success_label: str, png: str, title: str = "") -> str:
+    """Labels, grid, the success axes' [0, 1] range and the legend of a 2x2 curve figure (success over footsteps
+    landed; agent steps, wall time); saves it to ``png``."""
+    import matplotlib.pyplot as plt
+
+    axes[1, 0].set_xlabel(xlabels[0])
+    axes[1, 1].set_xlabel(xlabels[1])
+    axes[0, 0].set_ylabel(success_label)
     axes[1, 0].set_ylabel("footsteps landed (mean)")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
     for ax in axes[0]:
         ax.set_ylim(-0.02, 1.02)
     axes[0, 0].legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    png = os.path.join(folder, "learning_curves_compared.png")
     fig.savefig(png, dpi=90)
     plt.close(fig)
     return png
@@ -204,18 +215,6 @@ def write_curve(rows: list[tuple], folder: str, title: str) -> list[str]:
                 axes[0, col].axhline(base[0][4] / base[0][5], color=line.get_color(), ls="--", lw=1,
                                      label=f"IS-MPC alone, {cond}")
                 axes[1, col].axhline(base[0][8], color=line.get_color(), ls="--", lw=1)
-    axes[1, 0].set_xlabel("agent steps")
-    axes[1, 1].set_xlabel("training wall time [h]")
-    axes[0, 0].set_ylabel("held-out success (95 % Wilson band)")
-    axes[1, 0].set_ylabel("footsteps landed (mean)")
-    for ax in axes.flat:
-        ax.grid(True, alpha=0.3)
-    for ax in axes[0]:
-        ax.set_ylim(-0.02, 1.02)
-    axes[0, 0].legend(fontsize=7)
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    png = os.path.join(folder, "learning_curve.png")
-    fig.savefig(png, dpi=90)
-    plt.close(fig)
+    png = _save_curve_figure(fig, axes, ("agent steps", "training wall time [h]"),
+                             "held-out success (95 % Wilson band)", os.path.join(folder, "learning_curve.png"), title)
     return [csv, png]
