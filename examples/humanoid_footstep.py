@@ -81,6 +81,10 @@ class ImitationConfig:
     where it has one): its policy is the learner of the next DAgger round and keeps its observation statistics,
     its labelled steps (none from a folder without dataset.npz) are the data the new ones join, and the rounds
     are numbered on from its last one (their seeds too). ``episodes`` more expert rollouts come first when > 0."""
+    refit: bool = False
+    """With ``resume_from``: a fresh policy (this run's ``train.net_arch``) fit on the folder's data (its
+    dataset.npz, required) and observation statistics in place of the folder's policy, before the DAgger rounds;
+    imitation.csv then starts with that fit (numbered as the folder's last round)."""
 
     @property
     def enabled(self) -> bool:
@@ -132,6 +136,8 @@ class HumanoidFootstepTaskConfig:
         if im.enabled and (self.env.policy_type != "gaussian" or self.env.learn_xi):
             bad(name, value, f"imitation needs env.policy_type=gaussian and env.learn_xi=false (got "
                              f"{self.env.policy_type!r}, {self.env.learn_xi!r})")
+        if im.refit and not im.resume_from:
+            bad("refit", im.refit, "needs imitation.resume_from (the folder whose data the fresh policy is fit on)")
         if im.enabled and self.train.init_from:
             bad(name, value, "imitation and train.init_from both set the initial policy: give one")
 
@@ -275,8 +281,11 @@ def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=pr
     rounds = np.zeros(0, np.int32)
     rows, first_round = [], 1
     if ic.resume_from:
-        observations, labels, rounds, rows = _load_imitation(ic.resume_from, model, venv, n_obs, n_act, log)
+        observations, labels, rounds, rows = _load_imitation(ic.resume_from, model, venv, n_obs, n_act, log,
+                                                             weights=not ic.refit)
         first_round = int(max([r for r, *_ in rows], default=0)) + 1
+        if ic.refit:  # this run's imitation.csv describes this network's fits only
+            rows = []
     if ic.episodes > 0:
         o, a = imitation.collect_dart(env, expert, episodes=ic.episodes, noise_std=ic.noise_std, seed=ic.seed, log=log)
         if not ic.resume_from:
@@ -292,6 +301,8 @@ def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=pr
         return losses
 
     losses = fit(0) if ic.episodes > 0 else []
+    if ic.refit:
+        losses = fit(first_round - 1)
 
     def learner(obs):
         action, _ = model.predict(venv.normalize_obs(np.asarray(obs)[None]), deterministic=True)
@@ -320,12 +331,14 @@ def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=pr
     return folder
 
 
-def _load_imitation(folder: str, model, venv, n_obs: int, n_act: int, log
+def _load_imitation(folder: str, model, venv, n_obs: int, n_act: int, log, *, weights: bool = True
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple]]:
-    """An imitation folder's policy into ``model``, its observation statistics into ``venv``; returns its
-    (observations, labels, rounds, imitation.csv rows), the data empty where it has no dataset.npz."""
+    """An imitation folder's policy into ``model`` (unless not ``weights``: then its dataset.npz is required), its
+    observation statistics into ``venv``; returns its (observations, labels, rounds, imitation.csv rows), the data
+    empty where it has no dataset.npz."""
     key = "imitation.resume_from"
-    sb3_runner.load_weights(model, os.path.join(folder, "model.zip"), None, key=key)
+    if weights:
+        sb3_runner.load_weights(model, os.path.join(folder, "model.zip"), None, key=key)
     with open(os.path.join(folder, "vecnormalize.pkl"), "rb") as f:
         saved = pickle.load(f)
     venv.obs_rms = saved.obs_rms
@@ -338,6 +351,8 @@ def _load_imitation(folder: str, model, venv, n_obs: int, n_act: int, log
         if obs.shape[1:] != (n_obs,) or labels.shape[1:] != (n_act,):
             raise ConfigError(key, f"{key}={folder!r}: its dataset has {obs.shape[1]} observations and "
                                    f"{labels.shape[1]} actions, this env {n_obs} and {n_act}")
+    elif not weights:
+        raise ConfigError("imitation.refit", f"imitation.refit=True: {folder!r} has no dataset.npz to fit on")
     else:
         obs, labels, rounds = np.zeros((0, n_obs), np.float32), np.zeros((0, n_act), np.float32), np.zeros(0, np.int32)
     last = max((r for r, *_ in rows), default=0)

@@ -158,3 +158,22 @@ def test_footstep_imitation_resumes_from_an_imitation_folder(tmp_path, capsys):
     assert cli.main(common + ["--set", f"imitation.resume_from={tmp_path}", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert "imitation.resume_from" in err and "model.zip" in err
+
+    # refit: a fresh policy of another size fit on the folder's data, then the next round
+    fourth = str(tmp_path / "fourth")
+    assert cli.main(common + ["--set", f"imitation.resume_from={os.path.join(first, 'imitation')}", "--set",
+                              "imitation.refit=true", "--set", "train.net_arch=[32,32]", "--set",
+                              "imitation.dagger_rounds=1", "--out", fourth]) == 0
+    refit = np.load(os.path.join(fourth, "imitation", "dataset.npz"))
+    np.testing.assert_array_equal(refit["observations"][:n], before["observations"])
+    assert set(refit["rounds"][n:]) == {2}
+    table = np.loadtxt(os.path.join(fourth, "imitation", "imitation.csv"), delimiter=",", skiprows=1)
+    assert set(table[:, 0]) == {1, 2} and table[0, 3] == n  # the refit on the folder's data, numbered as its round 1
+    from leglab.examples.humanoid_footstep import load_policy
+    assert load_policy(os.path.join(fourth, "imitation", "model.zip")).policy.net_arch == dict(pi=[32, 32], vf=[32, 32])
+    assert cli.main(common + ["--set", f"imitation.resume_from={bare}", "--set", "imitation.refit=true",
+                              "--out", str(tmp_path / "y")]) == 2
+    assert "imitation.refit" in capsys.readouterr().err
+    assert cli.main(common + ["--set", "imitation.refit=true", "--set", "imitation.episodes=1",
+                              "--out", str(tmp_path / "z")]) == 2
+    assert "imitation.refit" in capsys.readouterr().err
