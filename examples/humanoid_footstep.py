@@ -14,6 +14,7 @@ CLI::
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import pickle
 import sys
@@ -81,6 +82,12 @@ class ImitationConfig:
     where it has one): its policy is the learner of the next DAgger round and keeps its observation statistics,
     its labelled steps (none from a folder without dataset.npz) are the data the new ones join, and the rounds
     are numbered on from its last one (their seeds too). ``episodes`` more expert rollouts come first when > 0."""
+    act_window_sec: float = 1.0
+    """Hybrid policy (``env.policy_type=hybrid``), s: the expert's act decision b is 1 from the start of each push or
+    random force until this long after it, else 0 (in nominal walking and on slopes it walks IS-MPC's own plan);
+    the act logit is fit to it (binary cross-entropy) beside the displacement."""
+    act_loss_weight: float = 0.01
+    """Hybrid policy: weight of the act decision's cross-entropy against the displacement's mean squared error."""
     refit: bool = False
     """With ``resume_from``: a fresh policy (this run's ``train.net_arch``) fit on the folder's data (its
     dataset.npz, required) and observation statistics in place of the folder's policy, before the DAgger rounds;
@@ -102,6 +109,8 @@ class ImitationConfig:
         check.range("batch_size", 1, 1_000_000)
         check.range("learning_rate", 1e-8, 1.0)
         check.range("seed", 0, MAX_SEED)
+        check.range("act_window_sec", 0.01, 100.0)
+        check.range("act_loss_weight", 0.0, 1000.0)
 
 
 @dataclass
@@ -133,9 +142,8 @@ class HumanoidFootstepTaskConfig:
             bad("curriculum_level", im.curriculum_level,
                 f"above env.curriculum.max_level={self.env.curriculum.max_level}")
         name, value = ("resume_from", im.resume_from) if im.resume_from else ("episodes", im.episodes)
-        if im.enabled and (self.env.policy_type != "gaussian" or self.env.learn_xi):
-            bad(name, value, f"imitation needs env.policy_type=gaussian and env.learn_xi=false (got "
-                             f"{self.env.policy_type!r}, {self.env.learn_xi!r})")
+        if im.enabled and self.env.learn_xi:
+            bad(name, value, "imitation needs env.learn_xi=false (the expert's action is a displacement only)")
         if im.refit and not im.resume_from:
             bad("refit", im.refit, "needs imitation.resume_from (the folder whose data the fresh policy is fit on)")
         if im.enabled and self.train.init_from:
@@ -275,7 +283,7 @@ def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=pr
     ic = config.imitation
     env = make_env(dataclasses.replace(config.env, expert=True))
     env.unwrapped.set_training_state({"curriculum": {"level": int(ic.curriculum_level), "points": 0}})
-    expert = expert_policy(env)
+    expert = expert_policy(env, ic.act_window_sec)
     n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
     observations, labels = np.zeros((0, n_obs), np.float32), np.zeros((0, n_act), np.float32)
     rounds = np.zeros(0, np.int32)
@@ -296,7 +304,7 @@ def imitation_warm_start(config: HumanoidFootstepTaskConfig, model, venv, log=pr
     def fit(round_: int) -> list[float]:
         losses = imitation.fit_policy_mean(model.policy, venv.normalize_obs(observations), labels, epochs=ic.epochs,
                                            batch_size=ic.batch_size, learning_rate=ic.learning_rate,
-                                           seed=ic.seed + round_, log=log)
+                                           seed=ic.seed + round_, act_loss_weight=ic.act_loss_weight, log=log)
         rows.extend((round_, i + 1, v, observations.shape[0]) for i, v in enumerate(losses))
         return losses
 
@@ -645,18 +653,22 @@ def evaluate(args) -> int:
         saved = load_policy_task_config(os.path.join(curve, "config.yaml"))
     else:
         saved = None if constant or expert else load_policy_task_config(args.policy)
-    base = resolve_config(HumanoidFootstepTaskConfig, args, base=saved).env
+    task = resolve_config(HumanoidFootstepTaskConfig, args, base=saved)
+    base = task.env
     if curve:
         return evaluate_curve(args, base, conditions, condition_overrides=CONDITIONS, run_episode=run_episode,
                               load_policy=load_policy, init_from=saved.train.init_from if saved else "")
     act_for = None  # env -> act, for a policy that reads the env (the expert)
     if expert:
-        if base.policy_type != "gaussian" or base.learn_xi:
-            raise UsageError(f"--expert: env.policy_type={base.policy_type!r}, env.learn_xi={base.learn_xi!r}; allowed: "
-                             f"gaussian, false (the expert's action is a displacement only)")
+        if base.learn_xi:
+            raise UsageError(f"--expert: env.learn_xi={base.learn_xi!r}; allowed: false (the expert's action is a "
+                             f"displacement only)")
         base = dataclasses.replace(base, expert=True)
-        model, act, act_for = None, None, expert_policy
+        window = task.imitation.act_window_sec
+        model, act, act_for = None, None, lambda env: expert_policy(env, window)
         label = "expert (shadow adaptive IS-MPC through the displacement channel)"
+        if base.policy_type == "hybrid":
+            label += f", acting {window:g} s after each push or force"
     elif constant:
         model, act = None, _constant_policy(constant, base)
         label = f"constant action [{constant}]"
@@ -730,13 +742,29 @@ def _evaluate_battery(args, base: HumanoidFootstepEnvConfig, act, label: str, ac
     return 0
 
 
-def expert_policy(env):
+def expert_policy(env, act_window_sec: float | None = None):
     """obs -> the env's ``expert_action`` at its current state (``env.expert``): the shadow adaptive IS-MPC's next
-    footstep as the agent's action (`leglab.systems.policies.expert_footstep_action`)."""
+    footstep as the agent's action (`leglab.systems.policies.expert_footstep_action`). In a hybrid env ([Delta, b])
+    b is 1 from the start of each of the episode's pushes and random forces (`disturbance_onsets`, known to the env
+    from its schedule and seed) until ``act_window_sec`` later, else 0."""
+    hybrid = env.unwrapped.config.policy_type == "hybrid"
+    if hybrid and act_window_sec is None:
+        raise UsageError("expert_policy: a hybrid env needs act_window_sec (imitation.act_window_sec)")
+    episode = {"env": None, "t": math.inf, "onsets": np.zeros(0)}
 
     def act(obs):
         pe = env.unwrapped.current
-        return pe.out("expert_action", pe.env.context).astype(np.float32)
+        a = pe.out("expert_action", pe.env.context).astype(np.float32)
+        if not hybrid:
+            return a
+        t = pe.env.context.get_time()
+        if pe is not episode["env"] or t < episode["t"]:  # a new episode: its disturbances are scheduled at reset
+            end = pe.t_end + pe.config.extra_time_sec
+            episode.update(env=pe, onsets=np.asarray(disturbance_onsets(pe.h.walking, pe.env.context, end)))
+        episode["t"] = t
+        s = episode["onsets"]
+        b = float(np.any((t >= s - 1e-9) & (t < s + act_window_sec)))
+        return np.append(a, np.float32(b)).astype(np.float32)
 
     return act
 

@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from leglab.errors import UsageError
 from leglab.training import imitation
 
 W = np.array([[0.8, -0.5, 0.2], [0.1, 0.4, -0.7]])
@@ -177,3 +178,63 @@ def test_footstep_imitation_resumes_from_an_imitation_folder(tmp_path, capsys):
     assert cli.main(common + ["--set", "imitation.refit=true", "--set", "imitation.episodes=1",
                               "--out", str(tmp_path / "z")]) == 2
     assert "imitation.refit" in capsys.readouterr().err
+
+
+def test_hybrid_imitation_labels_the_act_decision_from_the_disturbance_schedule(tmp_path):
+    """``env.policy_type=hybrid``: the expert's b is 1 from each scheduled push's start until
+    ``imitation.act_window_sec`` later and 0 elsewhere; the fit learns the act logit beside the displacement (an
+    in-sample check: p(act) above 0.5 on most labelled acting steps, below it on most others)."""
+    import dataclasses
+    import pickle
+
+    import torch
+
+    from leglab import cli
+    from leglab.examples.humanoid_footstep import disturbance_onsets, expert_policy, load_policy, load_policy_task_config
+    from leglab.training.policies.hybrid_policy import HybridActorCriticPolicy
+    from leglab.training.tasks.humanoid_footstep import make_env
+
+    out = str(tmp_path / "run")
+    common = ["--model", "lip", "--set", "env.plans=[forward]", "--set", "env.policy_type=hybrid", "--set",
+              "env.strong_pushes.enabled=true", "--set", "env.strong_pushes.high_n=30.0", "--set",
+              "env.max_rate_xy=3.0", "--set", "env.action_repeat=1", "--set", "imitation.act_window_sec=0.5"]
+    assert cli.main(["train", "humanoid-footstep", *common, "--set", "imitation.episodes=3", "--set",
+                     "imitation.epochs=40", "--set", "imitation.curriculum_level=100", "--set", "train.n_steps=32",
+                     "--set", "train.batch_size=32", "--steps", "32", "--envs", "1", "--out", out,
+                     "--no-progress"]) == 0
+    folder = os.path.join(out, "imitation")
+    data = np.load(os.path.join(folder, "dataset.npz"))
+    b = data["labels"][:, -1]
+    assert set(np.unique(b)) == {0.0, 1.0} and 0.05 < b.mean() < 0.6, b.mean()
+    model = load_policy(os.path.join(folder, "model.zip"))
+    assert isinstance(model.policy, HybridActorCriticPolicy)
+    with open(os.path.join(folder, "vecnormalize.pkl"), "rb") as f:
+        norm = pickle.load(f)
+    with torch.no_grad():
+        p = model.policy.act_probability(torch.as_tensor(norm.normalize_obs(data["observations"]))).numpy()
+    print("p(act) > 0.5 on acting labels", np.mean(p[b == 1] > 0.5), "< 0.5 on the others", np.mean(p[b == 0] < 0.5))
+    assert np.mean(p[b == 1] > 0.5) > 0.6 and np.mean(p[b == 0] < 0.5) > 0.8, (np.mean(p[b == 1] > 0.5),
+                                                                             np.mean(p[b == 0] < 0.5))
+
+    # the window, at the steps of one episode: b is 1 exactly within act_window_sec after each push start
+    cfg = load_policy_task_config(os.path.join(folder, "model.zip"))
+    env = make_env(dataclasses.replace(cfg.env, expert=True))
+    act = expert_policy(env, 0.5)
+    obs, _ = env.reset(seed=3, options={"plan": "forward"})
+    pe = env.unwrapped.current
+    onsets = np.asarray(disturbance_onsets(pe.h.walking, pe.env.context, pe.t_end))
+    assert onsets.size >= 1
+    seen = []
+    for _ in range(400):
+        t = pe.env.context.get_time()
+        a = act(obs)
+        seen.append((t, a[-1]))
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            break
+    t, bs = np.array(seen).T
+    inside = np.array([np.any((ti >= onsets - 1e-9) & (ti < onsets + 0.5)) for ti in t])
+    np.testing.assert_array_equal(bs, inside.astype(float))
+    assert inside.any() and not inside.all()
+    with pytest.raises(UsageError, match="act_window_sec"):
+        expert_policy(env)

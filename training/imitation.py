@@ -18,6 +18,8 @@ from typing import Callable
 
 import numpy as np
 
+from leglab.training.policies.hybrid_policy import HybridGaussianBernoulliDistribution
+
 
 def collect_dart(env, expert: Callable[[np.ndarray], np.ndarray], *, episodes: int, noise_std: float, seed: int,
                  learner: Callable[[np.ndarray], np.ndarray] | None = None, beta: float = 1.0,
@@ -60,15 +62,19 @@ def set_observation_statistics(venv, observations: np.ndarray) -> None:
 
 
 def fit_policy_mean(policy, observations: np.ndarray, labels: np.ndarray, *, epochs: int, batch_size: int = 256,
-                    learning_rate: float = 1e-3, seed: int = 0,
+                    learning_rate: float = 1e-3, seed: int = 0, act_loss_weight: float = 0.01,
                     log: Callable[[str], None] | None = None) -> list[float]:
     """Fits an SB3 ``ActorCriticPolicy``'s deterministic action to ``labels`` on (already normalized, Box)
-    ``observations``: the actor's layers only, MSE, Adam; returns the mean loss of each epoch."""
+    ``observations``: the actor's layers only, MSE, Adam; returns the mean loss of each epoch. For the hybrid
+    Gaussian-Bernoulli policy (`HybridActorCriticPolicy`) the labels are [Delta (n), b in {0, 1}]: the MSE on the
+    Gaussian mean against Delta plus ``act_loss_weight`` x the binary cross-entropy of the act logit against b."""
     import torch
 
+    hybrid = isinstance(policy.action_dist, HybridGaussianBernoulliDistribution)
     generator = torch.Generator().manual_seed(int(seed))
     x = torch.as_tensor(observations, dtype=torch.float32)
     y = torch.as_tensor(labels, dtype=torch.float32)
+    n = y.shape[1] - 1 if hybrid else y.shape[1]
     params = (list(policy.pi_features_extractor.parameters()) + list(policy.mlp_extractor.policy_net.parameters())
               + list(policy.action_net.parameters()))
     optimizer = torch.optim.Adam(params, lr=learning_rate)
@@ -79,8 +85,11 @@ def fit_policy_mean(policy, observations: np.ndarray, labels: np.ndarray, *, epo
         for start in range(0, x.shape[0], batch_size):
             idx = order[start:start + batch_size]
             features = policy.pi_features_extractor(x[idx])  # Box observations: no preprocessing
-            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
-            loss = torch.nn.functional.mse_loss(mean, y[idx])
+            out = policy.action_net(policy.mlp_extractor.forward_actor(features))
+            loss = torch.nn.functional.mse_loss(out[:, :n], y[idx, :n])
+            if hybrid:
+                loss = loss + act_loss_weight * torch.nn.functional.binary_cross_entropy_with_logits(out[:, n],
+                                                                                                     y[idx, n])
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
