@@ -212,29 +212,33 @@ def test_hybrid_imitation_labels_the_act_decision_from_the_disturbance_schedule(
         norm = pickle.load(f)
     with torch.no_grad():
         p = model.policy.act_probability(torch.as_tensor(norm.normalize_obs(data["observations"]))).numpy()
-    print("p(act) > 0.5 on acting labels", np.mean(p[b == 1] > 0.5), "< 0.5 on the others", np.mean(p[b == 0] < 0.5))
     assert np.mean(p[b == 1] > 0.5) > 0.6 and np.mean(p[b == 0] < 0.5) > 0.8, (np.mean(p[b == 1] > 0.5),
                                                                              np.mean(p[b == 0] < 0.5))
 
-    # the window, at the steps of one episode: b is 1 exactly within act_window_sec after each push start
+    # the window, at the steps of two episodes in a row (the second's schedule replaces the first's): b is 1
+    # exactly within act_window_sec after each push start
     cfg = load_policy_task_config(os.path.join(folder, "model.zip"))
     env = make_env(dataclasses.replace(cfg.env, expert=True))
     act = expert_policy(env, 0.5)
-    obs, _ = env.reset(seed=3, options={"plan": "forward"})
-    pe = env.unwrapped.current
-    onsets = np.asarray(disturbance_onsets(pe.h.walking, pe.env.context, pe.t_end))
-    assert onsets.size >= 1
-    seen = []
-    for _ in range(400):
-        t = pe.env.context.get_time()
-        a = act(obs)
-        seen.append((t, a[-1]))
-        obs, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            break
-    t, bs = np.array(seen).T
-    inside = np.array([np.any((ti >= onsets - 1e-9) & (ti < onsets + 0.5)) for ti in t])
-    np.testing.assert_array_equal(bs, inside.astype(float))
-    assert inside.any() and not inside.all()
+    starts = []
+    for seed in (3, 4):
+        obs, _ = env.reset(seed=seed, options={"plan": "forward"})
+        pe = env.unwrapped.current
+        onsets = np.asarray(disturbance_onsets(pe.h.walking, pe.env.context, pe.t_end))
+        assert onsets.size >= 1
+        starts.append(onsets[0])
+        seen = []
+        for _ in range(400):
+            t = pe.env.context.get_time()
+            a = act(obs)
+            seen.append((t, a[-1]))
+            obs, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                break
+        t, bs = np.array(seen).T
+        inside = np.array([np.any((ti >= onsets - 1e-9) & (ti < onsets + 0.5)) for ti in t])
+        np.testing.assert_array_equal(bs, inside.astype(float))
+        assert inside.any() and not inside.all()
+    assert starts[0] != starts[1]
     with pytest.raises(UsageError, match="act_window_sec"):
         expert_policy(env)
