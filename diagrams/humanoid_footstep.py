@@ -7,6 +7,7 @@ diagram (``leglab.diagrams.humanoid_lip_walking.make_humanoid_lip_walking``, the
     action [-1, 1]^n -> (ResidualGate: hybrid b / energy residual) -> FootstepDisplacement
         -> walking.footstep_displacements                 (FootstepPlanner input: next K footsteps)
     walking outputs -> FootstepObservation -> observation  (IS-MPC report layout, support-sole frame)
+    (walking com, contact_force -> ExternalForceObserver -> observation's f_ext: with observe_external_force)
     walking com/zmp/support_foot -> EnergyObserver -> residual, disturbance_detected
 
 Exported: input ``action``; outputs ``observation``, ``residual``, ``disturbance_detected``, ``xi``,
@@ -34,6 +35,7 @@ from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
 from leglab.systems.disturbances.scheduled_push import StrongPushConfig
 from leglab.systems.planners.footstep_planner import plan_footsteps
 from leglab.systems.estimators.energy_observer import EnergyObserver, EnergyObserverConfig
+from leglab.systems.estimators.external_force_observer import ExternalForceObserver
 from leglab.systems.policies.expert_footstep_action import ExpertCandidatePlan, ExpertFootstepAction
 from leglab.systems.policies.footstep_displacement import FootstepDisplacement, FootstepDisplacementConfig
 from leglab.systems.policies.footstep_observation import FootstepObservation
@@ -139,12 +141,20 @@ class FootstepDiagramConfig:
     the observation (3 entries, last): with it the offset committed at earlier touchdowns is observable too, so the
     action that places the next footstep at a given point is a function of the observation (imitation of the expert
     needs that)."""
+    observe_external_force: bool = False
+    """Add the estimate of the external force on the robot (`ExternalForceObserver`: the centroidal momentum's change
+    less the feet's contact forces and gravity, at the plant's step) to the observation, in the support frame (2
+    entries, before ``delta``): a push shows there within a few plant steps, long before it moves the state much.
+    G1 only (the LIP diagram has no contact forces)."""
 
     def validate(self, check: Check) -> None:
         check.range("control_period_sec", 1e-3, 1.0)
         if self.expert and self.learn_xi:
             check.fail("expert", "needs learn_xi false (the expert has no xi)")
         check.choice("model", ("g1", "lip"))
+        if self.observe_external_force and self.model != "g1":
+            check.fail("observe_external_force", f"needs model g1 (got {self.model!r}): the LIP diagram has no "
+                                                 f"contact forces")
         check.range("energy_gain", 0.0, 1e6)
         check.range("energy_threshold", 0.0, 1e6)
         check.range("energy_hold_sec", 0.0, 100.0)
@@ -239,8 +249,9 @@ def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=N
     builder = DiagramBuilder()
     ws = builder.AddNamedSystem("walking", walking.diagram)
     K = config.num_displaced
-    obs = builder.AddNamedSystem("observation", FootstepObservation(nominal, K, angular_momentum_reference,
-                                                                    observe_next_delta=config.observe_next_delta))
+    obs = builder.AddNamedSystem("observation", FootstepObservation(
+        nominal, K, angular_momentum_reference, observe_next_delta=config.observe_next_delta,
+        observe_external_force=config.observe_external_force))
     for name in ("support_foot", "remaining_swing_time", "com", "support_sole_pose", "zmp", "desired_com_velocity",
                  "desired_zmp_position", "angular_momentum_support", "upcoming_footsteps"):
         builder.Connect(ws.GetOutputPort(name), obs.get_input(name))
@@ -251,6 +262,13 @@ def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=N
     builder.Connect(disp.get_footstep_displacements_output_port(), ws.GetInputPort(walking.displacement_input))
     if config.observe_next_delta:
         builder.Connect(disp.get_next_delta_output_port(), obs.get_input("next_delta"))
+    if config.observe_external_force:
+        plant = walking.plant
+        force_observer = builder.AddNamedSystem("external_force_observer", ExternalForceObserver(
+            plant.CalcTotalMass(plant.CreateDefaultContext()), plant.time_step()))
+        builder.Connect(ws.GetOutputPort("com"), force_observer.get_com_input_port())
+        builder.Connect(ws.GetOutputPort("contact_force"), force_observer.get_contact_force_input_port())
+        builder.Connect(force_observer.get_external_force_output_port(), obs.get_input("external_force"))
 
     # the LIP diagram may run at a coarser base period (lip.period_sec): the observer samples at that period there
     observer_period = config.control_period_sec if config.model == "g1" else config.lip.period_sec

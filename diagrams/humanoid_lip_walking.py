@@ -99,7 +99,7 @@ class HumanoidLipWalkingConfig:
     """The reduced-order plant and its fall bound."""
 
 
-G1_ONLY_OUTPUTS = ("id_status", "id_solve_time", "id_contact_forces", "tau_command", "plant_state")
+G1_ONLY_OUTPUTS = ("id_status", "id_solve_time", "id_contact_forces", "tau_command", "plant_state", "contact_force")
 """Outputs of the G1 diagram that a LIP has no counterpart for (the whole-body layer and the plant)."""
 
 EXPORTED_OUTPUTS = {

@@ -131,6 +131,7 @@ EXPORTED_OUTPUTS = {
     "support_sole_pose": ("estimator", "support_sole_pose"),
     "feet_poses": ("estimator", "feet_poses"),
     "foot_normal_forces": ("estimator", "foot_normal_forces"),
+    "contact_force": ("estimator", "contact_force"),
     "angular_momentum_com": ("estimator", "angular_momentum_com"),
     "angular_momentum_support": ("estimator", "angular_momentum_support"),
     "support_foot": ("phase", "support_foot"),

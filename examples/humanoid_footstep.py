@@ -432,11 +432,16 @@ class EpisodeStats:
     """Share of the agent steps in which the agent acts: p(act) >= 0.5 for a hybrid policy, else with the residual
     gate the energy observer's disturbance flag (what the gate passes on), else every step."""
     act_share_after_push: float = float("nan")
-    """The same share over the agent steps ending within `AFTER_PUSH_SEC` after the start of a push or random
-    force (NaN: none in the episode)."""
+    """The same share over the agent decisions taken within `AFTER_PUSH_SEC` after the start of a push or random
+    force (``decision_times``; NaN: none in the episode)."""
     trace: dict = field(default_factory=dict)
     step_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """End time of each agent step, s."""
+    decision_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """When each agent step's acting was decided, s: its start (the observation the policy read) for a policy's
+    own choice (p(act), or a Gaussian policy's every step), its end for the residual gate (the energy observer's
+    flag, read there). What ``act_share_after_push`` and the p(act) plot count by: a step that starts before a
+    push cannot answer it, however the push falls inside it."""
     acting: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))
     """Whether the agent acts in each agent step (the rule of ``act_share``)."""
     p_act: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -459,9 +464,10 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
     verr = []
     tr = {k: [] for k in ("t", "residual", "xi", "e_L", "force", "p_act")}
     forces = pe.h.walking.random_forces
-    step_times, acting, p_acts = [], [], []
+    step_times, decision_times, acting, p_acts = [], [], [], []
     gated = env.unwrapped.config.residual_gate
     while True:
+        t_obs = float(de.context.get_time())
         a = zero if act is None else act(obs)
         p = float(act_probability(obs)) if act_probability is not None and act is not None else None
         if p is not None:
@@ -470,6 +476,8 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
             tr["p_act"].append(p)
         obs, r, term, trunc, info = env.step(a)
         step_times.append(float(info["time"]))
+        by_flag = p is None and gated
+        decision_times.append(step_times[-1] if by_flag else t_obs)
         acting.append(p >= 0.5 if p is not None else (info["disturbance_detected"] > 0.5 if gated else True))
         ctx = de.context
         v = pe.wval("com", ctx)[3:5]
@@ -490,10 +498,10 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
     onsets = disturbance_onsets(pe.h.walking, de.context, float(info["time"]))
     if trace and forces is not None:
         tr["force_times"] = force_instants(forces, forces.GetMyContextFromRoot(de.context), float(info["time"]))
-    t_k, acting = np.asarray(step_times), np.asarray(acting, bool)
-    after = np.zeros(t_k.size, bool)
+    t_k, t_d, acting = np.asarray(step_times), np.asarray(decision_times), np.asarray(acting, bool)
+    after = np.zeros(t_d.size, bool)
     for s in onsets:
-        after |= (t_k > s) & (t_k <= s + AFTER_PUSH_SEC)
+        after |= (t_d > s) & (t_d <= s + AFTER_PUSH_SEC)
     planner = pe.h.walking.planner
     F = planner.displaced_footsteps(planner.GetMyContextFromRoot(de.context))
     F0 = pe.h.nominal_plan.footsteps
@@ -507,20 +515,21 @@ def run_episode(env: HumanoidFootstepEnv, act, seed: int, plan: str, *, trace: b
                         float(info["time"]), (float(info["slope_x_deg"]), float(info["slope_y_deg"])),
                         float(acting.mean()) if acting.size else 0.0,
                         float(acting[after].mean()) if after.any() else float("nan"), tr if trace else {},
-                        t_k, acting, np.asarray(p_acts), tuple(onsets))
+                        t_k, t_d, acting, np.asarray(p_acts), tuple(onsets))
 
 
 def act_around_onsets(stats: list[EpisodeStats], before_sec: float = 0.5, after_sec: float = 1.5,
                       bin_sec: float = 0.05) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The agent's acting around the start of each disturbance, over episodes: (bin centres [s, time since the
     onset], share of the agent steps in the bin that act, mean p(act) in the bin (NaN without a hybrid policy),
-    agent steps in the bin). An agent step ending at t counts for every onset s with t - s in the window."""
+    agent steps in the bin). An agent step decided at t (``EpisodeStats.decision_times``) counts for every onset s
+    with t - s in the window."""
     edges = np.arange(-before_sec, after_sec + 1e-9, bin_sec)
     acts, ps, counts = np.zeros(edges.size - 1), np.zeros(edges.size - 1), np.zeros(edges.size - 1)
     for st in stats:
-        has_p = st.p_act.size == st.step_times.size and st.p_act.size > 0
+        has_p = st.p_act.size == st.decision_times.size and st.p_act.size > 0
         for s in st.onsets:
-            rel = st.step_times - s
+            rel = st.decision_times - s
             k = np.searchsorted(edges, rel, side="right") - 1
             ok = (k >= 0) & (k < edges.size - 1)
             np.add.at(counts, k[ok], 1.0)
@@ -553,7 +562,7 @@ def write_act_plot(agent_stats: dict[str, list[EpisodeStats]], folder: str, labe
         ax.axhline(nominal, color="k", ls=":", label=f"nominal walking: {100 * nominal:.1f} %")
     ax.axvspan(0.0, AFTER_PUSH_SEC, color="r", alpha=0.1, label=f"{AFTER_PUSH_SEC:g} s after the start")
     ax.axhline(0.2, color="gray", lw=0.6), ax.axhline(0.8, color="gray", lw=0.6)
-    ax.set_xlabel("time since the start of a push or random force [s]"), ax.set_ylabel("share of agent steps")
+    ax.set_xlabel("agent decision time since the start of a push or random force [s]"), ax.set_ylabel("share of agent steps")
     ax.set_ylim(-0.02, 1.02), ax.set_title(label, fontsize=9), ax.legend(fontsize=8)
     os.makedirs(folder, exist_ok=True)
     path = os.path.join(folder, "footstep_act_around_pushes.png")

@@ -390,7 +390,7 @@ def test_eval_counts_where_the_agent_acts_around_pushes(tmp_path):
     assert 0.0 <= nominal.act_share < 0.2 < 0.5 < pushed.act_share_after_push <= 1.0, (nominal, pushed, AFTER_PUSH_SEC)
     t, share, p, counts = act_around_onsets([pushed], before_sec=0.5, after_sec=1.5, bin_sec=0.1)
     assert t.size == 20 and np.allclose(t[:2], [-0.45, -0.35])
-    in_window = sum(int(np.sum((pushed.step_times - s > -0.5) & (pushed.step_times - s <= 1.5)))
+    in_window = sum(int(np.sum((pushed.decision_times - s > -0.5) & (pushed.decision_times - s <= 1.5)))
                     for s in pushed.onsets)
     assert counts.sum() == in_window > 0
     after = (t > 0) & (t < AFTER_PUSH_SEC)

@@ -83,3 +83,18 @@ def test_live_offset_entries_in_support_frame():
     pctx = plain.CreateDefaultContext()
     _fixed(plain, pctx, yaw)
     np.testing.assert_array_equal(obs[:25], plain.get_observation_output_port().Eval(pctx))
+
+
+def test_external_force_entries_in_support_frame_before_the_live_offset():
+    """observe_external_force: the force estimate (W) enters rotated into S (x, y), before the live offset's three."""
+    plan = plan_footsteps(FootstepPlannerConfig(initial_ds_duration=1.0))
+    yaw = -2.5
+    sys = FootstepObservation(plan, K, observe_next_delta=True, observe_external_force=True)
+    ctx = sys.CreateDefaultContext()
+    _fixed(sys, ctx, yaw)
+    c, s = np.cos(yaw), np.sin(yaw)
+    sys.get_input("next_delta").FixValue(ctx, np.zeros(3))
+    sys.get_input("external_force").FixValue(ctx, np.array([c * 40.0 - s * -25.0, s * 40.0 + c * -25.0, 7.0]))
+    obs = sys.get_observation_output_port().Eval(ctx)
+    assert obs.size == 30 and sys.names[25:] == ["f_ext_x", "f_ext_y", "delta_x", "delta_y", "delta_theta"]
+    np.testing.assert_allclose(obs[25:27], [40.0, -25.0], atol=1e-12)

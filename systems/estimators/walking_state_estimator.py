@@ -22,6 +22,8 @@ Ports:
     com                     6         [p_WCom (m), v_WCom (m/s)] in W.
     zmp                     3         measured ZMP p_WZmp (m) in W.
     foot_normal_forces      2         total contact normal force on the left and right foot (N).
+    contact_force           3         total contact force of the ground on the feet (N, W), over the plant step
+                                      that ended at the current state (the plant's sampled contact results).
     angular_momentum_com    3         L_WCom (kg m^2/s): angular momentum about the CoM, in W.
     angular_momentum_support 3        L_WSo: angular momentum about the support sole centre, in W.
     support_sole_pose       4         [x, y, z, yaw] of S in W (m, rad).
@@ -120,6 +122,7 @@ class WalkingStateEstimator(LeafSystem):
         self._com_port = out("com", 6, "com", self._kin_cache)
         self._zmp_port = out("zmp", 3, "zmp", self._cache)
         self._fn_port = out("foot_normal_forces", 2, "fn", self._contact_cache)
+        self._f_total_port = out("contact_force", 3, "f_total", self._contact_cache)
         self._L_com_port = out("angular_momentum_com", 3, "L_com", self._cache)
         self._L_sup_port = out("angular_momentum_support", 3, "L_sup", self._cache)
         self._sup_pose_port = out("support_sole_pose", 4, "sup_pose", self._cache)
@@ -145,6 +148,9 @@ class WalkingStateEstimator(LeafSystem):
 
     def get_foot_normal_forces_output_port(self):
         return self._fn_port
+
+    def get_contact_force_output_port(self):
+        return self._f_total_port
 
     def get_angular_momentum_com_output_port(self):
         return self._L_com_port
@@ -206,7 +212,7 @@ class WalkingStateEstimator(LeafSystem):
         """Per-foot normal forces and the measured ZMP (NaN without normal force), from the contact results."""
         points, forces, fn = self._foot_forces(self._contact_port.Eval(context))
         zmp, _ = measured_zmp(points, forces)
-        value.set_value({"fn": fn, "zmp": zmp})
+        value.set_value({"fn": fn, "zmp": zmp, "f_total": forces.sum(axis=0)})
 
     def _calc_estimate(self, context, value) -> None:
         """The outputs that depend on the support foot, and the angular momenta (the other outputs as well)."""

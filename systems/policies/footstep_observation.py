@@ -4,7 +4,7 @@ r"""`FootstepObservation`: the footstep agent's observation (IS-MPC report, "Obs
 
 All positions, velocities and angles are relative to the current support sole S (the measured sole of the
 planner's support foot: origin at the sole centre, yaw of the foot, z up). Layout (``OBSERVATION_NAMES``,
-25 entries; 27 with ``e_L``; 3 more with ``delta``):
+25 entries; 27 with ``e_L``; 2 more with ``f_ext``, 3 more with ``delta``):
 
     0      sigma            support foot: +1 left, -1 right
     1      dt_r             remaining swing time, s (0 in double support)
@@ -18,6 +18,9 @@ planner's support foot: origin at the sole centre, yaw of the foot, z up). Layou
                             yaw relative to S
     21:25  next_nominal     the same footstep in the nominal plan: x, y, cos, sin
     25:27  e_L              L_des - L_S (x, y), kg m^2/s (only with an angular-momentum reference)
+    next 2 f_ext            the external force estimate (`ExternalForceObserver`) in S (x, y), N; only with
+                            ``observe_external_force``: what pushes the robot now, seen within a few plant steps
+                            (the state it moves takes far longer to show it)
     last 3 delta            the live part of the next footstep's offset, `FootstepDisplacement.next_delta`: x, y
                             (m, in S) and theta (rad); only with ``observe_next_delta``. The rest of the offset
                             (committed at earlier touchdowns) is next - delta: without it the two cannot be told
@@ -41,8 +44,9 @@ Ports:
     angular_momentum_support  3     kg m^2/s, W (estimator)
     upcoming_footsteps        4K    [x, y, z, theta] of the footsteps not landed yet, W (planner)
     next_delta                3     m, m, rad, W (FootstepDisplacement; only with ``observe_next_delta``)
+    external_force            3     N, W (ExternalForceObserver; only with ``observe_external_force``)
   output
-    observation               25 (+2 with e_L, +3 with delta)
+    observation               25 (+2 with e_L, +2 with f_ext, +3 with delta)
 """
 
 from __future__ import annotations
@@ -63,6 +67,8 @@ L_XY = slice(OBSERVATION_NAMES.index("L_x"), OBSERVATION_NAMES.index("L_y") + 1)
 E_L_NAMES = ["e_L_x", "e_L_y"]
 E_L = slice(len(OBSERVATION_NAMES), len(OBSERVATION_NAMES) + len(E_L_NAMES))
 """Where e_L sits in the observation (with an angular-momentum reference)."""
+F_EXT_NAMES = ["f_ext_x", "f_ext_y"]
+"""Names of the external-force entries (with ``observe_external_force``: before the live offset's)."""
 DELTA_NAMES = ["delta_x", "delta_y", "delta_theta"]
 """Names of the live-offset entries (with ``observe_next_delta``: the last three)."""
 
@@ -84,9 +90,11 @@ def pose_in_support(pose_W: np.ndarray, sole_W: np.ndarray) -> np.ndarray:
 
 
 def support_frame_observation(values: dict, nominal_next_W: np.ndarray, L_des_S: np.ndarray | None = None,
-                              next_delta_W: np.ndarray | None = None) -> np.ndarray:
+                              next_delta_W: np.ndarray | None = None,
+                              external_force_W: np.ndarray | None = None) -> np.ndarray:
     """The observation vector from the input values (dict by port name), the nominal next footstep (W), the
-    angular-momentum reference (2, S) or None, and the live offset [dx, dy, dtheta] (W) or None."""
+    angular-momentum reference (2, S) or None, the live offset [dx, dy, dtheta] (W) or None, and the external force
+    estimate (3, W) or None."""
     sole = np.asarray(values["support_sole_pose"], float)
     R = _R_SW(sole[3])
     o_W = sole[:3]
@@ -103,6 +111,8 @@ def support_frame_observation(values: dict, nominal_next_W: np.ndarray, L_des_S:
     parts = [[sigma, max(float(values["remaining_swing_time"][0]), 0.0)], p_c, v_c, p_z, v_ref, p_zr, L, nxt, nom]
     if L_des_S is not None:
         parts.append(np.asarray(L_des_S, float)[:2] - L[:2])
+    if external_force_W is not None:
+        parts.append((R @ np.asarray(external_force_W, float))[:2])
     if next_delta_W is not None:
         d = np.asarray(next_delta_W, float)
         parts.append([*(R[:2, :2] @ d[:2]), d[2]])
@@ -116,11 +126,12 @@ class FootstepObservation(LeafSystem):
     :param num_displaced: K of the planner's ``upcoming_footsteps`` (4K).
     :param angular_momentum_reference: optional (times (n,), L_des (n, 2) in S) -> adds e_L.
     :param observe_next_delta: adds the ``next_delta`` input and the live offset (delta) entries.
+    :param observe_external_force: adds the ``external_force`` input and the f_ext entries.
     """
 
     def __init__(self, nominal_plan: FootstepPlan, num_displaced: int = 6,
                  angular_momentum_reference: tuple[np.ndarray, np.ndarray] | None = None,
-                 observe_next_delta: bool = False):
+                 observe_next_delta: bool = False, observe_external_force: bool = False):
         super().__init__()
         self._plan = nominal_plan.with_footsteps(nominal_plan.footsteps)
         self._F = np.array(self._plan.footsteps, dtype=float)
@@ -136,6 +147,8 @@ class FootstepObservation(LeafSystem):
         self._inputs["upcoming_footsteps"] = self.DeclareVectorInputPort("upcoming_footsteps", 4 * self._K)
         if observe_next_delta:
             self._inputs["next_delta"] = self.DeclareVectorInputPort("next_delta", 3)
+        if observe_external_force:
+            self._inputs["external_force"] = self.DeclareVectorInputPort("external_force", 3)
         self._size = len(self.names)
         self._out = self.DeclareVectorOutputPort("observation", self._size, self._calc,
                                                  prerequisites_of_calc={self.all_input_ports_ticket(),
@@ -144,6 +157,7 @@ class FootstepObservation(LeafSystem):
     @property
     def names(self) -> list[str]:
         return (list(OBSERVATION_NAMES) + (E_L_NAMES if self._L_ref is not None else [])
+                + (F_EXT_NAMES if "external_force" in self._inputs else [])
                 + (DELTA_NAMES if "next_delta" in self._inputs else []))
 
     @property
@@ -171,4 +185,4 @@ class FootstepObservation(LeafSystem):
         values = {name: port.Eval(context) for name, port in self._inputs.items()}
         t = context.get_time()
         output.SetFromVector(support_frame_observation(values, self.nominal_next(t), self.L_des(t),
-                                                       values.get("next_delta")))
+                                                       values.get("next_delta"), values.get("external_force")))
