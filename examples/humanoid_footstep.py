@@ -614,7 +614,8 @@ def _summary(name: str, stats: list[EpisodeStats]) -> str:
     early = sum(1 for s in stats if not s.success and s.footsteps_landed == 0)
     after = [s.act_share_after_push for s in stats if np.isfinite(s.act_share_after_push)]
     acts = (f"  acts in {100 * np.mean([s.act_share for s in stats]):.1f} % of agent steps"
-            + (f", {100 * np.mean(after):.1f} % within {AFTER_PUSH_SEC:g} s after a push" if after else ""))
+            + (f", {100 * np.mean(after):.1f} % of its decisions within {AFTER_PUSH_SEC:g} s after a push" if after
+               else ""))
     return (f"  {name:8s} success {k}/{n} = {100 * k / n:5.1f} % [95 % CI {100 * lo:.1f}-{100 * hi:.1f}]  "
             f"failures: {fails} ({early} before the first touchdown)  "
             f"plan distance {np.mean([s.plan_distance for s in stats]):.3f} m  "

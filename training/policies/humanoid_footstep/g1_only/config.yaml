@@ -1,4 +1,4 @@
-# env_id: leglab/HumanoidFootstep-v0  seed: 16  git_sha: 1b0c1478d5318b3a09d215fb6ed9d90532cb2358
+# env_id: leglab/HumanoidFootstep-v0  seed: 16  git_sha: 52e29441ea163c4b90a1f8fe9c3c447c881a3585
 train:
   algo: ppo
   total_steps: 2000000
@@ -124,3 +124,7 @@ imitation:
   dagger_rounds: 0
   dagger_episodes: 40
   dagger_beta: 0.5
+  resume_from: ''
+  act_window_sec: 1.0
+  act_loss_weight: 0.01
+  refit: false
