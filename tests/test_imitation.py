@@ -99,10 +99,12 @@ def test_footstep_training_warm_starts_from_the_expert(tmp_path, capsys):
     assert "imitation.episodes" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("folder", ["imitation_g1", "imitation_g1_fixed_labels"])
-def test_the_shipped_g1_imitation_policy_fits_the_env_of_its_config(folder):
+@pytest.mark.parametrize("folder, obs_size", [("imitation_g1", 28), ("imitation_g1_fixed_labels", 28),
+                                              ("imitation_g1_hybrid_force", 30)])
+def test_the_shipped_g1_imitation_policy_fits_the_env_of_its_config(folder, obs_size):
     """training/policies/humanoid_footstep/imitation_g1*: its config builds the G1 env with the live-offset entries
-    (28 observations), the zip's spaces match it, and its action at the first observation is finite and in range."""
+    (28 observations; 30 with the external force of the hybrid learner), the zip's spaces match it, and its action at
+    the first observation is finite and in range."""
     from leglab.examples.humanoid_footstep import load_policy, load_policy_task_config
     from leglab.training.policies import SHIPPED_DIR
     from leglab.training.sb3_runner import check_policy_spaces, policy_fn
@@ -112,7 +114,8 @@ def test_the_shipped_g1_imitation_policy_fits_the_env_of_its_config(folder):
     config = load_policy_task_config(path)
     assert config.env.model == "g1" and config.env.observe_next_delta
     env = make_env(config.env)
-    assert env.observation_space.shape == (28,)
+    assert env.observation_space.shape == (obs_size,)
+    assert config.env.observe_external_force == (obs_size == 30)
     check_policy_spaces(path, env.observation_space, env.action_space)
     obs, _ = env.reset(seed=5000, options={"plan": "validation"})
     act = policy_fn(load_policy(path, env), os.path.join(os.path.dirname(path), "vecnormalize.pkl"))(obs)
