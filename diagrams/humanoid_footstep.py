@@ -265,7 +265,8 @@ def make_footstep_diagram(config: FootstepDiagramConfig, plan: str, *, meshcat=N
     if config.observe_external_force:
         plant = walking.plant
         force_observer = builder.AddNamedSystem("external_force_observer", ExternalForceObserver(
-            plant.CalcTotalMass(plant.CreateDefaultContext()), plant.time_step()))
+            plant.CalcTotalMass(plant.CreateDefaultContext()), plant.time_step(),
+            gravity=tuple(plant.gravity_field().gravity_vector())))
         builder.Connect(ws.GetOutputPort("com"), force_observer.get_com_input_port())
         builder.Connect(ws.GetOutputPort("contact_force"), force_observer.get_contact_force_input_port())
         builder.Connect(force_observer.get_external_force_output_port(), obs.get_input("external_force"))
