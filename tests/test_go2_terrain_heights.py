@@ -80,6 +80,35 @@ def test_surface_of_the_env_terrains_matches_drake(kind):
     _check_against_drake(h.height_scan.surface, h.go2.scene_graph, env.context, h.plant, xy)
 
 
+def test_mixed_terrain_heights_follow_each_episodes_draw():
+    """A mixed terrain re-tilts the ground per episode and builds its stairs away from the origin: the heights
+    around the base match Drake's geometry in a flat, a slope and a stairs episode of one env."""
+    config = _config("mixed")
+    env = make_env(config)
+    h = env.handles
+    seen = {}
+    for seed in range(40):
+        env.reset(seed=seed)
+        kind = env.task.terrain_kind
+        if kind in seen:
+            continue
+        seen[kind] = seed
+        base = h.plant.GetPositions(h.plant_context(env.context))[4:6]
+        xy = base + np.random.default_rng(seed).uniform(-1.0, 1.0, (100, 2))
+        _check_against_drake(h.height_scan.surface, h.go2.scene_graph, env.context, h.plant, xy)
+        X_WG = ground_pose_in_context(h.plant, h.plant_context(env.context))
+        heights = h.height_scan.surface.heights(xy, X_WG)
+        if kind == "steps":
+            assert np.hypot(*base) > 40.0 and heights.max() > 0.04  # on the far stairs, risers under the grid
+        elif kind == "slope":
+            assert np.ptp(heights) > 0.02  # the tilted plane, no box near the origin
+        else:
+            np.testing.assert_allclose(heights, 0.0, atol=1e-9)
+        if len(seen) == 3:
+            break
+    assert set(seen) == {"flat", "slope", "steps"}
+
+
 def test_surface_with_yawed_overlapping_boxes_on_a_tilted_plane_matches_drake():
     boxes = [TerrainBox(center_m=[0.5, 0.2, 0.05], size_m=[0.6, 0.3, 0.1], yaw_rad=0.4),
              TerrainBox(center_m=[0.6, 0.3, 0.1], size_m=[0.2, 0.5, 0.12], yaw_rad=-1.1),  # floats, on top

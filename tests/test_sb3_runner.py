@@ -77,6 +77,73 @@ def test_init_from_starts_a_new_run_from_a_checkpoints_weights(tmp_path):
     assert load_model(resumed).num_timesteps == 64
 
 
+class _PendulumWithExtras:
+    """Pendulum-v1 with two entries appended to its observation (a privileged input added after pretraining)."""
+
+    @staticmethod
+    def make():
+        import gymnasium as gym
+        import numpy as np
+
+        class Padded(gym.ObservationWrapper):
+            def __init__(self):
+                super().__init__(gym.make("Pendulum-v1"))
+                low, high = self.env.observation_space.low, self.env.observation_space.high
+                self.observation_space = gym.spaces.Box(np.concatenate([low, [-1.0, 0.0]]).astype(np.float32),
+                                                        np.concatenate([high, [1.0, 2.0]]).astype(np.float32))
+
+            def observation(self, obs):
+                return np.concatenate([obs, [np.sin(3.0 * obs[2]), 1.5]]).astype(np.float32)
+
+        return Padded()
+
+
+def test_init_pad_observation_starts_a_longer_observation_from_the_init_policy(tmp_path):
+    """``train.init_pad_observation``: the input layers keep the init policy's weights and get zeros for the
+    appended entries (so actor and critic start as the init's), the observation statistics grow by mean 0 /
+    variance 1; without it the longer observation is refused, and a shorter one is refused with it."""
+    import pickle
+
+    import gymnasium as gym
+    import numpy as np
+
+    from leglab.training import checkpoints
+    from leglab.training.sb3_runner import PADDED_COUNT_CAP, train
+
+    env_id = "leglab-test/PendulumWithExtras-v0"
+    if env_id not in gym.registry:
+        gym.register(id=env_id, entry_point=_PendulumWithExtras.make, max_episode_steps=200)
+    source = train(_ppo(tmp_path, "a", seed=1), "Pendulum-v1")
+    folder = checkpoints.latest(str(tmp_path / "a")).path
+    with pytest.raises(UsageError, match="not a policy of this task"):
+        train(_ppo(tmp_path, "b", seed=2, init_from=folder, total_steps=32), env_id)
+    warm = train(_ppo(tmp_path, "c", seed=2, init_from=folder, init_pad_observation=True, learning_rate=1e-12,
+                      total_steps=32), env_id)
+    old, new = load_model(source).policy.state_dict(), load_model(warm).policy.state_dict()
+    padded = 0
+    for name, a in old.items():
+        b = new[name].numpy()
+        if b.shape != tuple(a.shape):
+            padded += 1
+            assert b.shape == (a.shape[0], 5)
+            np.testing.assert_allclose(b[:, :3], a.numpy(), atol=1e-8)
+            np.testing.assert_allclose(b[:, 3:], 0.0, atol=1e-8)
+        else:
+            np.testing.assert_allclose(b, a.numpy(), atol=1e-8)
+    assert padded == 2  # the actor's and the critic's input layers
+    def stats(run: str):
+        with open(os.path.join(checkpoints.latest(str(tmp_path / run)).path, "vecnormalize.pkl"), "rb") as f:
+            return pickle.load(f).obs_rms
+
+    before, after = stats("a"), stats("c")
+    assert before.mean.shape == (3,) and after.mean.shape == (5,)
+    seen = after.count - min(before.count, PADDED_COUNT_CAP)  # observations of the warm run (32 steps, resets)
+    assert 32 <= seen <= 34
+    np.testing.assert_allclose(after.mean[4], 1.5 * seen / after.count, rtol=1e-6)  # from 0 toward the constant
+    with pytest.raises(UsageError, match="needs a shorter observation vector than"):
+        train(_ppo(tmp_path, "d", seed=2, init_from=warm, init_pad_observation=True, total_steps=32), "Pendulum-v1")
+
+
 @pytest.mark.parametrize("case, message", [
     ("missing", "no such checkpoint folder or model zip"),
     ("folder", "not a checkpoint folder"),

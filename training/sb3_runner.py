@@ -97,6 +97,11 @@ class TrainConfig:
     (its model.zip, and vecnormalize.pkl when there is one) or a model .zip whose policy weights start this run; this
     run's own settings apply and its agent steps count from 0. Same algorithm and spaces. A resumed run continues
     from its own newest checkpoint (its saved init_from is then only a record of where it started)."""
+    init_pad_observation: bool = False
+    """With init_from: this run's observation is the init policy's with entries appended (e.g. privileged critic
+    inputs such as a Go2's ``env.critic_heights``). Every network input layer gets zero weights for the new entries,
+    so policy and value start exactly as the init's; the VecNormalize statistics get mean 0 and variance 1 for them,
+    and their shared count is capped at 1e4 so that the new entries' statistics settle within about 1e4 steps."""
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
     """Hidden layer sizes of actor and critic."""
     learning_rate: float = 1e-3
@@ -176,6 +181,8 @@ class TrainConfig:
             check.fail("fused_optimizer", "needs torch >= 2.4 (fused Adam on the CPU); allowed here: false")
         if self.normalize_rewards and not self.normalize_observations:
             check.fail("normalize_rewards", "needs normalize_observations=true (one VecNormalize does both)")
+        if self.init_pad_observation and not self.init_from:
+            check.fail("init_pad_observation", "needs train.init_from (the policy whose observation it extends)")
 
 
 @dataclass
@@ -585,20 +592,36 @@ def _callbacks(config: TrainConfig, out: str, eval_env_factory: Callable[[], gym
 
 
 # --- training --------------------------------------------------------------------------------
-def normalized_vec_env(config: TrainConfig, venv, vecnormalize_path: str | None = None):
+PADDED_COUNT_CAP = 1e4
+"""The VecNormalize count of a run whose observation extends its init policy's (``train.init_pad_observation``)."""
+
+
+def normalized_vec_env(config: TrainConfig, venv, vecnormalize_path: str | None = None, *, pad: bool = False):
     """``venv`` wrapped in VecNormalize per ``config`` (observations, and rewards with normalize_rewards):
     the statistics of ``vecnormalize_path`` when resuming, fresh ones otherwise; ``venv`` itself without
-    normalize_observations."""
+    normalize_observations. ``pad``: the statistics are of a shorter observation that ``venv``'s extends; the new
+    entries get mean 0, variance 1 and the count is capped at PADDED_COUNT_CAP."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     if not config.normalize_observations:
         return venv
     if vecnormalize_path is not None:
         try:
-            return VecNormalize.load(vecnormalize_path, venv)
+            if not pad:
+                return VecNormalize.load(vecnormalize_path, venv)
+            with open(vecnormalize_path, "rb") as f:
+                normalizer = pickle.load(f)
         except Exception as e:
             raise UsageError(f"checkpoint {vecnormalize_path!r}: cannot load the VecNormalize statistics "
                              f"({type(e).__name__})") from None
+        rms, n_new = normalizer.obs_rms, venv.observation_space.shape[0]
+        extra = n_new - rms.mean.shape[0]
+        rms.mean = np.concatenate([rms.mean, np.zeros(extra)])
+        rms.var = np.concatenate([rms.var, np.ones(extra)])
+        rms.count = min(rms.count, PADDED_COUNT_CAP)
+        normalizer.observation_space = venv.observation_space
+        normalizer.set_venv(venv)
+        return normalizer
     return VecNormalize(venv, norm_obs=True, norm_reward=config.normalize_rewards, gamma=config.gamma)
 
 
@@ -645,7 +668,16 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
     tb = os.path.join(out, "tb")
     try:
         stats = ckpt.file("vecnormalize.pkl") if ckpt else (init[1] if init else None)
-        venv = normalized_vec_env(config, venv, stats)
+        pad = init is not None and config.init_pad_observation
+        if pad:
+            check_padded_observation(init[0], venv.observation_space, venv.action_space)
+        elif init is not None:
+            try:
+                check_policy_spaces(init[0], venv.observation_space, venv.action_space)
+            except UsageError as e:
+                raise UsageError(f"train.init_from: {e} (an observation with entries appended to the init "
+                                 f"policy's: train.init_pad_observation=true)") from None
+        venv = normalized_vec_env(config, venv, stats, pad=pad)
         if ckpt is not None:
             model, _ = load_checkpoint(out, venv, tensorboard_log=tb, custom_objects=custom_objects)
             wall_before = float(ckpt.meta.get("wall_s", 0.0))
@@ -653,7 +685,7 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
         else:
             model = (model_factory or make_model)(config, venv, tb)
             if init is not None:
-                load_weights(model, init[0], custom_objects)
+                load_weights(model, init[0], custom_objects, pad=pad)
             wall_before = 0.0
         _write_text(os.path.join(out, "config.yaml"), _config_yaml(config, task_config, env_id))
 
@@ -703,13 +735,41 @@ def _init_source(config: TrainConfig) -> tuple[str, str | None]:
     return model, stats
 
 
-def load_weights(model, path: str, custom_objects: dict | None, *, key: str = "train.init_from") -> None:
+def check_padded_observation(path: str, observation_space: gym.Space, action_space: gym.Space) -> None:
+    """UsageError unless the zip's actions are ``action_space``'s and its observation is a shorter vector than
+    ``observation_space``'s (``train.init_pad_observation``)."""
+    data = _read_zip_data(path)
+    saved_obs, saved_act = _space_shape(data, "observation_space"), _space_shape(data, "action_space")
+    want_obs, want_act = tuple(observation_space.shape), tuple(action_space.shape)
+    if (saved_act != want_act or saved_obs is None or len(saved_obs) != 1 or len(want_obs) != 1
+            or saved_obs[0] >= want_obs[0]):
+        raise UsageError(f"train.init_pad_observation=true: the init policy {path!r} has observations {saved_obs} "
+                         f"and actions {saved_act}; this run needs a shorter observation vector than {want_obs} "
+                         f"and actions {want_act}")
+
+
+def load_weights(model, path: str, custom_objects: dict | None, *, key: str = "train.init_from",
+                 pad: bool = False) -> None:
     """Copies the policy parameters of the model zip at ``path`` into ``model`` (spaces checked; a network that
-    does not fit -> UsageError naming ``key``)."""
-    check_policy_spaces(path, model.observation_space, model.action_space)
+    does not fit -> UsageError naming ``key``). ``pad``: the model's observation appends entries to the zip's
+    (``check_padded_observation``); an input layer whose input grew keeps the zip's weights for the old entries
+    and gets zeros for the new ones, so the model computes what the zip's did."""
+    if not pad:
+        check_policy_spaces(path, model.observation_space, model.action_space)
     source = _algo_class(_saved_algo(_read_zip_data(path))).load(path, device="cpu", custom_objects=custom_objects)
+    state = source.policy.state_dict()
+    if pad:
+        target = model.policy.state_dict()
+        n_old, n_new = source.observation_space.shape[0], model.observation_space.shape[0]
+        for name, value in state.items():
+            want = target.get(name)
+            if (want is not None and value.ndim == 2 and want.ndim == 2 and value.shape[0] == want.shape[0]
+                    and (value.shape[1], want.shape[1]) == (n_old, n_new)):
+                grown = want.new_zeros(want.shape)
+                grown[:, :value.shape[1]] = value
+                state[name] = grown
     try:
-        model.policy.load_state_dict(source.policy.state_dict())
+        model.policy.load_state_dict(state)
     except RuntimeError as e:
         raise UsageError(f"{key}={path!r}: its network does not fit this run's "
                          f"({str(e).splitlines()[0]})") from None

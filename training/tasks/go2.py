@@ -333,9 +333,6 @@ class Go2EnvConfig:
         check.range("pushes_per_episode", 0, 1000)
         check.range("push_force_N", 0.0, 1000.0)
         check.range("push_duration_sec", 0.0, 1.0)
-        if self.terrain.kind == "mixed" and self.critic_heights.enabled:
-            check.fail("critic_heights", "not with terrain.kind 'mixed': the height scan has not been checked "
-                                         "against a terrain drawn per episode")
         r = self.randomization
         if r.latency_sec[1] > self.locomotion.max_latency_sec + 1e-12:
             check.fail("randomization", f"latency_sec high {r.latency_sec[1]:g} s exceeds locomotion.max_latency_sec "
