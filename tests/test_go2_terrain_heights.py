@@ -211,3 +211,21 @@ def test_a_grid_too_fine_is_refused_on_the_command_line(capsys):
     assert main(args) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "env.critic_heights.spacing_m=0.01" in err and "at most 4096" in err
+
+
+def test_shipped_critic_heights_policy_values_the_terrain_its_actor_does_not_see():
+    """The shipped policy trained with the heights (started from a policy without them by
+    train.init_pad_observation): its critic reads the 77 heights, its actor only the first 192 entries."""
+    from leglab.training.sb3_runner import load_model
+
+    model = load_model("training/policies/go2/low_speed_critic_heights/model.zip")
+    assert model.observation_space.shape == (202 + GRID,)
+    extractor = model.policy.mlp_extractor
+    assert extractor.policy_net[0].in_features == 192 and extractor.value_net[0].in_features == 202 + GRID
+    obs = torch.zeros(2, 202 + GRID)
+    obs[1, -GRID:] = 3.0  # the same robot state over other terrain
+    with torch.no_grad():
+        actions = model.policy.get_distribution(obs).distribution.mean
+        values = model.policy.predict_values(obs).ravel()
+    torch.testing.assert_close(actions[0], actions[1])
+    assert abs(float(values[0] - values[1])) > 0.1  # 1.27 against 0.54 when shipped
