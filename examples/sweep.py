@@ -103,6 +103,9 @@ class SweepConfig:
     """Trials at once (0: as many as the cluster's CPUs allow)."""
     checkpoint_every_iterations: int = 5
     """A trial checkpoints every this many RLlib iterations, and at its end."""
+    keep_checkpoints: int = 2
+    """Newest checkpoints kept per trial (Tune keeps every one otherwise: an off-policy trial's replay buffer
+    makes each tens of MB)."""
 
     def validate(self, check: Check) -> None:
         check.choice("search", SEARCHES)
@@ -112,6 +115,7 @@ class SweepConfig:
         check.range("num_samples", 1, 100_000)
         check.range("max_concurrent_trials", 0, None)
         check.range("checkpoint_every_iterations", 1, None)
+        check.range("keep_checkpoints", 1, None)
         if not self.algorithms:
             check.fail("algorithms", f"needs one or more of {', '.join(rllib_runner.RLLIB_ALGOS)}")
         for algo in self.algorithms:
@@ -397,7 +401,9 @@ def sweep(task: str, config: SweepConfig, out: str, *, base_config: str | None =
             tuner = tune.Tuner(trainable, param_space=space,
                                tune_config=tune.TuneConfig(max_concurrent_trials=config.max_concurrent_trials or None),
                                run_config=tune.RunConfig(name="tune", storage_path=out, verbose=verbose,
-                                                         failure_config=tune.FailureConfig(max_failures=1)))
+                                                         failure_config=tune.FailureConfig(max_failures=1),
+                                                         checkpoint_config=tune.CheckpointConfig(
+                                                             num_to_keep=config.keep_checkpoints)))
         grid = tuner.fit()
     finally:
         if started:

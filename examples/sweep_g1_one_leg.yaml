@@ -24,4 +24,5 @@ grid:
   train.learning_rate: [0.0003, 0.001, 0.003]
   train.gamma: [0.99, 0.999]
 workers: 0
-checkpoint_every_iterations: 5
+checkpoint_every_iterations: 20
+keep_checkpoints: 2

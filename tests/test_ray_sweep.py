@@ -20,6 +20,7 @@ grid:
   train.learning_rate: [0.001, 0.0003]
   train.gamma: [0.95, 0.99]
 checkpoint_every_iterations: 1
+keep_checkpoints: 1
 """
 
 
@@ -40,6 +41,10 @@ def test_two_by_two_cartpole_sweep_table_has_every_cell(tmp_path, capsys):
         assert row["seeds"] == "1"
         assert row["rollout/ep_rew_mean mean"] not in ("", "nan")
     assert os.path.getsize(out / "learning_curves.png") > 10_000
+    trials = [d for d in (out / "tune").iterdir() if d.is_dir()]
+    assert len(trials) == 4  # two iterations, each checkpointed: only the newest is kept
+    assert all(sorted(c.name for c in d.iterdir() if c.name.startswith("checkpoint_")) == ["checkpoint_000001"]
+               for d in trials)
     table = (out / "results.md").read_text()
     assert all(f"`{c}`" in table for c in cells)
     # Every trial reached its budget: a --resume of the finished sweep runs nothing and writes the same table.
