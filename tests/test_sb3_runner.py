@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+import gymnasium as gym
+import numpy as np
 import pytest
 
 from leglab.errors import UsageError
@@ -77,25 +79,17 @@ def test_init_from_starts_a_new_run_from_a_checkpoints_weights(tmp_path):
     assert load_model(resumed).num_timesteps == 64
 
 
-class _PendulumWithExtras:
+class _PendulumWithExtras(gym.ObservationWrapper):
     """Pendulum-v1 with two entries appended to its observation (a privileged input added after pretraining)."""
 
-    @staticmethod
-    def make():
-        import gymnasium as gym
-        import numpy as np
+    def __init__(self):
+        super().__init__(gym.make("Pendulum-v1"))
+        low, high = self.env.observation_space.low, self.env.observation_space.high
+        self.observation_space = gym.spaces.Box(np.concatenate([low, [-1.0, 0.0]]).astype(np.float32),
+                                                np.concatenate([high, [1.0, 2.0]]).astype(np.float32))
 
-        class Padded(gym.ObservationWrapper):
-            def __init__(self):
-                super().__init__(gym.make("Pendulum-v1"))
-                low, high = self.env.observation_space.low, self.env.observation_space.high
-                self.observation_space = gym.spaces.Box(np.concatenate([low, [-1.0, 0.0]]).astype(np.float32),
-                                                        np.concatenate([high, [1.0, 2.0]]).astype(np.float32))
-
-            def observation(self, obs):
-                return np.concatenate([obs, [np.sin(3.0 * obs[2]), 1.5]]).astype(np.float32)
-
-        return Padded()
+    def observation(self, obs):
+        return np.concatenate([obs, [np.sin(3.0 * obs[2]), 1.5]]).astype(np.float32)
 
 
 def test_init_pad_observation_starts_a_longer_observation_from_the_init_policy(tmp_path):
@@ -104,15 +98,13 @@ def test_init_pad_observation_starts_a_longer_observation_from_the_init_policy(t
     variance 1; without it the longer observation is refused, and a shorter one is refused with it."""
     import pickle
 
-    import gymnasium as gym
-    import numpy as np
-
     from leglab.training import checkpoints
     from leglab.training.sb3_runner import PADDED_COUNT_CAP, train
 
     env_id = "leglab-test/PendulumWithExtras-v0"
     if env_id not in gym.registry:
-        gym.register(id=env_id, entry_point=_PendulumWithExtras.make, max_episode_steps=200)
+        # a function as the entry point: gymnasium reads a class entry point's metadata attribute
+        gym.register(id=env_id, entry_point=lambda: _PendulumWithExtras(), max_episode_steps=200)
     source = train(_ppo(tmp_path, "a", seed=1), "Pendulum-v1")
     folder = checkpoints.latest(str(tmp_path / "a")).path
     with pytest.raises(UsageError, match="not a policy of this task"):
@@ -131,6 +123,7 @@ def test_init_pad_observation_starts_a_longer_observation_from_the_init_policy(t
         else:
             np.testing.assert_allclose(b, a.numpy(), atol=1e-8)
     assert padded == 2  # the actor's and the critic's input layers
+
     def stats(run: str):
         with open(os.path.join(checkpoints.latest(str(tmp_path / run)).path, "vecnormalize.pkl"), "rb") as f:
             return pickle.load(f).obs_rms
