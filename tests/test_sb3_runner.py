@@ -95,7 +95,8 @@ class _PendulumWithExtras(gym.ObservationWrapper):
 def test_init_pad_observation_starts_a_longer_observation_from_the_init_policy(tmp_path):
     """``train.init_pad_observation``: the input layers keep the init policy's weights and get zeros for the
     appended entries (so actor and critic start as the init's), the observation statistics grow by mean 0 /
-    variance 1; without it the longer observation is refused, and a shorter one is refused with it."""
+    variance 1; without it the longer observation is refused, and a shorter one is refused with it; an equal one is a
+    plain init."""
     import pickle
 
     from leglab.training import checkpoints
@@ -133,8 +134,13 @@ def test_init_pad_observation_starts_a_longer_observation_from_the_init_policy(t
     seen = after.count - min(before.count, PADDED_COUNT_CAP)  # observations of the warm run (32 steps, resets)
     assert 32 <= seen <= 34
     np.testing.assert_allclose(after.mean[4], 1.5 * seen / after.count, rtol=1e-6)  # from 0 toward the constant
-    with pytest.raises(UsageError, match="needs a shorter observation vector than"):
+    with pytest.raises(UsageError, match="allowed: the same actions and the same or a shorter observation"):
         train(_ppo(tmp_path, "d", seed=2, init_from=warm, init_pad_observation=True, total_steps=32), "Pendulum-v1")
+    # the same observation (a padded run's config starting the next run): a plain init
+    again = train(_ppo(tmp_path, "e", seed=3, init_from=warm, init_pad_observation=True, learning_rate=1e-12,
+                       total_steps=32), env_id)
+    for name, b in load_model(again).policy.state_dict().items():
+        np.testing.assert_allclose(b.numpy(), new[name].numpy(), atol=1e-8)
 
 
 @pytest.mark.parametrize("case, message", [

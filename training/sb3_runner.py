@@ -668,10 +668,9 @@ def train(config: TrainConfig, env_id: str, *, env_kwargs: dict | None = None, r
     tb = os.path.join(out, "tb")
     try:
         stats = ckpt.file("vecnormalize.pkl") if ckpt else (init[1] if init else None)
-        pad = init is not None and config.init_pad_observation
-        if pad:
-            check_padded_observation(init[0], venv.observation_space, venv.action_space)
-        elif init is not None:
+        pad = (init is not None and config.init_pad_observation
+               and check_padded_observation(init[0], venv.observation_space, venv.action_space))
+        if init is not None and not pad:
             try:
                 check_policy_spaces(init[0], venv.observation_space, venv.action_space)
             except UsageError as e:
@@ -735,17 +734,21 @@ def _init_source(config: TrainConfig) -> tuple[str, str | None]:
     return model, stats
 
 
-def check_padded_observation(path: str, observation_space: gym.Space, action_space: gym.Space) -> None:
-    """UsageError unless the zip's actions are ``action_space``'s and its observation is a shorter vector than
-    ``observation_space``'s (``train.init_pad_observation``)."""
+def check_padded_observation(path: str, observation_space: gym.Space, action_space: gym.Space) -> bool:
+    """Whether the zip's observation must be padded (``train.init_pad_observation``): True when it is a shorter
+    vector than ``observation_space``'s, False when it is the same (a plain init, e.g. from a run that was itself
+    padded, with its config); UsageError for other observations or other actions than ``action_space``'s."""
     data = _read_zip_data(path)
     saved_obs, saved_act = _space_shape(data, "observation_space"), _space_shape(data, "action_space")
     want_obs, want_act = tuple(observation_space.shape), tuple(action_space.shape)
+    if saved_act == want_act and saved_obs == want_obs:
+        return False
     if (saved_act != want_act or saved_obs is None or len(saved_obs) != 1 or len(want_obs) != 1
-            or saved_obs[0] >= want_obs[0]):
+            or saved_obs[0] > want_obs[0]):
         raise UsageError(f"train.init_pad_observation=true: the init policy {path!r} has observations {saved_obs} "
-                         f"and actions {saved_act}; this run needs a shorter observation vector than {want_obs} "
-                         f"and actions {want_act}")
+                         f"and actions {saved_act}; this run has observations {want_obs} and actions {want_act} "
+                         f"(allowed: the same actions and the same or a shorter observation vector)")
+    return True
 
 
 def load_weights(model, path: str, custom_objects: dict | None, *, key: str = "train.init_from",
