@@ -307,7 +307,11 @@ import json, sys
 import numpy as np
 from leglab.examples.bench_walking import run_adaptive_is_mpc
 from leglab.systems.controllers.is_mpc import IsMpcConfig  # the import both trees have
-r = run_adaptive_is_mpc(IsMpcConfig(footsteps="adaptive"), int(sys.argv[1]))
+config = IsMpcConfig(footsteps="adaptive")
+if len(sys.argv) > 2:  # OSQP's scaling (this tree only)
+    from leglab.systems.controllers.is_mpc_problem import OsqpSettings
+    config = IsMpcConfig(footsteps="adaptive", osqp=OsqpSettings(scaling=int(sys.argv[2])))
+r = run_adaptive_is_mpc(config, int(sys.argv[1]))
 print(json.dumps(dict(tick=float(np.median(r["tick"])), tick_cpu=float(np.median(r["tick_cpu"])),
                       solve=float(np.median(r["solve"])), iterations=float(np.median(r["iterations"])))))
 """
@@ -331,7 +335,9 @@ def closed_loop_variants(quick: bool) -> list[LoopVariant]:
         variants.append(LoopVariant(f"before this work ({PREVIOUS_COMMIT}: ID QP daqp)", PREVIOUS_COMMIT))
     variants += [LoopVariant("new, ID QP osqp", None, {"id_qp.solver": "osqp"}),
                  LoopVariant("new, ID QP daqp (default)", None, {}),
-                 LoopVariant("new, adaptive footsteps", None, {"mpc.footsteps": "adaptive"}, ("mpc_solve_time",))]
+                 LoopVariant("new, adaptive footsteps", None, {"mpc.footsteps": "adaptive"}, ("mpc_solve_time",)),
+                 LoopVariant("new, adaptive footsteps, osqp.scaling 0", None,
+                             {"mpc.footsteps": "adaptive", "mpc.osqp.scaling": 0}, ("mpc_solve_time",))]
     if not quick:
         variants.append(LoopVariant("new, adaptive footsteps + step timing", None,
                                     {"mpc.footsteps": "adaptive", "mpc.step_timing.enabled": True},
@@ -421,15 +427,17 @@ def _bench_adaptive_tick(quick: bool, previous_path: str | None) -> list[BenchRe
     """The adaptive-footstep IS-MPC tick on the `run_adaptive_is_mpc` scenario (exact LIP, turning plan), this tree
     and the tree before this work, each in a fresh interpreter: median thread CPU time per tick."""
     ticks, repeats = (300, 1) if quick else (1500, 3)
-    rows = [("new", None)] + ([(f"before this work ({PREVIOUS_COMMIT})", previous_path)] if previous_path else [])
-    runs: dict[str, list[dict]] = {label: [] for label, _ in rows}
+    rows = [("new", None, []), ("new, osqp.scaling 0", None, ["0"])]
+    if previous_path:
+        rows.append((f"before this work ({PREVIOUS_COMMIT})", previous_path, []))
+    runs: dict[str, list[dict]] = {label: [] for label, _, _ in rows}
     for _ in range(repeats):  # interleaved: the machine's load changes over minutes
-        for label, path in rows:
-            runs[label].append(_python(_ADAPTIVE_TICK, [str(ticks)], path))
+        for label, path, extra in rows:
+            runs[label].append(_python(_ADAPTIVE_TICK, [str(ticks)] + extra, path))
     res = {label: {k: float(np.median([r[k] for r in rs])) for k in rs[0]} for label, rs in runs.items()}
     out = []
     for label, r in res.items():
-        prev = res.get(f"before this work ({PREVIOUS_COMMIT})") if label == "new" else None
+        prev = res.get(f"before this work ({PREVIOUS_COMMIT})") if label.startswith("new") else None
         out.append(BenchResult(f"IS-MPC adaptive footsteps {label}: tick (thread CPU)", 1e3 * r["tick_cpu"], "ms",
                                ratio=prev["tick_cpu"] / r["tick_cpu"] if prev else None,
                                baseline=f"IS-MPC adaptive footsteps before this work ({PREVIOUS_COMMIT})" if prev else "",

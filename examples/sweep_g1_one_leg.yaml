@@ -2,7 +2,8 @@
 # A reduced version of the RoboCup one-leg thesis's hyperparameter study (its table 4.5): SAC learning rate x
 # gamma (3 x 2 = 6 cells, the network and batch of table 4.1), with episode length as the metric (the thesis's main
 # metric), one seed each, 200 000 agent steps per trial: 1.2 M agent steps, far beyond a 2-core budget (about 50
-# SAC steps/s per core here: ~7 core-hours); NOT run in this repository. Table 4.6's batch sizes are one more axis:
+# SAC steps/s per core here: ~7 core-hours; started in session 20, resumable with --resume). Table 4.6's batch
+# sizes are one more axis:
 # train.batch_size: [256, 512, 1028].
 #
 # The trials are RLlib SAC runs (the sweep command's backend): the SB3-only keys under `sac:` (gSDE, the

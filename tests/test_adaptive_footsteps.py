@@ -12,7 +12,7 @@ import pytest
 from leglab.errors import UsageError
 from leglab.systems.controllers.adaptive_is_mpc_problem import AdaptiveIsMpcProblem
 from leglab.systems.controllers.is_mpc import IsMpc, IsMpcConfig
-from leglab.systems.controllers.is_mpc_problem import IsMpcProblem, MpcStatus, StepTimingConfig
+from leglab.systems.controllers.is_mpc_problem import IsMpcProblem, MpcStatus, OsqpSettings, StepTimingConfig
 from leglab.systems.controllers.lip import lip_discrete_matrices
 from leglab.systems.planners.footstep_plan import LEFT, FootstepPlan
 from leglab.systems.planners.footstep_planner import FootstepPlannerConfig, plan_footsteps
@@ -303,3 +303,30 @@ def test_adaptive_footsteps_drive_an_exact_lip_through_a_turning_plan(tail):
             assert np.all(np.abs(-s * d[:, 0] + c * d[:, 1]) <= cfg.zmp_half_width + TOL)
         xx, xy = Ad @ xx + Bd * sol.zmp_velocity[0], Ad @ xy + Bd * sol.zmp_velocity[1]
     assert np.abs(chosen[:, :2] - plan.footsteps[:, :2]).max() < 0.03
+
+
+def test_osqp_scaling_off_solves_the_same_adaptive_qp():
+    """``osqp.scaling=0`` (no Ruiz equilibration, which OSQP redoes at every matrix update) reaches the solver and
+    gives the same closed loop on the exact LIP within OSQP's tolerance."""
+    plan = g1_plan([(2.0, 0.15, 0.0, 0.25)])
+    runs = {}
+    for scaling in (10, 0):
+        problem = AdaptiveIsMpcProblem(IsMpcConfig(h=0.66, footsteps="adaptive", osqp=OsqpSettings(scaling=scaling)))
+        assert problem._osqp_settings["scaling"] == scaling
+        cfg = problem.config
+        Ad, Bd = lip_discrete_matrices(problem.eta, cfg.dt)
+        mid = 0.5 * (plan.footsteps[0, :2] + plan.footsteps[1, :2])
+        xx, xy = np.array([mid[0], 0.0, mid[0]]), np.array([mid[1], 0.0, mid[1]])
+        warm, chosen, first, zmp = (None, None), None, None, []
+        for k in range(int(plan.t_end / cfg.dt)):
+            t = k * cfg.dt
+            sol = problem.solve(xx, xy, plan, t, *warm, chosen=chosen)
+            assert sol.status == MpcStatus.SOLVED
+            nxt = plan.first_unlanded(t + cfg.dt)
+            warm = problem.shifted_warm_start(sol.primal, sol.dual, 0 if first is None else nxt - first)
+            first, chosen = nxt, sol.footsteps
+            xx, xy = Ad @ xx + Bd * sol.zmp_velocity[0], Ad @ xy + Bd * sol.zmp_velocity[1]
+            zmp.append([xx[2], xy[2]])
+        runs[scaling] = (np.array(zmp), chosen)
+    assert np.abs(runs[10][0] - runs[0][0]).max() < 2e-3  # m, the ZMP trajectories
+    assert np.abs(runs[10][1][:, :2] - runs[0][1][:, :2]).max() < 2e-3  # m, the chosen footsteps

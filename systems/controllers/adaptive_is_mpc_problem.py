@@ -175,7 +175,8 @@ class AdaptiveIsMpcProblem:
         o = self.config.osqp
         self._osqp_settings = dict(verbose=False, eps_abs=o.eps_abs, eps_rel=o.eps_rel, max_iter=int(o.max_iter),
                                    polishing=bool(o.polishing), adaptive_rho=bool(o.adaptive_rho), rho=o.rho,
-                                   check_termination=int(o.check_termination), warm_starting=True)
+                                   check_termination=int(o.check_termination), scaling=int(o.scaling),
+                                   warm_starting=True)
         self._osqp = PersistentOsqp(*(a.copy() for a in self._osqp_setup_args), **self._osqp_settings)
 
     def reset_solver(self) -> None:
