@@ -196,3 +196,14 @@ def standing_positions(handles: Go2Handles, joint_angles: np.ndarray, *, ground_
     lowest = min(plant.EvalBodyPoseInWorld(context, f).multiply(FOOT_CENTER_F)[2] for f in handles.feet)
     plant.SetFreeBodyPose(context, handles.base, RigidTransform([0.0, 0.0, ground_z - lowest + FOOT_RADIUS]))
     return plant.GetPositions(context).copy()
+
+
+def tilted_with_ground(handles: Go2Handles, q: np.ndarray, X_WG: RigidTransform) -> np.ndarray:
+    """Plant q of a pose on level ground at z = 0 (e.g. `standing_positions`) moved rigidly by X_WG, the pose of a
+    ground plane (surface z_G = 0): the same stance on that plane, every foot where it was relative to the ground."""
+    plant = handles.plant
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, np.asarray(q, float))
+    X_WB = plant.EvalBodyPoseInWorld(context, handles.base)
+    plant.SetFreeBodyPose(context, handles.base, X_WG.multiply(X_WB))
+    return plant.GetPositions(context).copy()

@@ -240,6 +240,33 @@ def test_terrain_from_boxes_and_per_episode_slopes():
     assert len(e_steps.handles.plant.GetCollisionGeometriesForBody(world)) == 8
 
 
+@pytest.mark.parametrize("start", ["drop", "standing"])
+def test_slope_episode_starts_dropped_level_or_standing_on_the_plane(start):
+    """``slope_start``: ``drop`` lifts the level base until every foot clears the tilted plane (0-9 cm up);
+    ``standing`` tilts the standing pose with the plane: every foot sphere on it, the base's up axis its normal."""
+    from leglab.models.go2 import FOOT_CENTER_F, FOOT_RADIUS
+    from leglab.models.terrain import ground_pose_in_context
+    from leglab.training.tasks.go2 import Go2TerrainConfig
+
+    e = make_env(_config(terrain=Go2TerrainConfig(kind="slope", slope_deg=[10.0, 10.0], slope_start=start)))
+    e.reset(seed=3)
+    plant, go2 = e.handles.plant, e.handles.go2
+    pc = e.handles.plant_context(e.context)
+    X_GW = ground_pose_in_context(plant, pc).inverse()
+    heights = [X_GW.multiply(plant.EvalBodyPoseInWorld(pc, f).multiply(FOOT_CENTER_F))[2] - FOOT_RADIUS
+               for f in go2.feet]  # m, each foot sphere above the plane
+    up_B = plant.EvalBodyPoseInWorld(pc, go2.base).rotation().matrix()[:, 2]
+    normal = ground_pose_in_context(plant, pc).rotation().matrix()[:, 2]
+    tilt_to_plane = np.degrees(np.arccos(np.clip(up_B @ normal, -1, 1)))
+    if start == "standing":
+        assert min(heights) == pytest.approx(0.0, abs=1e-6)
+        assert max(heights) < 0.03  # the joint noise of the start pose (as on flat ground)
+        assert tilt_to_plane < 1e-6
+    else:
+        assert min(heights) > 0.005 and max(heights) > 0.05  # the downhill feet start far above the plane
+        assert tilt_to_plane == pytest.approx(10.0, abs=0.1)  # the base is level
+
+
 def test_mixed_terrain_draws_flat_slope_or_the_stairs_per_episode():
     """A mixed terrain's stairs stand 60 m away; a steps episode starts there, flat and slope ones at the origin,
     in every order (a steps episode after a slope one, and the reverse)."""

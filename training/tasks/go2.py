@@ -46,8 +46,8 @@ import gymnasium as gym
 from leglab.config import Check, resolve_annotations, validate_config
 from leglab.diagrams.go2 import Go2LocomotionConfig, Go2LocomotionHandles, StationaryPolicy, make_go2_locomotion
 from leglab.errors import UsageError
-from leglab.models.go2 import TerrainBox, standing_positions
-from leglab.models.terrain import set_ground_pose
+from leglab.models.go2 import TerrainBox, standing_positions, tilted_with_ground
+from leglab.models.terrain import ground_pose_in_context, set_ground_pose
 from leglab.systems.autonomy.recovery_sequence import FOLDED_POSE
 from leglab.systems.disturbances.scheduled_push import Push
 from leglab.systems.quadruped.height_scan import HeightScanConfig
@@ -156,6 +156,8 @@ class Go2RandomizationConfig:
 
 
 TERRAINS = ("flat", "slope", "steps", "obstacles", "mixed")
+SLOPE_STARTS = ("drop", "standing")
+"""``Go2TerrainConfig.slope_start``'s choices."""
 MIXED_TERRAINS = ("flat", "slope", "steps")
 """What a ``mixed`` terrain draws from per episode."""
 
@@ -176,6 +178,11 @@ class Go2TerrainConfig:
     moves between episodes: the boxes stay welded to the world."""
     slope_deg: list[float] = field(default_factory=lambda: [0.0, 10.0])
     """Range of the slope magnitude, deg (slope: uphill direction random per episode)."""
+    slope_start: str = "drop"
+    """How a slope episode starts: ``drop``, the standing pose with the base level, lifted until every foot clears
+    the tilted plane and dropped onto it (up to about 9 cm for the downhill feet at 10 deg; every run and table
+    before this option), or ``standing``, the standing pose tilted with the plane, every foot on it, as a robot
+    that has walked onto the slope (legged_gym starts its robots on the flat top of its slope pyramids)."""
     step_height_m: float = 0.05
     """Riser of each stair step, or the largest obstacle height, m."""
     step_depth_m: float = 0.3
@@ -194,6 +201,7 @@ class Go2TerrainConfig:
         if len(self.mixed_steps_at_m) != 2 or not 45.0 <= float(np.hypot(*self.mixed_steps_at_m)) <= 1000.0:
             check.fail("mixed_steps_at_m", f"{self.mixed_steps_at_m!r}: x, y at 45-1000 m from the origin")
         check.range("slope_deg", 0.0, 30.0)
+        check.choice("slope_start", SLOPE_STARTS)
         check.range("step_height_m", 0.0, 0.3)
         check.range("step_depth_m", 0.05, 2.0)
         check.range("steps", 1, 50)
@@ -434,7 +442,9 @@ class Go2Task:
         h.reset_followed_command(context)
         # initial state
         q = self._initial_positions(rng)
-        if "slope_rad" in draw:  # clear the tilted plane under every foot (feet within 0.3 m of the base origin)
+        if "slope_rad" in draw and t.slope_start == "standing":  # the pose on flat ground, tilted with the plane
+            q = tilted_with_ground(go2, q, ground_pose_in_context(plant, pc))
+        elif "slope_rad" in draw:  # clear the tilted plane under every foot (feet within 0.3 m of the base origin)
             q[6] += 0.3 * np.tan(draw["slope_rad"]) + 0.01
         if t.kind == "mixed" and kind == "steps":  # the stairs of a mixed terrain are away from the origin
             q[4:6] += np.asarray(t.mixed_steps_at_m, float)
