@@ -101,7 +101,8 @@ class TrainConfig:
     """With init_from: this run's observation is the init policy's with entries appended (e.g. privileged critic
     inputs such as a Go2's ``env.critic_heights``). Every network input layer gets zero weights for the new entries,
     so policy and value start exactly as the init's; the VecNormalize statistics get mean 0 and variance 1 for them,
-    and their shared count is capped at 1e4 so that the new entries' statistics settle within about 1e4 steps."""
+    and their shared count is capped at 1e4 so that the new entries' statistics settle within about 1e4 steps. An init
+    with this run's observation (e.g. a padded run, started from its own config) is a plain init."""
     net_arch: list[int] = field(default_factory=lambda: [64, 64])
     """Hidden layer sizes of actor and critic."""
     learning_rate: float = 1e-3

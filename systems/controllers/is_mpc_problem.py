@@ -48,7 +48,7 @@ class OsqpSettings:
     """Check termination every this many iterations."""
     scaling: int = 10
     """Ruiz equilibration iterations (OSQP's default, 10; 0 = off). OSQP redoes them at every matrix update: with
-    adaptive footsteps, whose matrices change every tick, that is about 0.17 of the 0.26 ms update (the numeric
+    adaptive footsteps, whose matrices change every tick, that is about 0.17 of the 0.27 ms update (the numeric
     refactorization is the rest); `leglab bench walking` times the adaptive tick with 0."""
 
     def validate(self, check: Check) -> None:
