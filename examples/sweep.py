@@ -1,5 +1,6 @@
 """`leglab sweep TASK --grid FILE.yaml`: a grid or random search on Ray Tune over algorithms, config overrides
-and seeds, each trial an RLlib run of the task with a budget in agent steps.
+and seeds, each trial a training run of the task with a budget in agent steps: an RLlib run (``backend: rllib``,
+the default) or a ``leglab train TASK`` run with SB3 (``backend: sb3``).
 
     leglab sweep cartpole --grid examples/sweep_cartpole.yaml --out runs/sweep_cartpole
     leglab sweep cartpole --grid examples/sweep_cartpole.yaml --out runs/sweep_cartpole --resume   # after Ctrl-C
@@ -10,7 +11,10 @@ seed. Grid search takes every combination of the ``grid`` values; random search 
 from ``random`` (drawn up front from ``sample_seed``, so a resumed sweep has the same cells). Every trial builds
 the task's config as ``leglab train TASK --backend rllib`` does (the same dataclass, env id and reward) and
 trains until ``budget_steps`` agent steps, reporting each RLlib iteration to Tune and checkpointing every
-``checkpoint_every_iterations`` (a resumed trial continues from its checkpoint).
+``checkpoint_every_iterations`` (a resumed trial continues from its checkpoint). With ``backend: sb3`` a trial
+runs ``leglab train TASK`` in a subprocess (the train verb's own config, callbacks and checkpoints, in the trial's
+folder ``sb3/``; a resumed trial passes it ``--resume``) and reports the metric from the run's TensorBoard scalars
+every ``report_every_sec``.
 
 Output (``--out``): ``tune/`` (Tune's experiment, what --resume restores), ``results.md`` and ``results.csv``
 (one row per cell: final metric mean and std over seeds), ``learning_curves.png`` (metric against agent steps,
@@ -26,6 +30,7 @@ import importlib
 import itertools
 import json
 import os
+import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass, field
@@ -37,9 +42,11 @@ import yaml
 from leglab.config import Check, load_config
 from leglab.errors import UsageError
 from leglab.registry import TASKS
-from leglab.training import rllib_runner
+from leglab.training import checkpoints, rllib_runner
 
 SEARCHES = ("grid", "random")
+BACKENDS = ("rllib", "sb3")
+SB3_ALGOS = ("ppo", "sac", "td3", "ddpg")
 RANDOM_KINDS = ("uniform", "loguniform", "randint", "choice")
 REPORTED_TRAIN_METRICS = ("train/policy_loss", "train/vf_loss", "train/entropy", "train/qf_loss", "train/alpha_loss")
 """Learner metrics a trial reports to Tune besides rollout/* (the rest stay in RLlib)."""
@@ -76,8 +83,11 @@ class SweepConfig:
 
     search: str = "grid"
     """grid (every combination of ``grid``) or random (``num_samples`` draws from ``random``)."""
+    backend: str = "rllib"
+    """What trains a trial: rllib (an RLlib run inside the Tune trial: ppo, sac) or sb3 (the Tune trial runs
+    ``leglab train TASK`` with SB3, as the train verb does, task-specific SB3 keys included: ppo, sac, td3, ddpg)."""
     algorithms: list[str] = field(default_factory=lambda: ["ppo"])
-    """train.algo of the cells (RLlib: ppo, sac); crossed with the grid / the random draws."""
+    """train.algo of the cells (see ``backend``); crossed with the grid / the random draws."""
     seeds: list[int] = field(default_factory=lambda: [0])
     """train.seed values: every cell runs once per seed; the table gives mean and std over them."""
     budget_steps: int = 10_000
@@ -102,10 +112,13 @@ class SweepConfig:
     max_concurrent_trials: int = 0
     """Trials at once (0: as many as the cluster's CPUs allow)."""
     checkpoint_every_iterations: int = 5
-    """A trial checkpoints every this many RLlib iterations, and at its end."""
+    """rllib: a trial checkpoints every this many RLlib iterations, and at its end (sb3: the run's own
+    ``train.checkpoint_every`` and ``train.keep_checkpoints``)."""
     keep_checkpoints: int = 2
-    """Newest checkpoints kept per trial (Tune keeps every one otherwise: an off-policy trial's replay buffer
-    makes each tens of MB)."""
+    """rllib: newest checkpoints kept per trial (Tune keeps every one otherwise: an off-policy trial's replay
+    buffer makes each tens of MB)."""
+    report_every_sec: float = 30.0
+    """sb3: how often a trial reads its run's TensorBoard metric and reports it to Tune, s."""
 
     def validate(self, check: Check) -> None:
         check.choice("search", SEARCHES)
@@ -116,12 +129,15 @@ class SweepConfig:
         check.range("max_concurrent_trials", 0, None)
         check.range("checkpoint_every_iterations", 1, None)
         check.range("keep_checkpoints", 1, None)
+        check.range("report_every_sec", 0.1, None)
+        check.choice("backend", BACKENDS)
+        allowed = SB3_ALGOS if self.backend == "sb3" else rllib_runner.RLLIB_ALGOS
         if not self.algorithms:
-            check.fail("algorithms", f"needs one or more of {', '.join(rllib_runner.RLLIB_ALGOS)}")
+            check.fail("algorithms", f"needs one or more of {', '.join(allowed)}")
         for algo in self.algorithms:
-            if algo not in rllib_runner.RLLIB_ALGOS:
-                check.fail("algorithms", f"{algo!r} is not trained by RLlib here; allowed: "
-                                         f"{', '.join(rllib_runner.RLLIB_ALGOS)}")
+            if algo not in allowed:
+                check.fail("algorithms", f"{algo!r} is not trained by the {self.backend} backend here; allowed: "
+                                         f"{', '.join(allowed)}")
         if not self.seeds:
             check.fail("seeds", "needs one or more seeds")
         if self.search == "grid" and self.random:
@@ -195,6 +211,9 @@ def run_trial(params: dict) -> None:
     rllib_runner.quiet_rllib_logs()
     sweep = SweepConfig(**params["sweep"]) if isinstance(params["sweep"], dict) else params["sweep"]
     cell = Cell(params["cell"]["algo"], tuple(params["cell"]["sets"]))
+    if sweep.backend == "sb3":
+        _run_sb3_trial(params["task"], cell, int(params["seed"]), sweep, params.get("base_config"))
+        return
     config = trial_config(params["task"], cell, int(params["seed"]), sweep, params.get("base_config"))
     module = task_module(params["task"])
     cluster = rllib_runner.ClusterConfig(workers=sweep.workers, envs_per_worker=sweep.envs_per_worker)
@@ -231,6 +250,69 @@ def run_trial(params: dict) -> None:
         algo.stop()
 
 
+_CLI = "import sys; from leglab.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def _run_sb3_trial(task: str, cell: Cell, seed: int, sweep: SweepConfig, base_config: str | None) -> None:
+    """``backend: sb3``: one ``leglab train TASK`` run in a subprocess, in the trial's folder ``sb3/`` (resumed from
+    its newest checkpoint when the trial restarts), its TensorBoard ``sweep.metric`` reported to Tune as it grows."""
+    from ray import tune
+
+    trial_dir = tune.get_context().get_trial_dir()
+    folder = os.path.join(trial_dir, "sb3")
+    sets = list(sweep.sets) + list(cell.sets) + [f"train.algo={cell.algo}", f"train.seed={seed}",
+                                                 f"train.total_steps={sweep.budget_steps}"]
+    argv = [sys.executable, "-c", _CLI, "train", task] + (["--config", base_config] if base_config else [])
+    argv += [a for s in sets for a in ("--set", s)] + ["--out", folder, "--no-progress"]
+    if checkpoints.latest(folder) is not None:
+        argv.append("--resume")
+    log_path = os.path.join(trial_dir, "sb3_train.log")
+    reported = -1.0
+    with open(log_path, "a") as log:
+        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            done = False
+            while not done:
+                try:
+                    proc.wait(timeout=sweep.report_every_sec)
+                    done = True
+                except subprocess.TimeoutExpired:
+                    pass
+                for steps, value in tensorboard_scalars(os.path.join(folder, "tb"), sweep.metric):
+                    if steps > reported:
+                        tune.report({sweep.metric: value, STEPS_KEY: float(steps)})
+                        reported = steps
+        finally:
+            if proc.poll() is None:
+                proc.terminate()
+                proc.wait()
+    if proc.returncode != 0:
+        raise RuntimeError(f"leglab train {task} exited with {proc.returncode}; its output: {log_path}")
+    final = checkpoints.latest(folder)
+    points = tensorboard_scalars(os.path.join(folder, "tb"), sweep.metric)
+    if final is not None and points and final.timesteps > reported:  # the budget reached, with the last value
+        tune.report({sweep.metric: points[-1][1], STEPS_KEY: float(final.timesteps)})
+
+
+def tensorboard_scalars(tb_dir: str, tag: str) -> list[tuple[float, float]]:
+    """(step, value) of scalar ``tag`` in every TensorBoard run below ``tb_dir`` (SB3 writes ``run_1``, ``run_2``
+    ... as a run resumes), sorted by step; a step written twice keeps the later run's value."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    points: dict[float, float] = {}
+    if not os.path.isdir(tb_dir):
+        return []
+    runs = sorted((root for root, _, files in os.walk(tb_dir) if any(f.startswith("events.out") for f in files)),
+                  key=lambda r: (len(r), r))
+    for root in runs:
+        acc = EventAccumulator(root, size_guidance={"scalars": 0})
+        acc.Reload()
+        if tag in acc.Tags().get("scalars", []):
+            for event in acc.Scalars(tag):
+                points[float(event.step)] = float(event.value)
+    return sorted(points.items())
+
+
 # --- results --------------------------------------------------------------------------------------------
 @dataclass
 class CellResult:
@@ -264,7 +346,8 @@ def collect(result_grid, metric: str) -> list[CellResult]:
         entry = by_cell.setdefault(cell, CellResult(cell, {}, {}))
         frame = result.metrics_dataframe
         if frame is not None and metric in frame and STEPS_KEY in frame:
-            rows = frame[[STEPS_KEY, metric]].dropna()
+            # a restarted sb3 trial reports its run's earlier points again: one row per step, the last
+            rows = frame[[STEPS_KEY, metric]].dropna().drop_duplicates(STEPS_KEY, keep="last").sort_values(STEPS_KEY)
             entry.curves[seed] = (rows[STEPS_KEY].to_numpy(float), rows[metric].to_numpy(float))
             entry.finals[seed] = float(rows[metric].iloc[-1]) if len(rows) else float("nan")
         else:
@@ -388,7 +471,11 @@ def sweep(task: str, config: SweepConfig, out: str, *, base_config: str | None =
     if not resume and os.path.isdir(experiment):
         raise UsageError(f"--out {out!r} already holds a sweep; pass --resume to continue it, or another --out")
     os.makedirs(out, exist_ok=True)
-    bundles = [{"CPU": 1.0}] + [{"CPU": 1.0}] * config.workers
+    if config.backend == "sb3":  # the train verb's process and its SubprocVecEnv workers (train.envs > 1)
+        envs = trial_config(task, cells[0], seed, config, base_config).train.envs
+        bundles = [{"CPU": float(envs if envs > 1 else 1)}]
+    else:
+        bundles = [{"CPU": 1.0}] + [{"CPU": 1.0}] * config.workers
     trainable = tune.with_resources(run_trial, tune.PlacementGroupFactory(bundles))
     started = rllib_runner.init_ray(rllib_runner.ClusterConfig(address=address, workers=0))
     try:
@@ -427,7 +514,7 @@ def sweep(task: str, config: SweepConfig, out: str, *, base_config: str | None =
 
 
 def main(argv: Sequence[str]) -> int:
-    parser = _Parser(prog="leglab sweep", description="Grid or random search on Ray Tune (RLlib trials).")
+    parser = _Parser(prog="leglab sweep", description="Grid or random search on Ray Tune (RLlib or SB3 trials).")
     add_sweep_arguments(parser)
     args = parser.parse_args(argv)
     task_module(args.task)

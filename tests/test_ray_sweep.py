@@ -54,3 +54,49 @@ def test_two_by_two_cartpole_sweep_table_has_every_cell(tmp_path, capsys):
         assert [r["cell"] for r in csv.DictReader(f)] == cells
     assert cli.main(argv) == 2, "a second sweep into the same --out needs --resume"
     assert "already holds a sweep" in capsys.readouterr().err
+
+
+SB3_GRID = """\
+backend: sb3
+algorithms: [ppo]
+seeds: [0]
+budget_steps: 512
+sets: [train.n_steps=128, train.batch_size=64, train.n_epochs=1, train.checkpoint_every=256]
+grid:
+  train.learning_rate: [0.001, 0.0003]
+report_every_sec: 1.0
+"""
+
+
+@pytest.mark.slow
+def test_sb3_backend_trials_are_train_verb_runs_with_their_metric(tmp_path, capsys):
+    """``backend: sb3``: each trial is a ``leglab train cartpole`` run (SB3 checkpoints and final.zip in the trial's
+    folder), its TensorBoard metric reported to Tune up to the budget; a second sweep on it resumes nothing."""
+    from leglab.training import checkpoints
+
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(SB3_GRID)
+    out = tmp_path / "sweep"
+    argv = ["sweep", "cartpole", "--grid", str(grid), "--out", str(out), "--verbose", "0"]
+    assert cli.main(argv) == 0
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["cell"] for r in rows] == ["ppo train.learning_rate=0.001", "ppo train.learning_rate=0.0003"]
+    assert all(r["rollout/ep_rew_mean mean"] not in ("", "nan") for r in rows)
+    trials = sorted(d for d in (out / "tune").iterdir() if d.is_dir())
+    assert len(trials) == 2
+    for d in trials:
+        assert (d / "sb3" / "final.zip").is_file()
+        assert checkpoints.latest(str(d / "sb3")).timesteps >= 512
+        assert "learning_rate: 0.001" in (d / "sb3" / "config.yaml").read_text() or \
+            "learning_rate: 0.0003" in (d / "sb3" / "config.yaml").read_text()
+    capsys.readouterr()
+    assert cli.main(argv + ["--resume"]) == 0
+
+
+def test_sb3_backend_rejects_an_algorithm_it_does_not_train(tmp_path, capsys):
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(SB3_GRID.replace("algorithms: [ppo]", "algorithms: [impala]"))
+    assert cli.main(["sweep", "cartpole", "--grid", str(grid), "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert "'impala'" in err and "ppo, sac, td3, ddpg" in err
