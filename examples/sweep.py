@@ -12,8 +12,8 @@ from ``random`` (drawn up front from ``sample_seed``, so a resumed sweep has the
 the task's config as ``leglab train TASK --backend rllib`` does (the same dataclass, env id and reward) and
 trains until ``budget_steps`` agent steps, reporting each RLlib iteration to Tune and checkpointing every
 ``checkpoint_every_iterations`` (a resumed trial continues from its checkpoint). With ``backend: sb3`` a trial
-runs ``leglab train TASK`` in a subprocess (the train verb's own config, callbacks and checkpoints, in the trial's
-folder ``sb3/``; a resumed trial passes it ``--resume``) and reports the metric from the run's TensorBoard scalars
+runs ``leglab train TASK`` in a subprocess (the train verb's own config, callbacks and checkpoints, in
+``sb3_runs/<trial>`` of ``--out``; a resumed trial passes it ``--resume``) and reports the metric from the run's TensorBoard scalars
 every ``report_every_sec``.
 
 Output (``--out``): ``tune/`` (Tune's experiment, what --resume restores), ``results.md`` and ``results.csv``
@@ -46,6 +46,8 @@ from leglab.training import checkpoints, rllib_runner
 
 SEARCHES = ("grid", "random")
 BACKENDS = ("rllib", "sb3")
+SB3_RUNS = "sb3_runs"
+"""Folder of a sweep's ``backend: sb3`` runs, one per trial, named by the Tune trial."""
 SB3_ALGOS = ("ppo", "sac", "td3", "ddpg")
 RANDOM_KINDS = ("uniform", "loguniform", "randint", "choice")
 REPORTED_TRAIN_METRICS = ("train/policy_loss", "train/vf_loss", "train/entropy", "train/qf_loss", "train/alpha_loss")
@@ -212,7 +214,7 @@ def run_trial(params: dict) -> None:
     sweep = SweepConfig(**params["sweep"]) if isinstance(params["sweep"], dict) else params["sweep"]
     cell = Cell(params["cell"]["algo"], tuple(params["cell"]["sets"]))
     if sweep.backend == "sb3":
-        _run_sb3_trial(params["task"], cell, int(params["seed"]), sweep, params.get("base_config"))
+        _run_sb3_trial(params["task"], cell, int(params["seed"]), sweep, params.get("base_config"), params["out"])
         return
     config = trial_config(params["task"], cell, int(params["seed"]), sweep, params.get("base_config"))
     module = task_module(params["task"])
@@ -253,20 +255,22 @@ def run_trial(params: dict) -> None:
 _CLI = "import sys; from leglab.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
-def _run_sb3_trial(task: str, cell: Cell, seed: int, sweep: SweepConfig, base_config: str | None) -> None:
-    """``backend: sb3``: one ``leglab train TASK`` run in a subprocess, in the trial's folder ``sb3/`` (resumed from
-    its newest checkpoint when the trial restarts), its TensorBoard ``sweep.metric`` reported to Tune as it grows."""
+def _run_sb3_trial(task: str, cell: Cell, seed: int, sweep: SweepConfig, base_config: str | None, out: str) -> None:
+    """``backend: sb3``: one ``leglab train TASK`` run in a subprocess, in ``out/sb3_runs/<trial name>`` (resumed
+    from its newest checkpoint when the trial restarts), its TensorBoard ``sweep.metric`` reported to Tune as it
+    grows. The run's folder is the sweep's, not Tune's trial folder: Tune stages that one in a Ray session's temporary
+    directory and copies it to the sweep, so a run there would not outlive its Ray session."""
     from ray import tune
 
-    trial_dir = tune.get_context().get_trial_dir()
-    folder = os.path.join(trial_dir, "sb3")
+    folder = os.path.join(out, SB3_RUNS, tune.get_context().get_trial_name())
     sets = list(sweep.sets) + list(cell.sets) + [f"train.algo={cell.algo}", f"train.seed={seed}",
                                                  f"train.total_steps={sweep.budget_steps}"]
     argv = [sys.executable, "-c", _CLI, "train", task] + (["--config", base_config] if base_config else [])
     argv += [a for s in sets for a in ("--set", s)] + ["--out", folder, "--no-progress"]
     if checkpoints.latest(folder) is not None:
         argv.append("--resume")
-    log_path = os.path.join(trial_dir, "sb3_train.log")
+    os.makedirs(folder, exist_ok=True)
+    log_path = os.path.join(folder, "train.log")
     reported = -1.0
     with open(log_path, "a") as log:
         proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
@@ -482,7 +486,7 @@ def sweep(task: str, config: SweepConfig, out: str, *, base_config: str | None =
         if resume:
             tuner = tune.Tuner.restore(experiment, trainable=trainable, resume_unfinished=True, resume_errored=True)
         else:
-            space = {"task": task, "sweep": dataclasses.asdict(config), "base_config": base_config,
+            space = {"task": task, "sweep": dataclasses.asdict(config), "base_config": base_config, "out": out,
                      "cell": tune.grid_search([{"algo": c.algo, "sets": list(c.sets)} for c in cells]),
                      "seed": tune.grid_search(list(config.seeds))}
             tuner = tune.Tuner(trainable, param_space=space,

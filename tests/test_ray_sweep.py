@@ -71,7 +71,8 @@ report_every_sec: 1.0
 @pytest.mark.slow
 def test_sb3_backend_trials_are_train_verb_runs_with_their_metric(tmp_path, capsys):
     """``backend: sb3``: each trial is a ``leglab train cartpole`` run (SB3 checkpoints and final.zip in the trial's
-    folder), its TensorBoard metric reported to Tune up to the budget; a second sweep on it resumes nothing."""
+    folder under --out), its TensorBoard metric reported to Tune up to the budget; --resume of the finished sweep
+    runs nothing."""
     from leglab.training import checkpoints
 
     grid = tmp_path / "grid.yaml"
@@ -83,13 +84,15 @@ def test_sb3_backend_trials_are_train_verb_runs_with_their_metric(tmp_path, caps
         rows = list(csv.DictReader(f))
     assert [r["cell"] for r in rows] == ["ppo train.learning_rate=0.001", "ppo train.learning_rate=0.0003"]
     assert all(r["rollout/ep_rew_mean mean"] not in ("", "nan") for r in rows)
-    trials = sorted(d for d in (out / "tune").iterdir() if d.is_dir())
-    assert len(trials) == 2
-    for d in trials:
-        assert (d / "sb3" / "final.zip").is_file()
-        assert checkpoints.latest(str(d / "sb3")).timesteps >= 512
-        assert "learning_rate: 0.001" in (d / "sb3" / "config.yaml").read_text() or \
-            "learning_rate: 0.0003" in (d / "sb3" / "config.yaml").read_text()
+    runs = sorted(d for d in (out / "sb3_runs").iterdir() if d.is_dir())
+    assert len(runs) == 2 and len([d for d in (out / "tune").iterdir() if d.is_dir()]) == 2
+    rates = set()
+    for d in runs:
+        assert (d / "final.zip").is_file() and (d / "train.log").is_file()
+        assert checkpoints.latest(str(d)).timesteps >= 512
+        rates |= {line.split(":")[1].strip() for line in (d / "config.yaml").read_text().splitlines()
+                  if line.strip().startswith("learning_rate:")}
+    assert rates == {"0.001", "0.0003"}, "each trial trained its own cell"
     capsys.readouterr()
     assert cli.main(argv + ["--resume"]) == 0
 
