@@ -273,7 +273,7 @@ def _run_sb3_trial(task: str, cell: Cell, seed: int, sweep: SweepConfig, base_co
     log_path = os.path.join(folder, "train.log")
     reported = -1.0
     with open(log_path, "a") as log:
-        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
         try:
             done = False
             while not done:
@@ -296,6 +296,18 @@ def _run_sb3_trial(task: str, cell: Cell, seed: int, sweep: SweepConfig, base_co
     points = tensorboard_scalars(os.path.join(folder, "tb"), sweep.metric)
     if final is not None and points and final.timesteps > reported:  # the budget reached, with the last value
         tune.report({sweep.metric: points[-1][1], STEPS_KEY: float(final.timesteps)})
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: on Linux it gets SIGTERM when the thread that started it dies (a Tune trial
+    stopped by killing its actor leaves no run behind to write into the folder its restart resumes from)."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 def tensorboard_scalars(tb_dir: str, tag: str) -> list[tuple[float, float]]:

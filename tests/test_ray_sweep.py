@@ -103,3 +103,21 @@ def test_sb3_backend_rejects_an_algorithm_it_does_not_train(tmp_path, capsys):
     assert cli.main(["sweep", "cartpole", "--grid", str(grid), "--out", str(tmp_path / "s")]) == 2
     err = capsys.readouterr().err
     assert "'impala'" in err and "ppo, sac, td3, ddpg" in err
+
+
+def test_tensorboard_scalars_merge_the_runs_of_a_resumed_training(tmp_path):
+    """SB3 writes run_1, run_2 ... as a run resumes from a checkpoint: the steps after the checkpoint are written
+    twice, and the later run's values are the ones kept."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from leglab.examples.sweep import tensorboard_scalars
+
+    for run, steps in (("run_1", (100, 200, 300)), ("run_2", (200, 400))):
+        writer = SummaryWriter(str(tmp_path / "tb" / run))
+        for step in steps:
+            writer.add_scalar("rollout/ep_len_mean", step / 10 + (1000 if run == "run_2" else 0), step)
+            writer.add_scalar("train/other", 0.0, step)
+        writer.close()
+    points = tensorboard_scalars(str(tmp_path / "tb"), "rollout/ep_len_mean")
+    assert points == [(100.0, 10.0), (200.0, 1020.0), (300.0, 30.0), (400.0, 1040.0)]
+    assert tensorboard_scalars(str(tmp_path / "missing"), "rollout/ep_len_mean") == []
