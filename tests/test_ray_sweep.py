@@ -24,15 +24,20 @@ keep_checkpoints: 1
 """
 
 
-@pytest.mark.slow
-def test_two_by_two_cartpole_sweep_table_has_every_cell(tmp_path, capsys):
+def run_cartpole_sweep(tmp_path, grid_text: str):
+    """(out, argv, rows of results.csv) of ``leglab sweep cartpole`` on ``grid_text``, which must succeed."""
     grid = tmp_path / "grid.yaml"
-    grid.write_text(GRID)
+    grid.write_text(grid_text)
     out = tmp_path / "sweep"
     argv = ["sweep", "cartpole", "--grid", str(grid), "--out", str(out), "--verbose", "0"]
     assert cli.main(argv) == 0
     with open(out / "results.csv") as f:
-        rows = list(csv.DictReader(f))
+        return out, argv, list(csv.DictReader(f))
+
+
+@pytest.mark.slow
+def test_two_by_two_cartpole_sweep_table_has_every_cell(tmp_path, capsys):
+    out, argv, rows = run_cartpole_sweep(tmp_path, GRID)
     cells = [r["cell"] for r in rows]
     # Drake's YAML loader gives the grid keys in alphabetical order; the values keep the file's order.
     assert cells == [f"ppo train.gamma={g} train.learning_rate={lr}" for g in ("0.95", "0.99")
@@ -75,13 +80,7 @@ def test_sb3_backend_trials_are_train_verb_runs_with_their_metric(tmp_path, caps
     runs nothing."""
     from leglab.training import checkpoints
 
-    grid = tmp_path / "grid.yaml"
-    grid.write_text(SB3_GRID)
-    out = tmp_path / "sweep"
-    argv = ["sweep", "cartpole", "--grid", str(grid), "--out", str(out), "--verbose", "0"]
-    assert cli.main(argv) == 0
-    with open(out / "results.csv") as f:
-        rows = list(csv.DictReader(f))
+    out, argv, rows = run_cartpole_sweep(tmp_path, SB3_GRID)
     assert [r["cell"] for r in rows] == ["ppo train.learning_rate=0.001", "ppo train.learning_rate=0.0003"]
     assert all(r["rollout/ep_rew_mean mean"] not in ("", "nan") for r in rows)
     runs = sorted(d for d in (out / "sb3_runs").iterdir() if d.is_dir())
