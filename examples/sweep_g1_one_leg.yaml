@@ -8,8 +8,8 @@
 # The trials are SB3 runs, as the thesis trained (backend: sb3: each Tune trial runs `leglab train g1-one-leg` with
 # the cell's keys, so the task's `sac:` keys apply too). Measured in session 22 on the one-leg env, one core each:
 # SB3's SAC about 17 agent steps/s (43 on a faster day), RLlib's new-stack SAC about 2-3 (0.34 s per learner update
-# at one update per agent step): the RLlib trials of sessions 20-21 would have needed about 19 h each. At 17-43
-# steps/s a trial takes 1.3-3.3 h, the grid 4-10 h of both cores.
+# at one update per agent step): the RLlib trials of sessions 20-21 would have needed about 19 h each. SB3 trials,
+# two at a time on 2 cores: about 13 steps/s each, 4.3 h per trial, the grid about 13 h of both cores.
 # A curriculum set here works as in `leglab train` (SB3 advances its clock). Uncomment the curriculum sets to sweep
 # with QP-state starts.
 # The full thesis grid adds the reward multipliers of its table 4.4 (env.model.reward.foot_height: 5, 15, 20;
