@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import argparse
 import csv
+import ctypes
 import dataclasses
 import importlib
 import itertools
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -302,9 +304,6 @@ def _die_with_parent() -> None:
     """In the child, before exec: on Linux it gets SIGTERM when the thread that started it dies (a Tune trial
     stopped by killing its actor leaves no run behind to write into the folder its restart resumes from)."""
     try:
-        import ctypes
-        import signal
-
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
