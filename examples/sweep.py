@@ -200,9 +200,14 @@ def trial_config(task: str, cell: Cell, seed: int, sweep: SweepConfig, base_file
     resolve = getattr(module, "_resolve_hints", None)
     if resolve is not None:
         resolve()
-    sets = list(sweep.sets) + list(cell.sets) + [f"train.algo={cell.algo}", f"train.seed={seed}",
-                                                  f"train.total_steps={sweep.budget_steps}", "train.progress=false"]
-    return load_config(rllib_runner.task_config_class(module), base_file, sets)
+    return load_config(rllib_runner.task_config_class(module), base_file,
+                       trial_sets(cell, seed, sweep) + ["train.progress=false"])
+
+
+def trial_sets(cell: Cell, seed: int, sweep: SweepConfig) -> list[str]:
+    """The ``--set`` overrides of one trial: the sweep's, the cell's, its algorithm, seed and budget."""
+    return list(sweep.sets) + list(cell.sets) + [f"train.algo={cell.algo}", f"train.seed={seed}",
+                                                 f"train.total_steps={sweep.budget_steps}"]
 
 
 # --- the Tune trainable (runs in a Tune trial actor) ---------------------------------------------------
@@ -265,8 +270,7 @@ def _run_sb3_trial(task: str, cell: Cell, seed: int, sweep: SweepConfig, base_co
     from ray import tune
 
     folder = os.path.join(out, SB3_RUNS, tune.get_context().get_trial_name())
-    sets = list(sweep.sets) + list(cell.sets) + [f"train.algo={cell.algo}", f"train.seed={seed}",
-                                                 f"train.total_steps={sweep.budget_steps}"]
+    sets = trial_sets(cell, seed, sweep)
     argv = [sys.executable, "-c", _CLI, "train", task] + (["--config", base_config] if base_config else [])
     argv += [a for s in sets for a in ("--set", s)] + ["--out", folder, "--no-progress"]
     if checkpoints.latest(folder) is not None:
@@ -488,7 +492,7 @@ def sweep(task: str, config: SweepConfig, out: str, *, base_config: str | None =
     os.makedirs(out, exist_ok=True)
     if config.backend == "sb3":  # the train verb's process and its SubprocVecEnv workers (train.envs > 1)
         envs = trial_config(task, cells[0], seed, config, base_config).train.envs
-        bundles = [{"CPU": float(envs if envs > 1 else 1)}]
+        bundles = [{"CPU": float(max(envs, 1))}]
     else:
         bundles = [{"CPU": 1.0}] + [{"CPU": 1.0}] * config.workers
     trainable = tune.with_resources(run_trial, tune.PlacementGroupFactory(bundles))
