@@ -445,7 +445,7 @@ def load_sweep_config(path: str) -> SweepConfig:
     try:
         return load_config(SweepConfig, text_path)
     except UsageError as e:
-        raise UsageError(str(e).replace(text_path, path)) from None
+        raise UsageError(str(e).replace(f"--config {text_path}", f"--grid {path}").replace(text_path, path)) from None
     finally:
         os.unlink(text_path)
 

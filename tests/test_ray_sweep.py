@@ -120,3 +120,11 @@ def test_tensorboard_scalars_merge_the_runs_of_a_resumed_training(tmp_path):
     points = tensorboard_scalars(str(tmp_path / "tb"), "rollout/ep_len_mean")
     assert points == [(100.0, 10.0), (200.0, 1020.0), (300.0, 30.0), (400.0, 1040.0)]
     assert tensorboard_scalars(str(tmp_path / "missing"), "rollout/ep_len_mean") == []
+
+
+def test_an_unknown_key_in_the_grid_file_is_named_with_the_grid_file(tmp_path, capsys):
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(GRID + "planner: {}\n")
+    assert cli.main(["sweep", "cartpole", "--grid", str(grid), "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert f"--grid {grid}" in err and "'planner'" in err and "--config" not in err
