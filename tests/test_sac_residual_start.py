@@ -57,6 +57,6 @@ def test_actor_lr_scale_slows_the_actor_only():
         model = _sac(seed=2)
         actor0 = [p.detach().clone() for p in model.actor.parameters()]
         model.learn(200, callback=actor_schedule(0, scale))
-        moved[scale] = max(float((a - b).abs().max()) for a, b in zip(actor0, model.actor.parameters()))
+        moved[scale] = max(float((a - b.detach()).abs().max()) for a, b in zip(actor0, model.actor.parameters()))
         assert all(g["lr"] == model.lr_schedule(model._current_progress_remaining) for g in model.actor.optimizer.param_groups)
     assert moved[1e-3] < 0.01 * moved[1.0]  # Adam: each weight moves about lr per update
