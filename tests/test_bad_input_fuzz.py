@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 import zipfile
 
 import pytest
@@ -194,16 +195,32 @@ def test_negative_values_in_both_spellings(capsys):
         assert "slope_x_rad: -0.0523598775598298" in capsys.readouterr().out
 
 
+def wait_for_cpu_seconds(pid: int, seconds: float, timeout_sec: float = 300.0) -> None:
+    """Waits until process ``pid`` has used ``seconds`` of CPU time (user + system), at most ``timeout_sec`` of
+    wall time: how far a child got, whatever else loads the machine (a fixed sleep was too short on a loaded one)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    deadline = time.monotonic() + timeout_sec
+    while time.monotonic() < deadline:
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except FileNotFoundError:  # it ended
+            return
+        if (int(fields[11]) + int(fields[12])) / tick >= seconds:
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"process {pid} used less than {seconds} s of CPU in {timeout_sec} s")
+
+
 @pytest.mark.slow
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="reads a child's CPU time from /proc")
 def test_ctrl_c_exits_130_without_traceback(tmp_path):
     """SIGINT in the middle of a walk: exit code 130 (128 + SIGINT), one line, no traceback."""
     proc = subprocess.Popen([sys.executable, "-m", "leglab.cli", "run", "biped3", "--steps", "100000"],
                             stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=tmp_path,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # not the runner's
     try:
-        import time
-
-        time.sleep(15.0)  # past the imports (slow when the suite loads both cores): the walk is running
+        wait_for_cpu_seconds(proc.pid, 8.0)  # past the imports (about 5 s of CPU time with the set-up): walking
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=120)
     finally:
