@@ -244,10 +244,11 @@ def _load_yaml(cls: type[T], *, defaults: T, where: str, filename: str | None = 
         raise UsageError(f"{where}: {message}") from None
 
 
-def _load_file(cls: type[T], path: str, defaults: T) -> T:
+def _load_file(cls: type[T], path: str, defaults: T, label: str | None = None) -> T:
+    """``label`` names the file in errors (default ``--config PATH``)."""
     if not os.path.isfile(path):
         raise UsageError(f"--config {path!r}: no such file")
-    return _load_yaml(cls, filename=path, defaults=defaults, where=f"--config {path}")
+    return _load_yaml(cls, filename=path, defaults=defaults, where=label or f"--config {path}")
 
 
 def _file_keys(path: str) -> list[str]:
@@ -282,14 +283,16 @@ def _validate_naming_sources(config: Any, sources: list[tuple[str, list[str]]]) 
 
 
 def load_config(cls: type[T], file: str | None = None, sets: Sequence[str] = (), *, defaults: T | None = None,
-                validate: bool = True) -> T:
-    """Loads a config dataclass from defaults, an optional YAML file, and --set overrides; validated."""
+                validate: bool = True, file_label: str | None = None) -> T:
+    """Loads a config dataclass from defaults, an optional YAML file, and --set overrides; validated.
+    ``file_label`` names the file in errors (default ``--config FILE``)."""
     resolve_annotations(cls)
     config = defaults if defaults is not None else cls()
     sources: list[tuple[str, list[str]]] = []
     if file is not None:
-        config = _load_file(cls, file, config)
-        sources.append((f"--config {file}", _file_keys(file)))
+        label = file_label or f"--config {file}"
+        config = _load_file(cls, file, config, label)
+        sources.append((label, _file_keys(file)))
     for item in sets:  # one at a time, so that an error names its key
         key, tree = parse_set(cls, item)
         config = _load_yaml(cls, data=yaml.safe_dump(tree), defaults=config, where=f"--set {item}")

@@ -443,9 +443,9 @@ def load_sweep_config(path: str) -> SweepConfig:
         yaml.safe_dump(tree, f)
         text_path = f.name
     try:
-        return load_config(SweepConfig, text_path)
+        return load_config(SweepConfig, text_path, file_label=f"--grid {path}")
     except UsageError as e:
-        raise UsageError(str(e).replace(f"--config {text_path}", f"--grid {path}").replace(text_path, path)) from None
+        raise UsageError(str(e).replace(text_path, path)) from None
     finally:
         os.unlink(text_path)
 
