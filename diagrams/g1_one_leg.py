@@ -79,12 +79,19 @@ SHOULDER_JOINT_NAMES = ("shoulder_pitch", "shoulder_roll")
 
 
 # --- configs ---------------------------------------------------------------------------------------
+SOLE_NEAR_RIGID_THRESHOLD = 0.01
+"""SAP near-rigid threshold of both one-leg plants: stiff soles, so that a G1 with its CoM over one sole stands
+(with Drake's default, 1.0, the soles are soft enough to tip it over; see ``G1PlantConfig``). Before session 24
+the one-leg task ran with the default."""
+
+
 def _env_plant() -> G1PlantConfig:
-    return G1PlantConfig(variant="full", time_step=0.004, pd_kp=1000.0, pd_kd=20.0)
+    return G1PlantConfig(variant="full", time_step=0.004, pd_kp=1000.0, pd_kd=20.0,
+                         sap_near_rigid_threshold=SOLE_NEAR_RIGID_THRESHOLD)
 
 
 def _qp_plant() -> G1PlantConfig:
-    return G1PlantConfig(variant="full", time_step=0.002)
+    return G1PlantConfig(variant="full", time_step=0.002, sap_near_rigid_threshold=SOLE_NEAR_RIGID_THRESHOLD)
 
 
 def _random_pushes() -> ExternalForceConfig:

@@ -82,6 +82,13 @@ class G1PlantConfig:
     the plant's ``desired_state`` input must be connected (positions then velocities of the actuated joints)."""
     pd_kd: float = 0.0
     """Damping of the plant's implicit joint PD, N*m*s/rad."""
+    sap_near_rigid_threshold: float = 1.0
+    """SAP's near-rigid threshold (Drake's default 1.0): contacts stiffer than what SAP can resolve in about this
+    many time steps are regularized, which sets the sole's real stiffness. At 1.0 the 4 sole spheres are soft:
+    the standing G1 sinks 1-4 mm at a 2-4 ms step (14-45 kN/m per sphere), and on one foot their roll stiffness
+    (about 50-110 N m/rad) is below the toppling stiffness m g h (about 210 N m/rad), so a G1 whose joints are
+    locked with its CoM over one sole tips over within 2-3 s. At 0.01 the spheres keep their stiffness
+    (about 500 kN/m, under 0.1 mm sinkage) and that stance is statically stable, as on a rigid sole."""
 
     def validate(self, check: Check) -> None:
         check.choice("variant", URDF)
@@ -93,6 +100,7 @@ class G1PlantConfig:
         check.range("joint_damping", 0.0, 1e4)
         check.range("pd_kp", 0.0, 1e5)
         check.range("pd_kd", 0.0, 1e4)
+        check.range("sap_near_rigid_threshold", 0.0, 10.0)
         if (self.pd_kp > 0 or self.pd_kd > 0) and self.discrete_contact_approximation != "sap":
             check.fail("pd_kp", "the implicit PD (pd_kp, pd_kd > 0) needs discrete_contact_approximation='sap'")
 
@@ -125,7 +133,8 @@ def make_g1_plant(builder: DiagramBuilder, config: G1PlantConfig | None = None) 
     config = config or G1PlantConfig()
     validate_config(config)
     plant_config = MultibodyPlantConfig(time_step=config.time_step,
-                                        discrete_contact_approximation=config.discrete_contact_approximation)
+                                        discrete_contact_approximation=config.discrete_contact_approximation,
+                                        sap_near_rigid_threshold=config.sap_near_rigid_threshold)
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     model = add_g1(plant, config.variant)
     add_ground(plant, slope_x_rad=config.slope_x_rad, slope_y_rad=config.slope_y_rad, friction=config.ground_friction)

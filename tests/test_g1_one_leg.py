@@ -113,7 +113,9 @@ def test_env_spaces_rates_and_sensors(env):
     for _ in range(25):  # 0.5 s with zero velocity commands: the joints hold, the robot settles on both feet
         obs, *_, info = env.step(np.zeros(10))
     forces = env.diagram.GetOutputPort("sole_forces").Eval(env.context)
-    assert np.all(forces > 0) and forces.sum() == pytest.approx(WEIGHT_N, rel=0.05)  # 8 sensors carry the weight
+    assert forces.sum() == pytest.approx(WEIGHT_N, rel=0.05)  # the sole sensors carry the weight
+    # stiff soles (SOLE_NEAR_RIGID_THRESHOLD) and the reset's joint noise: a foot may rest on 3 of its 4 points
+    assert np.all(forces >= 0) and np.sum(forces[:4] > 1.0) >= 3 and np.sum(forces[4:] > 1.0) >= 3
     assert obs[5] == pytest.approx(9.81 / 19.62, abs=0.02)  # accelerometer: +g along the torso z axis, /2 g
     np.testing.assert_allclose(obs[-8:], 2 * forces / 330.0 - 1, atol=1e-6)
     f = info["features"]
