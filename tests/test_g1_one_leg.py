@@ -288,7 +288,7 @@ def test_curriculum_share_moves_linearly_over_the_anneal_steps():
 def test_reference_starts_take_the_qp_state_and_hold_its_torques():
     config = G1OneLegTaskEnvConfig(curriculum=OneLegCurriculumConfig(reference_share_start=1.0,
                                                                       reference_max_sec=4.0),
-                                   episode_time_sec=1.0)
+                                   episode_time_sec=5.0)
     env = make_env(config)
     ref = env.task.reference
     assert ref.times[0] == 0.0 and ref.times[-1] == pytest.approx(4.0) and len(ref.times) == 41
@@ -299,9 +299,12 @@ def test_reference_starts_take_the_qp_state_and_hold_its_torques():
     plant = env.handles.plant
     np.testing.assert_allclose(plant.GetPositions(plant.GetMyContextFromRoot(env.context)), ref.q[k])
     assert info["features"]["lift_foot_height"] == pytest.approx(0.05, abs=0.005)
-    for _ in range(10):  # 0.2 s of zero commands: the PD holds the QP's torques, the robot stays on one leg
+    # 4 s of zero commands: the PD holds the QP's torques and the stance is statically stable on the stiff soles
+    # (with SAP's default regularization the soles were soft and the robot tipped over at about 2.5 s)
+    for _ in range(200):
         obs, r, terminated, truncated, info = env.step(np.zeros(10))
-    assert not terminated and info["features"]["lift_contacts"] == 0
+        assert not (terminated or truncated)
+    assert info["features"]["com_in_support"] == 1 and info["features"]["lift_contacts"] == 0
     assert info["features"]["lift_foot_height"] == pytest.approx(0.05, abs=0.01)
     assert info["features"]["support_contacts"] == 4 and r > 2.0
     assert env.reset(seed=0)[0].tolist() == env.reset(seed=0)[0].tolist()  # seeded resets still repeat
