@@ -13,14 +13,15 @@ sb3 = pytest.importorskip("stable_baselines3")
 torch = pytest.importorskip("torch")
 
 
-def _sac(seed: int = 0):
+def _sac(seed: int = 0, use_sde: bool = False):
     torch.set_num_threads(1)
     return sb3.SAC("MlpPolicy", gym.make("Pendulum-v1"), learning_starts=0, batch_size=32, seed=seed, device="cpu",
-                   policy_kwargs=dict(net_arch=[32, 32]))
+                   policy_kwargs=dict(net_arch=[32, 32]), use_sde=use_sde)
 
 
-def test_zero_initial_action_gives_small_actions_around_zero():
-    model = _sac()
+@pytest.mark.parametrize("use_sde", [False, True])
+def test_zero_initial_action_gives_small_actions_around_zero(use_sde):
+    model = _sac(use_sde=use_sde)  # with gSDE the actor's mean is a Sequential (Linear, Hardtanh)
     obs = np.stack([model.observation_space.sample() for _ in range(64)])
     before = np.abs(model.predict(obs, deterministic=False)[0]).mean()
     zero_initial_action(model.actor, log_std_init=-3.0)

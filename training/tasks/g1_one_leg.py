@@ -368,9 +368,11 @@ def zero_initial_action(actor, log_std_init: float) -> None:
     layer's weights zeroed and its bias set; with gSDE the noise keeps its own parameters)."""
     import torch
 
+    # with gSDE SB3's mean is Sequential(Linear, Hardtanh): zero its last linear layer
+    mean_layer = [m for m in actor.mu.modules() if isinstance(m, torch.nn.Linear)][-1]
     with torch.no_grad():
-        actor.mu.weight.zero_()
-        actor.mu.bias.zero_()
+        mean_layer.weight.zero_()
+        mean_layer.bias.zero_()
         if isinstance(actor.log_std, torch.nn.Linear):
             actor.log_std.weight.zero_()
             actor.log_std.bias.fill_(float(log_std_init))
