@@ -83,8 +83,9 @@ class G1PlantConfig:
     pd_kd: float = 0.0
     """Damping of the plant's implicit joint PD, N*m*s/rad."""
     sap_near_rigid_threshold: float = 1.0
-    """SAP's near-rigid threshold (Drake's default 1.0): contacts stiffer than what SAP can resolve in about this
-    many time steps are regularized, which sets the sole's real stiffness. At 1.0 the 4 sole spheres are soft:
+    """SAP's near-rigid threshold (Drake's default 1.0): SAP regularizes contacts stiffer than it can resolve in
+    about this many time steps, so their compliance comes from the time step, not from their stiffness (neither
+    the penetration allowance nor a point stiffness changes it). At 1.0 the 4 sole spheres are soft:
     the standing G1 sinks 1-4 mm at a 2-4 ms step (14-45 kN/m per sphere), and on one foot their roll stiffness
     (about 50-110 N m/rad) is below the toppling stiffness m g h (about 210 N m/rad), so a G1 whose joints are
     locked with its CoM over one sole tips over within 2-3 s. At 0.01 the spheres keep their stiffness
