@@ -14,7 +14,8 @@ and commands the velocity that brings the env's targets to q* within the step,
 
 So the expert's action is the agent's action: normalized, in the thesis's 10 action joints, capped at the
 env's velocity fraction. It needs the current state: the same conversion from a torque solved one agent
-step earlier falls within 6-8 s (measured, 3 seeds).
+step earlier fell within 6-8 s on the soft soles of before session 24 (3 seeds), and its support sole lifts within
+0.9-1.8 s on the stiff soles (2 seeds), where on time it holds 20 s (2 of 2).
 """
 
 from __future__ import annotations
