@@ -244,11 +244,11 @@ def _load_yaml(cls: type[T], *, defaults: T, where: str, filename: str | None = 
         raise UsageError(f"{where}: {message}") from None
 
 
-def _load_file(cls: type[T], path: str, defaults: T, label: str | None = None) -> T:
-    """``label`` names the file in errors (default ``--config PATH``)."""
+def _load_file(cls: type[T], path: str, defaults: T, label: str) -> T:
+    """``label`` names the file in errors (e.g. ``--config PATH``)."""
     if not os.path.isfile(path):
         raise UsageError(f"--config {path!r}: no such file")
-    return _load_yaml(cls, filename=path, defaults=defaults, where=label or f"--config {path}")
+    return _load_yaml(cls, filename=path, defaults=defaults, where=label)
 
 
 def _file_keys(path: str) -> list[str]:
@@ -441,8 +441,9 @@ def resolve_config(cls: type[T], args: argparse.Namespace, *, base: T | None = N
     sources: list[tuple[str, list[str]]] = []
     expanded: list[str] = []
     for path in getattr(args, "config_files", None) or []:
-        config = _load_file(cls, path, config)
-        sources.append((f"--config {path}", _file_keys(path)))
+        label = f"--config {path}"
+        config = _load_file(cls, path, config, label)
+        sources.append((label, _file_keys(path)))
     for where, to_sets, value in getattr(args, "config_assignments", None) or []:
         for item in _call_to_sets(to_sets, value, config, args):
             key, tree = parse_set(cls, item, where)

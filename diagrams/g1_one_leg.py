@@ -81,8 +81,7 @@ SHOULDER_JOINT_NAMES = ("shoulder_pitch", "shoulder_roll")
 # --- configs ---------------------------------------------------------------------------------------
 SOLE_NEAR_RIGID_THRESHOLD = 0.01
 """SAP near-rigid threshold of both one-leg plants: stiff soles, so that a G1 with its CoM over one sole stands
-(with Drake's default, 1.0, the soles are soft enough to tip it over; see ``G1PlantConfig``). Before session 24
-the one-leg task ran with the default."""
+(with Drake's default, 1.0, the soles are soft enough to tip it over; see ``G1PlantConfig``)."""
 
 
 def _env_plant() -> G1PlantConfig:
